@@ -55,6 +55,12 @@ def test_numeric_coefficients_agree_with_sympy():
 ])
 @pytest.mark.parametrize("bandwidth", [10.0, 450.0, 2000.0])
 def test_placed_gains_put_the_error_poles_where_asked(observer, pattern, poles, bandwidth):
-    got = np.sort_complex(control.poles(error_statespace(design_gains(observer, bandwidth, pattern))))
-    want = np.sort_complex(np.array(poles) * bandwidth)
-    np.testing.assert_allclose(got, want, rtol=1e-5)
+    """Coefficients of det(sI - A) (numpy) against the polynomial of the target poles.
+
+    Coefficients, not roots: a fourfold root moves by eps**(1/4) under rounding.
+    """
+    A = error_statespace(design_gains(observer, bandwidth, pattern)).A
+    got = np.poly(A).real
+    want = np.poly(np.array(poles) * bandwidth).real
+    scale = bandwidth ** np.arange(5)
+    np.testing.assert_allclose(got / scale, want / scale, rtol=1e-9, atol=1e-9)
