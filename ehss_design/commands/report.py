@@ -1,0 +1,38 @@
+"""``ehss-design report``: the whole pipeline for one design, written as a report directory."""
+
+from ..params import Design
+from . import Output, add_json
+
+
+class Report:
+    COMMAND = ("report",)
+    HELP = "run the whole pipeline for one design and write the design report (HTML, Markdown, JSON)"
+
+    @staticmethod
+    def add_arguments(parser):
+        parser.add_argument("--config", metavar="DESIGN.toml", default=None,
+                            help="design file (tables design, plant, observer, bsmc, pid, ...); "
+                                 "default: the paper's design")
+        parser.add_argument("-o", "--output", metavar="DIR", default=None,
+                            help="report directory (default reports/<design name>); must be missing, "
+                                 "empty or an earlier report")
+        parser.add_argument("--quiet", action="store_true", help="no progress on the terminal")
+        parser.add_argument("--allow-unstable", action="store_true",
+                            help="write the report even when the design is unstable (it says so prominently)")
+        add_json(parser)
+
+    @staticmethod
+    def run(args):
+        from ..report import build_report
+
+        design = Design.load(args.config) if args.config else Design()
+        result = build_report(design, args.output, allow_unstable=args.allow_unstable,
+                              quiet=args.quiet or args.json)
+        text = (f"{result.directory}: {result.checks_passed} design checks pass, "
+                f"{result.checks_failed} fail")
+        if result.unstable:
+            text += "; UNSTABLE: " + "; ".join(result.unstable)
+        return Output(result.to_dict(), "" if args.quiet else text)
+
+
+COMMANDS = [Report]

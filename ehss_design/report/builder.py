@@ -1,0 +1,274 @@
+"""Build the design report: run the stages, save figures, render, publish atomically.
+
+The stages run in order (see :data:`STAGES`); each produces a
+:class:`~ehss_design.report.sections.Section`. The report is written into a
+staging directory next to the target and moved into place only when every file
+is complete (:func:`~ehss_design.report.output.publish_directory`).
+"""
+
+import base64
+import dataclasses
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import jinja2
+
+from ..errors import InputError
+from ..results import jsonable
+from . import output
+from .analysis import observers_section
+from .sections import (Context, Section, PendingAPI, errata_section, inputs_section, pending_section,
+                       plant_section, settings_section, summary_section)
+
+__all__ = ["STAGES", "Progress", "ReportResult", "build_report", "collect_sections",
+           "default_directory", "render_html", "render_markdown", "EMBED_SVG_LIMIT"]
+
+#: The stages in the order they run: (key, title, section function).
+STAGES = [
+    ("inputs", "Inputs", inputs_section),
+    ("plant", "Plant model and the derived jerk form", plant_section),
+    ("errata", "The paper's printed equations against the derived ones", errata_section),
+    ("observers", "Observer design", observers_section),
+]
+
+#: SVG figures up to this size [bytes] are embedded as SVG in the HTML, larger ones as PNG.
+EMBED_SVG_LIMIT = 600_000
+
+
+class Progress:
+    """Stage-by-stage progress on a stream (stderr by default); silent when ``quiet``."""
+
+    def __init__(self, quiet: bool = False, stream=None):
+        self.quiet = quiet
+        self.stream = stream if stream is not None else sys.stderr
+        self.timings = {}
+        self._start = time.perf_counter()
+
+    def _say(self, text):
+        if not self.quiet:
+            print(text, file=self.stream, flush=True)
+
+    def stage(self, key: str, title: str):
+        return _Stage(self, key, title)
+
+    def done(self, text: str):
+        self.timings["total"] = time.perf_counter() - self._start
+        self._say(f"{text} ({self.timings['total']:.1f} s)")
+
+
+class _Stage:
+    def __init__(self, progress, key, title):
+        self.progress, self.key, self.title = progress, key, title
+
+    def __enter__(self):
+        self.t0 = time.perf_counter()
+        self.progress._say(f"  {self.title} ...")
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        elapsed = time.perf_counter() - self.t0
+        self.progress.timings[self.key] = elapsed
+        state = "failed" if exc_type else "done"
+        self.progress._say(f"  {self.title}: {state} in {elapsed:.2f} s")
+        return False
+
+
+@dataclasses.dataclass(frozen=True)
+class ReportResult:
+    """Where the report went and what it found.
+
+    Attributes
+    ----------
+    directory : pathlib.Path
+        The published report directory.
+    results : dict
+        The content of ``results.json``.
+    checks_passed, checks_failed : int
+        Design checks of the summary.
+    unstable : list of str
+        What is unstable (empty for a stable design).
+    """
+
+    directory: Path
+    results: dict
+    checks_passed: int
+    checks_failed: int
+    unstable: list
+
+    def to_dict(self) -> dict:
+        return {"directory": str(self.directory), "checks_passed": self.checks_passed,
+                "checks_failed": self.checks_failed, "unstable": list(self.unstable),
+                "summary": self.results["sections"]["summary"]}
+
+
+def default_directory(design) -> Path:
+    """``reports/<design name>`` (relative to the working directory)."""
+    return Path("reports") / design.name
+
+
+def collect_sections(design, *, allow_unstable: bool = False, progress: Progress | None = None):
+    """Run every stage for ``design``; return the context and the sections (summary first).
+
+    Raises
+    ------
+    InputError
+        When the design is unstable and ``allow_unstable`` is false (checked as
+        soon as the stability is known, before the long stages run).
+    """
+    progress = progress or Progress(quiet=True)
+    ctx = Context(design=design, allow_unstable=allow_unstable)
+    sections = []
+    for key, title, function in STAGES:
+        with progress.stage(key, title):
+            try:
+                section = function(ctx)
+            except PendingAPI as missing:
+                section = pending_section(key, title, str(missing))
+        sections.append(section)
+        _gate_stability(ctx, section)
+    with progress.stage("settings", "Settings and versions"):
+        sections.append(settings_section(ctx))
+    summary = summary_section(ctx, sections)
+    return ctx, [summary] + sections
+
+
+def _gate_stability(ctx: Context, section: Section) -> None:
+    """Stop early on an unstable design unless it was asked for."""
+    bad = [c for c in section.checks if c.passed is False and c.name.endswith("stable")]
+    for check in bad:
+        text = f"{check.name} fails ({check.detail})"
+        ctx.results.setdefault("unstable", []).append(text)
+        if not ctx.allow_unstable:
+            raise InputError("design", ctx.design.name,
+                             f"{check.name} fails ({check.detail}); use --allow-unstable to report it anyway")
+
+
+# ----------------------------------------------------------------------------- rendering
+
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("ehss_design.report", "templates"),
+        autoescape=jinja2.select_autoescape(["html", "html.j2"]),
+        undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
+        keep_trailing_newline=True)
+    env.filters["inline"] = _inline_html
+    env.filters["md_cell"] = lambda text: str(text).replace("|", "\\|").replace("\n", " ")
+    env.filters["slug"] = lambda text: "".join(c if c.isalnum() else "-" for c in str(text).lower())
+    return env
+
+
+def _inline_html(text) -> "jinja2.utils.Markup":
+    """Escape ``text`` and turn ```code``` spans into ``<code>`` elements."""
+    from markupsafe import Markup, escape
+
+    parts = str(text).split("`")
+    out = []
+    for i, part in enumerate(parts):
+        out.append(f"<code>{escape(part)}</code>" if i % 2 else str(escape(part)))
+    return Markup("".join(out))
+
+
+def _figure_source(directory: Path, block: dict) -> tuple:
+    """``(mime, data-uri)`` for a saved figure: SVG when small enough, otherwise PNG."""
+    svg = directory / block["svg"]
+    if svg.stat().st_size <= EMBED_SVG_LIMIT:
+        raw, mime = svg.read_bytes(), "image/svg+xml"
+    else:
+        raw, mime = (directory / block["png"]).read_bytes(), "image/png"
+    return mime, f"data:{mime};base64,{base64.b64encode(raw).decode('ascii')}"
+
+
+def render_html(directory: Path, design, sections: list, results: dict) -> str:
+    """The self-contained HTML report (figures as data URIs, inline CSS, no scripts)."""
+    for sec in sections:
+        for block in sec.blocks:
+            if block["kind"] == "figure":
+                block["mime"], block["src"] = _figure_source(directory, block)
+    return _environment().get_template("report.html.j2").render(
+        design=design, sections=sections, results=results)
+
+
+def render_markdown(design, sections: list, results: dict) -> str:
+    """The Markdown report (figures linked from ``figures/``)."""
+    return _environment().get_template("report.md.j2").render(
+        design=design, sections=sections, results=results)
+
+
+def _save_figures(sections: list, directory: Path) -> None:
+    from .. import plots
+    import matplotlib
+
+    figures = directory / "figures"
+    with matplotlib.rc_context({"svg.hashsalt": "ehss-design", "svg.fonttype": "path"}):
+        for sec in sections:
+            for block in sec.blocks:
+                if block["kind"] == "figure" and "figure" in block:
+                    fig = block.pop("figure")
+                    plots.save_figure(fig, figures, block["name"])
+                    block["svg"] = f"figures/{block['name']}.svg"
+                    block["png"] = f"figures/{block['name']}.png"
+
+
+# ----------------------------------------------------------------------------- entry point
+
+def build_report(design, directory=None, *, allow_unstable: bool = False, quiet: bool = False,
+                 progress: Progress | None = None) -> ReportResult:
+    """Run the whole pipeline for ``design`` and publish the report in ``directory``.
+
+    Parameters
+    ----------
+    design : ehss_design.params.Design
+        The design (plant, observer bandwidth and pattern, controller gains, extra tables).
+    directory : path-like, optional
+        Target directory; default ``reports/<design.name>``. It may be missing,
+        empty or an earlier report; anything else is refused.
+    allow_unstable : bool
+        Produce the report even when the observer or the closed loop is unstable
+        (the summary then says so prominently). Otherwise an unstable design
+        raises :class:`~ehss_design.errors.InputError` before the long stages.
+    quiet : bool
+        No progress on stderr.
+    progress : Progress, optional
+        Progress reporter (overrides ``quiet``).
+
+    Returns
+    -------
+    ReportResult
+    """
+    target = Path(directory) if directory is not None else default_directory(design)
+    output.check_target(target)
+    progress = progress or Progress(quiet=quiet)
+    progress._say(f"ehss-design report: design {design.name!r} -> {target}")
+    ctx, sections = collect_sections(design, allow_unstable=allow_unstable, progress=progress)
+    staging = output.staging_directory(target)
+    try:
+        with progress.stage("write", "Figures, HTML, Markdown, JSON"):
+            _save_figures(sections, staging)
+            results = {
+                "design": design.to_dict(),
+                "sections": {s.key: jsonable(s.data) for s in sections},
+                "meta": {"timings_s": dict(progress.timings), "versions": ctx.results.get("versions", {})},
+            }
+            (staging / "report.md").write_text(render_markdown(design, sections, results), encoding="utf-8")
+            (staging / "report.html").write_text(render_html(staging, design, sections, results),
+                                                 encoding="utf-8")
+            design.save(staging / "design.toml")
+            for leftover in staging.glob(".*.tmp"):
+                leftover.unlink()
+            results["meta"]["timings_s"] = dict(progress.timings)
+            (staging / "results.json").write_text(
+                json.dumps(results, indent=1, allow_nan=False, sort_keys=False) + "\n", encoding="utf-8")
+            from .. import __version__
+            output.write_manifest(staging, {"toolkit_version": __version__, "design": design.name})
+            output.normalise_permissions(staging)
+        published = output.publish_directory(staging, target)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    summary = results["sections"]["summary"]
+    progress.done(f"report written to {target}")
+    return ReportResult(published, results, summary["passed"], summary["failed"], list(summary["unstable"]))

@@ -1,0 +1,193 @@
+"""The report builder: atomic publication, refusal of foreign directories, CLI behaviour.
+
+These tests run a reduced set of stages (monkeypatched ``STAGES``) so they are
+fast; the full pipeline is exercised once in ``test_report_paper.py``.
+"""
+
+import json
+import re
+
+import pytest
+
+from ehss_design import cli
+from ehss_design.errors import InputError
+from ehss_design.params import Design, PlantParameters
+from ehss_design.report import builder, build_report, is_report_directory, MANIFEST
+from ehss_design.report.sections import inputs_section, plant_section, Section
+
+
+@pytest.fixture
+def fast_stages(monkeypatch):
+    """Only the cheap stages (inputs and plant), so each report takes well under a second."""
+    monkeypatch.setattr(builder, "STAGES", [
+        ("inputs", "Inputs", inputs_section),
+        ("plant", "Plant model", plant_section),
+    ])
+
+
+def _snapshot(directory):
+    return {p.relative_to(directory).as_posix(): p.read_bytes()
+            for p in sorted(directory.rglob("*")) if p.is_file()}
+
+
+def test_report_files_and_manifest(tmp_path, fast_stages):
+    out = tmp_path / "rep"
+    result = build_report(Design(), out, quiet=True)
+    names = set(_snapshot(out))
+    assert {"report.html", "report.md", "results.json", "design.toml", MANIFEST} <= names
+    manifest = json.loads((out / MANIFEST).read_text())
+    assert set(manifest["files"]) == names - {MANIFEST}
+    assert is_report_directory(out)
+    assert result.directory == out.absolute()
+    # nothing left behind next to the target (staging and old copies are removed)
+    assert [p.name for p in tmp_path.iterdir()] == ["rep"]
+
+
+def test_design_toml_reproduces_the_inputs(tmp_path, fast_stages):
+    design = Design(name="mine", plant=PlantParameters(m=12.0), bandwidth=300.0, pattern="equal",
+                    extra={"simulation": {"duration": 2.0}})
+    build_report(design, tmp_path / "a", quiet=True)
+    again = Design.load(tmp_path / "a" / "design.toml")
+    assert again == design
+    build_report(again, tmp_path / "b", quiet=True)
+    a = json.loads((tmp_path / "a" / "results.json").read_text())
+    b = json.loads((tmp_path / "b" / "results.json").read_text())
+    assert a["sections"] == b["sections"] and a["design"] == b["design"]
+
+
+def test_numbers_in_results_follow_the_plant(tmp_path, fast_stages):
+    # the plant section's numbers must be the derived coefficients, which depend on m as R1 ~ 1/m
+    # (R1 = -(4 A^2 beta_e m - B^2 V_t)/(V_t m^2)); check the 1/m^2 term by an independent formula
+    p = PlantParameters(m=10.0)
+    build_report(Design(plant=p), tmp_path / "r", quiet=True)
+    data = json.loads((tmp_path / "r" / "results.json").read_text())
+    R1 = data["sections"]["plant"]["numeric"]["R1"]
+    expected = -4 * p.A ** 2 * p.beta_e / (p.V_t * p.m) + p.B ** 2 / p.m ** 2
+    assert R1 == pytest.approx(expected, rel=1e-12)
+    # every number of the table appears in both the HTML and the Markdown
+    html = (tmp_path / "r" / "report.html").read_text()
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert f"{R1:.6g}" in html and f"{R1:.6g}" in md
+
+
+def test_earlier_report_is_replaced(tmp_path, fast_stages):
+    out = tmp_path / "rep"
+    build_report(Design(bandwidth=300.0), out, quiet=True)
+    build_report(Design(bandwidth=500.0), out, quiet=True)
+    data = json.loads((out / "results.json").read_text())
+    assert data["design"]["observer"]["bandwidth"] == 500.0
+
+
+def test_failed_run_leaves_earlier_report_untouched(tmp_path, fast_stages, monkeypatch):
+    out = tmp_path / "rep"
+    build_report(Design(), out, quiet=True)
+    before = _snapshot(out)
+
+    def broken(ctx):
+        raise RuntimeError("stage failed")
+
+    monkeypatch.setattr(builder, "STAGES", builder.STAGES + [("broken", "Broken", broken)])
+    with pytest.raises(RuntimeError, match="stage failed"):
+        build_report(Design(bandwidth=600.0), out, quiet=True)
+    assert _snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
+
+
+def test_failure_while_writing_leaves_earlier_report_untouched(tmp_path, fast_stages, monkeypatch):
+    out = tmp_path / "rep"
+    build_report(Design(), out, quiet=True)
+    before = _snapshot(out)
+
+    def broken_render(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(builder, "render_html", broken_render)
+    with pytest.raises(OSError, match="disk full"):
+        build_report(Design(bandwidth=600.0), out, quiet=True)
+    assert _snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
+
+
+@pytest.mark.parametrize("foreign", ["notes.txt", "figures/mine.svg"])
+def test_refuses_directory_with_foreign_files(tmp_path, fast_stages, foreign):
+    out = tmp_path / "rep"
+    build_report(Design(), out, quiet=True)
+    (out / foreign).parent.mkdir(exist_ok=True)
+    (out / foreign).write_text("mine")
+    before = _snapshot(out)
+    with pytest.raises(InputError, match="not an earlier report"):
+        build_report(Design(), out, quiet=True)
+    assert _snapshot(out) == before
+
+
+def test_refuses_non_report_directory_before_running(tmp_path, monkeypatch):
+    (tmp_path / "data.csv").write_text("1,2\n")
+    ran = []
+    monkeypatch.setattr(builder, "STAGES", [("x", "x", lambda ctx: ran.append(1) or Section("x", "x"))])
+    with pytest.raises(InputError):
+        build_report(Design(), tmp_path, quiet=True)
+    assert ran == []  # refused before any stage ran
+
+
+def test_empty_directory_is_accepted(tmp_path, fast_stages):
+    (tmp_path / "empty").mkdir()
+    build_report(Design(), tmp_path / "empty", quiet=True)
+    assert (tmp_path / "empty" / "report.html").exists()
+
+
+def test_a_forged_manifest_without_generator_is_refused(tmp_path, fast_stages):
+    (tmp_path / MANIFEST).write_text(json.dumps({"files": []}))
+    with pytest.raises(InputError):
+        build_report(Design(), tmp_path, quiet=True)
+
+
+def test_cli_progress_and_quiet(tmp_path, fast_stages, capsys):
+    assert cli.main(["report", "-o", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert "Inputs" in err and "Plant model" in err
+    assert re.search(r"Plant model: done in \d+\.\d\d s", err)
+    assert cli.main(["report", "-o", str(tmp_path / "b"), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and captured.out == ""
+
+
+def test_cli_json(tmp_path, fast_stages, capsys):
+    assert cli.main(["report", "-o", str(tmp_path / "a"), "--json"]) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert data["directory"] == str((tmp_path / "a").absolute())
+    assert captured.err == ""
+
+
+@pytest.mark.parametrize("content, field", [
+    ("[plant]\nmass = 3\n", "mass"),
+    ("[plant]\nm = -3\n", "plant.m"),
+    ("[observer]\nbandwidth = 0\n", "bandwidth"),
+    ("[observer]\npattern = 'bessel'\n", "pattern"),
+    ("[desing]\nname = 'x'\n", "desing"),
+    ("[plant\n", "malformed"),
+])
+def test_cli_bad_design_file_is_one_line_exit_2(tmp_path, fast_stages, capsys, content, field):
+    config = tmp_path / "d.toml"
+    config.write_text(content)
+    assert cli.main(["report", "--config", str(config), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and field in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_refusal_is_exit_2(tmp_path, fast_stages, capsys):
+    (tmp_path / "keep.txt").write_text("x")
+    assert cli.main(["report", "-o", str(tmp_path), "--quiet"]) == 2
+    assert "not an earlier report" in capsys.readouterr().err
+    assert (tmp_path / "keep.txt").read_text() == "x"
+
+
+def test_html_is_self_contained(tmp_path, fast_stages):
+    build_report(Design(), tmp_path / "r", quiet=True)
+    html = (tmp_path / "r" / "report.html").read_text()
+    # no external resource of any kind: every src/href is a data URI or an in-page anchor
+    for attr in re.findall(r'(?:src|href)="([^"]*)"', html):
+        assert attr.startswith(("data:", "#")), attr
+    assert "<script" not in html and "@import" not in html and "url(http" not in html
+    assert "@media print" in html
