@@ -15,7 +15,7 @@ import matplotlib
 matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["save_figure", "new_figure", "CONTROLLER_STYLE", "OBSERVER_STYLE"]
+__all__ = ["save_figure", "new_figure", "CONTROLLER_STYLE", "OBSERVER_STYLE", "plot_observer_poles"]
 
 #: One look per controller / observer, shared by every figure.
 CONTROLLER_STYLE = {
@@ -62,3 +62,42 @@ def save_figure(fig, directory, name, formats=("svg", "png"), dpi=150) -> list:
 
 # Sections below: observer analysis (tracking), closed loop, simulation, sweeps.
 # Add each figure function under its section; keep computation out of this module.
+
+
+# ----------------------------------------------------------------------------- design report
+# Figures of :mod:`ehss_design.report` that no analysis module draws.
+
+def plot_observer_poles(stability, bandwidth=None):
+    """Poles of the observers' estimation-error systems in the complex plane.
+
+    Parameters
+    ----------
+    stability : dict
+        Observer name (``"cfo"``, ``"eso"``) -> stability result of
+        :func:`ehss_design.observers.check_stability` (its ``roots``), or a
+        sequence of complex poles [rad/s].
+    bandwidth : float, optional
+        Observer bandwidth ``omega`` [rad/s]; drawn as a circle of radius ``omega``.
+    """
+    import numpy as np
+
+    fig, ax = new_figure(width=6.0, height=4.0)
+    markers = {"cfo": ("x", 9), "eso": ("+", 13)}
+    for name, result in stability.items():
+        roots = np.asarray([complex(r) for r in getattr(result, "roots", result)])
+        style = OBSERVER_STYLE.get(name, {"color": None, "label": name})
+        marker, size = markers.get(name, ("o", 6))
+        ax.plot(roots.real, roots.imag, linestyle="none", marker=marker, markersize=size,
+                markeredgewidth=1.8, color=style["color"], label=f"{style['label']} error poles")
+    if bandwidth:
+        theta = np.linspace(np.pi / 2, 3 * np.pi / 2, 200)
+        ax.plot(bandwidth * np.cos(theta), bandwidth * np.sin(theta), color="0.7", linewidth=0.8,
+                label=f"|s| = omega = {bandwidth:g} rad/s")
+    ax.axvline(0.0, color="0.3", linewidth=0.8)
+    ax.axhline(0.0, color="0.3", linewidth=0.8)
+    ax.set_xlabel("real part [rad/s]")
+    ax.set_ylabel("imaginary part [rad/s]")
+    ax.set_title("Observer estimation-error poles")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return fig

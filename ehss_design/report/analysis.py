@@ -7,6 +7,8 @@ Each function calls one computing module's public API (through
 
 import control
 
+from ..plots import plot_observer_poles
+
 from .sections import Section, Context, api, fmt, fmt_complex, sstr
 
 __all__ = ["observers_section"]
@@ -37,6 +39,7 @@ def observers_section(ctx: Context) -> Section:
         check_stability = None
     data = {"pattern": d.pattern, "bandwidth": d.bandwidth, "desired_polynomial": sstr(desired)}
     ctx.results["observer_gains"] = {}
+    poles = {}
     for name in ("cfo", "eso"):
         place = symbolic_mod["place_cfo" if name == "cfo" else "place_eso"]
         placement = place(desired)
@@ -76,5 +79,8 @@ def observers_section(ctx: Context) -> Section:
         sec.check(f"{name.upper()} observer stable", stable,
                   f"max real part of the poles {fmt(max(complex(r).real for r in roots))} rad/s")
         data[name] = entry
+        poles[name] = roots
+    sec.figure("observer_poles", plot_observer_poles(poles, d.bandwidth),
+               "Estimation-error poles of the CFO and the ESO (both placed on the same pattern).")
     sec.data = data
     return sec

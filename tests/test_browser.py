@@ -1,0 +1,151 @@
+"""The HTML report in a real browser (headless Chromium).
+
+Checks the committed example ``reports/paper/report.html`` and a freshly built
+report: every figure decodes to a non-zero natural size, nothing is fetched
+from the network (a Content-Security-Policy that allows only inline styles and
+data URIs reports any attempt), the console has no errors, and a screenshot is
+written and is not blank. Skips, saying why, only when no Chromium is installed
+(``.ci/run`` installs Debian's ``chromium``).
+"""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.browser
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_REPORT = ROOT / "reports" / "paper" / "report.html"
+
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+# Injected into a copy of the page: records errors and, once every image has decoded
+# (or failed), writes the images' natural sizes into the DOM for --dump-dom to return.
+PROBE = """
+<meta http-equiv="Content-Security-Policy" content="default-src 'none'; img-src data:; style-src 'unsafe-inline'; script-src 'unsafe-inline'">
+<script>
+window.__errors = [];
+window.addEventListener('error', function (e) { window.__errors.push('error: ' + (e.message || (e.target && e.target.outerHTML ? e.target.outerHTML.slice(0, 80) : 'resource'))); }, true);
+window.addEventListener('securitypolicyviolation', function (e) { window.__errors.push('csp: ' + e.blockedURI + ' ' + e.violatedDirective); });
+(function () { var original = console.error; console.error = function () { window.__errors.push('console: ' + Array.prototype.join.call(arguments, ' ')); original.apply(console, arguments); }; })();
+window.addEventListener('load', function () {
+  var images = Array.prototype.slice.call(document.images);
+  Promise.all(images.map(function (img) { return img.decode().then(function () { return null; }, function (err) { return String(err); }); }))
+    .then(function (decodeErrors) {
+      var out = document.createElement('pre');
+      out.id = 'ehss-probe';
+      out.textContent = JSON.stringify({
+        images: images.map(function (img, i) { return {alt: img.alt, width: img.naturalWidth, height: img.naturalHeight, decode_error: decodeErrors[i]}; }),
+        errors: window.__errors,
+        title: document.title,
+        sections: document.querySelectorAll('section').length
+      });
+      document.body.appendChild(out);
+    });
+});
+</script>
+"""
+
+
+def _chromium():
+    for candidate in ("/usr/bin/chromium", shutil.which("chromium"), shutil.which("chromium-browser"),
+                      shutil.which("google-chrome")):
+        if candidate and os.access(candidate, os.X_OK):
+            return candidate
+    return None
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    path = _chromium()
+    if path is None:
+        pytest.skip("no Chromium found (/usr/bin/chromium); install it with "
+                    "`apt-get install -y chromium` to run the browser check")
+    return path
+
+
+def _run(chromium, tmp_path, *args, timeout=90):
+    profile = tmp_path / f"profile-{len(list(tmp_path.iterdir()))}"
+    cmd = [chromium, *FLAGS, f"--user-data-dir={profile}", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+def _probe(chromium, html_path: Path, tmp_path: Path) -> dict:
+    html = html_path.read_text(encoding="utf-8")
+    assert "<head>" in html
+    probed = tmp_path / "probed.html"
+    probed.write_text(html.replace("<head>", "<head>" + PROBE, 1), encoding="utf-8")
+    proc = _run(chromium, tmp_path, "--virtual-time-budget=10000", "--dump-dom", probed.as_uri())
+    match = re.search(r'<pre id="ehss-probe">(.*?)</pre>', proc.stdout, re.S)
+    assert match, f"probe did not run; chromium stderr:\n{proc.stderr[-2000:]}"
+    import html as html_mod
+
+    return json.loads(html_mod.unescape(match.group(1)))
+
+
+def _screenshot(chromium, html_path: Path, tmp_path: Path) -> np.ndarray:
+    import matplotlib.image
+
+    shot = tmp_path / "screenshot.png"
+    proc = _run(chromium, tmp_path, f"--screenshot={shot}", "--window-size=1280,2400",
+                "--hide-scrollbars", html_path.as_uri())
+    assert shot.exists() and shot.stat().st_size > 0, proc.stderr[-2000:]
+    return matplotlib.image.imread(shot)
+
+
+def _check_page(chromium, html_path, tmp_path, min_figures):
+    probe = _probe(chromium, html_path, tmp_path)
+    assert probe["errors"] == []
+    assert len(probe["images"]) == html_path.read_text(encoding="utf-8").count("<img ")
+    assert len(probe["images"]) >= min_figures
+    for image in probe["images"]:
+        assert image["decode_error"] is None, image
+        assert image["width"] > 0 and image["height"] > 0, image
+    assert probe["sections"] >= 5
+    pixels = _screenshot(chromium, html_path, tmp_path)
+    grey = pixels[..., :3].mean(axis=2)
+    # not blank: a real page has dark text on a light background
+    assert grey.std() > 0.05
+    assert (grey < 0.5).mean() > 0.005
+    return probe
+
+
+def test_committed_paper_report_in_chromium(chromium, tmp_path):
+    if not PAPER_REPORT.exists():
+        pytest.fail(f"{PAPER_REPORT} is missing; regenerate it with `ehss-design report`")
+    probe = _check_page(chromium, PAPER_REPORT, tmp_path, min_figures=1)
+    assert probe["title"].startswith("EHSS design report")
+
+
+def test_fresh_report_in_chromium(chromium, tmp_path, monkeypatch):
+    from ehss_design.params import Design
+    from ehss_design.report import builder, build_report
+    from ehss_design.report.sections import inputs_section, plant_section
+    from ehss_design.report.analysis import observers_section
+
+    monkeypatch.setattr(builder, "STAGES", [("inputs", "Inputs", inputs_section),
+                                            ("plant", "Plant", plant_section),
+                                            ("observers", "Observers", observers_section)])
+    out = tmp_path / "report"
+    build_report(Design(name="fresh"), out, quiet=True)
+    _check_page(chromium, out / "report.html", tmp_path, min_figures=1)
+
+
+def test_probe_detects_a_broken_figure_and_a_network_fetch(chromium, tmp_path):
+    # the check itself must be able to fail: a corrupt data URI and an external image
+    page = tmp_path / "bad.html"
+    page.write_text("<!DOCTYPE html><html><head><title>x</title></head><body>"
+                    "<section></section>" * 5 +
+                    '<img src="data:image/png;base64,AAAA" alt="broken">'
+                    '<img src="http://192.0.2.1/x.png" alt="remote"></body></html>')
+    probe = _probe(chromium, page, tmp_path)
+    sizes = {i["alt"]: (i["width"], i["height"]) for i in probe["images"]}
+    assert sizes["broken"] == (0, 0)
+    assert any(e.startswith("csp:") for e in probe["errors"])

@@ -1,0 +1,98 @@
+"""The committed example ``reports/paper/`` is current: regenerating it gives the same numbers.
+
+The full pipeline runs once (module fixture) for the paper's design; its
+``results.json`` is compared with the committed one (numbers within a relative
+tolerance, strings and structure exactly; timings and versions excluded).
+"""
+
+import json
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from ehss_design.params import Design
+from ehss_design.report import build_report, is_report_directory
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMITTED = ROOT / "reports" / "paper"
+RTOL = 1e-6
+ATOL = 1e-12  # absolute floor for values that are zero up to rounding (e.g. imaginary parts)
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def fresh(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper") / "paper"
+    design = Design.load(COMMITTED / "design.toml") if (COMMITTED / "design.toml").exists() else Design()
+    build_report(design, out, quiet=True)
+    return out
+
+
+def _differences(a, b, path="$"):
+    """Every place where ``a`` and ``b`` differ (numbers within RTOL/ATOL count as equal)."""
+    if isinstance(a, bool) or isinstance(b, bool):
+        return [] if a == b else [f"{path}: {a!r} != {b!r}"]
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        if math.isclose(a, b, rel_tol=RTOL, abs_tol=ATOL):
+            return []
+        return [f"{path}: {a!r} != {b!r}"]
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = [f"{path}: keys {sorted(set(a) ^ set(b))} only on one side"] if set(a) != set(b) else []
+        for key in sorted(set(a) & set(b)):
+            out += _differences(a[key], b[key], f"{path}.{key}")
+        return out
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{path}: length {len(a)} != {len(b)}"]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]")]
+    return [] if a == b else [f"{path}: {a!r} != {b!r}"]
+
+
+def _comparable(results):
+    return {k: v for k, v in results.items() if k != "meta"}
+
+
+def test_differences_helper_can_fail():
+    assert _differences({"x": [1.0, "a"]}, {"x": [1.0 + 1e-9, "a"]}) == []
+    assert _differences({"x": [1.0]}, {"x": [1.001]})
+    assert _differences({"x": "a"}, {"x": "b"})
+    assert _differences({"x": 1}, {"y": 1})
+
+
+def test_committed_report_is_current(fresh):
+    assert is_report_directory(COMMITTED), f"{COMMITTED} is not a generated report"
+    committed = json.loads((COMMITTED / "results.json").read_text())
+    regenerated = json.loads((fresh / "results.json").read_text())
+    diffs = _differences(_comparable(regenerated), _comparable(committed))
+    assert not diffs, ("reports/paper/ is stale; regenerate with `ehss-design report`:\n"
+                       + "\n".join(diffs[:30]))
+    committed_files = set(json.loads((COMMITTED / "manifest.json").read_text())["files"])
+    fresh_files = set(json.loads((fresh / "manifest.json").read_text())["files"])
+    assert committed_files == fresh_files
+
+
+def test_full_report_figures_exist_in_both_formats(fresh):
+    md = (fresh / "report.md").read_text()
+    links = re.findall(r"\]\((figures/[^)]+)\)", md)
+    assert links, "the report has no figures"
+    for link in links:
+        assert (fresh / link).stat().st_size > 0, link
+    svgs = {p.stem for p in (fresh / "figures").glob("*.svg")}
+    pngs = {p.stem for p in (fresh / "figures").glob("*.png")}
+    assert svgs == pngs
+
+
+def test_full_report_sections_and_checks(fresh):
+    results = json.loads((fresh / "results.json").read_text())
+    sections = results["sections"]
+    for key in ("summary", "inputs", "plant", "errata", "observers", "settings"):
+        assert key in sections, key
+    checks = sections["summary"]["checks"]
+    assert checks and all(c["passed"] in (True, False, None) for c in checks)
+    html = (fresh / "report.html").read_text()
+    for check in checks:
+        assert check["name"] in html
+    assert "meta" in results and "versions" in results["meta"]
