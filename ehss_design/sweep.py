@@ -1,0 +1,1116 @@
+"""Bandwidth / gain sweeps and Monte Carlo robustness studies, locally or on Dask.
+
+A sweep evaluates a grid of designs (observer bandwidth ``omega``, Remark 1, and
+optionally controller gains) for a set of controllers, each against ``N`` plants
+drawn from per-parameter distributions of Table 1's parameters. Every run is one
+*task*; tasks are evaluated in chunks by an *evaluator* (by default the batch
+simulation engine, :func:`evaluate_engine`), and the finished rows are appended
+to the output directory as they arrive, so an interrupted sweep keeps what it
+finished and ``resume=True`` continues without redoing a finished task.
+
+Modelling choices (also in :meth:`SweepSpec.settings`):
+
+* The controllers and observers know only the nominal plant (the ``plant`` of
+  the spec): nominal ``f_k = R1 x2`` and constant nominal ``R2`` at ``P_L = 0``.
+  The true plant of a Monte Carlo run has the drawn parameters.
+* Draw ``j`` uses ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(j,)))``
+  (the ``j``-th child of ``SeedSequence(seed).spawn``), so a run's plant depends
+  only on ``(seed, j)``: results are identical whatever the execution order,
+  chunking or backend, and the same draw ``j`` is used at every grid point and
+  for every controller (common random numbers, so designs are compared on the
+  same plants).
+* Uniform draws are ``nominal * (1 + p U(-1, 1))`` for ``+/- p``; normal draws
+  are ``nominal + sd N(0, 1)`` (``sd`` absolute or a percentage of nominal).
+  A draw that makes a parameter non-positive is recorded as a failed run.
+* PID has no observer: its runs do not depend on ``omega`` and are made once
+  per PID gain point (bandwidth recorded as NaN).
+* Per-point quantities that do not depend on the draw (the noise gain of the
+  estimate, the linearised stability margin) are computed once per grid point
+  for the nominal plant.
+"""
+
+import csv
+import dataclasses
+import io
+import itertools
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .params import (BSMCGains, PIDGains, PlantParameters, atomic_write_text, from_mapping,
+                     parse_number, PATTERNS)
+from .results import Result, jsonable
+
+__all__ = [
+    "CONTROLLERS",
+    "METRICS",
+    "LOWER_IS_BETTER",
+    "parse_grid",
+    "Distribution",
+    "parse_distribution",
+    "Uncertainty",
+    "SweepSpec",
+    "Task",
+    "Progress",
+    "GroupSummary",
+    "SweepResult",
+    "run_sweep",
+    "load_sweep",
+    "summarize",
+    "evaluate_engine",
+    "point_quantities",
+    "connect_dask",
+    "DASK_INSTALL_HINT",
+]
+
+#: Controllers a sweep can run (same names as the simulation engine).
+CONTROLLERS = ("cfo", "eso", "pid")
+
+#: Per-run metrics written to the run table, in column order. An evaluator
+#: returns any subset of them; missing ones are left blank.
+METRICS = (
+    "mae",            # eq (46) [m]
+    "rmse_eq47",      # eq (47) as printed [m]
+    "rmse",           # standard RMS tracking error [m]
+    "itae_eq48",      # eq (48) as printed
+    "itae",           # integral of t |e| dt [m s^2]
+    "max_abs_error",  # max |e| [m]
+    "estimation_rms",  # RMS of f_u - fhat_u [m/s^3]
+    "estimation_max",  # max |f_u - fhat_u| [m/s^3]
+    "control_rms",    # RMS of u [V]
+    "control_max",    # max |u| [V]
+    "noise_gain",     # peak gain from sensor noise to the estimate (per grid point)
+    "stability_margin",  # linearised stability margin (per grid point)
+)
+
+#: Metrics for which the largest value is the worst case (the rest: the smallest).
+LOWER_IS_BETTER = frozenset(METRICS) - {"stability_margin"}
+
+#: Gain names a sweep grid may vary, per controller family.
+_BSMC_NAMES = tuple(f.name for f in dataclasses.fields(BSMCGains))
+_PID_NAMES = tuple(f.name for f in dataclasses.fields(PIDGains))
+_PLANT_NAMES = tuple(f.name for f in dataclasses.fields(PlantParameters))
+
+DASK_INSTALL_HINT = "needs dask.distributed: pip install 'ehss-design[dask]'"
+
+
+# --------------------------------------------------------------------------- grids
+
+def parse_grid(text, field: str = "--bandwidth") -> tuple:
+    """Parse a grid of values.
+
+    Accepted forms: a number (``"450"``), a comma list (``"100,450,900"``),
+    ``"start:stop:count"`` (``count`` evenly spaced values from ``start`` to
+    ``stop`` inclusive, as :func:`numpy.linspace`; ``"100:1500:15"`` gives
+    100, 200, ..., 1500), and ``"start:stop:count:log"`` (geometric spacing).
+    A list or tuple of numbers is accepted as it is.
+
+    Returns
+    -------
+    tuple of float
+        Finite values in the given order; duplicates are an error.
+    """
+    if isinstance(text, (list, tuple)):
+        values = [parse_number(field, v) for v in text]
+    elif isinstance(text, (int, float)) and not isinstance(text, bool):
+        values = [float(text)]
+    elif isinstance(text, str) and ":" in text:
+        parts = [p.strip() for p in text.split(":")]
+        log = len(parts) == 4 and parts[3].lower() == "log"
+        if len(parts) not in (3, 4) or (len(parts) == 4 and not log):
+            raise InputError(field, text, "expected start:stop:count or start:stop:count:log")
+        start, stop = parse_number(field, parts[0]), parse_number(field, parts[1])
+        try:
+            count = int(parts[2])
+        except ValueError:
+            raise InputError(field, text, "count must be an integer") from None
+        if count < 1 or (count == 1 and start != stop):
+            raise InputError(field, text, "count must be >= 2 (or 1 with start == stop)")
+        if log:
+            if start <= 0 or stop <= 0:
+                raise InputError(field, text, "a log grid needs start, stop > 0")
+            values = np.geomspace(start, stop, count).tolist()
+        else:
+            values = np.linspace(start, stop, count).tolist()
+    elif isinstance(text, str):
+        items = [p.strip() for p in text.split(",")]
+        if not all(items):
+            raise InputError(field, text, "empty item in list")
+        values = [parse_number(field, v) for v in items]
+    else:
+        raise InputError(field, text, "expected a number, a list or start:stop:count")
+    if not values:
+        raise InputError(field, text, "no values")
+    for v in values:
+        if not math.isfinite(v):
+            raise InputError(field, v, "must be finite")
+    if len(set(values)) != len(values):
+        raise InputError(field, text, "repeated values")
+    return tuple(float(v) for v in values)
+
+
+# ------------------------------------------------------------------- uncertainty
+
+@dataclasses.dataclass(frozen=True)
+class Distribution:
+    """Distribution of one plant parameter of Table 1.
+
+    Parameters
+    ----------
+    parameter : str
+        Field of :class:`~ehss_design.params.PlantParameters` (``m``, ``beta_e``, ...).
+    kind : {"uniform", "normal"}
+        ``uniform``: ``nominal (1 + p U(-1, 1))`` with ``p = spread / 100``
+        (``spread`` is a +/- percentage). ``normal``: ``nominal + sd N(0, 1)``.
+    spread : float
+        Percentage (uniform; normal with ``relative``) or the absolute standard
+        deviation in the parameter's SI unit (normal, not ``relative``).
+    relative : bool
+        Whether ``spread`` is a percentage of the nominal value.
+    """
+
+    parameter: str
+    kind: str
+    spread: float
+    relative: bool = True
+
+    def __post_init__(self):
+        field = f"uncertainty.{self.parameter}"
+        if self.parameter not in _PLANT_NAMES:
+            raise InputError("uncertainty", self.parameter,
+                             f"unknown plant parameter (known: {', '.join(_PLANT_NAMES)})")
+        if self.kind not in ("uniform", "normal"):
+            raise InputError(field, self.kind, "distribution must be uniform or normal")
+        spread = parse_number(field, self.spread)
+        if not (math.isfinite(spread) and spread >= 0):
+            raise InputError(field, self.spread, "spread must be finite and >= 0")
+        if self.kind == "uniform" and not self.relative:
+            raise InputError(field, self.spread, "a uniform spread is a +/- percentage")
+        if self.kind == "uniform" and spread >= 100:
+            raise InputError(field, self.spread, "a uniform +/- percentage must be < 100")
+        object.__setattr__(self, "spread", spread)
+
+    def sample(self, nominal: float, variate: float) -> float:
+        """The parameter value for a standard variate (``U(-1, 1)`` or ``N(0, 1)``)."""
+        if self.kind == "uniform":
+            return nominal * (1.0 + self.spread / 100.0 * variate)
+        sd = nominal * self.spread / 100.0 if self.relative else self.spread
+        return nominal + sd * variate
+
+    def describe(self) -> str:
+        """Canonical text form, as :func:`parse_distribution` reads it."""
+        unit = "%" if self.relative else ""
+        return f"{self.kind}:{self.spread:g}{unit}"
+
+    def to_dict(self) -> dict:
+        return {"distribution": self.kind,
+                ("percent" if self.relative else "sd"): self.spread}
+
+
+def parse_distribution(parameter: str, spec) -> Distribution:
+    """Parse one entry of the ``[uncertainty]`` table or of ``--uncertainty``.
+
+    Forms: ``"uniform:10%"`` (or ``"uniform:10"``: +/- 10 %), ``"normal:5%"``
+    (sd 5 % of nominal), ``"normal:3.5e7"`` (absolute sd, SI), or a table
+    ``{distribution = "uniform", percent = 10}`` /
+    ``{distribution = "normal", sd = 3.5e7}`` / ``{distribution = "normal", percent = 5}``.
+    """
+    field = f"uncertainty.{parameter}"
+    if isinstance(spec, dict):
+        table = dict(spec)
+        kind = table.pop("distribution", None)
+        if kind is None:
+            raise InputError(field, spec, "missing 'distribution' (uniform or normal)")
+        keys = set(table)
+        if keys == {"percent"}:
+            return Distribution(parameter, kind, table["percent"], True)
+        if keys == {"sd"}:
+            return Distribution(parameter, kind, table["sd"], False)
+        raise InputError(field, spec, "give exactly one of 'percent' or 'sd'")
+    if not isinstance(spec, str) or ":" not in spec:
+        raise InputError(field, spec, "expected uniform:P% or normal:SD or normal:P%")
+    kind, _, value = (p.strip() for p in spec.partition(":"))
+    relative = value.endswith("%") or kind == "uniform"
+    return Distribution(parameter, kind, value.rstrip("%").strip(), relative)
+
+
+@dataclasses.dataclass(frozen=True)
+class Uncertainty:
+    """Monte Carlo set-up: distributions, number of draws and seed.
+
+    Parameters
+    ----------
+    distributions : tuple of Distribution
+        At most one per plant parameter.
+    draws : int
+        Number of plants drawn per grid point ``N``. With no distributions (or
+        ``draws == 0``) every grid point runs once, on the nominal plant.
+    seed : int
+        Root seed of ``numpy.random.SeedSequence``.
+    """
+
+    distributions: tuple = ()
+    draws: int = 0
+    seed: int = 0
+
+    def __post_init__(self):
+        names = [d.parameter for d in self.distributions]
+        if len(set(names)) != len(names):
+            raise InputError("uncertainty", ", ".join(names), "a parameter is given twice")
+        for name, value, low in (("uncertainty.draws", self.draws, 0), ("uncertainty.seed", self.seed, 0)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise InputError(name, value, f"must be an integer >= {low}")
+        if self.distributions and self.draws == 0:
+            raise InputError("uncertainty.draws", self.draws, "must be >= 1 when distributions are given")
+        object.__setattr__(self, "distributions",
+                           tuple(sorted(self.distributions, key=lambda d: _PLANT_NAMES.index(d.parameter))))
+        object.__setattr__(self, "draws", int(self.draws))
+        object.__setattr__(self, "seed", int(self.seed))
+
+    @property
+    def count(self) -> int:
+        """Runs per grid point: ``draws``, or 1 (the nominal plant) without distributions."""
+        return self.draws if self.distributions else 1
+
+    @classmethod
+    def from_table(cls, table: dict, source: str = "uncertainty") -> "Uncertainty":
+        """Build from a TOML ``[uncertainty]`` table (keys ``seed``, ``draws`` and parameters)."""
+        table = dict(table or {})
+        seed = table.pop("seed", 0)
+        draws = table.pop("draws", None)
+        dists = tuple(parse_distribution(k, v) for k, v in table.items())
+        if draws is None:
+            draws = 100 if dists else 0
+        return cls(dists, draws, seed)
+
+    def draw(self, index: int, nominal: PlantParameters) -> dict:
+        """Drawn values of the uncertain parameters for draw ``index``.
+
+        Uses ``default_rng(SeedSequence(seed, spawn_key=(index,)))``; one standard
+        variate per uncertain parameter, in Table 1 order. Returns
+        ``{name: value}`` (empty without distributions).
+        """
+        if not self.distributions:
+            return {}
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(int(index),)))
+        out = {}
+        for dist in self.distributions:
+            variate = rng.uniform(-1.0, 1.0) if dist.kind == "uniform" else rng.standard_normal()
+            out[dist.parameter] = float(dist.sample(getattr(nominal, dist.parameter), variate))
+        return out
+
+    def to_dict(self) -> dict:
+        return {"seed": self.seed, "draws": self.draws,
+                "distributions": {d.parameter: d.to_dict() for d in self.distributions}}
+
+
+# ------------------------------------------------------------------------- spec
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """One run of a sweep: a controller, a grid point and a drawn plant.
+
+    Attributes
+    ----------
+    index : int
+        Position in the sweep's task list (stable for a given spec; the key of
+        ``resume``).
+    controller : str
+        ``"cfo"``, ``"eso"`` or ``"pid"``.
+    point : int
+        Grid point index within the controller's grid.
+    draw : int
+        Monte Carlo draw index (0 for the nominal plant without uncertainty).
+    bandwidth : float
+        Observer bandwidth ``omega`` [rad/s] (NaN for PID).
+    gains : dict
+        The controller gains (``k1..c2`` or ``kp, ki, kd``), all of them.
+    observer_gains : dict
+        CFO ``l1, l2, l3, lambda`` or ESO ``le1..le4`` (empty for PID).
+    plant : dict
+        The drawn plant parameters (only the uncertain ones; the rest nominal).
+    grid : dict
+        The values that vary over the grid (for the run table).
+    """
+
+    index: int
+    controller: str
+    point: int
+    draw: int
+    bandwidth: float
+    gains: dict
+    observer_gains: dict
+    plant: dict
+    grid: dict
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """Everything that defines a sweep (and so the result of every run).
+
+    Parameters
+    ----------
+    controllers : tuple of str
+        Subset of :data:`CONTROLLERS`.
+    bandwidths : tuple of float
+        Observer bandwidths ``omega`` [rad/s].
+    gain_grid : dict
+        ``{gain name: tuple of values}`` for BSMC gains (``k1, k2, k3, c1, c2``)
+        and/or PID gains (``kp, ki, kd``); the grid is the Cartesian product.
+    uncertainty : Uncertainty
+    plant : PlantParameters
+        The nominal plant (what the controllers know; the Monte Carlo centre).
+    bsmc, pid : BSMCGains, PIDGains
+        Gains not varied by the grid.
+    pattern : str
+        Observer pole pattern (:data:`~ehss_design.params.PATTERNS`).
+    case : int or None
+        The paper's Case 1 or 2; ``None`` with a user ``scenario``.
+    scenario : dict
+        A user scenario table (``reference``, ``disturbance`` expressions), or empty.
+    duration : float
+        Simulated time per run [s].
+    simulation : dict
+        Further options passed to the engine (step, saturation, noise, ...).
+    chunk_size : int
+        Tasks per evaluator call (one batch of the engine; one Dask task).
+    """
+
+    controllers: tuple = ("cfo",)
+    bandwidths: tuple = (450.0,)
+    gain_grid: dict = dataclasses.field(default_factory=dict)
+    uncertainty: Uncertainty = dataclasses.field(default_factory=Uncertainty)
+    plant: PlantParameters = dataclasses.field(default_factory=PlantParameters)
+    bsmc: BSMCGains = dataclasses.field(default_factory=BSMCGains)
+    pid: PIDGains = dataclasses.field(default_factory=PIDGains)
+    pattern: str = "paper"
+    case: int = 2
+    scenario: dict = dataclasses.field(default_factory=dict)
+    duration: float = 10.0
+    simulation: dict = dataclasses.field(default_factory=dict)
+    chunk_size: int = 100
+
+    def __post_init__(self):
+        controllers = tuple(self.controllers)
+        if not controllers:
+            raise InputError("--controller", "", "no controller given")
+        for c in controllers:
+            if c not in CONTROLLERS:
+                raise InputError("--controller", c, f"must be one of {', '.join(CONTROLLERS)} or all")
+        if len(set(controllers)) != len(controllers):
+            raise InputError("--controller", ",".join(controllers), "a controller is given twice")
+        object.__setattr__(self, "controllers", controllers)
+        bws = parse_grid(tuple(self.bandwidths), "--bandwidth")
+        for bw in bws:
+            if bw <= 0:
+                raise InputError("--bandwidth", bw, "must be > 0")
+        object.__setattr__(self, "bandwidths", bws)
+        grid = {}
+        for name, values in dict(self.gain_grid).items():
+            if name not in _BSMC_NAMES + _PID_NAMES:
+                raise InputError("--gain", name, f"unknown gain (known: {', '.join(_BSMC_NAMES + _PID_NAMES)})")
+            grid[name] = parse_grid(values, f"--gain {name}")
+            base = self.bsmc if name in _BSMC_NAMES else self.pid
+            for v in grid[name]:  # validate each value through the gain dataclass
+                base.replace(**{name: v})
+        object.__setattr__(self, "gain_grid", dict(sorted(grid.items(), key=lambda kv: (_BSMC_NAMES + _PID_NAMES).index(kv[0]))))
+        if self.pattern not in PATTERNS:
+            raise InputError("--pattern", self.pattern, f"must be one of {', '.join(PATTERNS)}")
+        if self.case is not None and self.case not in (1, 2):
+            raise InputError("--case", self.case, "must be 1 or 2")
+        if self.case is None and not self.scenario:
+            raise InputError("--case", None, "give a case (1 or 2) or a scenario")
+        duration = parse_number("--duration", self.duration)
+        if not (math.isfinite(duration) and duration > 0):
+            raise InputError("--duration", self.duration, "must be finite and > 0")
+        object.__setattr__(self, "duration", duration)
+        if isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, (int, np.integer)) \
+                or self.chunk_size < 1:
+            raise InputError("--chunk", self.chunk_size, "must be an integer >= 1")
+
+    # -- grid ---------------------------------------------------------------
+
+    def grid_points(self, controller: str) -> list:
+        """The grid points of ``controller`` as ``[(bandwidth, {gain: value})]``.
+
+        Observer-based controllers vary over the bandwidths and the BSMC gains of
+        the grid; PID only over the PID gains (bandwidth NaN).
+        """
+        names = _PID_NAMES if controller == "pid" else _BSMC_NAMES
+        varied = [(n, v) for n, v in self.gain_grid.items() if n in names]
+        bws = (math.nan,) if controller == "pid" else self.bandwidths
+        points = []
+        for bw in bws:
+            for combo in itertools.product(*(v for _, v in varied)):
+                points.append((bw, dict(zip((n for n, _ in varied), combo))))
+        return points
+
+    def tasks(self) -> list:
+        """Every run of the sweep, in a fixed order (controller, grid point, draw)."""
+        from .observers import design_gains
+
+        draws = [self.uncertainty.draw(j, self.plant) for j in range(self.uncertainty.count)]
+        out = []
+        for controller in self.controllers:
+            base = self.pid if controller == "pid" else self.bsmc
+            for point, (bw, varied) in enumerate(self.grid_points(controller)):
+                gains = base.replace(**varied).to_dict()
+                obs = {} if controller == "pid" else design_gains(controller, bw, self.pattern).to_dict()
+                grid = {} if controller == "pid" else {"bandwidth": bw}
+                grid.update(varied)
+                for j, plant in enumerate(draws):
+                    out.append(Task(len(out), controller, point, j, bw, gains, obs, plant, grid))
+        return out
+
+    @property
+    def varied_gains(self) -> tuple:
+        """Names of the gains the grid varies."""
+        return tuple(self.gain_grid)
+
+    @property
+    def uncertain(self) -> tuple:
+        """Names of the plant parameters with a distribution."""
+        return tuple(d.parameter for d in self.uncertainty.distributions)
+
+    def settings(self) -> dict:
+        """JSON-safe description of the spec (what reproduces every run) and the modelling choices."""
+        return jsonable({
+            "controllers": list(self.controllers),
+            "bandwidths": list(self.bandwidths),
+            "gain_grid": {k: list(v) for k, v in self.gain_grid.items()},
+            "uncertainty": self.uncertainty.to_dict(),
+            "plant": self.plant.to_dict(),
+            "bsmc": self.bsmc.to_dict(),
+            "pid": self.pid.to_dict(),
+            "pattern": self.pattern,
+            "case": self.case,
+            "scenario": self.scenario,
+            "duration_s": self.duration,
+            "simulation": self.simulation,
+            "chunk_size": self.chunk_size,
+            "seeding": "draw j: default_rng(SeedSequence(seed, spawn_key=(j,))); same draws at every grid point",
+            "choices": ("controllers/observers know the nominal plant only (f_k = R1 x2, R2 at P_L = 0); "
+                        "true plant: drawn parameters, eqs (1)-(3) with delta(t) = 0.1 sin(pi t); "
+                        "PID runs once per PID gain point (no bandwidth); "
+                        "noise gain and stability margin per grid point, nominal plant"),
+        })
+
+    def identity(self) -> dict:
+        """The part of :meth:`settings` that fixes the task list and results (``resume`` checks it)."""
+        out = dict(self.settings())
+        out.pop("chunk_size")
+        return out
+
+    @classmethod
+    def from_design(cls, design, **overrides) -> "SweepSpec":
+        """Build a spec from a :class:`~ehss_design.params.Design` and its ``[sweep]``,
+        ``[uncertainty]``, ``[simulation]`` and ``[scenario]`` tables.
+
+        ``[sweep]`` keys: ``controllers`` (list or ``"all"``), ``bandwidth`` (grid
+        text or list), ``gains`` (table of grids), ``case``, ``duration``,
+        ``chunk_size``. Keyword ``overrides`` (spec field names) win over the file.
+        """
+        sweep = dict(design.extra.get("sweep", {}))
+        known = ("controllers", "bandwidth", "gains", "case", "duration", "chunk_size")
+        for key in sweep:
+            if key not in known:
+                raise InputError(f"sweep.{key}", sweep[key], f"unknown key (known: {', '.join(known)})")
+        controllers = sweep.get("controllers", ["cfo"])
+        if controllers == "all":
+            controllers = list(CONTROLLERS)
+        fields = dict(
+            controllers=tuple(controllers),
+            bandwidths=parse_grid(sweep.get("bandwidth", design.bandwidth), "sweep.bandwidth"),
+            gain_grid={k: parse_grid(v, f"sweep.gains.{k}") for k, v in sweep.get("gains", {}).items()},
+            uncertainty=Uncertainty.from_table(design.extra.get("uncertainty", {})),
+            plant=design.plant, bsmc=design.bsmc, pid=design.pid, pattern=design.pattern,
+            case=sweep.get("case", None if design.extra.get("scenario") else 2),
+            scenario=dict(design.extra.get("scenario", {})),
+            duration=sweep.get("duration", design.extra.get("simulation", {}).get("duration", 10.0)),
+            simulation={k: v for k, v in design.extra.get("simulation", {}).items() if k != "duration"},
+            chunk_size=sweep.get("chunk_size", 100),
+        )
+        fields.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**fields)
+
+
+# ------------------------------------------------------------------- progress
+
+class Progress:
+    """A one-line progress bar on a terminal stream (stderr by default).
+
+    Disabled when ``enabled`` is False or, with ``enabled=None``, when the stream
+    is not a TTY. Redraws at most every ``interval`` seconds.
+    """
+
+    def __init__(self, total: int, done: int = 0, *, stream=None, enabled=None, label="sweep",
+                 interval=0.1, width=30):
+        self.stream = stream if stream is not None else sys.stderr
+        if enabled is None:
+            enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.enabled = enabled
+        self.total, self.done, self.start_done = total, done, done
+        self.failed = 0
+        self.label, self.interval, self.width = label, interval, width
+        self.t0 = time.perf_counter()
+        self._last = -math.inf
+        self._draw()
+
+    def update(self, n: int = 1, failed: int = 0) -> None:
+        """Count ``n`` more finished runs (``failed`` of them failed)."""
+        self.done += n
+        self.failed += failed
+        self._draw()
+
+    def text(self) -> str:
+        """The bar as text, e.g. ``sweep [#####-----] 50/100  50%  2.0 s  eta 2.0 s``."""
+        frac = self.done / self.total if self.total else 1.0
+        filled = int(round(frac * self.width))
+        elapsed = time.perf_counter() - self.t0
+        new = self.done - self.start_done
+        eta = elapsed / new * (self.total - self.done) if new else math.nan
+        eta_text = f"  eta {eta:.1f} s" if math.isfinite(eta) and self.done < self.total else ""
+        failed = f"  {self.failed} failed" if self.failed else ""
+        return (f"{self.label} [{'#' * filled}{'-' * (self.width - filled)}] "
+                f"{self.done}/{self.total} {100 * frac:3.0f}%  {elapsed:.1f} s{eta_text}{failed}")
+
+    def _draw(self, force=False) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if force or now - self._last >= self.interval or self.done >= self.total:
+            self._last = now
+            self.stream.write("\r" + self.text() + "\x1b[K")
+            self.stream.flush()
+
+    def close(self) -> None:
+        """Draw the final state and end the line."""
+        if self.enabled:
+            self._draw(force=True)
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+# -------------------------------------------------------------------- results
+
+@dataclasses.dataclass(frozen=True)
+class GroupSummary(Result):
+    """Statistics of one controller at one grid point, over its Monte Carlo runs.
+
+    Attributes
+    ----------
+    controller : str
+    point : int
+    grid : dict
+        Bandwidth and varied gains of the point.
+    runs, ok, failed : int
+        Number of runs, finished runs and failed runs (diverged or errors).
+    fraction_unstable : float
+        Fraction of runs that diverged.
+    fraction_invalid : float
+        Fraction of finished runs that violated physical validity
+        (``|P_L|`` reached ``P_s``).
+    fraction_failed : float
+        Fraction of runs that failed for any reason.
+    statistics : dict
+        ``{metric: {mean, std, min, p5, p50, p95, max, worst}}`` over the finished
+        runs; ``worst`` is ``max`` for error metrics and ``min`` for margins.
+    """
+
+    controller: str
+    point: int
+    grid: dict
+    runs: int
+    ok: int
+    failed: int
+    fraction_unstable: float
+    fraction_invalid: float
+    fraction_failed: float
+    statistics: dict
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepResult(Result):
+    """Outcome of :func:`run_sweep` (or :func:`load_sweep`).
+
+    Attributes
+    ----------
+    settings : dict
+        :meth:`SweepSpec.settings` plus the execution backend.
+    rows : list of dict
+        One row per finished task, sorted by ``index`` (see :data:`METRICS`).
+    summary : list of GroupSummary
+    complete : bool
+        Whether every task has a row.
+    total : int
+        Number of tasks of the sweep.
+    directory : str or None
+    files : dict
+        ``{kind: path}`` of the written files.
+    elapsed_s : float
+        Wall time of this call [s] (not of earlier, resumed parts).
+    """
+
+    settings: dict
+    rows: list
+    summary: list
+    complete: bool
+    total: int
+    directory: object = None
+    files: dict = dataclasses.field(default_factory=dict)
+    elapsed_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        out = super().to_dict()
+        out["runs"] = out.pop("rows")
+        return out
+
+    def metric(self, name: str, controller: str) -> np.ndarray:
+        """Values of ``name`` over the finished runs of ``controller`` (NaN where missing)."""
+        return np.array([_float(r.get(name)) for r in self.rows
+                         if r["controller"] == controller and r["status"] == "ok"], dtype=float)
+
+
+def _float(value) -> float:
+    if value is None or value == "":
+        return math.nan
+    if isinstance(value, str):
+        return {"inf": math.inf, "-inf": -math.inf}.get(value, math.nan)
+    return float(value)
+
+
+def summarize(rows, metrics=METRICS) -> list:
+    """Summary statistics per (controller, grid point) over Monte Carlo runs.
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Run rows (``controller``, ``point``, ``grid``, ``status``, ``valid`` and metrics).
+    metrics : sequence of str
+        Metrics to summarise (those absent from every row are skipped).
+
+    Returns
+    -------
+    list of GroupSummary
+        In order of first appearance.
+    """
+    groups = {}
+    for row in rows:
+        groups.setdefault((row["controller"], row["point"]), []).append(row)
+    out = []
+    for (controller, point), members in groups.items():
+        ok = [r for r in members if r["status"] == "ok"]
+        n = len(members)
+        stats = {}
+        for name in metrics:
+            values = np.array([_float(r.get(name)) for r in ok], dtype=float)
+            values = values[~np.isnan(values)]
+            if not values.size:
+                continue
+            p5, p50, p95 = np.percentile(values, [5, 50, 95])
+            lo, hi = float(values.min()), float(values.max())
+            stats[name] = {"mean": float(values.mean()), "std": float(values.std()),
+                           "min": lo, "p5": float(p5), "p50": float(p50), "p95": float(p95),
+                           "max": hi, "worst": hi if name in LOWER_IS_BETTER else lo}
+        diverged = sum(r["status"] == "diverged" for r in members)
+        invalid = sum(1 for r in ok if r.get("valid") is False)
+        out.append(GroupSummary(controller, point, dict(members[0].get("grid", {})), n, len(ok),
+                                n - len(ok), diverged / n, invalid / n, (n - len(ok)) / n, stats))
+    return out
+
+
+# ------------------------------------------------------------------ evaluation
+
+def point_quantities(task: Task, spec: SweepSpec) -> dict:
+    """Per-grid-point quantities for the nominal plant: noise gain and stability margin.
+
+    Uses :mod:`ehss_design.tracking` (peak gain from sensor noise to the
+    disturbance estimate) and :mod:`ehss_design.closed_loop` (linearised
+    stability margin) when those modules provide them; missing ones are omitted.
+    """
+    return {}
+
+
+def evaluate_engine(tasks, spec: SweepSpec) -> list:
+    """Evaluate tasks with the batch simulation engine (the default evaluator).
+
+    Returns one row dict per task (see :func:`run_sweep`).
+    """
+    raise InputError("engine", "ehss_design.engine", "the simulation engine is not available yet")
+
+
+def _evaluate_chunk(tasks, spec, evaluate):
+    """Evaluate a chunk; on an exception, evaluate task by task so only the culprit fails.
+
+    Returns rows with the identification columns filled in.
+    """
+    try:
+        rows = list(evaluate(tasks, spec))
+        if len(rows) != len(tasks):
+            raise RuntimeError(f"evaluator returned {len(rows)} rows for {len(tasks)} tasks")
+    except Exception:
+        if len(tasks) == 1:
+            import traceback
+
+            exc = sys.exc_info()[1]
+            rows = [{"status": "error", "reason": f"{type(exc).__name__}: {exc}".strip(),
+                     "_traceback": traceback.format_exc(limit=3)}]
+        else:
+            rows = [_evaluate_chunk([t], spec, evaluate)[0] for t in tasks]
+    out = []
+    for task, row in zip(tasks, rows):
+        row = dict(row)
+        row.pop("_traceback", None)
+        row.setdefault("status", "ok")
+        if row["status"] not in ("ok", "diverged", "error"):
+            row["reason"] = f"evaluator returned status {row['status']!r}"
+            row["status"] = "error"
+        row.setdefault("reason", "")
+        row.setdefault("valid", None)  # unknown unless the evaluator says
+        out.append({"index": task.index, "controller": task.controller, "point": task.point,
+                    "draw": task.draw, "grid": task.grid, "plant": task.plant, **row})
+    return out
+
+
+# --------------------------------------------------------------------- files
+
+RUNS_JSONL = "runs.jsonl"
+RUNS_CSV = "runs.csv"
+RUNS_PARQUET = "runs.parquet"
+SETTINGS_JSON = "sweep.json"
+SUMMARY_JSON = "summary.json"
+
+
+def _csv_columns(spec: SweepSpec) -> list:
+    grid = (["bandwidth"] if any(c != "pid" for c in spec.controllers) else []) + list(spec.varied_gains)
+    return (["index", "controller", "point", "draw"] + grid
+            + [f"plant.{p}" for p in spec.uncertain] + ["status", "reason", "valid"] + list(METRICS))
+
+
+def _csv_record(row: dict, columns) -> list:
+    flat = dict(row)
+    flat.update(row.get("grid", {}))
+    flat.update({f"plant.{k}": v for k, v in row.get("plant", {}).items()})
+    out = []
+    for c in columns:
+        v = flat.get(c)
+        if v is None:
+            out.append("")
+        elif isinstance(v, float):
+            out.append(repr(v) if math.isfinite(v) else str(v))
+        else:
+            out.append(v)
+    return out
+
+
+def _csv_text(rows, columns) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow(_csv_record(row, columns))
+    return buf.getvalue()
+
+
+class _Journal:
+    """Append-only record of finished rows: ``runs.jsonl`` (exact) and ``runs.csv``.
+
+    Each append is flushed and fsync'ed, so an interruption loses at most the
+    chunk being written (a partial last line, which :func:`_read_journal` drops).
+    """
+
+    def __init__(self, directory: Path, columns, rows):
+        self.directory = directory
+        self.columns = columns
+        # rewrite both files from the clean rows (drops any partial last line)
+        atomic_write_text(directory / RUNS_JSONL, "".join(_json_line(r) for r in rows))
+        atomic_write_text(directory / RUNS_CSV, _csv_text(rows, columns))
+        self.jsonl = open(directory / RUNS_JSONL, "a", encoding="utf-8")
+        self.csv = open(directory / RUNS_CSV, "a", encoding="utf-8", newline="")
+        self.writer = csv.writer(self.csv, lineterminator="\n")
+
+    def append(self, rows) -> None:
+        for row in rows:
+            self.jsonl.write(_json_line(row))
+            self.writer.writerow(_csv_record(row, self.columns))
+        for fh in (self.jsonl, self.csv):
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def close(self) -> None:
+        self.jsonl.close()
+        self.csv.close()
+
+
+def _json_line(row: dict) -> str:
+    return json.dumps(jsonable(row), allow_nan=False, separators=(",", ":")) + "\n"
+
+
+def _read_journal(path: Path) -> list:
+    """Rows of a ``runs.jsonl`` journal; unreadable (partial) lines are skipped."""
+    rows = []
+    if not path.exists():
+        return rows
+    with path.open(encoding="utf-8") as fh:
+        for line in fh:
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(row, dict) and "index" in row:
+                rows.append(_restore(row))
+    return rows
+
+
+def _restore(row: dict) -> dict:
+    """Undo :func:`jsonable` on the numeric fields of a row read back from JSON."""
+    for key, value in list(row.items()):
+        if isinstance(value, str) and key in METRICS:
+            row[key] = _float(value)
+    grid = row.get("grid", {})
+    for key, value in list(grid.items()):
+        grid[key] = _float(value)
+    return row
+
+
+def _write_parquet(path: Path, rows, columns) -> bool:
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return False
+    records = [_csv_record(r, columns) for r in rows]
+    data = {c: [rec[i] if rec[i] != "" else None for rec in records] for i, c in enumerate(columns)}
+    for c in columns:
+        if c in METRICS or c.startswith("plant.") or c in ("bandwidth", *_BSMC_NAMES, *_PID_NAMES):
+            data[c] = [None if v is None else _float(v) for v in data[c]]
+    table = pa.table(data)
+    tmp = path.with_name(f".{path.name}.tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+    return True
+
+
+# ------------------------------------------------------------------- execution
+
+def connect_dask(address, **cluster_options):
+    """A ``dask.distributed.Client`` for ``address``.
+
+    ``"local"`` starts a ``LocalCluster`` (default 2 single-threaded worker
+    processes; ``cluster_options`` override, e.g. ``processes=False``);
+    ``"tcp://HOST:PORT"`` connects to a running scheduler. Without
+    dask.distributed installed this raises :class:`InputError` saying how to
+    install it.
+    """
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError("--dask", address, DASK_INSTALL_HINT) from None
+    if address == "local":
+        options = {"n_workers": 2, "threads_per_worker": 1, "processes": True,
+                   "dashboard_address": None}
+        options.update(cluster_options)
+        cluster = LocalCluster(**options)
+        client = Client(cluster)
+        client._ehss_owns_cluster = cluster
+        return client
+    if not isinstance(address, str) or not address.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+        raise InputError("--dask", address, "expected 'local' or a scheduler address tcp://HOST:PORT")
+    try:
+        return Client(address, timeout=cluster_options.get("timeout", 10))
+    except OSError as exc:
+        raise InputError("--dask", address, f"cannot connect to the scheduler ({exc})") from None
+
+
+def _close_dask(client) -> None:
+    cluster = getattr(client, "_ehss_owns_cluster", None)
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, dask=None, resume: bool = False,
+              overwrite: bool = False, progress=None, stop_after=None) -> SweepResult:
+    """Run (or resume) a sweep.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    directory : path-like, optional
+        Output directory. Written: ``sweep.json`` (settings, at the start),
+        ``runs.jsonl`` and ``runs.csv`` (appended as chunks finish), and when the
+        sweep completes ``runs.csv`` sorted, ``runs.parquet`` (with pyarrow) and
+        ``summary.json``. Without a directory nothing is written.
+    evaluate : callable, optional
+        ``evaluate(tasks, spec) -> list of dict`` (one row per task with
+        ``status`` in ``{"ok", "diverged", "error"}``, ``reason``, ``valid`` and
+        any of :data:`METRICS`). Default :func:`evaluate_engine`. With Dask it
+        must be importable by the workers (a module-level function).
+    dask : None, str or dask.distributed.Client
+        ``None``: run in this process (the batch engine uses both cores).
+        ``"local"`` or ``"tcp://HOST:PORT"``: see :func:`connect_dask`; a
+        ``Client`` is used as given (and not closed).
+    resume : bool
+        Continue the sweep in ``directory``: its ``sweep.json`` must describe the
+        same sweep; finished tasks are not run again.
+    overwrite : bool
+        Replace an earlier sweep in ``directory`` (otherwise that is an error).
+    progress : Progress-like, bool or None
+        A progress bar; ``None`` draws one on stderr when it is a TTY, ``False``
+        disables it.
+    stop_after : int, optional
+        Stop (as if interrupted) once at least this many new runs have finished
+        (for tests and time-boxed runs); the result has ``complete=False``.
+
+    Returns
+    -------
+    SweepResult
+    """
+    t0 = time.perf_counter()
+    evaluate = evaluate or evaluate_engine
+    tasks = spec.tasks()
+    quantities = {}
+    for task in tasks:
+        key = (task.controller, task.point)
+        if key not in quantities:
+            quantities[key] = point_quantities(task, spec)
+    settings = spec.settings()
+    settings["backend"] = "local" if dask is None else ("dask " + (dask if isinstance(dask, str) else "client"))
+    rows = []
+    files = {}
+    journal = None
+    if directory is not None:
+        directory = Path(directory)
+        rows = _prepare_directory(directory, spec, resume, overwrite)
+        files = {"settings": str(directory / SETTINGS_JSON), "runs_jsonl": str(directory / RUNS_JSONL),
+                 "runs_csv": str(directory / RUNS_CSV)}
+        known = {t.index for t in tasks}
+        rows = [r for r in rows if r["index"] in known]
+        journal = _Journal(directory, _csv_columns(spec), sorted(rows, key=lambda r: r["index"]))
+    elif resume:
+        raise InputError("--resume", True, "needs an output directory (-o DIR)")
+    finished = {r["index"] for r in rows}
+    todo = [t for t in tasks if t.index not in finished]
+    chunks = [todo[i:i + spec.chunk_size] for i in range(0, len(todo), spec.chunk_size)]
+    if progress is None or progress is True:
+        progress = Progress(len(tasks), len(finished), enabled=None if progress is None else True)
+    elif progress is False:
+        progress = Progress(len(tasks), len(finished), enabled=False)
+
+    def record(new_rows):
+        for row in new_rows:
+            row.update({k: v for k, v in quantities[(row["controller"], row["point"])].items()
+                        if k not in row})
+        rows.extend(new_rows)
+        if journal is not None:
+            journal.append(new_rows)
+        progress.update(len(new_rows), sum(r["status"] != "ok" for r in new_rows))
+
+    new = 0
+    try:
+        if dask is None:
+            for chunk in chunks:
+                if stop_after is not None and new >= stop_after:
+                    break
+                out = _evaluate_chunk(chunk, spec, evaluate)
+                record(out)
+                new += len(out)
+        else:
+            new = _run_dask(chunks, spec, evaluate, dask, record, stop_after)
+    finally:
+        if journal is not None:
+            journal.close()
+        progress.close()
+    rows.sort(key=lambda r: r["index"])
+    complete = len(rows) == len(tasks)
+    summary = summarize(rows)
+    if directory is not None and complete:
+        columns = _csv_columns(spec)
+        atomic_write_text(directory / RUNS_CSV, _csv_text(rows, columns))
+        if _write_parquet(directory / RUNS_PARQUET, rows, columns):
+            files["runs_parquet"] = str(directory / RUNS_PARQUET)
+        files["summary"] = str(directory / SUMMARY_JSON)
+    result = SweepResult(settings, rows, summary, complete, len(tasks),
+                         None if directory is None else str(directory), files,
+                         time.perf_counter() - t0)
+    if directory is not None and complete:
+        data = result.to_dict()
+        data.pop("runs")
+        atomic_write_text(directory / SUMMARY_JSON, json.dumps(data, indent=1, allow_nan=False) + "\n")
+    return result
+
+
+def _run_dask(chunks, spec, evaluate, dask, record, stop_after) -> int:
+    from dask.distributed import as_completed
+
+    client = connect_dask(dask) if isinstance(dask, str) else dask
+    new = 0
+    try:
+        futures = client.map(_evaluate_chunk, chunks, spec=spec, evaluate=evaluate, pure=False)
+        done = as_completed(futures)
+        for future in done:
+            out = future.result()
+            record(out)
+            new += len(out)
+            if stop_after is not None and new >= stop_after:
+                client.cancel(futures)
+                break
+    finally:
+        if isinstance(dask, str):
+            _close_dask(client)
+    return new
+
+
+def _prepare_directory(directory: Path, spec: SweepSpec, resume: bool, overwrite: bool) -> list:
+    """Check or initialise the output directory; return the rows finished earlier."""
+    settings_path = directory / SETTINGS_JSON
+    identity = jsonable(spec.identity())
+    if resume:
+        if not settings_path.exists():
+            raise InputError("--resume", str(directory), "holds no sweep to resume (no sweep.json)")
+        try:
+            earlier = json.loads(settings_path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise InputError("--resume", str(settings_path), f"cannot be read ({exc})") from None
+        if earlier.get("identity") != identity:
+            diff = sorted(k for k in set(identity) | set(earlier.get("identity", {}))
+                          if identity.get(k) != earlier.get("identity", {}).get(k))
+            raise InputError("--resume", str(directory),
+                             f"holds a different sweep (differs in: {', '.join(diff)})")
+        return _read_journal(directory / RUNS_JSONL)
+    if directory.exists() and any(directory.iterdir()):
+        if not settings_path.exists():
+            raise InputError("-o", str(directory), "exists and does not hold a sweep; choose another directory")
+        if not overwrite:
+            raise InputError("-o", str(directory), "holds a sweep already; use --resume or --overwrite")
+        for name in (RUNS_JSONL, RUNS_CSV, RUNS_PARQUET, SUMMARY_JSON):
+            if (directory / name).exists():
+                (directory / name).unlink()
+    directory.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(settings_path, json.dumps({"identity": identity, "settings": spec.settings()},
+                                                indent=1, allow_nan=False) + "\n")
+    return []
+
+
+def load_sweep(directory) -> SweepResult:
+    """Read a sweep directory (finished or not) back as a :class:`SweepResult`."""
+    directory = Path(directory)
+    path = directory / SETTINGS_JSON
+    if not path.exists():
+        raise InputError("sweep directory", str(directory), "holds no sweep (no sweep.json)")
+    meta = json.loads(path.read_text(encoding="utf-8"))
+    rows = sorted(_read_journal(directory / RUNS_JSONL), key=lambda r: r["index"])
+    summary_path = directory / SUMMARY_JSON
+    total = json.loads(summary_path.read_text(encoding="utf-8"))["total"] if summary_path.exists() else None
+    complete = total is not None and len(rows) == total
+    files = {k: str(directory / n) for k, n in (("settings", SETTINGS_JSON), ("runs_jsonl", RUNS_JSONL),
+                                                 ("runs_csv", RUNS_CSV), ("runs_parquet", RUNS_PARQUET),
+                                                 ("summary", SUMMARY_JSON)) if (directory / n).exists()}
+    return SweepResult(meta["settings"], rows, summarize(rows), complete,
+                       total if total is not None else len(rows), str(directory), files)
