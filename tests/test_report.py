@@ -191,3 +191,18 @@ def test_html_is_self_contained(tmp_path, fast_stages):
         assert attr.startswith(("data:", "#")), attr
     assert "<script" not in html and "@import" not in html and "url(http" not in html
     assert "@media print" in html
+
+
+@pytest.mark.parametrize("content, field", [
+    ("[analysis]\nfrequncy = 3\n", "analysis.frequncy"),
+    ("[analysis]\nfrequency = 'fast'\n", "analysis.frequency"),
+    ("[analysis]\nbandwidth_sweep = 1\n", "analysis.bandwidth_sweep"),
+])
+def test_bad_analysis_table_stops_before_any_stage(tmp_path, monkeypatch, capsys, content, field):
+    ran = []
+    monkeypatch.setattr(builder, "STAGES", [("x", "x", lambda ctx: ran.append(1) or Section("x", "x"))])
+    config = tmp_path / "d.toml"
+    config.write_text(content)
+    assert cli.main(["report", "--config", str(config), "-o", str(tmp_path / "out")]) == 2
+    assert field in capsys.readouterr().err
+    assert ran == []

@@ -20,7 +20,7 @@ import jinja2
 from ..errors import InputError
 from ..results import jsonable
 from . import output
-from .analysis import observers_section
+from .analysis import analysis_options, observers_section, tracking_section
 from .sections import (Context, Section, PendingAPI, errata_section, inputs_section, pending_section,
                        plant_section, settings_section, summary_section)
 
@@ -33,6 +33,7 @@ STAGES = [
     ("plant", "Plant model and the derived jerk form", plant_section),
     ("errata", "The paper's printed equations against the derived ones", errata_section),
     ("observers", "Observer design", observers_section),
+    ("tracking", "Error-tracking analysis", tracking_section),
 ]
 
 #: SVG figures up to this size [bytes] are embedded as SVG in the HTML, larger ones as PNG.
@@ -120,6 +121,7 @@ def collect_sections(design, *, allow_unstable: bool = False, progress: Progress
         soon as the stability is known, before the long stages run).
     """
     progress = progress or Progress(quiet=True)
+    analysis_options(design)  # a bad [analysis] table stops here, before any stage runs
     ctx = Context(design=design, allow_unstable=allow_unstable)
     sections = []
     for key, title, function in STAGES:
