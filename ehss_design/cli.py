@@ -19,6 +19,7 @@ __all__ = ["main", "build_parser"]
 #: Command modules, in the order ``--help`` lists them.
 COMMAND_MODULES = (
     "design",
+    "analyze_observers",
     "sweep",
     "report",
 )

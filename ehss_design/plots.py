@@ -65,6 +65,160 @@ def save_figure(fig, directory, name, formats=("svg", "png"), dpi=150) -> list:
 # Add each figure function under its section; keep computation out of this module.
 
 
+# ----------------------------------------------------------------------------- observer analysis
+# Figures of :mod:`ehss_design.tracking`: they take an ObserverComparison or a BandwidthSweep.
+
+__all__ += ["plot_tracking_bode", "plot_error_pole_zero", "plot_steady_state_error",
+            "plot_noise_vs_bandwidth", "TRACKING_FIGURES"]
+
+_SENSOR_MARKER = {"x1": "o", "x2": "s", "x3": "^"}
+
+
+def plot_tracking_bode(comparison):
+    """Bode magnitude and phase of ``E/F`` (left) and ``Fhat/F`` (right), CFO and ESO.
+
+    Drawn with python-control's ``bode_plot`` from the stored responses; the
+    analysis frequency is marked.
+    """
+    import control
+
+    fig, axes = new_figure(2, 2, width=9.0, height=5.5, sharex=True)
+    for observer in ("cfo", "eso"):
+        result = getattr(comparison, observer)
+        style = OBSERVER_STYLE[observer]
+        for col, which in enumerate(("error", "estimate")):
+            control.bode_plot(result.response.data(which), ax=axes[:, col:col + 1], dB=True, deg=True,
+                              wrap_phase=False, initial_phase=0.0, color=style["color"],
+                              linestyle=style["linestyle"],
+                              label=style["label"], title="", legend_loc=False)
+    w = comparison.cfo.frequency
+    for col, name in enumerate(("E/F = (f_u - fhat_u)/f_u", "Fhat/F")):
+        axes[0, col].set_title(name)
+        for ax in axes[:, col]:
+            ax.axvline(w, color="0.6", linewidth=0.8, linestyle=":")
+        axes[1, col].set_xlabel("frequency [rad/s]")
+    axes[0, 0].set_ylabel("magnitude [dB]")
+    axes[1, 0].set_ylabel("phase [deg]")
+    axes[0, 1].set_ylabel("")
+    axes[1, 1].set_ylabel("")
+    axes[0, 1].legend(loc="lower left")
+    fig.suptitle(f"Estimation error and estimate, omega = {comparison.settings['bandwidth']:g} rad/s "
+                 f"(dotted: {w:.4g} rad/s)")
+    return fig
+
+
+def _root_groups(roots, tol=1e-3):
+    """Coincident roots (relative ``tol``) as ``[(root, multiplicity)]`` (for labels only)."""
+    groups = []
+    for r in roots:
+        for g in groups:
+            if abs(r - g[0]) <= tol * max(1.0, abs(g[0])):
+                g[1] += 1
+                break
+        else:
+            groups.append([complex(r), 1])
+    return groups
+
+
+def plot_error_pole_zero(comparison):
+    """Pole-zero maps of ``E/F`` for the CFO and the ESO (multiplicities labelled)."""
+    fig, axes = new_figure(1, 2, width=9.0, height=4.0)
+    for ax, observer in zip(axes, ("cfo", "eso")):
+        result = getattr(comparison, observer)
+        style = OBSERVER_STYLE[observer]
+        for roots, marker, kind in ((result.poles, "x", "pole"), (result.zeros, "o", "zero")):
+            groups = _root_groups(roots)
+            ax.scatter([g[0].real for g in groups], [g[0].imag for g in groups], marker=marker,
+                       s=60, color=style["color"], facecolors="none" if marker == "o" else None,
+                       label=f"{kind}s")
+            for root, count in groups:
+                if count > 1:
+                    ax.annotate(f"x{count}", (root.real, root.imag), textcoords="offset points",
+                                xytext=(6, 6))
+        ax.axhline(0, color="0.7", linewidth=0.6)
+        ax.axvline(0, color="0.7", linewidth=0.6)
+        # repeated roots come out of the root finder with tiny imaginary parts:
+        # keep the imaginary axis at least a third of the real extent
+        every = list(result.poles) + list(result.zeros)
+        span = max(max(abs(r.imag) for r in every), 0.3 * max(abs(r.real) for r in every), 1e-12)
+        ax.set_ylim(-1.25 * span, 1.25 * span)
+        ax.set_title(f"{style['label']}: E/F, type {result.system_type}")
+        ax.set_xlabel("real [rad/s]")
+        ax.legend(loc="upper left")
+    axes[0].set_ylabel("imaginary [rad/s]")
+    return fig
+
+
+def plot_steady_state_error(comparison):
+    """Steady-state estimation error against the order ``k`` of ``f_u = t^k/k!``.
+
+    Finite nonzero errors on a log axis; exact zeros and unbounded errors are
+    drawn on the bottom and top edges and labelled ``0`` and ``inf``.
+    """
+    import math
+
+    fig, ax = new_figure(width=6.5, height=4.0)
+    finite = [e for o in ("cfo", "eso") for e in getattr(comparison, o).steady_state_error
+              if e != 0 and not math.isinf(e)]
+    lo = min(finite) / 1e3 if finite else 1e-12
+    hi = max(finite) * 1e3 if finite else 1.0
+    for shift, observer in ((-0.1, "cfo"), (0.1, "eso")):
+        result = getattr(comparison, observer)
+        style = OBSERVER_STYLE[observer]
+        ks = [k + shift for k in range(len(result.steady_state_error))]
+        ys = [lo if e == 0 else hi if math.isinf(e) else e for e in result.steady_state_error]
+        ax.plot(ks, ys, marker="o", color=style["color"], linestyle=style["linestyle"],
+                label=f"{style['label']} (type {result.system_type})")
+        for k, e, y in zip(ks, result.steady_state_error, ys):
+            if e == 0 or math.isinf(e):
+                ax.annotate("0" if e == 0 else "inf", (k, y), textcoords="offset points",
+                            xytext=(0, 6 if e == 0 else -12), ha="center", color=style["color"])
+    ax.set_yscale("log")
+    ax.set_ylim(lo / 3, hi * 3)
+    ax.set_xticks(range(len(comparison.cfo.steady_state_error)))
+    ax.set_xlabel("order k of f_u = t^k / k!")
+    ax.set_ylabel("steady-state |f_u - fhat_u| [m/s^3]")
+    ax.set_title(f"Steady-state estimation error, omega = {comparison.settings['bandwidth']:g} rad/s")
+    ax.legend()
+    return fig
+
+
+def plot_noise_vs_bandwidth(sweep):
+    """Accuracy against noise over the bandwidth: noise peak gains and error gain.
+
+    Left: H-infinity gain from each sensor's noise to the estimate; right:
+    ``|E/F|`` at the analysis frequency.
+    """
+    fig, (left, right) = new_figure(1, 2, width=10.0, height=4.0)
+    for observer, channels in sweep.noise_peak_gain.items():
+        style = OBSERVER_STYLE[observer]
+        for sensor, values in channels.items():
+            left.loglog(sweep.bandwidth, values, color=style["color"], linestyle=style["linestyle"],
+                        marker=_SENSOR_MARKER.get(sensor, "."), markersize=4, markevery=4,
+                        label=f"{style['label']} {sensor}")
+        right.loglog(sweep.bandwidth, sweep.error_gain[observer], color=style["color"],
+                     linestyle=style["linestyle"], label=style["label"])
+    left.set_xlabel("bandwidth omega [rad/s]")
+    left.set_ylabel("peak |fhat_u / n| [(m/s^3) per sensor unit]")
+    left.set_title("noise to estimate (H-infinity)")
+    left.legend(fontsize="small")
+    right.set_xlabel("bandwidth omega [rad/s]")
+    right.set_ylabel(f"|E/F| at {sweep.frequency:.4g} rad/s")
+    right.set_title("estimation error gain")
+    right.legend()
+    fig.suptitle(f"Accuracy against noise, pattern {sweep.pattern}")
+    return fig
+
+
+#: Figure name -> (function, which result it takes: "comparison" or "sweep").
+TRACKING_FIGURES = {
+    "tracking_bode": (plot_tracking_bode, "comparison"),
+    "tracking_pole_zero": (plot_error_pole_zero, "comparison"),
+    "tracking_steady_state_error": (plot_steady_state_error, "comparison"),
+    "tracking_noise_vs_bandwidth": (plot_noise_vs_bandwidth, "sweep"),
+}
+
+
 # ----------------------------------------------------------------------------- sweeps
 # Figures of :mod:`ehss_design.sweep`: they take a :class:`~ehss_design.sweep.SweepResult`.
 
