@@ -64,6 +64,8 @@ __all__ = [
     "load_sweep",
     "summarize",
     "evaluate_engine",
+    "engine_options",
+    "FLAGS",
     "point_quantities",
     "connect_dask",
     "DASK_INSTALL_HINT",
@@ -85,9 +87,13 @@ METRICS = (
     "estimation_max",  # max |f_u - fhat_u| [m/s^3]
     "control_rms",    # RMS of u [V]
     "control_max",    # max |u| [V]
-    "noise_gain",     # peak gain from sensor noise to the estimate (per grid point)
+    "noise_gain",     # peak gain from x1 sensor noise to the estimate (per grid point)
+    "noise_gain_x1", "noise_gain_x2", "noise_gain_x3",  # per sensor (per grid point)
     "stability_margin",  # linearised stability margin (per grid point)
 )
+
+#: Per-run validity flags written to the run table after the metrics.
+FLAGS = ("pressure_limit_reached", "saturated")
 
 #: Metrics for which the largest value is the worst case (the rest: the smallest).
 LOWER_IS_BETTER = frozenset(METRICS) - {"stability_margin"}
@@ -618,6 +624,8 @@ class GroupSummary(Result):
         (``|P_L|`` reached ``P_s``).
     fraction_failed : float
         Fraction of runs that failed for any reason.
+    fraction_saturated : float
+        Fraction of finished runs whose valve command saturated (``u_max``).
     statistics : dict
         ``{metric: {mean, std, min, p5, p50, p95, max, worst}}`` over the finished
         runs; ``worst`` is ``max`` for error metrics and ``min`` for margins.
@@ -632,6 +640,7 @@ class GroupSummary(Result):
     fraction_unstable: float
     fraction_invalid: float
     fraction_failed: float
+    fraction_saturated: float
     statistics: dict
 
 
@@ -720,29 +729,148 @@ def summarize(rows, metrics=METRICS) -> list:
                            "max": hi, "worst": hi if name in LOWER_IS_BETTER else lo}
         diverged = sum(r["status"] == "diverged" for r in members)
         invalid = sum(1 for r in ok if r.get("valid") is False)
+        saturated = sum(1 for r in ok if r.get("saturated") is True)
         out.append(GroupSummary(controller, point, dict(members[0].get("grid", {})), n, len(ok),
-                                n - len(ok), diverged / n, invalid / n, (n - len(ok)) / n, stats))
+                                n - len(ok), diverged / n, invalid / n, (n - len(ok)) / n,
+                                saturated / n, stats))
     return out
 
 
 # ------------------------------------------------------------------ evaluation
 
 def point_quantities(task: Task, spec: SweepSpec) -> dict:
-    """Per-grid-point quantities for the nominal plant: noise gain and stability margin.
+    """Per-grid-point quantities for the nominal plant: noise gains and stability margin.
 
-    Uses :mod:`ehss_design.tracking` (peak gain from sensor noise to the
-    disturbance estimate) and :mod:`ehss_design.closed_loop` (linearised
-    stability margin) when those modules provide them; missing ones are omitted.
+    ``noise_gain_x1``, ``noise_gain_x2``, ``noise_gain_x3``: peak (H-infinity)
+    gains from white measurement noise on each sensor to the disturbance
+    estimate ``fhat_u`` [(m/s^3) per m, m/s, m/s^2], from
+    :func:`ehss_design.tracking.noise_analysis`; ``noise_gain`` is the one of
+    the position sensor ``x1``, the sensor both observers use (the ESO uses
+    ``x2`` only through ``f_k``). ``stability_margin`` comes from
+    :mod:`ehss_design.closed_loop` when it provides one. PID has no estimate
+    (no noise gain). A quantity that cannot be computed is left out.
     """
-    return {}
+    out = {}
+    if task.controller != "pid":
+        try:
+            from .params import CFOGains, ESOGains
+            from .tracking import noise_analysis
+
+            cls = CFOGains if task.controller == "cfo" else ESOGains
+            channels = noise_analysis(from_mapping(cls, task.observer_gains), spec.plant)
+            for sensor, channel in channels.items():
+                out[f"noise_gain_{sensor}"] = float(channel.peak_gain)
+            if "x1" in channels:
+                out["noise_gain"] = float(channels["x1"].peak_gain)
+        except ImportError:
+            pass
+    margin = _stability_margin(task, spec)
+    if margin is not None:
+        out["stability_margin"] = margin
+    return out
+
+
+def _stability_margin(task: Task, spec: SweepSpec):
+    """Linearised stability margin of the closed loop (nominal plant), or None if unavailable."""
+    try:
+        from . import closed_loop
+    except ImportError:
+        return None
+    fn = getattr(closed_loop, "stability_margin", None)
+    if fn is None:
+        return None
+    return float(fn(task.controller, bandwidth=task.bandwidth, observer_gains=task.observer_gains,
+                    gains=task.gains, plant=spec.plant))
+
+
+def engine_options(spec: SweepSpec):
+    """The :class:`ehss_design.engine.EngineOptions` of a spec (``duration`` and ``[simulation]``)."""
+    from .engine import EngineOptions
+
+    names = [f.name for f in dataclasses.fields(EngineOptions)]
+    options = dict(spec.simulation)
+    for key in options:
+        if key not in names or key == "duration":
+            raise InputError(f"simulation.{key}", options[key],
+                             f"unknown engine option (known: {', '.join(n for n in names if n != 'duration')})")
+    return EngineOptions(duration=spec.duration, **options)
+
+
+def _noise_seed(seed: int, draw: int) -> int:
+    """Noise seed of draw ``draw``: a 63-bit integer from ``SeedSequence(seed, spawn_key=(draw, 1))``."""
+    state = np.random.SeedSequence(seed, spawn_key=(int(draw), 1)).generate_state(2, np.uint32)
+    return int((int(state[0]) << 31) ^ int(state[1])) & ((1 << 63) - 1)
 
 
 def evaluate_engine(tasks, spec: SweepSpec) -> list:
     """Evaluate tasks with the batch simulation engine (the default evaluator).
 
-    Returns one row dict per task (see :func:`run_sweep`).
+    All tasks of the chunk go to one :func:`ehss_design.engine.simulate_batch`
+    call (numba ``prange`` over the cores), each with its controller, gains and
+    drawn true plant; the controllers know ``spec.plant`` (``nominal``). With
+    measurement noise in ``[simulation]``, each run gets its own noise seed
+    derived from ``(uncertainty.seed, draw)`` and runs in a batch of its own, so
+    the noise does not depend on the chunking.
+
+    Returns
+    -------
+    list of dict
+        One row per task: ``status`` (``"ok"`` or ``"diverged"`` with the time
+        in ``reason``; ``"error"`` for an invalid drawn plant), :data:`METRICS`
+        of the run, ``valid`` (``|P_L|`` stayed below ``P_s``),
+        ``pressure_limit_reached`` and ``saturated``.
     """
-    raise InputError("engine", "ehss_design.engine", "the simulation engine is not available yet")
+    from .engine import simulate_batch
+    from .params import CFOGains, ESOGains
+
+    options = engine_options(spec)
+    scenario = spec.scenario if spec.case is None else spec.case
+    rows = [None] * len(tasks)
+    runnable = []
+    plants = []
+    for i, task in enumerate(tasks):
+        try:
+            plants.append(spec.plant.replace(**task.plant))
+            runnable.append(i)
+        except InputError as exc:
+            rows[i] = {"status": "error", "reason": f"invalid drawn plant: {exc}"}
+    if not runnable:
+        return rows
+    chosen = [tasks[i] for i in runnable]
+    observer = [None if t.controller == "pid"
+                else from_mapping(CFOGains if t.controller == "cfo" else ESOGains, t.observer_gains)
+                for t in chosen]
+    bsmc = [spec.bsmc.replace(**t.gains) if t.controller != "pid" else spec.bsmc for t in chosen]
+    pid = [spec.pid.replace(**t.gains) if t.controller == "pid" else spec.pid for t in chosen]
+    noisy = any(v > 0 for v in options.noise_std)
+    if noisy:
+        parts = [[k] for k in range(len(chosen))]
+    else:
+        parts = [list(range(len(chosen)))]
+    for part in parts:
+        opts = options if not noisy else dataclasses.replace(
+            options, seed=_noise_seed(spec.uncertainty.seed, chosen[part[0]].draw))
+        batch = simulate_batch(scenario, [chosen[k].controller for k in part], [plants[k] for k in part],
+                               observer_gains=[observer[k] for k in part], bsmc=[bsmc[k] for k in part],
+                               pid=[pid[k] for k in part], nominal=spec.plant, options=opts)
+        for j, k in enumerate(part):
+            task = chosen[k]
+            if batch.failed[j]:
+                row = {"status": "diverged",
+                       "reason": f"{task.controller} run diverged at t = {batch.failure_time[j]:.6g} s"}
+            else:
+                row = {name: float(getattr(batch, name)[j]) for name in
+                       ("mae", "rmse_eq47", "rmse", "itae_eq48", "itae", "max_abs_error",
+                        "estimation_rms", "estimation_max")}
+                row["control_rms"] = float(batch.u_rms[j])
+                row["control_max"] = float(batch.u_max_abs[j])
+                if task.controller == "pid":
+                    row["estimation_rms"] = row["estimation_max"] = None
+            row["pressure_limit_reached"] = bool(batch.pressure_limit_reached[j])
+            row["saturated"] = bool(batch.saturated[j])
+            row["valid"] = not row["pressure_limit_reached"]
+            rows[runnable[k]] = row
+    return rows
 
 
 def _evaluate_chunk(tasks, spec, evaluate):
@@ -790,7 +918,8 @@ SUMMARY_JSON = "summary.json"
 def _csv_columns(spec: SweepSpec) -> list:
     grid = (["bandwidth"] if any(c != "pid" for c in spec.controllers) else []) + list(spec.varied_gains)
     return (["index", "controller", "point", "draw"] + grid
-            + [f"plant.{p}" for p in spec.uncertain] + ["status", "reason", "valid"] + list(METRICS))
+            + [f"plant.{p}" for p in spec.uncertain] + ["status", "reason", "valid"] + list(METRICS)
+            + list(FLAGS))
 
 
 def _csv_record(row: dict, columns) -> list:
