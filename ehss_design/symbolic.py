@@ -24,10 +24,18 @@ __all__ = [
     "derive_cfo",
     "derive_eso",
     "characteristic_polynomial",
+    "epsilon",
+    "RouthArray",
+    "routh_array",
+    "observer_routh",
+    "stability_conditions",
+    "pattern_poles",
+    "desired_polynomial",
     "pattern_polynomial",
     "PlacementSolution",
     "place_cfo",
     "place_eso",
+    "place",
 ]
 
 s, omega, t = sp.symbols("s omega t")
@@ -223,26 +231,281 @@ def characteristic_polynomial(observer: str) -> sp.Expr:
     return {"cfo": derive_cfo, "eso": derive_eso}[observer]().polynomial
 
 
+# ----------------------------------------------------------------------------- Routh
+
+#: The small positive number that replaces a zero first element of a Routh row.
+epsilon = sp.Symbol("epsilon", positive=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class RouthArray(Result):
+    """The Routh array of a polynomial and the stability conditions read from it.
+
+    Attributes
+    ----------
+    polynomial : sympy.Expr
+        The polynomial, with a positive leading coefficient (a numeric negative
+        one is negated first; that changes no root).
+    variable : sympy.Symbol
+    rows : list of list of sympy.Expr
+        Row ``k`` belongs to ``variable**(degree - k)``. Entries contain
+        :data:`epsilon` when a zero first element had to be replaced.
+    first_column : list of sympy.Expr
+        ``rows[k][0]``.
+    conditions : list of sympy.Expr
+        One per row: an expression that has the sign of the first-column entry
+        (for ``epsilon -> 0+`` where :data:`epsilon` occurs). Positive
+        numeric factors, positive symbols and earlier conditions are removed
+        from denominators, so each condition is a polynomial where the entry was
+        a ratio: the array is Hurwitz exactly when every condition is > 0.
+        Taken one at a time, a later condition has the entry's sign only while
+        the earlier ones hold.
+    epsilon_rows : tuple of int
+        Rows whose zero first element was replaced by :data:`epsilon`.
+    auxiliary : tuple of sympy.Expr
+        Auxiliary polynomials of all-zero rows (each such row was replaced by the
+        coefficients of the auxiliary polynomial's derivative). Their roots are
+        roots of the polynomial, symmetric about the origin.
+    stable : bool or None
+        For numeric coefficients: True when every root has a negative real part
+        (all first-column entries > 0, no zero first element, no all-zero row).
+        None when the coefficients are symbolic.
+    rhp_roots : int or None
+        For numeric coefficients: the number of roots with a positive real part
+        (sign changes of the first column).
+    """
+
+    polynomial: sp.Expr
+    variable: sp.Symbol
+    rows: list
+    first_column: list
+    conditions: list
+    epsilon_rows: tuple = ()
+    auxiliary: tuple = ()
+    stable: object = None
+    rhp_roots: object = None
+
+    def first_column_limit(self) -> list:
+        """First-column entries with ``epsilon -> 0+`` (``+-oo`` or 0 where they blow up or vanish)."""
+        return [_epsilon_limit(e) for e in self.first_column]
+
+
+def _coefficient_list(poly, var):
+    """Coefficients, highest power first, of an expression, a Poly or a sequence."""
+    if isinstance(poly, sp.Poly):
+        coeffs = poly.all_coeffs()
+    elif isinstance(poly, (list, tuple)):
+        coeffs = [sp.sympify(c) for c in poly]
+        while coeffs and coeffs[0] == 0:
+            coeffs.pop(0)
+    else:
+        coeffs = sp.Poly(sp.expand(sp.sympify(poly)), var).all_coeffs()
+    return [sp.Rational(c) if isinstance(c, (float, sp.Float)) else sp.sympify(c) for c in coeffs]
+
+
+def _is_zero(expr) -> bool:
+    return sp.cancel(expr) == 0
+
+
+def _epsilon_lead(expr):
+    """Leading coefficient and power of ``expr`` as ``epsilon -> 0+``: ``expr ~ c epsilon**k``."""
+    if not expr.has(epsilon):
+        return expr, 0
+    num, den = sp.fraction(sp.cancel(sp.together(expr)))
+
+    def lowest(p):
+        terms = sp.Poly(p, epsilon).terms()
+        (k,), c = min(terms, key=lambda t: t[0][0])
+        return c, k
+
+    cn, kn = lowest(num)
+    cd, kd = lowest(den)
+    return sp.cancel(cn / cd), kn - kd
+
+
+def _epsilon_limit(expr):
+    c, k = _epsilon_lead(expr)
+    if k == 0:
+        return c
+    if k > 0:
+        return sp.S.Zero
+    return sp.oo * sp.sign(c) if c.is_number else sp.oo * c
+
+
+def _sign_condition(entry, earlier):
+    """An expression with the sign of ``entry`` (given the ``earlier`` conditions > 0)."""
+    lead, _ = _epsilon_lead(entry)
+    if lead.is_number:
+        return lead
+    num, den = sp.fraction(sp.factor(sp.together(lead)))
+    keep_num = [f for f in sp.Mul.make_args(num) if not (f.is_number and f.is_positive)]
+    sign = 1
+    keep_den = []
+    for f in sp.Mul.make_args(den):
+        base, power = f.as_base_exp()
+        if f.is_positive or (f.is_number and f.is_positive):
+            continue
+        if power.is_even is True:  # an even power of a non-zero factor is positive
+            continue
+        matched = False
+        for c in earlier:
+            if sp.expand(base - c) == 0:
+                matched = True
+                break
+            if sp.expand(base + c) == 0:
+                matched, sign = True, sign * (-1) ** power
+                break
+        if not matched:
+            keep_den.append(f)
+    return sp.expand(sign * sp.Mul(*keep_num) * sp.Mul(*keep_den))
+
+
+def routh_array(poly, var=s) -> RouthArray:
+    """Routh array and stability conditions of a polynomial in ``var``.
+
+    Works for numeric and symbolic coefficients (sympy has no Routh routine).
+    A first element that is zero in a row that is not all zero is replaced by
+    :data:`epsilon` (a small positive number) and the first column is read for
+    ``epsilon -> 0+``. An all-zero row is replaced by the coefficients of the
+    derivative of the auxiliary polynomial formed from the row above.
+
+    Parameters
+    ----------
+    poly : sympy.Expr, sympy.Poly or sequence
+        The polynomial, or its coefficients with the highest power first.
+        Python and sympy floats are converted to the rationals they stand for
+        exactly, so a numeric verdict is exact for the coefficients given.
+    var : sympy.Symbol
+        The polynomial's variable (default ``s``).
+
+    Returns
+    -------
+    RouthArray
+
+    Examples
+    --------
+    >>> a1, a2, a3 = sp.symbols("a1 a2 a3", positive=True)
+    >>> routh_array(s**3 + a1*s**2 + a2*s + a3).conditions
+    [1, a1, a1*a2 - a3, a3]
+    >>> r = routh_array([1, 2, 2, 4, 11, 10])  # zero first element at s^3
+    >>> r.epsilon_rows, r.rhp_roots
+    ((2,), 2)
+    """
+    coeffs = _coefficient_list(poly, var)
+    n = len(coeffs) - 1
+    if n < 1:
+        raise ValueError("the polynomial must have degree >= 1")
+    if coeffs[0].is_number and coeffs[0].is_negative:
+        coeffs = [-c for c in coeffs]
+    width = n // 2 + 1
+    rows = [coeffs[0::2], coeffs[1::2]]
+    rows = [r + [sp.S.Zero] * (width - len(r)) for r in rows]
+    eps_rows, auxiliary = [], []
+
+    def repair(k):
+        row = rows[k]
+        if all(_is_zero(e) for e in row):
+            order = n - (k - 1)
+            aux = sum(c * var ** (order - 2 * j) for j, c in enumerate(rows[k - 1]) if order - 2 * j >= 0)
+            auxiliary.append(sp.expand(aux))
+            d = sp.Poly(sp.diff(aux, var), var).all_coeffs() if order > 0 else [sp.S.Zero]
+            d = d[0::2]
+            rows[k] = [sp.sympify(c) for c in d] + [sp.S.Zero] * (width - len(d))
+            row = rows[k]
+        if _is_zero(row[0]) and not all(_is_zero(e) for e in row):
+            row[0] = epsilon
+            eps_rows.append(k)
+
+    if n >= 1:
+        repair(1)
+    for k in range(2, n + 1):
+        above, top = rows[k - 1], rows[k - 2]
+        new = [sp.cancel((above[0] * top[j + 1] - top[0] * above[j + 1]) / above[0])
+               for j in range(width - 1)] + [sp.S.Zero]
+        rows.append(new)
+        repair(k)
+    first = [r[0] for r in rows]
+    conditions = []
+    for entry in first:
+        conditions.append(_sign_condition(entry, [c for c in conditions if not c.is_number]))
+    polynomial = sp.expand(sum(c * var ** (n - i) for i, c in enumerate(coeffs)))
+    numeric = all(c.is_number for c in coeffs)
+    stable = rhp = None
+    if numeric:
+        signs = [sp.sign(c) for c in conditions]
+        rhp = sum(1 for a, b in zip(signs, signs[1:]) if a * b < 0)
+        stable = not eps_rows and not auxiliary and all(x > 0 for x in signs)
+    shown_rows = [[e for e in r] for r in rows]
+    return RouthArray(polynomial, var, shown_rows, first, conditions,
+                      tuple(eps_rows), tuple(auxiliary), stable, rhp)
+
+
+@functools.cache
+def observer_routh(observer: str) -> RouthArray:
+    """Routh array of the characteristic polynomial of ``"cfo"`` (eq 16) or ``"eso"``.
+
+    For the CFO (``a1 = l1, a2 = l2 + lam l1, a3 = l3 + lam l2, a4 = lam l3``)
+    the conditions are the Hurwitz ones, ``a1``, ``a1 a2 - a3``,
+    ``(a1 a2 - a3) a3 - a1^2 a4`` and ``a4``; :mod:`ehss_design.paper` compares
+    them with eq (15) and the array printed in the proof of Theorem 1.
+    """
+    return routh_array(characteristic_polynomial(observer), s)
+
+
+def stability_conditions(observer: str) -> list:
+    """The non-trivial Routh conditions (each must be > 0) of ``"cfo"`` or ``"eso"``.
+
+    The leading ``1 > 0`` is left out; the gains are positive symbols, so
+    conditions such as ``l1`` or ``lam*l3`` stay in the list.
+    """
+    return [c for c in observer_routh(observer).conditions if not c.is_number]
+
+
 # ----------------------------------------------------------------------------- placement
+
+def pattern_poles(pattern: str, bandwidth=omega) -> list:
+    """The four desired poles of a named pattern scaled by ``bandwidth``.
+
+    ``"paper"``: ``-omega, -omega, -4 omega, -4 omega`` (eq 20); ``"equal"``:
+    ``-omega`` four times; ``"butterworth"``: fourth-order Butterworth with
+    cut-off ``omega``, ``-omega exp(+-j theta)`` for ``theta = pi/8, 3 pi/8``.
+    """
+    w = sp.sympify(bandwidth)
+    if pattern == "paper":
+        return [-w, -w, -4 * w, -4 * w]
+    if pattern == "equal":
+        return [-w] * 4
+    if pattern == "butterworth":
+        return [-w * (sp.cos(theta) + sign * sp.I * sp.sin(theta))
+                for theta in (sp.pi / 8, 3 * sp.pi / 8) for sign in (1, -1)]
+    raise ValueError(f"unknown pattern {pattern!r}")
+
+
+def desired_polynomial(poles) -> sp.Expr:
+    """Monic polynomial ``prod(s - p)`` of ``poles`` (complex ones in conjugate pairs).
+
+    Raises ValueError when the coefficients are not real.
+    """
+    poly = sp.expand(sp.prod([s - sp.sympify(p) for p in poles]))
+    coeffs = sp.Poly(poly, s).all_coeffs()
+    real = []
+    for c in coeffs:
+        if c.has(sp.I):
+            c = sp.expand(sp.simplify(c))
+        if c.has(sp.I):
+            raise ValueError("complex poles must come in conjugate pairs")
+        real.append(c)
+    return sp.expand(sum(c * s ** (len(real) - 1 - i) for i, c in enumerate(real)))
+
 
 def pattern_polynomial(pattern: str, bandwidth=omega) -> sp.Expr:
     """Desired fourth-order polynomial for a named pole pattern scaled by ``omega``.
 
     ``"paper"``: ``(s + omega)^2 (s + 4 omega)^2`` (eq 20); ``"equal"``:
     ``(s + omega)^4``; ``"butterworth"``: fourth-order Butterworth with
-    cut-off ``omega``.
+    cut-off ``omega`` (see :func:`pattern_poles`).
     """
-    w = sp.sympify(bandwidth)
-    if pattern == "paper":
-        return sp.expand((s + w) ** 2 * (s + 4 * w) ** 2)
-    if pattern == "equal":
-        return sp.expand((s + w) ** 4)
-    if pattern == "butterworth":
-        # poles w exp(+-j theta) with theta = pi/8, 3pi/8 from the negative real axis:
-        # each conjugate pair gives s^2 + 2 cos(theta) w s + w^2
-        return sp.expand(sp.prod([s ** 2 + 2 * sp.cos(theta) * w * s + w ** 2
-                                  for theta in (sp.pi / 8, 3 * sp.pi / 8)]))
-    raise ValueError(f"unknown pattern {pattern!r}")
+    return desired_polynomial(pattern_poles(pattern, bandwidth))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -259,12 +522,25 @@ class PlacementSolution(Result):
         Every solution sympy found, complex or non-positive ones included.
     unique : bool
         True when exactly one solution has real positive gains.
+    eliminant : sympy.Expr or None
+        For the CFO: the polynomial in ``lam`` left after ``l1, l2, l3`` are
+        eliminated (a cubic, ``l1 lam^3 - a2 lam^2 + a3 lam - a4`` with the
+        desired coefficients ``a_i``; equivalently ``p(-lam) = lam^4`` for the
+        desired polynomial ``p``). Its roots give :attr:`all_solutions`.
+        None for the ESO, whose equations are linear.
     """
 
     equations: list
     solutions: list
     all_solutions: list
     unique: bool
+    eliminant: object = None
+
+    def real_solutions(self) -> list:
+        """Solutions of :attr:`all_solutions` whose gains are all real (any sign)."""
+        return [sol for sol in self.all_solutions
+                if all(abs(complex(sp.N(v.subs(omega, 1), 30)).imag) <= 1e-12 * max(1.0, abs(complex(sp.N(v.subs(omega, 1), 30))))
+                       for v in sol.values())]
 
 
 def _admissible(values) -> bool:
@@ -276,13 +552,24 @@ def _admissible(values) -> bool:
     return True
 
 
+def _numeric_root(r):
+    """A root as an exact expression when sympy has one, else a 30-digit float."""
+    if r.has(sp.CRootOf) or r.is_Float:
+        value = complex(sp.N(r, 30))
+        if abs(value.imag) <= 1e-25 * max(1.0, abs(value.real)):
+            return sp.Float(sp.N(sp.re(r), 30), 30)
+        return sp.N(r, 30)
+    return r
+
+
 def _polynomial_roots(poly_expr, var):
     """Roots of a polynomial in ``var`` whose coefficients may contain ``omega``.
 
     The patterns are homogeneous in ``omega`` (``lambda`` scales as ``omega``), so
     with ``var = omega x`` the polynomial in ``x`` has constant coefficients.
-    Rational coefficients give exact roots; irrational ones (Butterworth) give
-    roots to 30 significant digits.
+    Rational coefficients give exact roots (``CRootOf`` ones are evaluated to
+    30 significant digits); irrational ones (Butterworth) give roots to 30
+    significant digits.
     """
     x = sp.Dummy("x")
     expr = poly_expr
@@ -297,7 +584,7 @@ def _polynomial_roots(poly_expr, var):
         scale = 1
     poly = sp.Poly(expr, x)
     if all(c.is_rational for c in poly.all_coeffs()):
-        roots = poly.all_roots()
+        roots = [_numeric_root(r) for r in poly.all_roots()]
     else:
         roots = [sp.Float(r.real, 30) if abs(complex(r).imag) < 1e-25 else r
                  for r in (complex(r) for r in poly.nroots(n=30))]
@@ -317,32 +604,40 @@ def _place(system: ObserverErrorSystem, desired: sp.Expr) -> PlacementSolution:
     if len(want) != 5 or want[0] != 1:
         raise ValueError("desired polynomial must be monic of degree 4")
     plain = {g: sp.Symbol(g.name) for g in system.gains}  # drop assumptions to see every root
+    back = {v: k for k, v in plain.items()}
     equations = [sp.Eq(h, w) for h, w in zip(have[1:], want[1:])]
     eqs = [eq.subs(plain) for eq in equations]
     gains = list(plain.values())
     *linear, last = gains
+    eliminant = None
     if all(sp.degree(eq.lhs - eq.rhs, g) <= 1 for eq in eqs for g in gains) and \
             not any((eq.lhs - eq.rhs).has(*gains) and sp.Poly(eq.lhs - eq.rhs, *gains).total_degree() > 1
                     for eq in eqs):
         found = sp.solve(eqs, gains, dict=True)
     else:
         partial = sp.solve(eqs[:-1], linear, dict=True)[0]
-        residual = sp.numer(sp.together((eqs[-1].lhs - eqs[-1].rhs).subs(partial)))
-        roots = _polynomial_roots(sp.expand(residual), last)
-        found = [{**{g: sp.simplify(v.subs(last, r)) for g, v in partial.items()}, last: r}
-                 for r in roots]
-    back = {v: k for k, v in plain.items()}
-    all_solutions = [{back[k]: sp.simplify(v) for k, v in sol.items()} for sol in found]
+        residual = sp.expand(sp.numer(sp.together((eqs[-1].lhs - eqs[-1].rhs).subs(partial))))
+        eliminant = sp.collect(residual.subs(back), system.gains[-1])
+        roots = _polynomial_roots(residual, last)
+        found = [{**{g: v.subs(last, r) for g, v in partial.items()}, last: r} for r in roots]
+    inexact = any(v.has(sp.Float) for sol in found for v in sol.values())
+    tidy = (lambda v: sp.expand(sp.N(v, 30))) if inexact else sp.simplify
+    all_solutions = [{back[k]: tidy(v) for k, v in sol.items()} for sol in found]
     good = [sol for sol in all_solutions
             if _admissible([sol[g].subs(omega, 1) for g in system.gains])]
-    return PlacementSolution(equations, good, all_solutions, len(good) == 1)
+    return PlacementSolution(equations, good, all_solutions, len(good) == 1, eliminant)
 
 
 def place_cfo(desired: sp.Expr) -> PlacementSolution:
     """Solve eq (21): CFO gains ``(l1, l2, l3, lambda)`` giving the polynomial ``desired``.
 
-    The equations are nonlinear in ``lambda`` (a cubic after elimination), so
-    there may be up to three solutions; all real positive ones are returned.
+    With ``l1 = a1``, ``l2 = a2 - lambda a1`` and ``l3 = a3 - lambda a2 +
+    lambda^2 a1`` the last equation leaves the cubic
+    ``a1 lambda^3 - a2 lambda^2 + a3 lambda - a4 = 0``, i.e. ``p(-lambda) =
+    lambda^4``: up to three solutions, all real positive ones are returned. For
+    the paper's pattern the cubic is ``(5 lambda - 4 omega)(2 lambda^2 - 5 omega
+    lambda + 4 omega^2)`` and the quadratic's discriminant is ``-7 omega^2 < 0``,
+    so eq (22) is the only real solution.
     """
     return _place(derive_cfo(), desired)
 
@@ -350,3 +645,15 @@ def place_cfo(desired: sp.Expr) -> PlacementSolution:
 def place_eso(desired: sp.Expr) -> PlacementSolution:
     """ESO gains ``le1..le4`` by coefficient matching (linear, always unique)."""
     return _place(derive_eso(), desired)
+
+
+def place(observer: str, poles=None, pattern: str = None, bandwidth=omega) -> PlacementSolution:
+    """Gains of ``"cfo"`` or ``"eso"`` for a list of ``poles`` or a named ``pattern``.
+
+    Exactly one of ``poles`` (four values, complex ones in conjugate pairs) and
+    ``pattern`` (scaled by ``bandwidth``, the symbol ``omega`` by default) is given.
+    """
+    if (poles is None) == (pattern is None):
+        raise ValueError("give either poles or pattern")
+    desired = desired_polynomial(poles) if poles is not None else pattern_polynomial(pattern, bandwidth)
+    return {"cfo": place_cfo, "eso": place_eso}[observer](desired)
