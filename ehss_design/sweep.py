@@ -89,14 +89,16 @@ METRICS = (
     "control_max",    # max |u| [V]
     "noise_gain",     # peak gain from x1 sensor noise to the estimate (per grid point)
     "noise_gain_x1", "noise_gain_x2", "noise_gain_x3",  # per sensor (per grid point)
-    "stability_margin",  # linearised stability margin (per grid point)
+    "stability_margin",  # balanced disk margin alpha of the linearised loop at u (per grid point)
+    "phase_margin_deg",  # classical phase margin of the same loop [deg] (per grid point)
+    "sensitivity_peak",  # Ms = max |S(jw)| of the same loop (per grid point)
 )
 
 #: Per-run validity flags written to the run table after the metrics.
-FLAGS = ("pressure_limit_reached", "saturated")
+FLAGS = ("pressure_limit_reached", "saturated", "linear_stable")
 
 #: Metrics for which the largest value is the worst case (the rest: the smallest).
-LOWER_IS_BETTER = frozenset(METRICS) - {"stability_margin"}
+LOWER_IS_BETTER = frozenset(METRICS) - {"stability_margin", "phase_margin_deg"}
 
 #: Gain names a sweep grid may vary, per controller family.
 _BSMC_NAMES = tuple(f.name for f in dataclasses.fields(BSMCGains))
@@ -386,6 +388,9 @@ class SweepSpec:
         Further options passed to the engine (step, saturation, noise, ...).
     chunk_size : int
         Tasks per evaluator call (one batch of the engine; one Dask task).
+    margins : bool
+        Compute the linearised stability margins per grid point
+        (:func:`point_quantities`; a few seconds per point).
     """
 
     controllers: tuple = ("cfo",)
@@ -401,6 +406,7 @@ class SweepSpec:
     duration: float = 10.0
     simulation: dict = dataclasses.field(default_factory=dict)
     chunk_size: int = 100
+    margins: bool = True
 
     def __post_init__(self):
         controllers = tuple(self.controllers)
@@ -439,6 +445,8 @@ class SweepSpec:
         if isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, (int, np.integer)) \
                 or self.chunk_size < 1:
             raise InputError("--chunk", self.chunk_size, "must be an integer >= 1")
+        if not isinstance(self.margins, bool):
+            raise InputError("sweep.margins", self.margins, "must be true or false")
 
     # -- grid ---------------------------------------------------------------
 
@@ -500,6 +508,7 @@ class SweepSpec:
             "duration_s": self.duration,
             "simulation": self.simulation,
             "chunk_size": self.chunk_size,
+            "margins": bool(self.margins),
             "seeding": "draw j: default_rng(SeedSequence(seed, spawn_key=(j,))); same draws at every grid point",
             "choices": ("controllers/observers know the nominal plant only (f_k = R1 x2, R2 at P_L = 0); "
                         "true plant: drawn parameters, eqs (1)-(3) with delta(t) = 0.1 sin(pi t); "
@@ -520,10 +529,10 @@ class SweepSpec:
 
         ``[sweep]`` keys: ``controllers`` (list or ``"all"``), ``bandwidth`` (grid
         text or list), ``gains`` (table of grids), ``case``, ``duration``,
-        ``chunk_size``. Keyword ``overrides`` (spec field names) win over the file.
+        ``chunk_size``, ``margins`` (bool). Keyword ``overrides`` (spec field names) win over the file.
         """
         sweep = dict(design.extra.get("sweep", {}))
-        known = ("controllers", "bandwidth", "gains", "case", "duration", "chunk_size")
+        known = ("controllers", "bandwidth", "gains", "case", "duration", "chunk_size", "margins")
         for key in sweep:
             if key not in known:
                 raise InputError(f"sweep.{key}", sweep[key], f"unknown key (known: {', '.join(known)})")
@@ -541,6 +550,7 @@ class SweepSpec:
             duration=sweep.get("duration", design.extra.get("simulation", {}).get("duration", 10.0)),
             simulation={k: v for k, v in design.extra.get("simulation", {}).items() if k != "duration"},
             chunk_size=sweep.get("chunk_size", 100),
+            margins=sweep.get("margins", True),
         )
         fields.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**fields)
@@ -739,48 +749,55 @@ def summarize(rows, metrics=METRICS) -> list:
 # ------------------------------------------------------------------ evaluation
 
 def point_quantities(task: Task, spec: SweepSpec) -> dict:
-    """Per-grid-point quantities for the nominal plant: noise gains and stability margin.
+    """Per-grid-point quantities for the nominal plant: noise gains and stability margins.
 
-    ``noise_gain_x1``, ``noise_gain_x2``, ``noise_gain_x3``: peak (H-infinity)
-    gains from white measurement noise on each sensor to the disturbance
-    estimate ``fhat_u`` [(m/s^3) per m, m/s, m/s^2], from
-    :func:`ehss_design.tracking.noise_analysis`; ``noise_gain`` is the one of
-    the position sensor ``x1``, the sensor both observers use (the ESO uses
-    ``x2`` only through ``f_k``). ``stability_margin`` comes from
-    :mod:`ehss_design.closed_loop` when it provides one. PID has no estimate
-    (no noise gain). A quantity that cannot be computed is left out.
+    * ``noise_gain_x1``, ``noise_gain_x2``, ``noise_gain_x3``: peak (H-infinity)
+      gains from white measurement noise on each sensor to the disturbance
+      estimate ``fhat_u`` [(m/s^3) per m, m/s, m/s^2], from
+      :func:`ehss_design.tracking.noise_analysis`; ``noise_gain`` is the one of
+      the position sensor ``x1``, the sensor both observers use (the ESO uses
+      ``x2`` only through ``f_k``). PID has no estimate (no noise gain).
+    * With ``spec.margins``: from :func:`ehss_design.closed_loop.analyze_closed_loop`
+      (linearised at rest, no load, nominal plant, loop broken at ``u``):
+      ``stability_margin`` = the balanced disk margin ``alpha`` (the figure that
+      does not mislead when the open loop has poles near the origin),
+      ``phase_margin_deg``, ``sensitivity_peak`` and ``linear_stable`` (all
+      closed-loop eigenvalues in the open left half-plane).
+
+    A quantity whose module is unavailable is left out.
     """
     out = {}
     if task.controller != "pid":
         try:
             from .params import CFOGains, ESOGains
             from .tracking import noise_analysis
-
+        except ImportError:  # pragma: no cover - tracking is part of the package
+            noise_analysis = None
+        if noise_analysis is not None:
             cls = CFOGains if task.controller == "cfo" else ESOGains
             channels = noise_analysis(from_mapping(cls, task.observer_gains), spec.plant)
             for sensor, channel in channels.items():
                 out[f"noise_gain_{sensor}"] = float(channel.peak_gain)
             if "x1" in channels:
                 out["noise_gain"] = float(channels["x1"].peak_gain)
-        except ImportError:
-            pass
-    margin = _stability_margin(task, spec)
-    if margin is not None:
-        out["stability_margin"] = margin
+    if spec.margins:
+        out.update(_margins(task, spec))
     return out
 
 
-def _stability_margin(task: Task, spec: SweepSpec):
-    """Linearised stability margin of the closed loop (nominal plant), or None if unavailable."""
+def _margins(task: Task, spec: SweepSpec) -> dict:
     try:
-        from . import closed_loop
+        from .closed_loop import analyze_closed_loop
     except ImportError:
-        return None
-    fn = getattr(closed_loop, "stability_margin", None)
-    if fn is None:
-        return None
-    return float(fn(task.controller, bandwidth=task.bandwidth, observer_gains=task.observer_gains,
-                    gains=task.gains, plant=spec.plant))
+        return {}
+    bsmc = spec.bsmc.replace(**task.gains) if task.controller != "pid" else spec.bsmc
+    pid = spec.pid.replace(**task.gains) if task.controller == "pid" else spec.pid
+    bandwidth = task.bandwidth if task.controller != "pid" else 450.0  # unused by PID
+    analysis = analyze_closed_loop(task.controller, spec.plant, bandwidth, spec.pattern, bsmc, pid)
+    return {"stability_margin": float(analysis.margins.disk_margin),
+            "phase_margin_deg": float(analysis.margins.phase_margin_deg),
+            "sensitivity_peak": float(analysis.margins.sensitivity_peak),
+            "linear_stable": bool(analysis.stable)}
 
 
 def engine_options(spec: SweepSpec):
@@ -913,6 +930,7 @@ RUNS_CSV = "runs.csv"
 RUNS_PARQUET = "runs.parquet"
 SETTINGS_JSON = "sweep.json"
 SUMMARY_JSON = "summary.json"
+POINTS_JSON = "points.json"
 
 
 def _csv_columns(spec: SweepSpec) -> list:
@@ -1064,8 +1082,8 @@ def _close_dask(client) -> None:
         cluster.close()
 
 
-def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, dask=None, resume: bool = False,
-              overwrite: bool = False, progress=None, stop_after=None) -> SweepResult:
+def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, quantities=None, dask=None,
+              resume: bool = False, overwrite: bool = False, progress=None, stop_after=None) -> SweepResult:
     """Run (or resume) a sweep.
 
     Parameters
@@ -1073,6 +1091,7 @@ def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, dask=None, resu
     spec : SweepSpec
     directory : path-like, optional
         Output directory. Written: ``sweep.json`` (settings, at the start),
+        ``points.json`` (per-point quantities, as they are computed),
         ``runs.jsonl`` and ``runs.csv`` (appended as chunks finish), and when the
         sweep completes ``runs.csv`` sorted, ``runs.parquet`` (with pyarrow) and
         ``summary.json``. Without a directory nothing is written.
@@ -1081,18 +1100,23 @@ def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, dask=None, resu
         ``status`` in ``{"ok", "diverged", "error"}``, ``reason``, ``valid`` and
         any of :data:`METRICS`). Default :func:`evaluate_engine`. With Dask it
         must be importable by the workers (a module-level function).
+    quantities : callable, optional
+        ``quantities(task, spec) -> dict`` of per-grid-point values added to
+        every row of the point (default :func:`point_quantities`).
     dask : None, str or dask.distributed.Client
         ``None``: run in this process (the batch engine uses both cores).
         ``"local"`` or ``"tcp://HOST:PORT"``: see :func:`connect_dask`; a
-        ``Client`` is used as given (and not closed).
+        ``Client`` is used as given (and not closed). Both the runs and the
+        per-point quantities are computed on the cluster.
     resume : bool
         Continue the sweep in ``directory``: its ``sweep.json`` must describe the
-        same sweep; finished tasks are not run again.
+        same sweep; finished tasks (and computed point quantities) are not
+        computed again.
     overwrite : bool
         Replace an earlier sweep in ``directory`` (otherwise that is an error).
-    progress : Progress-like, bool or None
-        A progress bar; ``None`` draws one on stderr when it is a TTY, ``False``
-        disables it.
+    progress : bool or None
+        ``None`` draws progress bars on stderr when it is a TTY, ``True`` always,
+        ``False`` never.
     stop_after : int, optional
         Stop (as if interrupted) once at least this many new runs have finished
         (for tests and time-boxed runs); the result has ``complete=False``.
@@ -1103,59 +1127,67 @@ def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, dask=None, resu
     """
     t0 = time.perf_counter()
     evaluate = evaluate or evaluate_engine
+    quantities = quantities or point_quantities
+    if resume and directory is None:
+        raise InputError("--resume", True, "needs an output directory (-o DIR)")
     tasks = spec.tasks()
-    quantities = {}
-    for task in tasks:
-        key = (task.controller, task.point)
-        if key not in quantities:
-            quantities[key] = point_quantities(task, spec)
     settings = spec.settings()
     settings["backend"] = "local" if dask is None else ("dask " + (dask if isinstance(dask, str) else "client"))
-    rows = []
-    files = {}
-    journal = None
+    rows, files, journal, points = [], {}, None, {}
     if directory is not None:
         directory = Path(directory)
         rows = _prepare_directory(directory, spec, resume, overwrite)
-        files = {"settings": str(directory / SETTINGS_JSON), "runs_jsonl": str(directory / RUNS_JSONL),
-                 "runs_csv": str(directory / RUNS_CSV)}
+        files = {"settings": str(directory / SETTINGS_JSON), "points": str(directory / POINTS_JSON),
+                 "runs_jsonl": str(directory / RUNS_JSONL), "runs_csv": str(directory / RUNS_CSV)}
         known = {t.index for t in tasks}
         rows = [r for r in rows if r["index"] in known]
-        journal = _Journal(directory, _csv_columns(spec), sorted(rows, key=lambda r: r["index"]))
-    elif resume:
-        raise InputError("--resume", True, "needs an output directory (-o DIR)")
-    finished = {r["index"] for r in rows}
-    todo = [t for t in tasks if t.index not in finished]
-    chunks = [todo[i:i + spec.chunk_size] for i in range(0, len(todo), spec.chunk_size)]
-    if progress is None or progress is True:
-        progress = Progress(len(tasks), len(finished), enabled=None if progress is None else True)
-    elif progress is False:
-        progress = Progress(len(tasks), len(finished), enabled=False)
-
-    def record(new_rows):
-        for row in new_rows:
-            row.update({k: v for k, v in quantities[(row["controller"], row["point"])].items()
-                        if k not in row})
-        rows.extend(new_rows)
-        if journal is not None:
-            journal.append(new_rows)
-        progress.update(len(new_rows), sum(r["status"] != "ok" for r in new_rows))
-
-    new = 0
+        points = _read_points(directory / POINTS_JSON) if resume else {}
+    enabled = None if progress is None else bool(progress)
+    client = connect_dask(dask) if isinstance(dask, str) else dask
     try:
-        if dask is None:
-            for chunk in chunks:
+        firsts = {}
+        for task in tasks:
+            firsts.setdefault(f"{task.controller}:{task.point}", task)
+        missing = [(key, task) for key, task in firsts.items() if key not in points]
+        if missing:
+            bar = Progress(len(firsts), len(firsts) - len(missing), enabled=enabled, label="points")
+            try:
+                for key, values in _map(client, _point_quantities, [t for _, t in missing],
+                                        [k for k, _ in missing], spec=spec, quantities=quantities):
+                    points[key] = values
+                    if directory is not None:
+                        atomic_write_text(directory / POINTS_JSON,
+                                          json.dumps(jsonable(points), allow_nan=False) + "\n")
+                    bar.update(1)
+            finally:
+                bar.close()
+        if directory is not None:
+            journal = _Journal(directory, _csv_columns(spec), sorted(rows, key=lambda r: r["index"]))
+        finished = {r["index"] for r in rows}
+        todo = [t for t in tasks if t.index not in finished]
+        chunks = [todo[i:i + spec.chunk_size] for i in range(0, len(todo), spec.chunk_size)]
+        bar = Progress(len(tasks), len(finished), enabled=enabled, label="runs")
+        new = 0
+        try:
+            for _, out in _map(client, _evaluate_chunk, chunks, range(len(chunks)), spec=spec,
+                               evaluate=evaluate):
+                for row in out:
+                    row.update({k: v for k, v in points[f"{row['controller']}:{row['point']}"].items()
+                                if k not in row})
+                rows.extend(out)
+                if journal is not None:
+                    journal.append(out)
+                bar.update(len(out), sum(r["status"] != "ok" for r in out))
+                new += len(out)
                 if stop_after is not None and new >= stop_after:
                     break
-                out = _evaluate_chunk(chunk, spec, evaluate)
-                record(out)
-                new += len(out)
-        else:
-            new = _run_dask(chunks, spec, evaluate, dask, record, stop_after)
+        finally:
+            if journal is not None:
+                journal.close()
+            bar.close()
     finally:
-        if journal is not None:
-            journal.close()
-        progress.close()
+        if isinstance(dask, str):
+            _close_dask(client)
     rows.sort(key=lambda r: r["index"])
     complete = len(rows) == len(tasks)
     summary = summarize(rows)
@@ -1175,25 +1207,40 @@ def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, dask=None, resu
     return result
 
 
-def _run_dask(chunks, spec, evaluate, dask, record, stop_after) -> int:
+def _point_quantities(task, spec, quantities):
+    return jsonable(quantities(task, spec))
+
+
+def _map(client, fn, items, keys, **kwargs):
+    """Yield ``(key, fn(item, **kwargs))`` as results arrive: in order locally, as completed on Dask.
+
+    On Dask, results not consumed when the caller stops are cancelled.
+    """
+    if client is None:
+        for key, item in zip(keys, items):
+            yield key, fn(item, **kwargs)
+        return
     from dask.distributed import as_completed
 
-    client = connect_dask(dask) if isinstance(dask, str) else dask
-    new = 0
+    keys = list(keys)
+    futures = client.map(fn, list(items), **kwargs, pure=False)
+    index = {f.key: k for f, k in zip(futures, keys)}
     try:
-        futures = client.map(_evaluate_chunk, chunks, spec=spec, evaluate=evaluate, pure=False)
-        done = as_completed(futures)
-        for future in done:
-            out = future.result()
-            record(out)
-            new += len(out)
-            if stop_after is not None and new >= stop_after:
-                client.cancel(futures)
-                break
+        for future in as_completed(futures):
+            yield index[future.key], future.result()
     finally:
-        if isinstance(dask, str):
-            _close_dask(client)
-    return new
+        client.cancel(futures)
+
+
+def _read_points(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return {}
+    return {k: {n: _float(v) if isinstance(v, str) else v for n, v in values.items()}
+            for k, values in data.items()} if isinstance(data, dict) else {}
 
 
 def _prepare_directory(directory: Path, spec: SweepSpec, resume: bool, overwrite: bool) -> list:
@@ -1218,7 +1265,7 @@ def _prepare_directory(directory: Path, spec: SweepSpec, resume: bool, overwrite
             raise InputError("-o", str(directory), "exists and does not hold a sweep; choose another directory")
         if not overwrite:
             raise InputError("-o", str(directory), "holds a sweep already; use --resume or --overwrite")
-        for name in (RUNS_JSONL, RUNS_CSV, RUNS_PARQUET, SUMMARY_JSON):
+        for name in (RUNS_JSONL, RUNS_CSV, RUNS_PARQUET, SUMMARY_JSON, POINTS_JSON):
             if (directory / name).exists():
                 (directory / name).unlink()
     directory.mkdir(parents=True, exist_ok=True)

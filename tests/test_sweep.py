@@ -53,7 +53,7 @@ def make_spec(**kw):
     base = dict(controllers=("cfo", "eso", "pid"), bandwidths=(200.0, 600.0, 1000.0),
                 uncertainty=sw.Uncertainty.from_table({"seed": 7, "draws": 6, "m": "uniform:10%",
                                                        "beta_e": "normal:5%"}),
-                chunk_size=4)
+                chunk_size=4, margins=False)
     base.update(kw)
     return sw.SweepSpec(**base)
 
@@ -231,7 +231,8 @@ def test_summary_statistics_against_statistics_module():
 def test_files_are_written_and_csv_matches_rows(tmp_path):
     result = sw.run_sweep(make_spec(), tmp_path / "s", evaluate=cheap_evaluate, progress=False)
     directory = tmp_path / "s"
-    assert {"sweep.json", "runs.jsonl", "runs.csv", "summary.json"} <= {p.name for p in directory.iterdir()}
+    assert {"sweep.json", "points.json", "runs.jsonl", "runs.csv", "summary.json"} <= {
+        p.name for p in directory.iterdir()}
     with open(directory / "runs.csv", newline="") as fh:
         table = list(csv.DictReader(fh))
     assert [int(r["index"]) for r in table] == [r["index"] for r in result.rows]

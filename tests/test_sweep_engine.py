@@ -19,7 +19,7 @@ def small_spec(**kw):
     base = dict(controllers=("cfo", "eso", "pid"), bandwidths=(300.0, 450.0), duration=DURATION,
                 uncertainty=sw.Uncertainty.from_table({"seed": 11, "draws": 3, "m": "uniform:20%",
                                                        "beta_e": "normal:10%", "C_t": "uniform:50%"}),
-                chunk_size=5)
+                chunk_size=5, margins=False)
     base.update(kw)
     return sw.SweepSpec(**base)
 
@@ -88,7 +88,8 @@ def test_interrupted_engine_sweep_resumes_to_the_same_result(local_result, tmp_p
 
 
 def test_a_diverging_run_is_recorded_not_raised():
-    spec = sw.SweepSpec(controllers=("pid",), gain_grid={"kp": (550.0, 1e7)}, duration=0.05, chunk_size=10)
+    spec = sw.SweepSpec(controllers=("pid",), gain_grid={"kp": (550.0, 1e7)}, duration=0.05, chunk_size=10,
+                        margins=False)
     result = sw.run_sweep(spec, progress=False)
     ok, bad = result.rows
     assert ok["status"] == "ok" and math.isfinite(ok["mae"])
@@ -112,7 +113,7 @@ def test_unknown_simulation_option_is_an_input_error():
 
 
 def test_gain_grid_reaches_the_engine():
-    spec = sw.SweepSpec(controllers=("cfo",), gain_grid={"k3": (100.0, 400.0)}, duration=0.1)
+    spec = sw.SweepSpec(controllers=("cfo",), gain_grid={"k3": (100.0, 400.0)}, duration=0.1, margins=False)
     rows = sw.run_sweep(spec, progress=False).rows
     options = engine.EngineOptions(duration=0.1)
     for row in rows:
@@ -124,7 +125,7 @@ def test_gain_grid_reaches_the_engine():
 def test_cli_sweep_end_to_end(tmp_path, capsys):
     out = tmp_path / "out"
     argv = ["sweep", "--case", "2", "--controller", "cfo,pid", "--bandwidth", "300:450:2",
-            "--uncertainty", "m=uniform:10%", "--draws", "2", "--duration", "0.1", "-o", str(out),
+            "--uncertainty", "m=uniform:10%", "--draws", "2", "--duration", "0.1", "-o", str(out), "--no-margins",
             "--plot", str(tmp_path / "fig"), "--quiet", "--json"]
     assert main(argv) == 0
     data = json.loads(capsys.readouterr().out)
@@ -139,5 +140,21 @@ def test_cli_sweep_end_to_end(tmp_path, capsys):
     assert main(argv + ["--resume"]) == 0
     again = json.loads(capsys.readouterr().out)
     assert again["summary"] == data["summary"]
-    assert main(["sweep", "--case", "2", "--controller", "pid", "--duration", "0.05", "--quiet"]) == 0
+    assert main(["sweep", "--case", "2", "--controller", "pid", "--duration", "0.05", "--quiet",
+                 "--no-margins"]) == 0
     assert "pid" in capsys.readouterr().out
+
+
+def test_stability_margins_per_point_come_from_the_closed_loop_analysis(tmp_path):
+    closed_loop = pytest.importorskip("ehss_design.closed_loop")
+    spec = sw.SweepSpec(controllers=("eso",), bandwidths=(450.0,), duration=0.05, margins=True,
+                        uncertainty=sw.Uncertainty.from_table({"seed": 2, "draws": 2, "m": "uniform:5%"}))
+    result = sw.run_sweep(spec, tmp_path / "s", progress=False)
+    direct = closed_loop.analyze_closed_loop("eso", PlantParameters(), 450.0)
+    for row in result.rows:
+        assert row["stability_margin"] == direct.margins.disk_margin
+        assert row["phase_margin_deg"] == direct.margins.phase_margin_deg
+        assert row["linear_stable"] is direct.stable
+    # resuming reuses the stored per-point values instead of recomputing them
+    stored = json.loads((tmp_path / "s" / "points.json").read_text())
+    assert stored["eso:0"]["stability_margin"] == direct.margins.disk_margin

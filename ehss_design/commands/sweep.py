@@ -91,6 +91,8 @@ class Sweep:
         parser.add_argument("--workers", type=int, default=2, help="workers of --dask local (default 2)")
         parser.add_argument("--chunk", type=int, default=None, metavar="N",
                             help="runs per batch / Dask task (default 100)")
+        parser.add_argument("--no-margins", action="store_true",
+                            help="skip the linearised stability margins per grid point (a few s each)")
         parser.add_argument("--plot", metavar="DIR", default=None, help="write the sweep figures (SVG, PNG) into DIR")
         parser.add_argument("--quiet", action="store_true", help="no progress bar")
         add_json(parser)
@@ -154,6 +156,7 @@ def spec_from_args(args) -> sw.SweepSpec:
         scenario={} if args.case is not None else None,
         duration=args.duration,
         chunk_size=args.chunk,
+        margins=False if args.no_margins else None,
     )
 
 
