@@ -38,6 +38,24 @@ __all__ = ["PRINTED", "Erratum", "Comparison", "comparison", "compare", "compare
 #: Values are sympy-parsable strings (as printed) or numbers.
 PRINTED: dict = {}
 
+# Section 3.3 and Theorem 2 (backstepping sliding mode control), in the symbols of
+# ehss_design.controllers.BSMC_SYMBOLS: x1..x3, x_4 (= f_u), x_d, dx_d, ddx_d, dddx_d,
+# f_k, R_2, u, xhat_4, X_d, dx_3d, e1, e2, S, e_c4, gains k1..k3, c1, c2.
+# eq (34) prints the last term as \ddot{\ddot{x}}_d (four dots), entered as ddddx_d.
+PRINTED.update({
+    "eq (33): dS, second line": "c1*(x2 - dx_d) + c2*(x3 + k1*(x2 - dx_d) - ddx_d) + f_k + R_2*u + x_4 - dx_3d",
+    "eq (33): dS": "(c1 + c2*k1)*x2 + c2*x3 + x_4 + X_d + f_k + R_2*u",
+    "eq (34): dx3d": "-(k1*k2 + 1)*x2 - (k1 + k2)*x3 + (k1*k2 + 1)*dx_d + (k1 + k2)*ddx_d + ddddx_d",
+    "eq (36): dV3": ("-k1*e1**2 - (k2 + c2)*e2**2 + e2*S - c1*e1*e2"
+                     " + S*((c1 + c2*k1)*x2 + c2*x3 + x_4 + X_d + f_k + R_2*u)"),
+    "eq (37): u": "-((c1 + c2*k1)*x2 + c2*x3 + xhat_4 + X_d + f_k + k3*S)/R_2",
+    "eq (38): dV3": "-k1*e1**2 - k2*e2**2 - k3*S**2 + e_c4*S + e2*S - c1*e1*e2",
+    "eq (44): alpha0": "Min(k1 - c1/2, k2 - (c1 + 1)/2, k3 - 1/2)",
+    "Theorem 2: conditions": ["k1 > c1/2", "k2 > (c1 + 1)/2", "k3 > 1/2"],
+    "Section 4: BSMC gains": {"k1": 50.0, "k2": 100.0, "k3": 200.0, "c1": 20.0, "c2": 2000.0},
+    "Section 4: PID gains": {"kp": 550.0, "ki": 1600.0, "kd": 0.0},
+})
+
 
 @dataclasses.dataclass(frozen=True)
 class Comparison(Result):
