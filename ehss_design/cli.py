@@ -22,6 +22,8 @@ COMMAND_MODULES = (
     "analyze_observers",
     "sweep",
     "report",
+    "simulate",
+    "bench",
 )
 
 

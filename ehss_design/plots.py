@@ -363,3 +363,104 @@ def plot_observer_poles(stability, bandwidth=None):
     ax.legend(loc="best", fontsize="small")
     ax.grid(True, alpha=0.3)
     return fig
+
+
+# ----------------------------------------------------------------------------- simulation
+# Figures of :mod:`ehss_design.simulation` (the equivalents of the paper's Figures 3-10):
+# they take a SimulationSet or a dict {controller: SimulationResult}.
+
+__all__ += ["plot_simulation_tracking", "plot_simulation_error", "plot_simulation_estimation",
+            "plot_simulation_control", "save_simulation_figures", "SIMULATION_FIGURES"]
+
+#: Figure kind -> the paper's figure number for (Case 1, Case 2).
+SIMULATION_FIGURES = {"tracking": (3, 7), "error": (4, 8), "estimation": (5, 9), "control": (6, 10)}
+
+
+def _simulation_runs(runs):
+    results = getattr(runs, "results", runs)
+    order = [c for c in ("pid", "eso", "cfo") if c in results]
+    return [results[c] for c in order]
+
+
+def _case_title(runs, what):
+    first = _simulation_runs(runs)[0]
+    return f"{what} ({first.scenario.name})"
+
+
+def plot_simulation_tracking(runs):
+    """Reference ``x_d`` and position ``x1`` of every controller (Figures 3 and 7)."""
+    fig, ax = new_figure()
+    items = _simulation_runs(runs)
+    ax.plot(items[0].time, items[0].reference * 1e3, color="black", linewidth=2.5, alpha=0.35,
+            label="reference $x_d$")
+    for r in items:
+        ax.plot(r.time, r.position * 1e3, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
+    ax.set_xlabel("time $t$ [s]")
+    ax.set_ylabel("position $x_1$ [mm]")
+    ax.set_title(_case_title(runs, "Tracking performance"))
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    return fig
+
+
+def plot_simulation_error(runs):
+    """Tracking error ``e1 = x1 - x_d`` of every controller (Figures 4 and 8), symlog scale."""
+    fig, ax = new_figure()
+    items = _simulation_runs(runs)
+    smallest = min(max(r.metrics.mae, 1e-12) for r in items)
+    for r in items:
+        ax.plot(r.time, r.error, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
+    ax.set_yscale("symlog", linthresh=smallest)
+    ax.set_xlabel("time $t$ [s]")
+    ax.set_ylabel("tracking error $e_1$ [m] (symlog)")
+    ax.set_title(_case_title(runs, "Tracking errors"))
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    return fig
+
+
+def plot_simulation_estimation(runs):
+    """True lumped disturbance ``f_u`` against the CFO and ESO estimates (Figures 5 and 9)."""
+    items = [r for r in _simulation_runs(runs) if r.controller in ("cfo", "eso")]
+    fig, axes = new_figure(2, 1, height=5.5, sharex=True)
+    for r in items:
+        axes[0].plot(r.time, r.disturbance, color="black", linewidth=2.5, alpha=0.25,
+                     label=f"true $f_u$ ({OBSERVER_STYLE[r.controller]['label']} loop)")
+        axes[0].plot(r.time, r.estimate, **OBSERVER_STYLE[r.controller], linewidth=1.0)
+        axes[1].plot(r.time, r.disturbance - r.estimate, **OBSERVER_STYLE[r.controller], linewidth=1.0)
+    axes[0].set_ylabel(r"$f_u$, $\hat f_u$ [m/s$^3$]")
+    axes[1].set_ylabel(r"$f_u - \hat f_u$ [m/s$^3$] (symlog)")
+    if items:
+        axes[1].set_yscale("symlog", linthresh=1.0)
+    axes[1].set_xlabel("time $t$ [s]")
+    axes[0].set_title(_case_title(runs, "Estimation of the lumped disturbance"))
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def plot_simulation_control(runs):
+    """Applied valve command ``u`` of every controller (Figures 6 and 10)."""
+    fig, ax = new_figure()
+    for r in _simulation_runs(runs):
+        ax.plot(r.time, r.control, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
+    ax.set_xlabel("time $t$ [s]")
+    ax.set_ylabel("control input $u$ [V]")
+    ax.set_title(_case_title(runs, "Control input"))
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    return fig
+
+
+def save_simulation_figures(runs, directory) -> list:
+    """Draw and save the four simulation figures as ``DIR/<scenario>_<kind>.{svg,png}``."""
+    draw = {"tracking": plot_simulation_tracking, "error": plot_simulation_error,
+            "estimation": plot_simulation_estimation, "control": plot_simulation_control}
+    name = _simulation_runs(runs)[0].scenario.name
+    written = []
+    for kind, fn in draw.items():
+        if kind == "estimation" and not any(r.controller in ("cfo", "eso") for r in _simulation_runs(runs)):
+            continue
+        written += save_figure(fn(runs), directory, f"{name}_{kind}")
+    return written
