@@ -478,3 +478,75 @@ def _gain_ratio(ratio, cfo_printed):
                        note=f"largest ESO gain {ke} = {eso[ke]:.6g} over largest CFO gain "
                             f"{kc} = {cfo[kc]:.6g} at omega = {w:g}: 16 omega^4 / (20 omega^3) "
                             f"= 0.8 omega")
+
+# ----------------------------------------------------------------------------- Section 4 simulations
+
+# Table 2 (Case 2) with the keys of ehss_design.metrics: eq (46) mae, eq (47) rmse_eq47,
+# eq (48) itae_eq48 (units as printed: m, m, "m"); the improvement claims; the cases.
+PRINTED.update({
+    "Table 2: pid": {"mae": 5.44800e-3, "rmse_eq47": 2.53951e-3, "itae_eq48": 3.16250e1},
+    "Table 2: eso": {"mae": 1.39804e-3, "rmse_eq47": 1.06401e-3, "itae_eq48": 1.14442e1},
+    "Table 2: cfo": {"mae": 3.30503e-6, "rmse_eq47": 3.16826e-5, "itae_eq48": 6.0590e-3},
+    "Section 4: E_MAE improvement CFO-BSMC vs PID (%)": 99.93,
+    "Section 4: E_MAE improvement CFO-BSMC vs ESO-BSMC (%)": 99.76,
+    "Section 4: E_RMSE improvement CFO-BSMC vs PID (%)": 98.75,
+    "Section 4: E_RMSE improvement CFO-BSMC vs ESO-BSMC (%)": 97.02,
+})
+
+
+@comparison("Table 2: pid", "Table 2: eso", "Table 2: cfo",
+            "Section 4: E_MAE improvement CFO-BSMC vs PID (%)",
+            "Section 4: E_MAE improvement CFO-BSMC vs ESO-BSMC (%)",
+            "Section 4: E_RMSE improvement CFO-BSMC vs PID (%)",
+            "Section 4: E_RMSE improvement CFO-BSMC vs ESO-BSMC (%)", slow=True)
+def _table2(*printed):
+    # the comparisons are built by metrics.table2 from these same PRINTED entries
+    from .simulation import simulate_all
+
+    return simulate_all(2).table.comparisons
+
+
+# ----------------------------------------------------------------------------- error tracking (issue 3)
+# The observers' system types as the Introduction states them (from ref. [45]), the
+# disturbances it says the CFO tracks without steady-state error (constant, slope,
+# acceleration: orders k of t^k/k!), and Theorem 1's assumption (the fourth
+# derivative of f_u vanishes). Checked by ehss_design.tracking.
+PRINTED.update({
+    "Introduction: CFO system type": 3,
+    "Introduction: ESO system type": 1,
+    "Introduction: CFO zero steady-state error orders": [0, 1, 2],
+    "Theorem 1: zero steady-state error when this derivative of f_u vanishes": 4,
+})
+
+
+@comparison("Introduction: CFO system type", "Introduction: ESO system type")
+def _system_types(cfo_type, eso_type):
+    from .tracking import derive_tracking
+
+    out = []
+    for name, printed in (("CFO", cfo_type), ("ESO", eso_type)):
+        derived = derive_tracking(name.lower())
+        out.append(Comparison(
+            f"Introduction: {name} system type", f"Type-{'I' * int(printed)} ({printed})",
+            f"{derived.system_type}", derived.system_type == printed,
+            note=f"number of zeros at s = 0 of E/F = {derived.error}"))
+    return out
+
+
+@comparison("Introduction: CFO zero steady-state error orders",
+            "Theorem 1: zero steady-state error when this derivative of f_u vanishes")
+def _cfo_zero_error_orders(orders, vanishing):
+    from .tracking import derive_tracking
+
+    errors = derive_tracking("cfo").steady_state_errors
+    zero = [k for k, e in enumerate(errors) if e == 0]
+    theorem = list(range(int(vanishing)))  # f_u^(n) = 0: f_u a polynomial of order < n
+    return [
+        Comparison("Introduction: CFO zero steady-state error orders", str(list(orders)), str(zero),
+                   set(orders) <= set(zero),
+                   note="orders k of t^k/k! with zero steady-state estimation error (final value theorem); "
+                        "the printed orders are a subset"),
+        Comparison("Theorem 1: zero steady-state error when this derivative of f_u vanishes",
+                   f"orders {theorem}", str(zero), set(theorem) <= set(zero),
+                   note=f"CFO steady-state errors for k = 0..4: {[str(e) for e in errors]}"),
+    ]
