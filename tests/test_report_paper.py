@@ -31,12 +31,21 @@ def fresh(tmp_path_factory):
     return out
 
 
-def _differences(a, b, path="$"):
-    """Every place where ``a`` and ``b`` differ (numbers within RTOL/ATOL count as equal)."""
+def _number(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _differences(a, b, path="$", scale=0.0):
+    """Every place where ``a`` and ``b`` differ (numbers within RTOL/ATOL count as equal).
+
+    Numbers in a list are compared relative to the largest number of that list
+    (``scale``), so the imaginary part of a complex pair ``[re, im]`` or a
+    coefficient that cancels to rounding noise is judged against its siblings.
+    """
     if isinstance(a, bool) or isinstance(b, bool):
         return [] if a == b else [f"{path}: {a!r} != {b!r}"]
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
-        if math.isclose(a, b, rel_tol=RTOL, abs_tol=ATOL):
+    if _number(a) and _number(b):
+        if math.isclose(a, b, rel_tol=RTOL, abs_tol=max(ATOL, RTOL * scale)):
             return []
         return [f"{path}: {a!r} != {b!r}"]
     if isinstance(a, dict) and isinstance(b, dict):
@@ -47,7 +56,8 @@ def _differences(a, b, path="$"):
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return [f"{path}: length {len(a)} != {len(b)}"]
-        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]")]
+        scale = max([abs(x) for x in a if _number(x) and math.isfinite(x)], default=0.0)
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]", scale)]
     return [] if a == b else [f"{path}: {a!r} != {b!r}"]
 
 
@@ -60,6 +70,9 @@ def test_differences_helper_can_fail():
     assert _differences({"x": [1.0]}, {"x": [1.001]})
     assert _differences({"x": "a"}, {"x": "b"})
     assert _differences({"x": 1}, {"y": 1})
+    assert _differences([-1800.0, 5.8e-5], [-1800.0, -3.1e-5]) == []  # pair: noise of a repeated root
+    assert _differences([-1800.0, 1.0], [-1800.0, 2.0])
+    assert _differences({"mae": 1e-7}, {"mae": 1.1e-7})  # small numbers are still compared
 
 
 def test_committed_report_is_current(fresh):

@@ -20,7 +20,8 @@ import jinja2
 from ..errors import InputError
 from ..results import jsonable
 from . import output
-from .analysis import analysis_options, observers_section, tracking_section
+from .analysis import (analysis_options, closed_loop_section, observers_section, simulation_options,
+                       simulation_section, tracking_section)
 from .sections import (Context, Section, PendingAPI, errata_section, inputs_section, pending_section,
                        plant_section, settings_section, summary_section)
 
@@ -34,6 +35,8 @@ STAGES = [
     ("errata", "The paper's printed equations against the derived ones", errata_section),
     ("observers", "Observer design", observers_section),
     ("tracking", "Error-tracking analysis", tracking_section),
+    ("closed_loop", "Closed loop (linearised)", closed_loop_section),
+    ("simulation", "Nonlinear simulation, Cases 1 and 2", simulation_section),
 ]
 
 #: SVG figures up to this size [bytes] are embedded as SVG in the HTML, larger ones as PNG.
@@ -121,7 +124,8 @@ def collect_sections(design, *, allow_unstable: bool = False, progress: Progress
         soon as the stability is known, before the long stages run).
     """
     progress = progress or Progress(quiet=True)
-    analysis_options(design)  # a bad [analysis] table stops here, before any stage runs
+    analysis_options(design)  # bad [analysis] / [simulation] tables stop here, before any stage runs
+    simulation_options(design)
     ctx = Context(design=design, allow_unstable=allow_unstable)
     sections = []
     for key, title, function in STAGES:
@@ -140,7 +144,7 @@ def collect_sections(design, *, allow_unstable: bool = False, progress: Progress
 
 def _gate_stability(ctx: Context, section: Section) -> None:
     """Stop early on an unstable design unless it was asked for."""
-    bad = [c for c in section.checks if c.passed is False and c.name.endswith("stable")]
+    bad = [c for c in section.checks if c.passed is False and c.gate]
     for check in bad:
         text = f"{check.name} fails ({check.detail})"
         ctx.results.setdefault("unstable", []).append(text)

@@ -85,16 +85,20 @@ def api(module: str, name: str):
 class Check:
     """One pass/fail design check shown in the summary.
 
-    ``passed`` is None when the check could not be evaluated.
+    ``passed`` is None when the check could not be evaluated. A failing
+    ``gate`` check (stability of the design itself) stops the report unless
+    ``--allow-unstable`` was given.
     """
 
     name: str
     passed: bool | None
     detail: str = ""
     section: str = ""
+    gate: bool = False
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "passed": self.passed, "detail": self.detail, "section": self.section}
+        return {"name": self.name, "passed": self.passed, "detail": self.detail, "section": self.section,
+                "gate": self.gate}
 
     @property
     def label(self) -> str:
@@ -129,8 +133,8 @@ class Section:
     def figure(self, name, figure, caption):
         self.blocks.append({"kind": "figure", "name": name, "figure": figure, "caption": caption})
 
-    def check(self, name, passed, detail=""):
-        self.checks.append(Check(name, None if passed is None else bool(passed), detail, self.key))
+    def check(self, name, passed, detail="", gate=False):
+        self.checks.append(Check(name, None if passed is None else bool(passed), detail, self.key, gate))
 
 
 @dataclasses.dataclass
@@ -164,9 +168,13 @@ def fmt(value, digits: int = 5) -> str:
 
 
 def fmt_complex(value, digits: int = 5) -> str:
-    """``a + bj`` with ``digits`` significant figures (``a`` alone when ``b`` is 0)."""
+    """``a + bj`` with ``digits`` significant figures.
+
+    ``a`` alone when ``|b| <= 1e-6 |a|``: an imaginary part that small is the
+    rounding of a root finder at a repeated root, not a property of the system.
+    """
     value = complex(value)
-    if value.imag == 0:
+    if abs(value.imag) <= 1e-6 * abs(value.real):
         return fmt(value.real, digits)
     sign = "+" if value.imag > 0 else "-"
     return f"{fmt(value.real, digits)} {sign} {fmt(abs(value.imag), digits)}j"
@@ -233,17 +241,23 @@ def plant_section(ctx: Context) -> Section:
 
 
 def errata_section(ctx: Context) -> Section:
-    errata = api("paper", "errata")
+    compare_all = api("paper", "compare_all")
     sec = Section("errata", "The paper's printed equations against the derived ones")
-    items = list(errata())
+    items = list(compare_all())
     ctx.results["errata"] = items
-    agree = sum(1 for c in items if c.agrees)
-    sec.p(f"{len(items)} printed items compared; {agree} agree with what the toolkit derives or "
-          f"measures and {len(items) - agree} differ. Where they differ the toolkit's derivation "
-          "stands; the note says how the two were compared.")
-    sec.table(["where", "printed", "derived", "agrees", "note"],
-              [[c.equation, c.printed, c.derived, fmt(c.agrees), c.note] for c in items])
-    sec.data = {"comparisons": [c.to_dict() for c in items], "agree": agree, "differ": len(items) - agree}
+    differ = [c for c in items if not c.agrees]
+    sec.p(f"{len(items)} printed items (equations, numbers, claims) are compared with what the toolkit "
+          f"derives or measures: {len(items) - len(differ)} agree and {len(differ)} differ. Where they differ "
+          "the toolkit's derivation stands; each note says how the two were compared.")
+    if differ:
+        sec.table(["where", "printed", "derived / measured", "note"],
+                  [[c.equation, c.printed, c.derived, c.note] for c in differ],
+                  f"Errata: the {len(differ)} items that differ")
+    sec.table(["where", "printed", "derived / measured", "agrees"],
+              [[c.equation, c.printed, c.derived, fmt(c.agrees)] for c in items if c.agrees],
+              f"The {len(items) - len(differ)} items that agree")
+    sec.data = {"comparisons": [c.to_dict() for c in items], "agree": len(items) - len(differ),
+                "differ": len(differ)}
     return sec
 
 
