@@ -36,6 +36,7 @@ import itertools
 import json
 import math
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -1290,3 +1291,99 @@ def load_sweep(directory) -> SweepResult:
                                                  ("summary", SUMMARY_JSON)) if (directory / n).exists()}
     return SweepResult(meta["settings"], rows, summarize(rows), complete,
                        total if total is not None else len(rows), str(directory), files)
+
+
+# ------------------------------------------------------------------- benchmark
+
+#: The Monte Carlo benchmark's uncertainty: the parameters the paper's
+#: introduction names (load mass, bulk modulus, leakage, friction).
+BENCH_UNCERTAINTY = {"m": "uniform:20%", "beta_e": "normal:10%", "C_t": "uniform:50%", "B": "uniform:30%"}
+
+
+def _python_control_seconds(plant: PlantParameters, duration: float = 10.0) -> float:
+    """Wall time of one python-control ``input_output_response`` of the Case 2 CFO-BSMC loop.
+
+    LSODA, ``rtol = 1e-8``, outputs every ``T_s = 1e-4 s``, the closed loop of
+    :func:`ehss_design.iosys.closed_loop` for ``plant`` (there the controller
+    knows the same plant; for timing purposes the difference does not matter).
+    """
+    import control
+
+    from . import iosys
+    from .engine import DEFAULT_OUTPUT_PERIOD
+    from .scenarios import case
+
+    scenario = case(2)
+    times = np.arange(int(round(duration / DEFAULT_OUTPUT_PERIOD)) + 1) * DEFAULT_OUTPUT_PERIOD
+    loop = iosys.closed_loop("cfo", plant, perturbation_amplitude=0.1, perturbation_frequency=math.pi)
+    signals = scenario.signals(times)
+    inputs = np.vstack([signals[0], signals[1], signals[2], signals[3], signals[5]])
+    x0 = np.zeros(loop.nstates)
+    x0[list(loop.state_labels).index(next(s for s in loop.state_labels if s.endswith("P_L")))] = \
+        signals[5, 0] / plant.A
+    start = time.perf_counter()
+    control.input_output_response(loop, times, inputs, x0, solve_ivp_method="LSODA",
+                                  solve_ivp_kwargs={"rtol": 1e-8})
+    return time.perf_counter() - start
+
+
+def monte_carlo_benchmark(context, runs: int = 1000, python_control_runs: int = 1) -> dict:
+    """1000 Monte Carlo runs of Case 2 (10 s, CFO-BSMC) through :func:`run_sweep`, and the speed-up.
+
+    The sweep runs locally (batch engine, all cores), writing its files to a
+    temporary directory, after the engine is compiled and the one-off sympy
+    derivations (gain placement, noise transfer functions) are cached (their
+    time is reported as ``monte_carlo_first_call_s``); the timed part includes
+    drawing the plants, the per-point noise gain, the batches and the
+    incremental writing (margins off).
+    The python-control figure is an *estimate*: the mean wall time of a few
+    ``input_output_response`` runs (``python_control_runs`` drawn plants, plus
+    the ``python_control_ms`` of the ``python_control`` benchmark when it ran)
+    times ``runs``, extrapolated, not measured.
+    """
+    import tempfile
+
+    from . import engine
+
+    engine.warm_up()
+    spec = SweepSpec(controllers=("cfo",), bandwidths=(450.0,), case=2, duration=10.0, margins=False,
+                     uncertainty=Uncertainty.from_table({"seed": 0, "draws": runs, **BENCH_UNCERTAINTY}))
+    start = time.perf_counter()
+    point_quantities(spec.tasks()[0], spec)  # one-off sympy derivations, cached afterwards
+    first_call = time.perf_counter() - start
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    with tempfile.TemporaryDirectory(prefix="ehss-mc-bench-") as tmp:
+        start = time.perf_counter()
+        result = run_sweep(spec, Path(tmp) / "sweep", progress=False)
+        total = time.perf_counter() - start
+    samples = [_python_control_seconds(spec.plant.replace(**spec.uncertainty.draw(j, spec.plant)))
+               for j in range(python_control_runs)]
+    if context.get("python_control_ms"):
+        samples.append(context["python_control_ms"] / 1e3)
+    per_run_pc = statistics.fmean(samples) if samples else math.nan
+    failed = sum(r["status"] != "ok" for r in result.rows)
+    return {
+        "monte_carlo_1000_s": total if runs == 1000 else total * 1000 / runs,
+        "monte_carlo_runs": runs,
+        "monte_carlo_per_run_ms": 1e3 * total / runs,
+        "monte_carlo_failed_runs": failed,
+        "monte_carlo_target_met": (total * 1000 / runs) <= 30.0,
+        "monte_carlo_threads": int(__import__("numba").get_num_threads()),
+        "monte_carlo_python_control_per_run_s": per_run_pc,
+        "monte_carlo_python_control_1000_s_estimated": 1000 * per_run_pc,
+        "monte_carlo_speedup": 1000 * per_run_pc / (total * 1000 / runs),
+        "monte_carlo_speedup_basis": (f"python-control estimated: mean of {len(samples)} timed "
+                                      "input_output_response runs (LSODA, rtol 1e-8) x 1000, extrapolated; "
+                                      "sweep measured"),
+        "monte_carlo_uncertainty": dict(BENCH_UNCERTAINTY),
+        "monte_carlo_first_call_s": first_call,
+        "monte_carlo_load_average": load,
+    }
+
+
+try:  # register with ``ehss-design bench`` (bench.py imports this module to discover it)
+    from .bench import benchmark as _register
+except ImportError:  # pragma: no cover - bench.py not present
+    _register = None
+if _register is not None:
+    _register("monte_carlo", order=50)(monte_carlo_benchmark)

@@ -158,3 +158,12 @@ def test_stability_margins_per_point_come_from_the_closed_loop_analysis(tmp_path
     # resuming reuses the stored per-point values instead of recomputing them
     stored = json.loads((tmp_path / "s" / "points.json").read_text())
     assert stored["eso:0"]["stability_margin"] == direct.margins.disk_margin
+
+
+def test_monte_carlo_benchmark_keys_are_consistent():
+    keys = sw.monte_carlo_benchmark({"python_control_ms": 5000.0}, runs=4, python_control_runs=0)
+    assert keys["monte_carlo_failed_runs"] == 0 and keys["monte_carlo_runs"] == 4
+    assert keys["monte_carlo_1000_s"] == pytest.approx(keys["monte_carlo_per_run_ms"])  # 1000 x ms/1e3
+    assert keys["monte_carlo_python_control_1000_s_estimated"] == pytest.approx(5000.0)
+    assert keys["monte_carlo_speedup"] == pytest.approx(5000.0 / keys["monte_carlo_1000_s"])
+    assert "extrapolated" in keys["monte_carlo_speedup_basis"]
