@@ -20,6 +20,7 @@ __all__ = ["main", "build_parser"]
 COMMAND_MODULES = (
     "design",
     "analyze_observers",
+    "analyze_closed_loop",
     "sweep",
     "report",
     "simulate",

@@ -220,8 +220,9 @@ class _Siso:
         s = np.exp(1j * w * self.dt) if self.dt else 1j * w
         return _freqresp(self.A, self.B, self.C, self.D, s)
 
-    def ss(self):
-        return control.ss(self.A, self.B, self.C, self.D, self.dt if self.dt else 0)
+    @property
+    def strictly_proper(self):
+        return not self.dt and not np.any(self.D)
 
 
 def _refine(fun, a, b):
@@ -261,9 +262,9 @@ def _sweep_margins(L: _Siso, w):
                 phase_x.append(wx)
     pms = [_wrap_pm(math.degrees(np.angle(L(wx)[0]))) for wx in gain_x]
     gms = [1.0 / abs(L(wx)[0]) for wx in phase_x]
-    delays = []
-    for wx, pm in zip(gain_x, pms):
-        delays.append(math.radians(pm) / wx if pm > 0 else 0.0)
+    # a delay tau rotates each crossing point clockwise by w_i tau; the loop first fails when
+    # one reaches -1, after rotating by (pm_i mod 360) degrees
+    delays = [math.radians(pm % 360.0) / wx for wx, pm in zip(gain_x, pms)]
     i_gm = int(np.argmin(np.abs(np.log(gms)))) if gms else None
     i_pm = int(np.argmin(np.abs(pms))) if pms else None
     # modulus margin: min |1 + L|, refined around the grid minimum
@@ -273,6 +274,9 @@ def _sweep_margins(L: _Siso, w):
     res = scipy.optimize.minimize_scalar(lambda t: abs(1.0 + L(math.exp(t))[0]), bounds=(lo, hi),
                                          method="bounded", options={"xatol": 1e-10})
     rd_min, w_rd = (float(res.fun), math.exp(res.x)) if res.fun < rd[k] else (float(rd[k]), float(w[k]))
+    if k == w.size - 1 and rd_min > 1.0 and L.strictly_proper:
+        # |1 + L| still falling at the top of the grid: its infimum is |1 + L(inf)| = 1
+        rd_min, w_rd = 1.0, math.inf
     with np.errstate(divide="ignore"):
         dm_curve = 2.0 * rd / np.abs(1.0 - Ljw)
     j = int(np.argmin(dm_curve))
@@ -348,7 +352,8 @@ class LoopMargins(Result):
     phase_margin_deg : float
         Smallest ``|PM|`` over the gain crossovers [deg].
     delay_margin_s : float
-        Smallest ``PM_i / w_i`` over the gain crossovers [s].
+        Smallest ``(PM_i mod 360 deg) / w_i`` over the gain crossovers [s]: the
+        delay that first turns a crossing point of the unit circle onto -1.
     sensitivity_peak : float
         ``Ms = max |S(jw)| = 1 / min |1 + L(jw)|`` (modulus margin ``1/Ms``).
     modulus_margin : float
@@ -362,6 +367,8 @@ class LoopMargins(Result):
     gain_crossover_frequencies, phase_crossover_frequencies : list of float
         All crossovers found on the grid (refined).
     sensitivity_peak_frequency : float
+        Where ``|1 + L|`` is smallest; ``inf`` when it still falls at the top of the
+        grid towards ``|1 + L(inf)| = 1`` (then ``Ms = 1``).
     open_loop_rhp_poles, open_loop_axis_poles : int
         Open-loop poles of ``L`` in the open right half-plane, and on the
         imaginary axis (within a relative 1e-6; the contour is indented to their right).

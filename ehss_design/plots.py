@@ -219,6 +219,170 @@ TRACKING_FIGURES = {
 }
 
 
+# ----------------------------------------------------------------------------- closed loop
+# Figures of :mod:`ehss_design.closed_loop`: they take {controller: ClosedLoopAnalysis}
+# (or one ClosedLoopAnalysis) and draw the three controllers on shared axes.
+
+__all__ += ["plot_closed_loop_bode", "plot_closed_loop_nyquist", "plot_closed_loop_responses",
+            "plot_sampling", "plot_eigenvalues", "CLOSED_LOOP_FIGURES"]
+
+
+def _analyses(results):
+    """``{controller: ClosedLoopAnalysis}`` from a dict, a list or a single analysis."""
+    if isinstance(results, dict):
+        return results
+    if isinstance(results, (list, tuple)):
+        return {r.controller: r for r in results}
+    return {results.controller: results}
+
+
+def _db_of(values):
+    import numpy as np
+
+    return 20.0 * np.log10(np.abs(values))
+
+
+def plot_closed_loop_bode(results):
+    """Bode plot of the loop transfer function ``L(jw)`` broken at the plant input ``u``.
+
+    Magnitude [dB] and unwrapped phase [deg]; the gain crossovers are marked.
+    """
+    import numpy as np
+
+    fig, (ax_mag, ax_ph) = new_figure(2, 1, width=7.5, height=5.5, sharex=True)
+    for controller, r in _analyses(results).items():
+        style = CONTROLLER_STYLE[controller]
+        c = r.curves
+        ax_mag.semilogx(c.frequency, _db_of(c.loop), color=style["color"], linestyle=style["linestyle"],
+                        label=style["label"])
+        ax_ph.semilogx(c.frequency, np.degrees(np.unwrap(np.angle(c.loop))), color=style["color"],
+                       linestyle=style["linestyle"])
+        for wc in r.margins.gain_crossover_frequencies:
+            ax_mag.axvline(wc, color=style["color"], linewidth=0.7, linestyle=":")
+    ax_mag.axhline(0.0, color="0.5", linewidth=0.8)
+    ax_mag.set_ylabel("|L| [dB]")
+    ax_ph.set_ylabel("phase of L [deg]")
+    ax_ph.set_xlabel("frequency [rad/s]")
+    ax_mag.set_title("Loop transfer function at the plant input u")
+    ax_mag.legend(loc="best", fontsize="small")
+    for ax in (ax_mag, ax_ph):
+        ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+def plot_closed_loop_nyquist(results, limit=3.0):
+    """Nyquist plot of ``L(jw)`` (and its mirror) near the critical point -1.
+
+    The circle of radius ``min |1 + L|`` (the modulus margin ``1/Ms``) around -1
+    is drawn per controller; the view is limited to ``|Re|, |Im| <= limit``.
+    """
+    import numpy as np
+
+    fig, ax = new_figure(1, 1, width=6.0, height=5.5)
+    theta = np.linspace(0.0, 2.0 * np.pi, 200)
+    for controller, r in _analyses(results).items():
+        style = CONTROLLER_STYLE[controller]
+        L = r.curves.loop
+        ax.plot(L.real, L.imag, color=style["color"], linestyle=style["linestyle"],
+                label=f"{style['label']} (N = {r.margins.nyquist_encirclements}, P = {r.margins.open_loop_rhp_poles})")
+        ax.plot(L.real, -L.imag, color=style["color"], linestyle=style["linestyle"], alpha=0.35)
+        rm = r.margins.modulus_margin
+        ax.plot(-1.0 + rm * np.cos(theta), rm * np.sin(theta), color=style["color"], linewidth=0.7, linestyle=":")
+    ax.plot([-1.0], [0.0], marker="+", color="k", markersize=10)
+    ax.set_xlim(-limit, limit)
+    ax.set_ylim(-limit, limit)
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re L(jw)")
+    ax.set_ylabel("Im L(jw)")
+    ax.set_title("Nyquist plot of L (dotted: circle of radius 1/Ms around -1)")
+    ax.legend(loc="lower left", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+def plot_closed_loop_responses(results):
+    """Closed-loop frequency responses: reference to ``x1`` and load force ``f_d`` to ``e1``.
+
+    ``x1/x_d`` includes the reference derivatives fed to the controllers; ``e1 = x1 - x_d``.
+    """
+    fig, (ax_ref, ax_load) = new_figure(1, 2, width=10.0, height=4.2, sharex=True)
+    for controller, r in _analyses(results).items():
+        style = CONTROLLER_STYLE[controller]
+        c = r.curves
+        kw = dict(color=style["color"], linestyle=style["linestyle"], label=style["label"])
+        ax_ref.semilogx(c.frequency, _db_of(c.reference_to_position), **kw)
+        ax_load.semilogx(c.frequency, _db_of(c.load_to_error), **kw)
+    ax_ref.set_title("reference x_d -> position x1")
+    ax_ref.set_ylabel("|x1 / x_d| [dB]")
+    ax_load.set_title("load force f_d -> tracking error e1")
+    ax_load.set_ylabel("|e1 / f_d| [dB re 1 m/N]")
+    for ax in (ax_ref, ax_load):
+        ax.set_xlabel("frequency [rad/s]")
+        ax.grid(True, which="both", alpha=0.3)
+    ax_ref.legend(loc="best", fontsize="small")
+    return fig
+
+
+def plot_sampling(results):
+    """Sampled-data check: spectral radius and phase margin of the sampled loop against ``Ts``."""
+    fig, (ax_r, ax_pm) = new_figure(2, 1, width=7.5, height=5.5, sharex=True)
+    required = None
+    for controller, r in _analyses(results).items():
+        style = CONTROLLER_STYLE[controller]
+        s = r.sampling
+        required = s.min_phase_margin_deg
+        ax_r.semilogx(s.periods, s.spectral_radius, color=style["color"], linestyle=style["linestyle"],
+                      marker=".", label=style["label"])
+        ax_pm.semilogx(s.periods, s.phase_margin_deg, color=style["color"], linestyle=style["linestyle"],
+                       marker=".")
+        if s.max_stable_period_s:
+            ax_r.axvline(s.max_stable_period_s, color=style["color"], linewidth=0.7, linestyle=":")
+        if s.max_period_for_phase_margin_s:
+            ax_pm.axvline(s.max_period_for_phase_margin_s, color=style["color"], linewidth=0.7, linestyle=":")
+    ax_r.axhline(1.0, color="0.5", linewidth=0.8)
+    ax_r.set_yscale("log")
+    ax_r.set_ylabel("spectral radius")
+    ax_r.set_title("Sampled controller and observer (ZOH): stability against Ts")
+    if required is not None:
+        ax_pm.axhline(required, color="0.5", linewidth=0.8)
+    ax_pm.set_ylabel("phase margin [deg]")
+    ax_pm.set_xlabel("sampling period Ts [s]")
+    ax_r.legend(loc="best", fontsize="small")
+    for ax in (ax_r, ax_pm):
+        ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+def plot_eigenvalues(results):
+    """Designed (crosses) against linearised (circles) closed-loop eigenvalues."""
+    fig, ax = new_figure(1, 1, width=7.0, height=5.0)
+    for controller, r in _analyses(results).items():
+        style = CONTROLLER_STYLE[controller]
+        d = [complex(z) for z in r.designed_eigenvalues]
+        e = [complex(z) for z in r.eigenvalues]
+        ax.scatter([z.real for z in d], [z.imag for z in d], marker="x", color=style["color"],
+                   label=f"{style['label']} designed")
+        ax.scatter([z.real for z in e], [z.imag for z in e], marker="o", facecolors="none",
+                   edgecolors=style["color"], label=f"{style['label']} linearised")
+    ax.axvline(0.0, color="0.5", linewidth=0.8)
+    ax.set_xlabel("real part [1/s]")
+    ax.set_ylabel("imaginary part [rad/s]")
+    ax.set_title("Closed-loop eigenvalues: designed vs linearised")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+#: Figure name -> function, for {controller: ClosedLoopAnalysis}.
+CLOSED_LOOP_FIGURES = {
+    "closed_loop_bode": plot_closed_loop_bode,
+    "closed_loop_nyquist": plot_closed_loop_nyquist,
+    "closed_loop_responses": plot_closed_loop_responses,
+    "sampling": plot_sampling,
+    "closed_loop_eigenvalues": plot_eigenvalues,
+}
+
+
 # ----------------------------------------------------------------------------- sweeps
 # Figures of :mod:`ehss_design.sweep`: they take a :class:`~ehss_design.sweep.SweepResult`.
 
