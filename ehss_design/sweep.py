@@ -698,10 +698,14 @@ class SweepResult(Result):
 
 
 def _float(value) -> float:
+    """A float from a row value: None/"" -> NaN; strings ("inf", "nan", "1e-3") parsed."""
     if value is None or value == "":
         return math.nan
     if isinstance(value, str):
-        return {"inf": math.inf, "-inf": -math.inf}.get(value, math.nan)
+        try:
+            return float(value)
+        except ValueError:
+            return math.nan
     return float(value)
 
 
@@ -942,9 +946,7 @@ def _csv_columns(spec: SweepSpec) -> list:
 
 
 def _csv_record(row: dict, columns) -> list:
-    flat = dict(row)
-    flat.update(row.get("grid", {}))
-    flat.update({f"plant.{k}": v for k, v in row.get("plant", {}).items()})
+    flat = _flat(row)
     out = []
     for c in columns:
         v = flat.get(c)
@@ -1027,20 +1029,34 @@ def _restore(row: dict) -> dict:
     return row
 
 
+def _flat(row: dict) -> dict:
+    flat = dict(row)
+    flat.update(row.get("grid", {}))
+    flat.update({f"plant.{k}": v for k, v in row.get("plant", {}).items()})
+    return flat
+
+
 def _write_parquet(path: Path, rows, columns) -> bool:
+    """Write the run table as Parquet (typed columns) when pyarrow is importable."""
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
         return False
-    records = [_csv_record(r, columns) for r in rows]
-    data = {c: [rec[i] if rec[i] != "" else None for rec in records] for i, c in enumerate(columns)}
+    flats = [_flat(r) for r in rows]
+    data = {}
     for c in columns:
-        if c in METRICS or c.startswith("plant.") or c in ("bandwidth", *_BSMC_NAMES, *_PID_NAMES):
-            data[c] = [None if v is None else _float(v) for v in data[c]]
-    table = pa.table(data)
+        values = [f.get(c) for f in flats]
+        if c in ("index", "point", "draw"):
+            data[c] = pa.array(values, type=pa.int64())
+        elif c in ("controller", "status", "reason"):
+            data[c] = pa.array(values, type=pa.string())
+        elif c == "valid" or c in FLAGS:
+            data[c] = pa.array(values, type=pa.bool_())
+        else:
+            data[c] = pa.array([None if v is None else _float(v) for v in values], type=pa.float64())
     tmp = path.with_name(f".{path.name}.tmp")
-    pq.write_table(table, tmp)
+    pq.write_table(pa.table(data), tmp)
     os.replace(tmp, path)
     return True
 

@@ -254,6 +254,11 @@ def test_parquet_when_pyarrow_is_installed(tmp_path):
     result = sw.run_sweep(make_spec(), tmp_path / "s", evaluate=cheap_evaluate, progress=False)
     table = pq.read_table(tmp_path / "s" / "runs.parquet").to_pydict()
     assert table["index"] == [r["index"] for r in result.rows]
+    assert table["status"] == [r["status"] for r in result.rows]
+    assert table["plant.m"] == [r["plant"]["m"] for r in result.rows]
+    assert table["bandwidth"] == [r["grid"].get("bandwidth") for r in result.rows]
+    for value, row in zip(table["mae"], result.rows):
+        assert value == row.get("mae")  # None for failed runs
 
 
 def test_resume_continues_without_redoing_finished_runs(tmp_path):
