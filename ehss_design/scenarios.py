@@ -135,7 +135,8 @@ class Scenario(Result):
             When a signal is not finite somewhere on ``times``.
         """
         times = np.asarray(times, dtype=float)
-        values = _vector_function(self.x_d, self.f_d, self.perturbation)(times)
+        with np.errstate(all="ignore"):  # non-finite values are reported below
+            values = _vector_function(self.x_d, self.f_d, self.perturbation)(times)
         out = np.empty((len(SIGNALS), times.size))
         for row, value in enumerate(values):
             out[row] = np.broadcast_to(np.asarray(value, dtype=float), times.shape)
