@@ -479,10 +479,14 @@ def plot_metric_histograms(result, metric="mae", bandwidth=None, bins=30):
                   if r["controller"] == controller and r["status"] == "ok"
                   and isinstance(r.get(metric), float) and r[metric] == r[metric]
                   and (bandwidth is None or controller == "pid" or r["grid"].get("bandwidth") == bandwidth)]
-        failed = sum(1 for r in result.rows if r["controller"] == controller and r["status"] != "ok")
+        failed = sum(1 for r in result.rows if r["controller"] == controller and r["status"] != "ok"
+                     and (bandwidth is None or controller == "pid" or r["grid"].get("bandwidth") == bandwidth))
         if values:
             ax.hist(values, bins=bins, color=style["color"], alpha=0.8)
-        note = f"{len(values)} runs" + (f", {failed} failed" if failed else "")
+        points = len({r["point"] for r in result.rows if r["controller"] == controller})
+        pooled = bandwidth is None and points > 1
+        note = f"{len(values)} runs" + (f", {failed} failed" if failed else "") + \
+            (f", pooled over {points} grid points" if pooled else "")
         ax.set_title(f"{style['label']}: {metric} ({note})", fontsize="medium")
         ax.set_ylabel("runs")
         ax.grid(True, alpha=0.3)

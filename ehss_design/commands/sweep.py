@@ -121,12 +121,21 @@ class Sweep:
             from .. import plots
 
             figures += plots.save_figure(plots.plot_sweep_metric(result), args.plot, "sweep_mae")
-            figures += plots.save_figure(plots.plot_metric_histograms(result), args.plot, "sweep_mae_histograms")
+            # histograms at the grid bandwidth nearest the design's (pooling points would mix designs)
+            target = spec_design_bandwidth(args)
+            omega = min(spec.bandwidths, key=lambda w: (abs(w - target), w))
+            figures += plots.save_figure(plots.plot_metric_histograms(result, bandwidth=omega), args.plot,
+                                         "sweep_mae_histograms")
         data = result.to_dict()
         if args.output:  # the per-run table is in the files; keep stdout small
             data.pop("runs")
         data["figures"] = [str(p) for p in figures]
         return Output(data, _format_summary(result), 0 if result.complete else 1)
+
+
+def spec_design_bandwidth(args) -> float:
+    """The design bandwidth ``omega`` of ``--config`` (450 rad/s without one)."""
+    return (Design.load(args.config) if args.config else Design()).bandwidth
 
 
 def spec_from_args(args) -> sw.SweepSpec:
