@@ -742,16 +742,20 @@ class TimeDomainCheck(Result):
     analytic : float
         Polynomial profiles: ``lim e4`` (``inf`` where unbounded); sinusoids: the
         amplitude of the steady-state error ``|E(jw)/F(jw)| sqrt(sine^2 + cosine^2)``.
+    expected_end : float
+        The analytic steady-state ``e4`` at the end of the run: for ``t^k/k!`` the
+        polynomial ``sum_j a_{k-j} t^j/j!`` from the Taylor coefficients ``a_i`` of
+        ``E/F`` (the final value, or the growing asymptote where unbounded); for
+        sinusoids the steady-state sinusoid.
     simulated : float
-        The same from the simulation: ``e4`` at the end; for unbounded errors ``e4``
-        at the end; for sinusoids the largest ``|e4|`` over the last period.
+        Polynomials: the simulated ``e4`` at the end; sinusoids: the largest ``|e4|``
+        over the last period.
     deviation : float
-        Largest ``|e4_simulated - e4_analytic|`` over the compared window (sinusoids:
-        the last period against the analytic steady-state sinusoid; polynomials: the
-        end point; unbounded: ``nan``).
+        Largest ``|e4_simulated - e4_analytic|`` over the compared window (the end
+        point; sinusoids: the last period).
     agrees : bool
-        Within ``tolerance`` (relative to the error scale); for unbounded errors, the
-        simulated error grows like ``t^(k - type)``.
+        ``deviation <= tolerance * scale``, the scale being ``|expected_end|`` (the
+        transient's peak where that is zero; the amplitude for sinusoids).
     tolerance : float
     duration : float
         Simulated time [s].
@@ -760,6 +764,7 @@ class TimeDomainCheck(Result):
     observer: str
     profile: DisturbanceProfile
     analytic: float
+    expected_end: float
     simulated: float
     deviation: float
     agrees: bool
@@ -767,20 +772,84 @@ class TimeDomainCheck(Result):
     duration: float
 
 
-def _simulate_error(gains, profile: DisturbanceProfile, duration: float, points: int):
-    """``e4(t)`` of the error system (python-control ``forced_response``), input ``df_u``.
+def _exosystem(profile: DisturbanceProfile):
+    """``df_u(t) = c q(t)`` with ``dq = Aw q``, ``q(0) = q0``: the rate as a free response.
 
-    The observer starts at zero, so ``e4(0) = f_u(0)``; the rate input is linearly
-    interpolated between the time points (exact discretisation of python-control).
+    Polynomials: ``q_j = t^j / j!`` (an integrator chain); sinusoids:
+    ``q = [cos w t, sin w t]``. Simulating the error system together with this
+    generator makes the simulation exact up to the matrix exponential, with no
+    interpolation of the input between time points.
+    """
+    if profile.order == 0:
+        return np.zeros((0, 0)), np.zeros(0), np.zeros(0)
+    if profile.order > 0:
+        n = profile.order
+        Aw = np.diag(np.ones(n - 1), -1)
+        q0 = np.zeros(n)
+        q0[0] = 1.0
+        c = np.zeros(n)
+        c[-1] = 1.0
+        return Aw, c, q0
+    w = profile.frequency
+    return (np.array([[0.0, -w], [w, 0.0]]), np.array([w * profile.sine, -w * profile.cosine]),
+            np.array([1.0, 0.0]))
+
+
+def _simulate_error(gains, profile: DisturbanceProfile, duration: float, window: float, points: int):
+    """``e4(t)`` of the error system driven by ``df_u`` (python-control ``forced_response``).
+
+    The error system of :func:`~ehss_design.observers.error_statespace` is augmented
+    with the generator of ``df_u`` (:func:`_exosystem`), and its free response from
+    ``E(0) = [0, 0, 0, f_u(0)]`` (the observer starts at zero) is simulated, with
+    ``points`` samples over the last ``window`` seconds of ``duration``.
     """
     sys = error_statespace(gains)
-    t = np.linspace(0.0, duration, points)
-    x0 = [0.0, 0.0, 0.0, float(profile.value(0.0))]
-    response = control.forced_response(sys, t, profile.rate(t), initial_state=x0)
-    return t, np.asarray(response.outputs).ravel()
+    A, B, C = np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
+    Aw, c, q0 = _exosystem(profile)
+    n, m = A.shape[0], Aw.shape[0]
+    big = np.zeros((n + m, n + m))
+    big[:n, :n] = A
+    big[:n, n:] = np.outer(B[:, 0], c)
+    big[n:, n:] = Aw
+    augmented = control.ss(big, np.zeros((n + m, 1)), np.hstack([C, np.zeros((1, m))]), 0.0)
+    x0 = np.concatenate([[0.0, 0.0, 0.0, float(profile.value(0.0))], q0])
+    # the response is exact at any spacing: a coarse run to the window, a fine one across it
+    t_settle = duration - window
+    t1 = np.linspace(0.0, t_settle, 201)
+    first = control.forced_response(augmented, t1, 0.0, initial_state=x0, return_states=True)
+    t2 = np.linspace(0.0, window, points)
+    second = control.forced_response(augmented, t2, 0.0, initial_state=np.asarray(first.states)[:, -1])
+    t = np.concatenate([t1[:-1], t_settle + t2])
+    e = np.concatenate([np.asarray(first.outputs).ravel()[:-1], np.asarray(second.outputs).ravel()])
+    return t, e
 
 
-def time_domain_checks(gains, profiles=None, tolerance: float = 1e-3) -> tuple:
+def _taylor(tf: TransferFunctionCoefficients, n: int) -> np.ndarray:
+    """First ``n`` Taylor coefficients ``a_0..a_{n-1}`` of ``G(s)`` at ``s = 0`` (power-series division)."""
+    num = np.zeros(n)
+    low = np.array(tf.num[::-1], dtype=float)[:n]
+    num[:len(low)] = low
+    den = np.array(tf.den[::-1], dtype=float)
+    a = np.zeros(n)
+    for i in range(n):
+        acc = num[i] - sum(a[j] * den[i - j] for j in range(max(0, i - len(den) + 1), i))
+        a[i] = acc / den[0]
+    return a
+
+
+def _polynomial_steady_state(tf: TransferFunctionCoefficients, order: int, t: float) -> float:
+    """Steady-state ``e(t)`` for ``f_u = t^k/k!``: ``sum_j a_{k-j} t^j / j!``.
+
+    ``E(s) = (E/F)(s) / s^(k+1)``; the polynomial part of its inverse transform
+    comes from the Laurent terms at ``s = 0``, i.e. from the Taylor coefficients
+    ``a_i`` of ``E/F``. For ``k`` at most the type it is the constant ``a_k``
+    (the final value); beyond it, a polynomial of degree ``k - type`` in ``t``.
+    """
+    a = _taylor(tf, order + 1)
+    return float(sum(a[order - j] * t ** j / math.factorial(j) for j in range(order + 1)))
+
+
+def time_domain_checks(gains, profiles=None, tolerance: float = 1e-6) -> tuple:
     """Confirm the steady-state errors by simulating the error dynamics.
 
     Parameters
@@ -800,37 +869,30 @@ def time_domain_checks(gains, profiles=None, tolerance: float = 1e-3) -> tuple:
     observer = _observer_of(gains)
     if profiles is None:
         profiles = [polynomial_profile(k) for k in ORDERS] + [lumped_profile(c) for c in CASE_LOAD_FORCES]
-    slow = float(np.min(np.abs(error_poles(gains))))
-    settle = 60.0 / slow  # e^-60 of the slowest mode, with margin for repeated poles
+    slow = float(np.min(np.abs(error_poles(gains).real)))
+    settle = 60.0 / slow  # e^-60 of the slowest decay, with margin for repeated poles
     ess = steady_state_errors(gains)
     kind = system_type(gains)
     err_tf = error_tf(gains)
     out = []
     for profile in profiles:
         if profile.order >= 0:
-            duration = settle
-            t, e = _simulate_error(gains, profile, duration, 6001)
             k = profile.order
+            duration = settle
+            t, e = _simulate_error(gains, profile, duration, duration / 2, 101)
             analytic = ess[k] if k < len(ess) else (0.0 if k < kind else math.inf)
-            if math.isinf(analytic):
-                # grows like t^(k - type): compare the end with the middle
-                ratio = abs(e[-1]) / max(abs(e[len(e) // 2]), 1e-300)
-                expected = 2.0 ** (k - kind)
-                agrees = abs(ratio / expected - 1) < 0.1 and abs(e[-1]) > abs(e[len(e) // 2])
-                out.append(TimeDomainCheck(observer, profile, analytic, float(e[-1]), math.nan,
-                                           bool(agrees), 0.1, duration))
-                continue
+            expected = _polynomial_steady_state(err_tf, k, duration)
             # a zero steady state is judged against the size of the transient
-            scale = abs(analytic) if analytic != 0 else float(np.max(np.abs(e)))
-            deviation = abs(e[-1] - analytic)
-            out.append(TimeDomainCheck(observer, profile, analytic, float(e[-1]), float(deviation),
-                                       bool(deviation <= tolerance * scale), tolerance, duration))
+            scale = abs(expected) if expected != 0 else float(np.max(np.abs(e)))
+            deviation = abs(e[-1] - expected)
+            out.append(TimeDomainCheck(observer, profile, analytic, float(expected), float(e[-1]),
+                                       float(deviation), bool(deviation <= tolerance * scale),
+                                       tolerance, duration))
         else:
             period = 2 * math.pi / profile.frequency
             duration = settle + period
-            points = int(min(200001, max(20001, duration / (period / 20000))))
-            t, e = _simulate_error(gains, profile, duration, points)
-            window = t >= duration - period
+            t, e = _simulate_error(gains, profile, duration, period, 501)
+            window = t >= duration - period * (1 + 1e-12)
             G = err_tf(1j * profile.frequency)
             # steady state: e = G(0) c + Re/Im of G(jw) applied to the sine and cosine parts
             phasor = G * (profile.cosine - 1j * profile.sine)  # f = Re[(c - j s) e^{jwt}]
@@ -839,8 +901,9 @@ def time_domain_checks(gains, profiles=None, tolerance: float = 1e-3) -> tuple:
             amplitude = abs(G) * math.hypot(profile.sine, profile.cosine)
             deviation = float(np.max(np.abs(e[window] - e_ss)))
             simulated = float(np.max(np.abs(e[window])))
-            out.append(TimeDomainCheck(observer, profile, float(amplitude), simulated, deviation,
-                                       bool(deviation <= tolerance * amplitude), tolerance, duration))
+            out.append(TimeDomainCheck(observer, profile, float(amplitude), float(e_ss[-1]), simulated,
+                                       deviation, bool(deviation <= tolerance * amplitude), tolerance,
+                                       duration))
     return tuple(out)
 
 
@@ -1091,9 +1154,11 @@ def _fmt_errors(values) -> str:
 def _claims(cfo: ObserverTracking, eso: ObserverTracking, growth: dict) -> tuple:
     """Check the paper's claims against the analysis (printed values from :mod:`paper`)."""
     from .paper import PRINTED
-    printed_cfo = PRINTED.get("Introduction: CFO system type", 3)
-    printed_eso = PRINTED.get("Introduction: ESO system type", 1)
-    printed_ratio = PRINTED.get("Section 4: ESO/CFO maximum gain ratio", 240)
+    printed_cfo = PRINTED["Introduction: CFO system type"]
+    printed_eso = PRINTED["Introduction: ESO system type"]
+    printed_orders = PRINTED["Introduction: CFO zero steady-state error orders"]
+    vanishing = PRINTED["Theorem 1: zero steady-state error when this derivative of f_u vanishes"]
+    printed_ratio = PRINTED["Section 4: ESO/CFO maximum gain ratio"]
     sim_ok = {o.observer: all(c.agrees for c in o.time_domain) if o.time_domain else None for o in (cfo, eso)}
 
     def sim_note(o):
@@ -1112,12 +1177,12 @@ def _claims(cfo: ObserverTracking, eso: ObserverTracking, growth: dict) -> tuple
         "steady-state error",
         f"CFO steady-state errors for t^k/k!, k = 0..4: {_fmt_errors(cfo.steady_state_error)} "
         f"(zero for k = {', '.join(map(str, zero_k))})" + sim_note(cfo),
-        all(cfo.steady_state_error[k] == 0 for k in (0, 1, 2)) and sim_ok["cfo"] is not False))
+        all(cfo.steady_state_error[k] == 0 for k in printed_orders) and sim_ok["cfo"] is not False))
     claims.append(Claim(
         "Theorem 1: if the fourth derivative of f_u is zero, the CFO's steady-state estimation error is zero",
-        f"zero for every k <= 3: {all(cfo.steady_state_error[k] == 0 for k in range(4))}; "
+        f"zero for every k < {vanishing}: {all(cfo.steady_state_error[k] == 0 for k in range(vanishing))}; "
         f"for k = 4 it is {cfo.steady_state_error_symbolic[4]} = {cfo.steady_state_error[4]:.4g}" + sim_note(cfo),
-        all(cfo.steady_state_error[k] == 0 for k in range(4)) and sim_ok["cfo"] is not False))
+        all(cfo.steady_state_error[k] == 0 for k in range(vanishing)) and sim_ok["cfo"] is not False))
     claims.append(Claim(
         f"Introduction/[45]: the ESO is a Type-{'I' * int(printed_eso)} tracking system, with zero "
         "steady-state error only for constant disturbances",

@@ -1,0 +1,130 @@
+"""``ehss-design analyze observers``: JSON contents against closed forms, figures, bad input."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ehss_design import cli, tracking
+
+
+def _run(capsys, *argv):
+    status = cli.main(["analyze", "observers", *argv])
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def paper_json():
+    """The JSON of the default command (computed once for the module)."""
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        status = cli.main(["analyze", "observers", "--json"])
+    assert status == 0
+    return json.loads(buf.getvalue())
+
+
+def test_json_has_the_issue_keys(paper_json):
+    for name in ("cfo", "eso"):
+        o = paper_json[name]
+        for key in ("error_tf", "type", "steady_state_error", "error_gain_at_frequency",
+                    "phase_lag_deg_at_frequency", "noise"):
+            assert key in o, (name, key)
+        assert set(o["error_tf"]) == {"num", "den"}
+        assert len(o["steady_state_error"]) == 5
+        for channel in o["noise"].values():
+            assert {"peak_gain", "h2"} <= set(channel)
+    assert set(paper_json["eso"]["noise"]) == {"x1", "x2"}
+    assert set(paper_json["cfo"]["noise"]) == {"x1", "x2", "x3"}
+    for claim in paper_json["claims"]:
+        assert set(claim) == {"claim", "finding", "holds"} and isinstance(claim["holds"], bool)
+
+
+def test_json_values_against_the_paper_pattern_closed_forms(paper_json):
+    """omega = 450, (s + w)^2 (s + 4w)^2 = s^4 + 10w s^3 + 33w^2 s^2 + 40w^3 s + 16w^4."""
+    w, f = 450.0, math.pi
+    p = np.poly([-w, -w, -4 * w, -4 * w])
+    np.testing.assert_allclose(paper_json["eso"]["error_tf"]["den"], p, rtol=1e-12)
+    np.testing.assert_allclose(paper_json["cfo"]["error_tf"]["den"], p, rtol=1e-12)
+    np.testing.assert_allclose(paper_json["cfo"]["error_tf"]["num"], [1, 0, 0, 0, 0], atol=1e-12)
+    assert paper_json["cfo"]["type"] == 4 and paper_json["eso"]["type"] == 1
+    eso = paper_json["eso"]["steady_state_error"]
+    assert eso[0] == 0 and eso[1] == pytest.approx(40 * w ** 3 / (16 * w ** 4)) and eso[2:] == ["inf"] * 3
+    cfo = paper_json["cfo"]["steady_state_error"]
+    assert cfo[:4] == [0, 0, 0, 0] and cfo[4] == pytest.approx(1 / (16 * w ** 4))
+    lag = 2 * math.degrees(math.atan(f / w) + math.atan(f / (4 * w)))
+    assert paper_json["eso"]["phase_lag_deg_at_frequency"] == pytest.approx(lag, rel=1e-9)
+    jw = 1j * f
+    assert paper_json["cfo"]["error_gain_at_frequency"] == pytest.approx(abs(jw ** 4 / np.polyval(p, jw)), rel=1e-9)
+    # the CFO feeds x1 straight into the estimate with gain l3 = 20 w^3: unbounded white-noise RMS
+    assert paper_json["cfo"]["noise"]["x1"]["peak_gain"] == pytest.approx(20 * w ** 3)
+    assert paper_json["cfo"]["noise"]["x1"]["h2"] == "inf"
+
+
+def test_claims_report_the_findings(paper_json):
+    by_claim = {c["claim"]: c for c in paper_json["claims"]}
+    type3 = next(c for k, c in by_claim.items() if "CFO is a Type-III" in k)
+    assert type3["holds"] is False and "type 4" in type3["finding"]
+    assert next(c for k, c in by_claim.items() if "ESO is a Type-I" in k)["holds"] is True
+    assert next(c for k, c in by_claim.items() if "240 times" in k)["holds"] is False
+
+
+def test_text_and_frequency_option(capsys):
+    status, out, _ = _run(capsys, "--bandwidth", "100", "--frequency", "10", "--no-simulate")
+    assert status == 0
+    assert "CFO: E/F = s**4/" in out and "claims:" in out
+    status, out, _ = _run(capsys, "--bandwidth", "100", "--frequency", "10", "--no-simulate", "--json")
+    data = json.loads(out)
+    lag = 2 * math.degrees(math.atan(10 / 100) + math.atan(10 / 400))
+    assert data["eso"]["phase_lag_deg_at_frequency"] == pytest.approx(lag, rel=1e-9)
+    assert data["settings"]["bandwidth"] == 100.0 and data["eso"]["time_domain"] == []
+
+
+def test_noise_intensity_option(capsys):
+    _, out, _ = _run(capsys, "--no-simulate", "--json", "--noise", "x1=4")
+    data = json.loads(out)
+    assert data["eso"]["noise"]["x1"]["rms"] == pytest.approx(2 * data["eso"]["noise"]["x1"]["h2"])
+
+
+@pytest.mark.parametrize("argv,field", [
+    (["--bandwidth", "-1"], "bandwidth"),
+    (["--bandwidth", "abc"], "--bandwidth"),
+    (["--frequency", "0"], "frequency"),
+    (["--noise", "x9=1"], "x9"),
+    (["--noise", "x1"], "--noise"),
+])
+def test_bad_input_is_one_line_and_status_2(capsys, argv, field):
+    status, out, err = _run(capsys, "--no-simulate", *argv)
+    assert status == 2 and out == ""
+    assert err.count("\n") == 1 and field in err
+
+
+def test_plot_writes_svg_and_png(tmp_path, capsys):
+    status, out, _ = _run(capsys, "--no-simulate", "--json", "--plot", str(tmp_path))
+    assert status == 0
+    written = json.loads(out)["figures"]
+    names = set(tracking_figure_names())
+    for name in names:
+        svg, png = tmp_path / f"{name}.svg", tmp_path / f"{name}.png"
+        assert svg.read_text().lstrip().startswith("<?xml") and "<svg" in svg.read_text()
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert str(svg) in written and str(png) in written
+    assert not list(tmp_path.glob(".*"))  # no temporary files left behind
+
+
+def tracking_figure_names():
+    from ehss_design import plots
+
+    return plots.TRACKING_FIGURES.keys()
+
+
+def test_api_result_round_trips_through_json():
+    result = tracking.analyze_observers(300.0, "butterworth", simulate=False, sweep=[100.0, 300.0])
+    data = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    assert data["settings"]["pattern"] == "butterworth"
+    assert len(data["sweep"]["bandwidth"]) == 2
+    assert "response" not in data["cfo"]
