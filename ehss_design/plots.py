@@ -544,6 +544,28 @@ __all__ += ["plot_simulation_tracking", "plot_simulation_error", "plot_simulatio
 SIMULATION_FIGURES = {"tracking": (3, 7), "error": (4, 8), "estimation": (5, 9), "control": (6, 10)}
 
 
+def _envelope(t, y, max_points=6000):
+    """Display thinning: keep each bin's minimum and maximum so peaks survive (drawing only)."""
+    import numpy as np
+
+    n = len(t)
+    if n <= max_points:
+        return t, y
+    k = int(-(-n // (max_points // 2)))
+    m = n // k * k
+    yb = y[:m].reshape(-1, k)
+    rows = np.arange(yb.shape[0]) * k
+    lo, hi = rows + yb.argmin(axis=1), rows + yb.argmax(axis=1)
+    idx = np.sort(np.concatenate([lo, hi, np.arange(m, n)]))
+    return t[idx], y[idx]
+
+
+def _line(ax, t, y, **style):
+    import numpy as np
+
+    ax.plot(*_envelope(np.asarray(t), np.asarray(y)), **style)
+
+
 def _simulation_runs(runs):
     results = getattr(runs, "results", runs)
     order = [c for c in ("pid", "eso", "cfo") if c in results]
@@ -559,10 +581,10 @@ def plot_simulation_tracking(runs):
     """Reference ``x_d`` and position ``x1`` of every controller (Figures 3 and 7)."""
     fig, ax = new_figure()
     items = _simulation_runs(runs)
-    ax.plot(items[0].time, items[0].reference * 1e3, color="black", linewidth=2.5, alpha=0.35,
+    _line(ax, items[0].time, items[0].reference * 1e3, color="black", linewidth=2.5, alpha=0.35,
             label="reference $x_d$")
     for r in items:
-        ax.plot(r.time, r.position * 1e3, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
+        _line(ax, r.time, r.position * 1e3, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
     ax.set_xlabel("time $t$ [s]")
     ax.set_ylabel("position $x_1$ [mm]")
     ax.set_title(_case_title(runs, "Tracking performance"))
@@ -575,9 +597,9 @@ def plot_simulation_error(runs):
     """Tracking error ``e1 = x1 - x_d`` of every controller (Figures 4 and 8), symlog scale."""
     fig, ax = new_figure()
     items = _simulation_runs(runs)
-    smallest = min(max(r.metrics.mae, 1e-12) for r in items)
+    smallest = min(max(r.metrics.mae, 1e-12) for r in items) / 10
     for r in items:
-        ax.plot(r.time, r.error, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
+        _line(ax, r.time, r.error, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
     ax.set_yscale("symlog", linthresh=smallest)
     ax.set_xlabel("time $t$ [s]")
     ax.set_ylabel("tracking error $e_1$ [m] (symlog)")
@@ -592,10 +614,10 @@ def plot_simulation_estimation(runs):
     items = [r for r in _simulation_runs(runs) if r.controller in ("cfo", "eso")]
     fig, axes = new_figure(2, 1, height=5.5, sharex=True)
     for r in items:
-        axes[0].plot(r.time, r.disturbance, color="black", linewidth=2.5, alpha=0.25,
+        _line(axes[0], r.time, r.disturbance, color="black", linewidth=2.5, alpha=0.25,
                      label=f"true $f_u$ ({OBSERVER_STYLE[r.controller]['label']} loop)")
-        axes[0].plot(r.time, r.estimate, **OBSERVER_STYLE[r.controller], linewidth=1.0)
-        axes[1].plot(r.time, r.disturbance - r.estimate, **OBSERVER_STYLE[r.controller], linewidth=1.0)
+        _line(axes[0], r.time, r.estimate, **OBSERVER_STYLE[r.controller], linewidth=1.0)
+        _line(axes[1], r.time, r.disturbance - r.estimate, **OBSERVER_STYLE[r.controller], linewidth=1.0)
     axes[0].set_ylabel(r"$f_u$, $\hat f_u$ [m/s$^3$]")
     axes[1].set_ylabel(r"$f_u - \hat f_u$ [m/s$^3$] (symlog)")
     if items:
@@ -612,7 +634,7 @@ def plot_simulation_control(runs):
     """Applied valve command ``u`` of every controller (Figures 6 and 10)."""
     fig, ax = new_figure()
     for r in _simulation_runs(runs):
-        ax.plot(r.time, r.control, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
+        _line(ax, r.time, r.control, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
     ax.set_xlabel("time $t$ [s]")
     ax.set_ylabel("control input $u$ [V]")
     ax.set_title(_case_title(runs, "Control input"))
