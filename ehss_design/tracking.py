@@ -40,7 +40,7 @@ from .errors import InputError
 from .observers import OBSERVERS, check_bandwidth, design_gains, error_statespace, gain_values
 from .params import CFOGains, ESOGains, PATTERNS, PlantParameters, parse_number
 from .plant import jerk_coefficients
-from .results import Result
+from .results import Result, jsonable
 
 __all__ = [
     "ORDERS",
@@ -64,11 +64,12 @@ __all__ = [
     "error_gain",
     "phase_lag_deg",
     "NoiseChannel",
+    "SENSOR_BANDWIDTH",
     "noise_analysis",
     "DisturbanceProfile",
     "polynomial_profile",
     "lumped_profile",
-    "CASE_LOAD_FORCES",
+    "CASES",
     "TimeDomainCheck",
     "time_domain_checks",
     "ObserverTracking",
@@ -697,9 +698,8 @@ def polynomial_profile(order: int) -> DisturbanceProfile:
     return DisturbanceProfile(f"t^{order}/{order}!", order=order)
 
 
-#: Load forces ``f_d = offset + amplitude sin(w t)`` [N, N, rad/s] of the paper's cases
-#: (Section 4.1: ``350 sin(pi t)``; Section 4.2: ``1000 + 3500 sin(pi t)``).
-CASE_LOAD_FORCES = {"case1": (0.0, 350.0, math.pi), "case2": (1000.0, 3500.0, math.pi)}
+#: The paper's cases whose load-force profiles the time-domain checks use.
+CASES = ("case1", "case2")
 
 
 @functools.cache
@@ -713,22 +713,48 @@ def _load_force_coefficients():
     return sp.lambdify(args, [F.coeff(symbolic.f_d), F.coeff(df_d)], modules="math")
 
 
-def lumped_profile(case: str, plant: PlantParameters = PlantParameters()) -> DisturbanceProfile:
-    """The ``f_d``-driven part of the lumped disturbance for ``"case1"`` or ``"case2"``.
+def _sinusoid_parts(expr, field: str):
+    """``expr(t) = c + a sin(w t) + b cos(w t)``: return ``c, a, b, w`` (one frequency only)."""
+    t = symbolic.t
+    expr = sp.expand(expr)
+    trig = [f for f in expr.atoms(sp.sin, sp.cos) if f.has(t)]
+    freqs = {sp.simplify(f.args[0] / t) for f in trig}
+    if len(freqs) != 1 or not all(sp.Poly(f.args[0], t).degree() == 1 and f.args[0].subs(t, 0) == 0
+                                  for f in trig):
+        raise InputError(field, sp.sstr(expr), "must be a constant plus a sinusoid of one frequency")
+    (w,) = freqs
+    a, b = expr.coeff(sp.sin(w * t)), expr.coeff(sp.cos(w * t))
+    c = sp.simplify(expr - a * sp.sin(w * t) - b * sp.cos(w * t))
+    if any(x.has(t) for x in (a, b, c)) or not float(w) > 0:
+        raise InputError(field, sp.sstr(expr), "must be a constant plus a sinusoid of one frequency")
+    return float(c), float(a), float(b), float(w)
+
+
+def lumped_profile(case="case1", plant: PlantParameters = PlantParameters()) -> DisturbanceProfile:
+    """The ``f_d``-driven part of the lumped disturbance of a scenario.
 
     ``f_u = F`` of eq (5) with the load pressure at its rest value ``P_L = f_d/A``
     (piston at rest), so ``f_u = a f_d + b df_d``; the perturbation terms
-    ``Delta R1 x2 + Delta R2 u`` depend on the closed loop and are left out. It
-    has the cases' frequency (pi rad/s) and offset, which is what the observers'
-    tracking depends on.
+    ``Delta R1 x2 + Delta R2 u`` depend on the closed loop and are left out. The
+    load force is that of :mod:`ehss_design.scenarios` (Case 1:
+    ``350 sin(pi t)`` N, Case 2: ``1000 + 3500 sin(pi t)`` N), and must be a
+    constant plus one sinusoid.
+
+    Parameters
+    ----------
+    case : int, str or Scenario
+        ``1``, ``2``, ``"case1"``, ``"case2"`` or a :class:`~ehss_design.scenarios.Scenario`.
+    plant : PlantParameters
     """
-    if case not in CASE_LOAD_FORCES:
-        raise InputError("case", case, f"must be one of {', '.join(CASE_LOAD_FORCES)}")
-    offset, amplitude, w = CASE_LOAD_FORCES[case]
+    from . import scenarios
+
+    scenario = case if isinstance(case, scenarios.Scenario) else scenarios.case(case)
+    signals = scenario.expressions()
     a, b = _load_force_coefficients()(*(getattr(plant, f.name) for f in dataclasses.fields(plant)))
-    return DisturbanceProfile(case, -1, a * offset, a * amplitude, b * amplitude * w, w,
-                              note=f"f_d = {offset:g} + {amplitude:g} sin({w:.6g} t) N through F (eq 5) "
-                                   "with P_L = f_d/A; Delta R terms left out")
+    c0, s0, k0, w = _sinusoid_parts(a * signals["f_d"] + b * signals["df_d"], "scenario.f_d")
+    return DisturbanceProfile(scenario.name, -1, c0, s0, k0, w,
+                              note=f"f_d = {scenario.f_d} N through F (eq 5) with P_L = f_d/A; "
+                                   "Delta R terms left out")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -868,7 +894,7 @@ def time_domain_checks(gains, profiles=None, tolerance: float = 1e-6) -> tuple:
     _require_stable(gains)
     observer = _observer_of(gains)
     if profiles is None:
-        profiles = [polynomial_profile(k) for k in ORDERS] + [lumped_profile(c) for c in CASE_LOAD_FORCES]
+        profiles = [polynomial_profile(k) for k in ORDERS] + [lumped_profile(c) for c in CASES]
     slow = float(np.min(np.abs(error_poles(gains).real)))
     settle = 60.0 / slow  # e^-60 of the slowest decay, with margin for repeated poles
     ess = steady_state_errors(gains)
@@ -987,7 +1013,6 @@ class ObserverTracking(Result):
                             "intensity": c.intensity, "rms": c.rms, "rms_band_limited": c.rms_band_limited,
                             "sensor_bandwidth": c.sensor_bandwidth, "tf": c.tf}
                         for k, c in self.noise.items()}
-        from .results import jsonable
         return jsonable(out)
 
 
@@ -1017,7 +1042,7 @@ def analyze_observer(gains, frequency: float = math.pi, plant: PlantParameters =
     err, est = error_tf(gains), estimate_tf(gains)
     profiles = None if simulate else ()
     if simulate:
-        profiles = [polynomial_profile(k) for k in ORDERS] + [lumped_profile(c, plant) for c in CASE_LOAD_FORCES]
+        profiles = [polynomial_profile(k) for k in ORDERS] + [lumped_profile(c, plant) for c in CASES]
     return ObserverTracking(
         observer=observer, gains=gains, error_tf=err, estimate_tf=est,
         error_tf_symbolic=sp.sstr(derived.error), estimate_tf_symbolic=sp.sstr(derived.estimate),
@@ -1139,7 +1164,6 @@ class ObserverComparison(Result):
     sweep: object = None
 
     def to_dict(self) -> dict:
-        from .results import jsonable
         out = {"settings": self.settings, "cfo": self.cfo.to_dict(), "eso": self.eso.to_dict(),
                "claims": [c.to_dict() for c in self.claims]}
         if self.sweep is not None:
