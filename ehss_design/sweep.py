@@ -769,9 +769,10 @@ def point_quantities(task: Task, spec: SweepSpec) -> dict:
       ``phase_margin_deg``, ``sensitivity_peak`` and ``linear_stable`` (all
       closed-loop eigenvalues in the open left half-plane).
 
-    A quantity whose module is unavailable is left out.
+    A quantity whose module is unavailable is left out; one whose computation
+    fails is left out and the failure is recorded in ``point_error``.
     """
-    out = {}
+    out, errors = {}, []
     if task.controller != "pid":
         try:
             from .params import CFOGains, ESOGains
@@ -779,14 +780,22 @@ def point_quantities(task: Task, spec: SweepSpec) -> dict:
         except ImportError:  # pragma: no cover - tracking is part of the package
             noise_analysis = None
         if noise_analysis is not None:
-            cls = CFOGains if task.controller == "cfo" else ESOGains
-            channels = noise_analysis(from_mapping(cls, task.observer_gains), spec.plant)
-            for sensor, channel in channels.items():
-                out[f"noise_gain_{sensor}"] = float(channel.peak_gain)
-            if "x1" in channels:
-                out["noise_gain"] = float(channels["x1"].peak_gain)
+            try:
+                cls = CFOGains if task.controller == "cfo" else ESOGains
+                channels = noise_analysis(from_mapping(cls, task.observer_gains), spec.plant)
+                for sensor, channel in channels.items():
+                    out[f"noise_gain_{sensor}"] = float(channel.peak_gain)
+                if "x1" in channels:
+                    out["noise_gain"] = float(channels["x1"].peak_gain)
+            except Exception as exc:  # recorded, never stops the sweep
+                errors.append(f"noise gain: {type(exc).__name__}: {exc}")
     if spec.margins:
-        out.update(_margins(task, spec))
+        try:
+            out.update(_margins(task, spec))
+        except Exception as exc:  # recorded, never stops the sweep
+            errors.append(f"stability margins: {type(exc).__name__}: {exc}")
+    if errors:
+        out["point_error"] = "; ".join(errors)
     return out
 
 
@@ -824,6 +833,19 @@ def _noise_seed(seed: int, draw: int) -> int:
     return int((int(state[0]) << 31) ^ int(state[1])) & ((1 << 63) - 1)
 
 
+def _inside_dask_worker() -> bool:
+    """Whether this code runs in a dask.distributed worker."""
+    if "distributed" not in sys.modules:
+        return False
+    try:
+        from distributed import get_worker
+
+        get_worker()
+        return True
+    except (ImportError, ValueError):
+        return False
+
+
 def evaluate_engine(tasks, spec: SweepSpec) -> list:
     """Evaluate tasks with the batch simulation engine (the default evaluator).
 
@@ -832,7 +854,8 @@ def evaluate_engine(tasks, spec: SweepSpec) -> list:
     drawn true plant; the controllers know ``spec.plant`` (``nominal``). With
     measurement noise in ``[simulation]``, each run gets its own noise seed
     derived from ``(uncertainty.seed, draw)`` and runs in a batch of its own, so
-    the noise does not depend on the chunking.
+    the noise does not depend on the chunking. In a Dask worker the batch uses
+    one numba thread (Dask runs one chunk per worker thread).
 
     Returns
     -------
@@ -845,6 +868,12 @@ def evaluate_engine(tasks, spec: SweepSpec) -> list:
     from .engine import simulate_batch
     from .params import CFOGains, ESOGains
 
+    if _inside_dask_worker():
+        # Dask supplies the parallelism (one task per worker thread): one numba
+        # thread per task, or the batches oversubscribe the cores. Thread-local.
+        import numba
+
+        numba.set_num_threads(1)
     options = engine_options(spec)
     scenario = spec.scenario if spec.case is None else spec.case
     rows = [None] * len(tasks)
@@ -942,6 +971,7 @@ def _csv_columns(spec: SweepSpec) -> list:
     grid = (["bandwidth"] if any(c != "pid" for c in spec.controllers) else []) + list(spec.varied_gains)
     return (["index", "controller", "point", "draw"] + grid
             + [f"plant.{p}" for p in spec.uncertain] + ["status", "reason", "valid"] + list(METRICS)
+            + ["point_error"]
             + list(FLAGS))
 
 
@@ -1049,7 +1079,7 @@ def _write_parquet(path: Path, rows, columns) -> bool:
         values = [f.get(c) for f in flats]
         if c in ("index", "point", "draw"):
             data[c] = pa.array(values, type=pa.int64())
-        elif c in ("controller", "status", "reason"):
+        elif c in ("controller", "status", "reason", "point_error"):
             data[c] = pa.array(values, type=pa.string())
         elif c == "valid" or c in FLAGS:
             data[c] = pa.array(values, type=pa.bool_())
@@ -1225,7 +1255,10 @@ def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, quantities=None
 
 
 def _point_quantities(task, spec, quantities):
-    return jsonable(quantities(task, spec))
+    try:
+        return jsonable(quantities(task, spec))
+    except Exception as exc:  # recorded in every row of the point, never stops the sweep
+        return {"point_error": f"{type(exc).__name__}: {exc}"}
 
 
 def _map(client, fn, items, keys, **kwargs):

@@ -210,6 +210,30 @@ def test_failures_are_recorded_and_do_not_stop_the_sweep(tmp_path):
     assert eso_1000.failed == len(diverged) and eso_1000.fraction_unstable == len(diverged) / 6
 
 
+def failing_quantities(task, spec):
+    if task.bandwidth == 600.0:
+        raise RuntimeError("linearisation failed")
+    return {"stability_margin": 1.0 / task.bandwidth if task.controller != "pid" else 2.0}
+
+
+def test_a_failing_point_quantity_is_recorded_in_its_rows(tmp_path):
+    result = sw.run_sweep(make_spec(), tmp_path / "s", evaluate=cheap_evaluate, quantities=failing_quantities,
+                          progress=False)
+    assert result.complete
+    for row in result.rows:
+        if row["grid"].get("bandwidth") == 600.0:
+            assert row["point_error"] == "RuntimeError: linearisation failed" and "stability_margin" not in row
+        else:
+            assert "point_error" not in row
+            assert row["stability_margin"] == (2.0 if row["controller"] == "pid" else 1.0 / row["grid"]["bandwidth"])
+    with open(tmp_path / "s" / "runs.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert {r["point_error"] for r in table} == {"", "RuntimeError: linearisation failed"}
+    # the margin's worst case is its smallest value
+    cfo = [g for g in result.summary if g.controller == "cfo" and "stability_margin" in g.statistics]
+    assert all(g.statistics["stability_margin"]["worst"] == g.statistics["stability_margin"]["min"] for g in cfo)
+
+
 def test_summary_statistics_against_statistics_module():
     spec = make_spec(controllers=("cfo",), bandwidths=(300.0,), uncertainty=sw.Uncertainty.from_table(
         {"seed": 3, "draws": 41, "m": "uniform:10%"}))
