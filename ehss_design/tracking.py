@@ -1189,10 +1189,14 @@ def _claims(cfo: ObserverTracking, eso: ObserverTracking, growth: dict) -> tuple
         v = sim_ok[o.observer]
         return "" if v is None else (" (simulation agrees)" if v else " (simulation DISAGREES)")
 
+    derived = derive_tracking("cfo")
+    loop = sp.sstr(sp.factor(sp.cancel(derived.estimate / derived.error)))
     claims = []
     claims.append(Claim(
         f"Introduction/[45]: the CFO is a Type-{'I' * int(printed_cfo)} system",
-        f"E/F = {cfo.error_tf_symbolic}: {cfo.system_type} zeros at s = 0, so type {cfo.system_type}"
+        f"E/F = {cfo.error_tf_symbolic}: {cfo.system_type} zeros at s = 0, so type {cfo.system_type}; "
+        f"the equivalent loop Fhat/E = {loop} has four integrators, z1..z3 and the integral "
+        "compensation dz4 = lambda L e_c of eq (9)"
         + sim_note(cfo),
         cfo.system_type == printed_cfo))
     zero_k = [k for k, e in enumerate(cfo.steady_state_error) if e == 0]
@@ -1221,22 +1225,28 @@ def _claims(cfo: ObserverTracking, eso: ObserverTracking, growth: dict) -> tuple
         eso.phase_lag_deg_at_frequency > 0
         and abs(cfo.phase_lag_deg_at_frequency) < 1e-3 * eso.phase_lag_deg_at_frequency))
     ce, ee = cfo.noise["x1"], eso.noise["x1"]
+    cg, eg = cfo.gains, eso.gains
+    x1_ratio = f"{cg.l3 / eg.le4:.4g} (s + {cg.lam:.4g})"
     ratio = ee.peak_gain / ce.peak_gain
     raw = max(gain_values(eso.gains).values()) / max(gain_values(cfo.gains).values())
     largest = {o.observer: max(o.noise.values(), key=lambda c: c.peak_gain) for o in (cfo, eso)}
     claims.append(Claim(
         f"Section 4: the maximum gain of the ESO is {printed_ratio:g} times that of the CFO "
         "(read as noise amplification)",
-        f"peak gain from x1 noise to the estimate: ESO {ee.peak_gain:.4g}, CFO {ce.peak_gain:.4g} "
-        f"(at {'inf' if math.isinf(ce.peak_frequency) else f'{ce.peak_frequency:.4g}'} rad/s, the feedthrough l3), "
+        f"peak gain from x1 noise to the estimate: ESO {ee.peak_gain:.4g}, CFO {ce.peak_gain:.4g}"
+        + (" (as w -> inf: the feedthrough l3)" if math.isinf(ce.peak_frequency)
+           else f" (at {ce.peak_frequency:.4g} rad/s)") + ", "
         f"ratio ESO/CFO {ratio:.4g}; largest peak gains: ESO {largest['eso'].peak_gain:.4g} "
-        f"({largest['eso'].sensor}), CFO {largest['cfo'].peak_gain:.4g} ({largest['cfo'].sensor}); "
+        f"({largest['eso'].sensor}), CFO {largest['cfo'].peak_gain:.4g} ({largest['cfo'].sensor}; the sensors' "
+        "units differ); "
         f"largest-gain ratio max(le)/max(l) = {raw:.4g}",
         abs(ratio / printed_ratio - 1) <= 0.05))
     claims.append(Claim(
         "Introduction: raising the ESO's gains amplifies noise, the CFO achieves accuracy without "
         "that cost (implied: the ESO amplifies sensor noise more than the CFO)",
-        f"x1 noise: ESO peak {ee.peak_gain:.4g}, CFO peak {ce.peak_gain:.4g}; white-noise H2: "
+        f"x1 noise: ESO peak {ee.peak_gain:.4g}, CFO peak {ce.peak_gain:.4g}; the CFO's x1-noise transfer "
+        f"function is the ESO's times {x1_ratio} here (l3 (s + lam)/le4, equal to 1 + s/lam when both "
+        f"observers share the polynomial); white-noise H2: "
         f"ESO {ee.h2_norm:.4g}, CFO {ce.h2_norm:.4g} (inf: the CFO feeds x1 straight into the estimate); "
         f"band-limited RMS ({ce.sensor_bandwidth:.4g} rad/s): ESO {ee.rms_band_limited:.4g}, "
         f"CFO {ce.rms_band_limited:.4g}",
