@@ -56,6 +56,7 @@ __all__ = [
     "SamplingCheck",
     "ClosedLoopAnalysis",
     "operating_point",
+    "linearize",
     "loop_margins",
     "sampling_check",
     "analyze_closed_loop",
@@ -102,8 +103,9 @@ class OperatingPoint(Result):
     newton_steps : int
         Newton steps on the linearisation taken after the solver.
     residual : float
-        Largest relative state-derivative residual ``|f_i| / (sum_j |A_ij x_j| + |B_ij u_j|)``
-        at the returned point (0 when every term vanishes).
+        Size of the state-derivative residual at the returned point, as the largest
+        Newton correction ``|A^-1 f(x)|_i`` relative to the state's natural size
+        (see :func:`_state_scale`).
     converged : bool
         ``residual <= 1e-9``.
     """
@@ -129,13 +131,86 @@ def _check_load(load, plant):
     return load
 
 
-def _relative_residual(system, x, w):
+def linearize(system, x0, w0, eps=1e-6):
+    """:func:`control.linearize` in scaled coordinates, back-transformed to SI.
+
+    ``control.linearize`` takes forward differences with one absolute step
+    ``eps`` for every state and input; with states from 1e-3 m to 1e6 Pa that step
+    is below round-off for ``P_L`` under load (relative errors ~1e-4 were
+    measured). Here the system is wrapped in coordinates ``xi = x / s`` (and
+    ``omega = w / r``) with ``s_i = max(|x0_i|, response of state i to unit
+    inputs)``, linearised there with the relative step ``eps``, and transformed back:
+    ``A = S A_xi S^-1``, ``B = S B_xi R^-1``, ``C = C_xi S^-1``, ``D = D_xi R^-1``.
+
+    Returns
+    -------
+    control.StateSpace
+        With the signal and state names of ``system``.
+    """
+    x0 = np.asarray(x0, dtype=float).reshape(-1)
+    w0 = np.asarray(w0, dtype=float).reshape(-1)
+    n = x0.size
+    r = _input_scale(system.input_labels, w0)
+    if n:
+        rough = control.linearize(system, x0, w0)
+        s = _state_scale(rough.A, rough.B, r, x0)
+        s = np.where(s > 0, s, 1.0)
+    else:
+        s = np.zeros(0)
+
+    def upd(t, xi, om, params):
+        return system.dynamics(t, s * xi, r * om) / s
+
+    def out(t, xi, om, params):
+        return system.output(t, s * xi, r * om)
+
+    if n:
+        wrapped = control.nlsys(upd, out, inputs=system.ninputs, outputs=system.noutputs, states=n)
+    else:
+        wrapped = control.nlsys(None, out, inputs=system.ninputs, outputs=system.noutputs)
+    lin = control.linearize(wrapped, x0 / s if n else [], w0 / r, eps=eps)
+    A = lin.A * s[:, None] / s[None, :] if n else lin.A
+    B = lin.B * s[:, None] / r[None, :] if n else lin.B
+    C = lin.C / s[None, :] if n else lin.C
+    D = lin.D / r[None, :]
+    return control.ss(A, B, C, D, inputs=system.input_labels, outputs=system.output_labels,
+                      states=system.state_labels if n else 0, name=f"{system.name}_linearised")
+
+
+def _input_scale(labels, w):
+    """Unit excitation per input: 1 N for the load, 1 mm (and 1 mm/s^k) otherwise, or ``|w|`` if larger."""
+    return np.maximum(np.abs(np.asarray(w, dtype=float)), [1.0 if name == "f_d" else 1e-3 for name in labels])
+
+
+def _state_scale(A, B, r, x):
+    """A natural size for each state: ``|x_i|`` plus its largest response to the unit inputs ``r``
+    at the system's own frequencies ``|lambda_k|`` (and 1 rad/s), ``max_w |((jw - A)^-1 B r)_i|``.
+
+    Free of units (they span 1e-3 m to 1e6 Pa) and non-zero for states without a static response.
+    """
+    n = A.shape[0]
+    freqs = {1.0} | {float(abs(z)) for z in np.linalg.eigvals(A) if abs(z) > 0}
+    response = np.zeros(n)
+    for om in freqs:
+        try:
+            response = np.maximum(response, np.abs(np.linalg.solve(1j * om * np.eye(n) - A, B @ r)))
+        except np.linalg.LinAlgError:
+            continue
+    return np.abs(np.asarray(x, dtype=float)) + response
+
+
+def _newton_residual(system, x, w):
+    """Newton correction ``dx = A^-1 f(x)`` and its largest size relative to :func:`_state_scale`."""
     f = system.dynamics(0.0, x, w)
-    lin = control.linearize(system, x, w)
-    scale = np.abs(lin.A) @ np.abs(x) + np.abs(lin.B) @ np.abs(w)
+    lin = linearize(system, x, w)
+    try:
+        dx = np.linalg.solve(lin.A, f)
+    except np.linalg.LinAlgError:
+        return math.inf, None
+    scale = _state_scale(lin.A, lin.B, _input_scale(system.input_labels, w), x)
     with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.where(f == 0.0, 0.0, np.abs(f) / scale)
-    return float(np.max(rel)) if rel.size else 0.0, lin, f
+        rel = np.where(dx == 0.0, 0.0, np.abs(dx) / scale)
+    return float(np.max(rel)) if rel.size else 0.0, dx
 
 
 def operating_point(system, plant: PlantParameters = PlantParameters(), load=0.0) -> OperatingPoint:
@@ -165,16 +240,15 @@ def operating_point(system, plant: PlantParameters = PlantParameters(), load=0.0
     x = np.array(op.states, dtype=float) if op.states is not None else x0
     if not np.all(np.isfinite(x)):
         x = x0
-    residual, lin, f = _relative_residual(system, x, w0)
+    residual, dx = _newton_residual(system, x, w0)
     steps = 0
-    while residual > 1e-12 and steps < 8:
-        try:
-            dx = np.linalg.solve(lin.A, f)
-        except np.linalg.LinAlgError:
+    while dx is not None and residual > 1e-13 and steps < 8:
+        trial = x - dx
+        trial_residual, trial_dx = _newton_residual(system, trial, w0)
+        if not trial_residual < residual:      # round-off floor reached
             break
-        x = x - dx
+        x, residual, dx = trial, trial_residual, trial_dx
         steps += 1
-        residual, lin, f = _relative_residual(system, x, w0)
     converged = residual <= 1e-9
     if not converged:
         raise RuntimeError(f"no equilibrium found for {system.name} at load {load} N "
@@ -860,7 +934,7 @@ def _c(z):
 
 def _pid_designed(plant, pid):
     nominal = iosys.closed_loop("pid", plant, pid=pid, plant_model="nominal")
-    lin = control.linearize(nominal, np.zeros(nominal.nstates), np.zeros(nominal.ninputs))
+    lin = linearize(nominal, np.zeros(nominal.nstates), np.zeros(nominal.ninputs))
     return _sorted(np.linalg.eigvals(lin.A))
 
 
@@ -885,21 +959,21 @@ def _sampled_pieces(controller, plant, op, bandwidth, pattern, bsmc, pid):
     names = op.states
     xp = [names["plant_x_p"], names["plant_v"], names["plant_P_L"]]
     psys = iosys.plant_system(plant)
-    plin = control.linearize(psys, xp, [op.control, op.load_force])
+    plin = linearize(psys, xp, [op.control, op.load_force])
     plant_ss = control.ss(plin.A, plin.B[:, :1], plin.C[:3], plin.D[:3, :1])
     y0 = psys.output(0.0, xp, [op.control, op.load_force])[:3]
     refs = [0.0, 0.0, 0.0, 0.0]
     if controller == "pid":
         ctl = iosys.pid_system(pid)
-        lin = control.linearize(ctl, [names["pid_integral"]], [*y0, *refs])
+        lin = linearize(ctl, [names["pid_integral"]], [*y0, *refs])
         return _SampledLoop(plant_ss, control.ss(lin.A, lin.B[:, :3], lin.C, lin.D[:, :3]), None, "pid")
     gains = design_gains(controller, bandwidth, pattern)
     obs = iosys.cfo_system(gains, plant) if controller == "cfo" else iosys.eso_system(gains, plant)
     z0 = [names[f"{controller}_z{i}"] for i in range(1, 5)]
-    olin = control.linearize(obs, z0, [*y0, op.control])
+    olin = linearize(obs, z0, [*y0, op.control])
     obs_ss = control.ss(olin.A, olin.B, olin.C[:1], olin.D[:1])
     f_hat0 = float(obs.output(0.0, z0, [*y0, op.control])[0])
-    law = control.linearize(iosys.bsmc_system(bsmc, plant), [], [*y0, *refs, f_hat0])
+    law = linearize(iosys.bsmc_system(bsmc, plant), [], [*y0, *refs, f_hat0])
     D = np.asarray(law.D)
     law_D = np.hstack([D[:, :3], D[:, 7:8]])
     return _SampledLoop(plant_ss, obs_ss, law_D, controller)
@@ -941,8 +1015,7 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
     op = operating_point(cl, plant, load)
     x0 = np.array(list(op.states.values()))
     w0 = np.array(list(op.inputs.values()))
-    lin = control.linearize(cl, x0, w0, name=f"{controller}_linearised",
-                            inputs=cl.input_labels, outputs=cl.output_labels, states=cl.state_labels)
+    lin = linearize(cl, x0, w0)
     eig = _sorted(np.linalg.eigvals(lin.A))
     stable = all(z.real < 0 for z in eig)
     if controller == "pid":
@@ -957,7 +1030,7 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
     pairs = _pairs(designed, eig)
 
     ol = iosys.open_loop_at_input(controller, plant, **kw)
-    ol_lin = control.linearize(ol, x0, np.concatenate([[op.control], w0]))
+    ol_lin = linearize(ol, x0, np.concatenate([[op.control], w0]))
     iu = list(ol.output_labels).index("u")
     loop = control.ss(ol_lin.A, ol_lin.B[:, :1], -ol_lin.C[iu:iu + 1], -ol_lin.D[iu:iu + 1, :1])
     w = np.logspace(math.log10(_FREQ_RANGE[0]), math.log10(_FREQ_RANGE[1]), _FREQ_POINTS)
@@ -972,7 +1045,7 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
         "observer_gains": None if controller == "pid" else design_gains(controller, bandwidth, pattern).to_dict(),
         "modelling_choices": MODELLING_CHOICES,
         "linearisation": "control.find_operating_point (checked, Newton-polished) + control.linearize "
-                         "(forward differences, eps = 1e-6)",
+                         "in scaled coordinates (forward differences, relative step 1e-6)",
         "frequency_grid": {"min": _FREQ_RANGE[0], "max": _FREQ_RANGE[1], "points": _FREQ_POINTS, "spacing": "log"},
         "sampling_grid": {"min": _PERIOD_RANGE[0], "max": _PERIOD_RANGE[1], "points": _PERIOD_POINTS,
                           "spacing": "log", "refinement": "log bisection, relative 1e-3"},
