@@ -18,6 +18,10 @@ EXPECTED = [
 PRESENT = sorted(p.name for p in NOTEBOOKS.glob("*.ipynb"))
 
 
+def test_the_four_notebooks_exist():
+    assert PRESENT == EXPECTED
+
+
 @pytest.mark.parametrize("name", PRESENT)
 def test_committed_without_outputs(name):
     nb = nbformat.read(NOTEBOOKS / name, as_version=4)

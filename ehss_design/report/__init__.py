@@ -16,6 +16,11 @@ directory as a report so a later run may replace it).
 from .builder import build_report, collect_sections, ReportResult, Progress, default_directory
 from .output import publish_directory, check_target, is_report_directory, MANIFEST
 from .sections import Section, Check, MODELLING_CHOICES
+try:  # registers the report_cold_s benchmark with ehss_design.bench
+    from . import bench as _bench  # noqa: F401
+except ModuleNotFoundError as _exc:  # pragma: no cover - toolkit without the benchmark module
+    if _exc.name != "ehss_design.bench":
+        raise
 
 __all__ = [
     "build_report",

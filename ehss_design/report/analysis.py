@@ -251,16 +251,15 @@ def closed_loop_section(ctx: Context) -> Section:
               f"CFO-BSMC keeps PM >= {fmt(opts['min_phase_margin_deg'])} deg up to Ts = {fmt(longest, 4)} s "
               f"(>= {fmt(1 / longest if longest else math.inf, 4)} Hz); stable up to {fmt(cfo.max_sampling_period_s, 4)} s; "
               f"required Ts = {fmt(needed)} s")
-    for fname, name, caption in (
-            ("plot_closed_loop_bode", "closed_loop_bode", "Loop transfer function L(jw) broken at u, three controllers."),
-            ("plot_closed_loop_nyquist", "closed_loop_nyquist", "Nyquist plots of L."),
-            ("plot_closed_loop_responses", "closed_loop_responses",
-             "Closed-loop responses from the reference to x1 and from the load force to the tracking error."),
-            ("plot_sampling", "sampling", "Sampled-data check: spectral radius and phase margin against Ts."),
-            ("plot_eigenvalues", "closed_loop_eigenvalues", "Designed against linearised eigenvalues.")):
-        function = getattr(plots, fname, None)
-        if function is not None:
-            sec.figure(name, function(results), caption)
+    sec.figure("closed_loop_eigenvalues", plots.plot_eigenvalues(results),
+               "Designed against linearised closed-loop eigenvalues.")
+    sec.figure("closed_loop_bode", plots.plot_closed_loop_bode(results),
+               "Loop transfer function L(jw), broken at the valve input u, for the three controllers.")
+    sec.figure("closed_loop_nyquist", plots.plot_closed_loop_nyquist(results), "Nyquist plots of L.")
+    sec.figure("closed_loop_responses", plots.plot_closed_loop_responses(results),
+               "Closed-loop responses from the reference to x1 and from the load force f_d to the tracking error.")
+    sec.figure("sampling", plots.plot_sampling(results),
+               "Sampled-data check: spectral radius and phase margin against the sampling period Ts.")
     sec.data = {"options": {k: opts[k] for k in ("load", "sampling_period", "min_phase_margin_deg",
                                                  "max_sensitivity_peak")},
                 **{c: r.to_dict() for c, r in results.items()}}
@@ -299,12 +298,11 @@ def scenarios_of(design) -> list:
     return out
 
 
-_FIGURES = (  # (plots function, file suffix, caption, figure numbers of the paper for Case 1 / Case 2)
-    ("plot_tracking", "tracking", "Position tracking", ("3", "7")),
-    ("plot_tracking_error", "tracking_error", "Tracking error e1 = x1 - x_d", ("4", "8")),
-    ("plot_disturbance_estimate", "disturbance_estimate",
-     "True lumped disturbance f_u against the CFO and ESO estimates", ("5", "9")),
-    ("plot_control_input", "control_input", "Valve command u", ("6", "10")),
+_FIGURES = (  # (plots function, kind in plots.SIMULATION_FIGURES, caption)
+    ("plot_simulation_tracking", "tracking", "Position tracking"),
+    ("plot_simulation_error", "error", "Tracking error e1 = x1 - x_d"),
+    ("plot_simulation_estimation", "estimation", "True lumped disturbance f_u against the CFO and ESO estimates"),
+    ("plot_simulation_control", "control", "Valve command u"),
 )
 
 
@@ -316,10 +314,11 @@ def simulation_section(ctx: Context) -> Section:
     sec.p("The three controllers run on the physical plant of eqs (1)-(3) with the Section 4 perturbations "
           "(compiled fixed-step integration of the whole closed loop). Case 1: x_d = 0.005 (1 - exp(-50 t)) m, "
           "f_d = 350 sin(pi t) N; Case 2: x_d = 0.05 sin(pi t) m, f_d = 1000 + 3500 sin(pi t) N.")
-    sec.p("Eq (46) is the mean absolute error. Eq (47), as printed, is sqrt(sum e^2)/N, not the RMS "
-          "sqrt(sum e^2 / N), and eq (48), as printed, sums t|e| over the samples without the sampling period; "
-          "both are given exactly as printed (`rmse_eq47`, `itae_eq48`) next to the standard RMS and "
-          "integral of t|e| dt (`rmse`, `itae`).")
+    sec.p("Eq (46) is the mean absolute error. Eq (47), called the root mean square error, is "
+          "sqrt((1/N) sum (|e1| - E_MAE)^2): the standard deviation of |e1|, not an RMS (zero for a constant "
+          "error of any size). Eq (48) is sum t_i |e1(i)| over the samples, without the sampling period of an "
+          "integral: in m s, and proportional to the number of samples. Both are given exactly as printed "
+          "(`rmse_eq47`, `itae_eq48`), next to the RMS error and the integral of t|e1| dt (`rmse`, `itae`).")
     data, validity_rows, all_valid = {}, [], True
     for scenario in scenarios_of(d):
         result = simulate_all(scenario, plant=d.plant, bandwidth=d.bandwidth, pattern=d.pattern,
@@ -364,12 +363,10 @@ def simulation_section(ctx: Context) -> Section:
                                   fmt(v["pressure_limit_reached"]), fmt(v["saturated"])])
         sec.table(["controller", "RMS estimation error [m/s^3]", "relative to RMS f_u", "RMS u [V]", "max |u| [V]"],
                   rows, f"{label}: disturbance estimation and control effort")
-        for fname, suffix, caption, numbers in _FIGURES:
-            function = getattr(plots, fname, None)
-            if function is None:
-                continue
-            paper_fig = {"case1": numbers[0], "case2": numbers[1]}.get(scenario.name)
-            sec.figure(f"{scenario.name}_{suffix}", function(result),
+        for fname, kind, caption in _FIGURES:
+            numbers = plots.SIMULATION_FIGURES.get(kind)
+            paper_fig = {"case1": numbers[0], "case2": numbers[1]}.get(scenario.name) if numbers else None
+            sec.figure(f"{scenario.name}_{kind}", getattr(plots, fname)(result),
                        f"{label}: {caption}" + (f" (the paper's Figure {paper_fig})." if paper_fig else "."))
         data[scenario.name] = result.to_dict()
     sec.table(["scenario", "controller", "max |P_L| / P_s", "|P_L| reached P_s", "command saturated"],

@@ -204,19 +204,90 @@ def render_markdown(design, sections: list, results: dict) -> str:
         design=design, sections=sections, results=results)
 
 
-def _save_figures(sections: list, directory: Path) -> None:
-    from .. import plots
+#: Lines with more points than this are rasterised inside the SVG (a 10-s run has 1e5 samples).
+RASTERIZE_POINTS = 5000
+
+
+def _rasterize_long_lines(fig) -> None:
+    """Rasterise very long lines (time histories) so the SVG stays small; axes and text stay vector."""
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            if len(line.get_xdata()) > RASTERIZE_POINTS:
+                line.set_rasterized(True)
+        for collection in ax.collections:
+            offsets = collection.get_offsets()
+            if offsets is not None and len(offsets) > RASTERIZE_POINTS:
+                collection.set_rasterized(True)
+
+
+#: Drawing options of every report figure: deterministic SVG ids, text as paths, and a
+#: simplification threshold of 1 px that keeps dense time histories fast to draw.
+FIGURE_RC = {"svg.hashsalt": "ehss-design", "svg.fonttype": "path",
+             "path.simplify": True, "path.simplify_threshold": 1.0}
+
+
+def _save_one(payload) -> None:
+    """Save one pickled figure (runs in a worker process)."""
+    import pickle
+
     import matplotlib
 
+    from .. import plots
+
+    data, directory, name = payload
+    with matplotlib.rc_context(FIGURE_RC):
+        plots.save_figure(pickle.loads(data), directory, name)
+
+
+def _save_figures(sections: list, directory: Path, workers: int | None = None) -> None:
+    """Save every figure block as SVG and PNG under ``directory/figures``.
+
+    Drawing SVG and PNG of the long time histories is the slowest part of the
+    report, so the figures are saved by ``workers`` processes (default: up to two,
+    the cores the issue budgets for); with one worker, or when a figure cannot
+    be pickled, they are saved here.
+    """
+    import pickle
+
+    import matplotlib
+
+    from .. import plots
+
     figures = directory / "figures"
-    with matplotlib.rc_context({"svg.hashsalt": "ehss-design", "svg.fonttype": "path"}):
-        for sec in sections:
-            for block in sec.blocks:
-                if block["kind"] == "figure" and "figure" in block:
-                    fig = block.pop("figure")
-                    plots.save_figure(fig, figures, block["name"])
-                    block["svg"] = f"figures/{block['name']}.svg"
-                    block["png"] = f"figures/{block['name']}.png"
+    figures.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for sec in sections:
+        for block in sec.blocks:
+            if block["kind"] == "figure" and "figure" in block:
+                fig = block.pop("figure")
+                _rasterize_long_lines(fig)
+                jobs.append((fig, block["name"]))
+                block["svg"] = f"figures/{block['name']}.svg"
+                block["png"] = f"figures/{block['name']}.png"
+    if workers is None:
+        workers = min(2, os.cpu_count() or 1, len(jobs))
+    if workers > 1:
+        try:
+            payloads = [(pickle.dumps(fig), figures, name) for fig, name in jobs]
+        except Exception:  # an unpicklable artist: draw here
+            payloads = None
+        if payloads is not None:
+            import concurrent.futures
+            import multiprocessing
+
+            import matplotlib.pyplot as plt
+
+            context = multiprocessing.get_context("spawn")
+            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+                # largest first, so the two workers finish together
+                order = sorted(range(len(payloads)), key=lambda i: -len(payloads[i][0]))
+                list(pool.map(_save_one, [payloads[i] for i in order]))
+            for fig, _ in jobs:
+                plt.close(fig)
+            return
+    with matplotlib.rc_context(FIGURE_RC):
+        for fig, name in jobs:
+            plots.save_figure(fig, figures, name)
 
 
 # ----------------------------------------------------------------------------- entry point
