@@ -131,7 +131,7 @@ def _check_load(load, plant):
     return load
 
 
-def linearize(system, x0, w0, eps=1e-6):
+def linearize(system, x0, w0, eps=1e-6, scale=None):
     """:func:`control.linearize` in scaled coordinates, back-transformed to SI.
 
     ``control.linearize`` takes forward differences with one absolute step
@@ -142,6 +142,9 @@ def linearize(system, x0, w0, eps=1e-6):
     inputs)``, linearised there with the relative step ``eps``, and transformed back:
     ``A = S A_xi S^-1``, ``B = S B_xi R^-1``, ``C = C_xi S^-1``, ``D = D_xi R^-1``.
 
+    ``scale`` may give ``s`` explicitly (e.g. the closed loop's scales for the
+    loop broken at ``u``, whose integrators make its own unit responses huge).
+
     Returns
     -------
     control.StateSpace
@@ -151,7 +154,9 @@ def linearize(system, x0, w0, eps=1e-6):
     w0 = np.asarray(w0, dtype=float).reshape(-1)
     n = x0.size
     r = _input_scale(system.input_labels, w0)
-    if n:
+    if n and scale is not None:
+        s = np.asarray(scale, dtype=float)
+    elif n:
         rough = control.linearize(system, x0, w0)
         s = _state_scale(rough.A, rough.B, r, x0)
         s = np.where(s > 0, s, 1.0)
@@ -1015,7 +1020,9 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
     op = operating_point(cl, plant, load)
     x0 = np.array(list(op.states.values()))
     w0 = np.array(list(op.inputs.values()))
-    lin = linearize(cl, x0, w0)
+    rough = control.linearize(cl, x0, w0)
+    scale = _state_scale(rough.A, rough.B, _input_scale(cl.input_labels, w0), x0)
+    lin = linearize(cl, x0, w0, scale=scale)
     eig = _sorted(np.linalg.eigvals(lin.A))
     stable = all(z.real < 0 for z in eig)
     if controller == "pid":
@@ -1030,7 +1037,7 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
     pairs = _pairs(designed, eig)
 
     ol = iosys.open_loop_at_input(controller, plant, **kw)
-    ol_lin = linearize(ol, x0, np.concatenate([[op.control], w0]))
+    ol_lin = linearize(ol, x0, np.concatenate([[op.control], w0]), scale=scale)
     iu = list(ol.output_labels).index("u")
     loop = control.ss(ol_lin.A, ol_lin.B[:, :1], -ol_lin.C[iu:iu + 1], -ol_lin.D[iu:iu + 1, :1])
     w = np.logspace(math.log10(_FREQ_RANGE[0]), math.log10(_FREQ_RANGE[1]), _FREQ_POINTS)

@@ -163,6 +163,13 @@ def test_nyquist_consistent_with_eigenvalues(analyses, controller):
     assert m.open_loop_rhp_poles == 0
 
 
+def test_nyquist_under_load(loaded):
+    """Under load the CFO's integrator chain must stay a 4-fold pole at 0 (no spurious RHP poles)."""
+    m = loaded.margins
+    assert m.open_loop_rhp_poles == 0 and m.open_loop_axis_poles == 5
+    assert m.nyquist_stable == loaded.stable is True
+
+
 def test_loop_margins_closed_form_third_order():
     K = 4.0
     L = control.ss(control.tf([K], [1, 3, 3, 1]))
