@@ -312,15 +312,39 @@ def _coefficients(gains, key: str, plant: PlantParameters) -> TransferFunctionCo
 
 
 def error_tf(gains) -> TransferFunctionCoefficients:
-    """``E(s)/F(s)`` for numeric gains (``CFOGains`` or ``ESOGains``).
+    """Estimation-error transfer function ``E(s)/F(s)``, ``E = f_u - fhat_u``, for numeric gains.
 
-    Use ``.tf()`` for a python-control ``TransferFunction``.
+    Parameters
+    ----------
+    gains : CFOGains or ESOGains
+        ``(l1, l2, l3, lambda)`` of eq (9) or ``le1..le4`` of the ESO.
+
+    Returns
+    -------
+    TransferFunctionCoefficients
+        Monic denominator (the characteristic polynomial, eq 16 for the CFO);
+        ``.tf()`` gives the python-control ``TransferFunction``.
+
+    Examples
+    --------
+    >>> from ehss_design.observers import design_gains
+    >>> [float(c) for c in error_tf(design_gains("cfo", 1.0)).num]  # s^4 / p(s): type 4
+    [1.0, 0.0, 0.0, 0.0, 0.0]
     """
     return _coefficients(gains, "error", PlantParameters())
 
 
 def estimate_tf(gains) -> TransferFunctionCoefficients:
-    """``Fhat(s)/F(s) = 1 - E/F`` for numeric gains."""
+    """Estimate transfer function ``Fhat(s)/F(s) = 1 - E/F`` for numeric gains.
+
+    Parameters
+    ----------
+    gains : CFOGains or ESOGains
+
+    Returns
+    -------
+    TransferFunctionCoefficients
+    """
     return _coefficients(gains, "estimate", PlantParameters())
 
 
@@ -351,6 +375,15 @@ def system_type(gains) -> int:
 
     The trailing numerator coefficients that vanish do so identically in the
     gains, so they are exact zeros here.
+
+    Parameters
+    ----------
+    gains : CFOGains or ESOGains
+
+    Returns
+    -------
+    int
+        4 for the CFO of eq (9), 1 for the ESO (for any gains).
     """
     num = error_tf(gains).num
     return len(num) - len(np.trim_zeros(np.array(num), "b"))
@@ -365,6 +398,15 @@ def steady_state_errors(gains) -> tuple:
 
     Final value theorem on the symbolic result; ``math.inf`` where unbounded.
     Units: those of ``f_u`` (m/s^3) for a unit coefficient.
+
+    Parameters
+    ----------
+    gains : CFOGains or ESOGains
+
+    Returns
+    -------
+    tuple of float
+        Five values, ``k = 0..4``.
 
     Raises
     ------
@@ -490,8 +532,19 @@ def _unwrapped_phase(tf: TransferFunctionCoefficients, w: np.ndarray) -> np.ndar
 
 
 def error_gain(tf: TransferFunctionCoefficients, frequency: float = math.pi) -> float:
-    """``|E(jw)/F(jw)|`` at ``frequency`` [rad/s]: amplitude of the estimation error
-    per unit amplitude of a sinusoidal ``f_u``."""
+    """Error gain ``|E(jw)/F(jw)|``: estimation-error amplitude per unit amplitude of a sinusoidal ``f_u``.
+
+    Parameters
+    ----------
+    tf : TransferFunctionCoefficients
+        ``E/F`` (:func:`error_tf`).
+    frequency : float
+        ``w`` [rad/s], > 0 (default pi, the disturbance frequency of both cases).
+
+    Returns
+    -------
+    float
+    """
     w = _check_frequency(frequency)
     return float(abs(tf(1j * w)))
 
@@ -499,8 +552,18 @@ def error_gain(tf: TransferFunctionCoefficients, frequency: float = math.pi) -> 
 def phase_lag_deg(tf: TransferFunctionCoefficients, frequency: float = math.pi) -> float:
     """Phase lag ``-arg(Fhat(jw)/F(jw))`` [deg] of the estimate at ``frequency`` [rad/s].
 
-    Positive when the estimate lags the disturbance; ``tf`` is ``Fhat/F``
-    (``Fhat/F(0) = 1``, so the phase is measured from 0 at DC).
+    Parameters
+    ----------
+    tf : TransferFunctionCoefficients
+        ``Fhat/F`` (:func:`estimate_tf`); ``Fhat/F(0) = 1``, so the phase is
+        measured from 0 at DC and unwrapped up to ``frequency``.
+    frequency : float
+        ``w`` [rad/s], > 0.
+
+    Returns
+    -------
+    float
+        Positive when the estimate lags the disturbance.
     """
     w = _check_frequency(frequency)
     return float(-np.degrees(_unwrapped_phase(tf, np.array([w]))[0]))
