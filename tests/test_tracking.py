@@ -313,3 +313,9 @@ def test_case_profiles_follow_eq5_at_rest():
     assert prof.cosine == pytest.approx(-3500.0 * math.pi / p.m, rel=1e-12)
     with pytest.raises(tracking.InputError, match="case"):
         tracking.lumped_profile("case3")
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    assert doctest.testmod(tracking).failed == 0
