@@ -114,16 +114,18 @@ def make_gains(observer: str, values):
     return CFOGains(*values) if observer == "cfo" else ESOGains(*values)
 
 
-def check_poles(poles, field: str = "poles") -> list:
+def check_poles(poles, field: str = "poles", shown=None) -> list:
     """Validate four desired poles: finite numbers, complex ones in conjugate pairs.
 
     Returns them as exact sympy numbers (each float is the rational it stands
-    for), so the placement that follows is exact.
+    for), so the placement that follows is exact. ``shown`` is the value an
+    error message quotes (default: the poles).
     """
     try:
         values = [complex(p) for p in poles]
     except (TypeError, ValueError):
-        raise InputError(field, poles, "must be numbers") from None
+        raise InputError(field, poles if shown is None else shown, "must be numbers") from None
+    poles = ", ".join(str(v) for v in values) if shown is None else shown
     if len(values) != 4:
         raise InputError(field, poles, f"must be four poles, got {len(values)}")
     if not all(np.isfinite(v.real) and np.isfinite(v.imag) for v in values):
@@ -221,7 +223,8 @@ def design(observer: str = "cfo", bandwidth=None, pattern=None, poles=None,
         found = [make_gains(observer, [sp.re(sp.N(sol[g], 20)) for g in system.gains])
                  for sol in placed.solutions]
         if not found:
-            raise InputError("poles", poles, f"give no real positive {observer.upper()} gains")
+            raise InputError("poles", ", ".join(str(complex(p)) for p in exact),
+                             f"give no real positive {observer.upper()} gains")
         desired = np.array([complex(p) for p in exact])
     else:
         pattern = "paper" if pattern is None else pattern

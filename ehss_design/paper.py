@@ -32,7 +32,7 @@ from .results import Result
 
 __all__ = ["PRINTED", "Erratum", "Comparison", "comparison", "compare", "compare_all",
            "errata", "unchecked", "parse_printed", "expression_text", "same_expression",
-           "same_number", "relation"]
+           "same_number", "relation", "vanishes"]
 
 #: Printed expressions and numbers, keyed by the equation or place in the paper.
 #: Values are sympy-parsable strings (as printed) or numbers.
@@ -160,11 +160,21 @@ def parse_printed(text):
     return sp.sympify(text, locals=_symbols())
 
 
+def vanishes(expr) -> bool:
+    """True when ``expr`` is identically zero (``cancel`` for rational functions, else ``simplify``)."""
+    expr = sp.cancel(sp.expand(sp.sympify(expr)))
+    if expr == 0:
+        return True
+    if expr.is_rational_function():
+        return False
+    return sp.simplify(expr) == 0
+
+
 def relation(printed, derived) -> str:
     """How a printed expression relates to the derived one, in words and sympy."""
     printed, derived = sp.sympify(printed), sp.sympify(derived)
-    difference = sp.simplify(printed - derived)
-    if difference == 0:
+    difference = sp.cancel(printed - derived)
+    if vanishes(difference):
         return "printed = derived"
     if derived != 0:
         ratio = sp.factor(sp.cancel(printed / derived))
@@ -191,10 +201,10 @@ def same_expression(equation: str, printed, derived, note: str = "", relate: boo
     d = sp.sympify(derived)
     if isinstance(p, sp.MatrixBase) or isinstance(d, sp.MatrixBase):
         p, d = sp.Matrix(p), sp.Matrix(d)
-        agrees = p.shape == d.shape and sp.simplify(p - d) == sp.zeros(*p.shape)
+        agrees = p.shape == d.shape and all(vanishes(e) for e in p - d)
         rel = "entries differ"
     else:
-        agrees = sp.simplify(p - d) == 0
+        agrees = vanishes(p - d)
         rel = relation(p, d) if relate and not agrees else ""
     text = "; ".join(x for x in ("" if agrees else rel, note) if x)
     return Comparison(equation, printed if isinstance(printed, str) else expression_text(p),
@@ -283,7 +293,7 @@ def _eq5(r1, r2, f, phi):
     terms = "; ".join(f"coefficient of {v}: printed {sp.sstr(printed_f.coeff(v))}, "
                       f"derived {sp.sstr(load_terms.coeff(v))}"
                       for v in (symbolic.f_d, df_d)
-                      if sp.simplify(printed_f.coeff(v) - load_terms.coeff(v)) != 0)
+                      if not vanishes(printed_f.coeff(v) - load_terms.coeff(v)))
     return [
         same_expression("eq (5): R1", r1, form.R1),
         same_expression("eq (5): R2", r2, form.R2),
@@ -397,8 +407,8 @@ def _routh_table(printed):
             d.pop()
         while len(p) > 1 and p[-1] == 0:
             p.pop()
-        agrees = len(p) == len(d) and all(sp.simplify(a - b) == 0 for a, b in zip(p, d))
-        rel = "" if agrees else "; ".join(relation(a, b) for a, b in zip(p, d) if sp.simplify(a - b) != 0)
+        agrees = len(p) == len(d) and all(vanishes(a - b) for a, b in zip(p, d))
+        rel = "" if agrees else "; ".join(relation(a, b) for a, b in zip(p, d) if not vanishes(a - b))
         note = "; ".join(x for x in (rel, "" if agrees else notes.get(k, "")) if x)
         out.append(Comparison(f"Theorem 1 proof: Routh array, s^{power} row", sp.sstr(prow),
                               sp.sstr(d), bool(agrees), note))
@@ -412,12 +422,12 @@ def _placement(equations, solution):
     placed = symbolic.place_cfo(symbolic.pattern_polynomial("paper"))
     printed_eqs = [sp.Eq(parse_printed(lhs), parse_printed(rhs)) for lhs, rhs in equations]
     agrees21 = len(printed_eqs) == len(placed.equations) and all(
-        sp.simplify((p.lhs - p.rhs) - (d.lhs - d.rhs)) == 0 for p, d in zip(printed_eqs, placed.equations))
+        vanishes((p.lhs - p.rhs) - (d.lhs - d.rhs)) for p, d in zip(printed_eqs, placed.equations))
     eq21 = Comparison("eq (21)", sp.sstr(printed_eqs), sp.sstr(placed.equations), bool(agrees21),
                       "coefficients of eq (16) matched with (s + omega)^2 (s + 4 omega)^2")
     gains = symbolic.derive_cfo().gains
     derived = placed.solutions[0] if placed.solutions else {}
-    agrees22 = bool(derived) and all(sp.simplify(parse_printed(solution[g.name]) - derived[g]) == 0
+    agrees22 = bool(derived) and all(vanishes(parse_printed(solution[g.name]) - derived[g])
                                      for g in gains)
     lam = symbolic.lam
     factors = [f for f, _ in sp.factor_list(placed.eliminant, lam)[1] if sp.degree(f, lam) > 0]

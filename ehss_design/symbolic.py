@@ -553,13 +553,11 @@ def _admissible(values) -> bool:
 
 
 def _numeric_root(r):
-    """A root as an exact expression when sympy has one, else a 30-digit float."""
-    if r.has(sp.CRootOf) or r.is_Float:
-        value = complex(sp.N(r, 30))
-        if abs(value.imag) <= 1e-25 * max(1.0, abs(value.real)):
-            return sp.Float(sp.N(sp.re(r), 30), 30)
-        return sp.N(r, 30)
-    return r
+    """A numeric root to 30 digits, real when its imaginary part is rounding."""
+    value = complex(sp.N(r, 30))
+    if abs(value.imag) <= 1e-25 * max(1.0, abs(value.real)):
+        return sp.Float(sp.N(sp.re(r), 30), 30)
+    return sp.N(r, 30)
 
 
 def _polynomial_roots(poly_expr, var):
@@ -567,9 +565,9 @@ def _polynomial_roots(poly_expr, var):
 
     The patterns are homogeneous in ``omega`` (``lambda`` scales as ``omega``), so
     with ``var = omega x`` the polynomial in ``x`` has constant coefficients.
-    Rational coefficients give exact roots (``CRootOf`` ones are evaluated to
-    30 significant digits); irrational ones (Butterworth) give roots to 30
-    significant digits.
+    Rational coefficients give exact roots for the factors of degree <= 2 over
+    the rationals and 30-digit floats for the others; irrational coefficients
+    (Butterworth) give roots to 30 significant digits.
     """
     x = sp.Dummy("x")
     expr = poly_expr
@@ -584,7 +582,15 @@ def _polynomial_roots(poly_expr, var):
         scale = 1
     poly = sp.Poly(expr, x)
     if all(c.is_rational for c in poly.all_coeffs()):
-        roots = [_numeric_root(r) for r in poly.all_roots()]
+        # exact roots of the linear and quadratic factors over the rationals; the
+        # others to 30 digits (refining CRootOf that far is slow)
+        roots = []
+        for factor, multiplicity in poly.factor_list()[1]:
+            if factor.degree() <= 2:
+                found = list(sp.roots(factor, multiple=True))
+            else:
+                found = [_numeric_root(sp.sympify(r)) for r in factor.nroots(n=30)]
+            roots += found * multiplicity
     else:
         roots = [sp.Float(r.real, 30) if abs(complex(r).imag) < 1e-25 else r
                  for r in (complex(r) for r in poly.nroots(n=30))]
@@ -605,8 +611,9 @@ def _place(system: ObserverErrorSystem, desired: sp.Expr) -> PlacementSolution:
         raise ValueError("desired polynomial must be monic of degree 4")
     plain = {g: sp.Symbol(g.name) for g in system.gains}  # drop assumptions to see every root
     back = {v: k for k, v in plain.items()}
-    equations = [sp.Eq(h, w) for h, w in zip(have[1:], want[1:])]
-    eqs = [eq.subs(plain) for eq in equations]
+    # unevaluated: with positive gain symbols, Eq(l1, -10) would evaluate to False
+    equations = [sp.Eq(h, w, evaluate=False) for h, w in zip(have[1:], want[1:])]
+    eqs = [sp.Eq(h.subs(plain), w, evaluate=False) for h, w in zip(have[1:], want[1:])]
     gains = list(plain.values())
     *linear, last = gains
     eliminant = None
@@ -628,6 +635,7 @@ def _place(system: ObserverErrorSystem, desired: sp.Expr) -> PlacementSolution:
     return PlacementSolution(equations, good, all_solutions, len(good) == 1, eliminant)
 
 
+@functools.cache
 def place_cfo(desired: sp.Expr) -> PlacementSolution:
     """Solve eq (21): CFO gains ``(l1, l2, l3, lambda)`` giving the polynomial ``desired``.
 
@@ -642,6 +650,7 @@ def place_cfo(desired: sp.Expr) -> PlacementSolution:
     return _place(derive_cfo(), desired)
 
 
+@functools.cache
 def place_eso(desired: sp.Expr) -> PlacementSolution:
     """ESO gains ``le1..le4`` by coefficient matching (linear, always unique)."""
     return _place(derive_eso(), desired)

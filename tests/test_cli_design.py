@@ -1,0 +1,167 @@
+"""``ehss-design gains``, ``check`` and ``derive`` through ``cli.main`` and one real subprocess."""
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from ehss_design import cli
+from ehss_design.paper import PRINTED
+
+#: The symbols ``derive`` may use (issue 2), plus the plant's own x2 and df_d in F and the jerk.
+ALLOWED = {"s", "omega", "l1", "l2", "l3", "lam", "le1", "le2", "le3", "le4", "m", "A", "B",
+           "beta_e", "V_t", "C_t", "k_t", "P_s", "P_L", "u", "f_d", "x2", "df_d"}
+
+
+def run(argv, capsys):
+    """``cli.main(argv)`` -> (status, stdout, stderr); argparse exits count as a status."""
+    try:
+        status = cli.main(argv)
+    except SystemExit as exc:
+        status = exc.code
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def run_json(argv, capsys):
+    status, out, err = run([*argv, "--json"], capsys)
+    assert status == 0, err
+    return json.loads(out)
+
+
+def test_gains_paper_450_are_section_4(capsys):
+    data = run_json(["gains", "--observer", "cfo", "--bandwidth", "450"], capsys)
+    printed = PRINTED["Section 4: CFO gains"]
+    assert set(data["gains"]) == {"l1", "l2", "l3", "lambda"}
+    for key in data["gains"]:
+        assert data["gains"][key] == pytest.approx(printed[key], rel=1e-12)
+    assert data["poles"] == [[-450.0, 0.0], [-450.0, 0.0], [-1800.0, 0.0], [-1800.0, 0.0]]
+    np.testing.assert_allclose(data["polynomial"], np.poly([-450, -450, -1800, -1800]), rtol=1e-12)
+    assert data["stable"] is True and data["unique"] is True
+
+
+def test_gains_eso(capsys):
+    data = run_json(["gains", "--observer", "eso", "--bandwidth", "450", "--pattern", "paper"], capsys)
+    assert data["gains"] == pytest.approx(PRINTED["Section 4: ESO gains"]["values"], rel=1e-12)
+
+
+@pytest.mark.parametrize("pattern", ["equal", "butterworth"])
+@pytest.mark.parametrize("observer", ["cfo", "eso"])
+def test_gains_patterns(pattern, observer, capsys):
+    data = run_json(["gains", "--observer", observer, "--bandwidth", "200", "--pattern", pattern], capsys)
+    poles = np.array([complex(*p) for p in data["poles"]])
+    np.testing.assert_allclose(abs(poles), 200.0, rtol=1e-12)
+    np.testing.assert_allclose(data["polynomial"], np.poly(poles).real, rtol=1e-9)
+    assert data["stable"] is True
+
+
+def test_gains_from_poles_with_leading_minus(capsys):
+    data = run_json(["gains", "--poles", "-450,-450,-1800,-1800"], capsys)
+    assert data["gains"] == pytest.approx(
+        {k: PRINTED["Section 4: CFO gains"][k] for k in ("l1", "l2", "l3", "lambda")}, rel=1e-12)
+    assert data["pattern"] is None and data["bandwidth"] is None
+    data = run_json(["gains", "--observer", "eso", "--poles=-300+400j,-300-400j,-900,-1200"], capsys)
+    np.testing.assert_allclose([1, *data["gains"].values()],
+                               np.poly([-300 + 400j, -300 - 400j, -900, -1200]).real, rtol=1e-12)
+
+
+def test_gains_text_output(capsys):
+    status, out, _ = run(["gains", "--bandwidth", "450"], capsys)
+    assert status == 0 and "lambda = 360" in out and "stable: yes" in out
+
+
+def test_check_keys_and_counterexample(capsys):
+    data = run_json(["check", "--observer", "cfo", "--gains", "l1=3,l2=1,l3=10,lambda=2"], capsys)
+    assert set(data) >= {"stable", "routh_first_column", "conditions", "roots"}
+    assert data["stable"] is False
+    assert all(set(c) == {"expression", "value", "satisfied"} for c in data["conditions"])
+    roots = np.array([complex(*r) for r in data["roots"]])
+    np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(np.roots([1, 3, 7, 12, 20])))
+
+
+def test_check_eso_stable_and_lam_alias(capsys):
+    data = run_json(["check", "--observer", "eso", "--gains",
+                     "le1=4500,le2=6.6825e6,le3=3.645e9,le4=6.561e11"], capsys)
+    assert data["stable"] is True and all(c["satisfied"] for c in data["conditions"])
+    data = run_json(["check", "--gains", "l1=4500,l2=5.0625e6,l3=1.8225e9,lam=360"], capsys)
+    assert data["stable"] is True
+
+
+def test_derive(capsys):
+    data = run_json(["derive"], capsys)
+    assert set(data) >= {"plant", "characteristic_polynomials", "routh_conditions", "errata"}
+    texts = list(data["plant"].values()) + list(data["characteristic_polynomials"].values())
+    texts += [c for conds in data["routh_conditions"].values() for c in conds]
+    for text in texts:
+        names = {str(x) for x in sp.sympify(text).free_symbols}
+        assert names <= ALLOWED, (text, names - ALLOWED)
+    l1, l2, l3, lam, s = sp.symbols("l1 l2 l3 lam s")
+    cfo = sp.sympify(data["characteristic_polynomials"]["cfo"])
+    assert sp.expand(cfo - (s**4 + l1 * s**3 + (l2 + lam * l1) * s**2 + (l3 + lam * l2) * s + lam * l3)) == 0
+    equations = {e["equation"] for e in data["errata"]}
+    assert {"eq (5): F", "eq (15), second inequality", "Section 4: ESO/CFO maximum gain ratio"} <= equations
+    assert all(not e["agrees"] for e in data["errata"])
+    assert len(data["comparisons"]) > len(data["errata"])
+
+
+def test_derive_with_params(tmp_path, capsys):
+    f = tmp_path / "p.toml"
+    f.write_text("[plant]\nm = 60.0\n")
+    data = run_json(["derive", "--params", str(f)], capsys)
+    base = run_json(["derive"], capsys)
+    assert data["plant_numeric"]["natural_frequency"] == pytest.approx(
+        base["plant_numeric"]["natural_frequency"] / np.sqrt(2), rel=1e-3)  # omega_h ~ 1/sqrt(m)
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["gains", "--bandwidth", "0"], "bandwidth"),
+    (["gains", "--bandwidth", "-450"], "bandwidth"),
+    (["gains", "--bandwidth", "nan"], "bandwidth"),
+    (["gains", "--bandwidth", "inf"], "bandwidth"),
+    (["gains", "--bandwidth", "fast"], "bandwidth"),
+    (["gains", "--observer", "pid"], "observer"),
+    (["gains", "--pattern", "chebyshev"], "pattern"),
+    (["gains", "--poles", "-1,-2,-3"], "--poles"),
+    (["gains", "--poles", "-1,-2,x,-4"], "--poles"),
+    (["gains", "--poles", "-1+1j,-1,-2,-3"], "conjugate"),
+    (["gains", "--poles", "1,2,3,4", "--observer", "eso"], "--poles"),
+    (["gains", "--poles", "-1,-2,-3,-4", "--bandwidth", "5"], "--poles"),
+    (["check", "--gains", "l1=1,l2=2,l3=3"], "lambda"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=4,l4=5"], "l4"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=four"], "lambda"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=-4"], "lambda"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=nan"], "lambda"),
+    (["check", "--observer", "eso", "--gains", "le1=1,le2=2,le3=3"], "le4"),
+    (["check", "--gains", "l1"], "l1"),
+    (["check"], "--gains"),
+])
+def test_bad_input_is_one_line_and_status_2(argv, word, capsys):
+    status, out, err = run(argv, capsys)
+    assert status == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and word in lines[0] and "Traceback" not in err
+
+
+@pytest.mark.parametrize("command", ["gains", "derive"])
+def test_malformed_or_missing_params_file(command, tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[plant\nm = ")
+    for path, word in ((bad, "malformed"), (tmp_path / "none.toml", "does not exist")):
+        status, _, err = run([command, "--params", str(path)], capsys)
+        assert status == 2 and len(err.strip().splitlines()) == 1 and word in err
+
+
+def test_console_script_subprocess():
+    exe = shutil.which("ehss-design")
+    assert exe, "the ehss-design console script is not installed (pip install -e '.[test]')"
+    done = subprocess.run([exe, "gains", "--bandwidth", "450", "--json"], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["gains"]["lambda"] == pytest.approx(360.0)
+    done = subprocess.run([exe, "check", "--gains", "l1=1"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
