@@ -206,3 +206,42 @@ def test_bad_analysis_table_stops_before_any_stage(tmp_path, monkeypatch, capsys
     assert cli.main(["report", "--config", str(config), "-o", str(tmp_path / "out")]) == 2
     assert field in capsys.readouterr().err
     assert ran == []
+
+
+def _unstable_stage(ctx):
+    """A stage whose design check says the design is unstable (a gate check fails)."""
+    sec = Section("closed_loop", "Closed loop")
+    sec.check("CFO-BSMC closed loop stable", False, "largest real part 12.5 1/s", gate=True)
+    sec.check("CFO-BSMC margins", False, "Ms = 40")
+    return sec
+
+
+def test_unstable_design_stops_with_exit_2(tmp_path, monkeypatch, capsys):
+    ran = []
+    monkeypatch.setattr(builder, "STAGES", [
+        ("inputs", "Inputs", inputs_section), ("closed_loop", "Closed loop", _unstable_stage),
+        ("later", "Later", lambda ctx: ran.append(1) or Section("later", "Later"))])
+    assert cli.main(["report", "-o", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    assert "CFO-BSMC closed loop stable fails" in err and "--allow-unstable" in err
+    assert ran == [] and not (tmp_path / "out").exists()  # stopped before the later stages
+
+
+def test_allow_unstable_reports_it_prominently(tmp_path, monkeypatch):
+    monkeypatch.setattr(builder, "STAGES", [
+        ("inputs", "Inputs", inputs_section), ("closed_loop", "Closed loop", _unstable_stage)])
+    assert cli.main(["report", "-o", str(tmp_path / "out"), "--quiet", "--allow-unstable"]) == 0
+    html = (tmp_path / "out" / "report.html").read_text()
+    md = (tmp_path / "out" / "report.md").read_text()
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert '<div class="banner">UNSTABLE DESIGN' in html
+    assert html.index("UNSTABLE DESIGN") < html.index("<nav>")  # before the contents: the first thing seen
+    assert "**UNSTABLE DESIGN**" in md.split("## Contents")[0]
+    summary = results["sections"]["summary"]
+    assert summary["unstable"] and not summary["all_passed"] and summary["failed"] == 2
+
+
+def test_a_stable_design_has_no_banner(tmp_path, fast_stages):
+    build_report(Design(), tmp_path / "r", quiet=True)
+    assert "UNSTABLE" not in (tmp_path / "r" / "report.html").read_text()

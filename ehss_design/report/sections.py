@@ -27,7 +27,7 @@ from ..results import jsonable
 
 __all__ = ["Check", "Section", "Context", "MODELLING_CHOICES", "fmt", "fmt_complex", "api",
            "summary_section", "settings_section", "inputs_section", "plant_section",
-           "errata_section", "pending_section", "PendingAPI"]
+           "errata_section", "pending_section", "PendingAPI", "paper_findings"]
 
 #: The modelling choices every result states (shown in the report's settings section).
 MODELLING_CHOICES = (
@@ -290,9 +290,54 @@ def summary_section(ctx: Context, sections: list) -> Section:
     sec.blocks.append({"kind": "checks", "checks": checks})
     for w in ctx.warnings:
         sec.p(w, style="warning")
+    findings = paper_findings(ctx)
+    if findings:
+        sec.p("What the toolkit finds about the paper (details in the sections below):")
+        sec.items(findings)
     sec.data = {"checks": [c.to_dict() for c in checks], "passed": passed, "failed": len(failed),
-                "unstable": list(unstable), "all_passed": not failed and not unstable}
+                "unstable": list(unstable), "all_passed": not failed and not unstable,
+                "findings": findings}
     return sec
+
+
+def paper_findings(ctx: Context) -> list:
+    """Short statements of where the paper and the toolkit's results differ, built from the results."""
+    out = []
+    items = ctx.results.get("errata")
+    if items:
+        differ = [c for c in items if not c.agrees]
+        out.append(f"{len(differ)} of {len(items)} printed equations, numbers and claims differ from what the "
+                   "toolkit derives or measures: " + "; ".join(c.equation for c in differ[:12])
+                   + ("; ..." if len(differ) > 12 else "") + ".")
+    tracking = ctx.results.get("tracking")
+    if tracking is not None:
+        for claim in tracking.claims:
+            if not claim.holds:
+                out.append(f"Claim not confirmed: {claim.claim}. Finding: {claim.finding}.")
+    closed = ctx.results.get("closed_loop")
+    if closed:
+        cfo = closed.get("cfo")
+        if cfo is not None and cfo.eigenvalue_pairs:
+            worst = max(cfo.eigenvalue_pairs, key=lambda p: p["relative_shift"])
+            out.append("The separation the design assumes (observer and tracking-error dynamics independent) does "
+                       "not hold on the physical plant: the linearised CFO-BSMC eigenvalues move by up to "
+                       f"{100 * worst['relative_shift']:.3g} % from the designed ones, because the lumped "
+                       "disturbance depends on the state; the loop stays stable.")
+    simulation = ctx.results.get("simulation", {})
+    case2 = simulation.get("case2")
+    if case2 is not None:
+        differ = [c for c in case2.table.comparisons if not c.agrees]
+        if differ:
+            from ..paper import PRINTED
+
+            imp = case2.table.improvements["mae"]
+            printed = [PRINTED.get(f"Section 4: E_MAE improvement CFO-BSMC vs {b} (%)") for b in ("PID", "ESO-BSMC")]
+            out.append(f"Table 2 (Case 2): {len(differ)} of {len(case2.table.comparisons)} printed values and "
+                       f"percentages are not reproduced; recomputed, CFO-BSMC improves the MAE by "
+                       f"{imp['pid']:.4g} % over PID and {imp['eso']:.4g} % over ESO-BSMC (printed: "
+                       f"{fmt(printed[0])} % and {fmt(printed[1])} %). Eq (47) is the standard deviation of |e1|, "
+                       "not an RMS, and eq (48) is a sum over samples in m s.")
+    return out
 
 
 def settings_section(ctx: Context) -> Section:
