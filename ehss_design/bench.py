@@ -163,11 +163,16 @@ def run_benchmarks(names=None, *, repeat: int = 9) -> BenchReport:
 _COLD = r"""
 import json, time
 start = time.perf_counter()
-from ehss_design import engine
+from ehss_design import engine, observers, plant
 imported = time.perf_counter()
+plant.jerk_coefficients()                      # sympy work, not numba: done before timing
+observers.design_gains("cfo", 450.0, "paper")
+observers.design_gains("eso", 450.0, "paper")
+symbolic = time.perf_counter()
 engine.warm_up()
 done = time.perf_counter()
-print(json.dumps({"import_s": imported - start, "warm_up_s": done - imported}))
+print(json.dumps({"import_s": imported - start, "symbolic_s": symbolic - imported,
+                  "warm_up_s": done - symbolic}))
 """
 
 
@@ -203,6 +208,7 @@ def engine_benchmark(context) -> dict:
         result = run_once()
         times.append(time.perf_counter() - start)
     engine_ms = 1e3 * statistics.median(times)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     context["_engine_run"] = result
     return {
         "engine_ms": engine_ms,
@@ -214,6 +220,8 @@ def engine_benchmark(context) -> dict:
         "cache_index_files": cached_files,
         "cache_reused": bool(cached_files > 0 and second["warm_up_s"] < 0.5 * first["warm_up_s"]),
         "import_s": second["import_s"],
+        "engine_load_average": load,
+        "engine_cpu_count": os.cpu_count(),
     }
 
 
