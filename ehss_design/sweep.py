@@ -27,6 +27,24 @@ Modelling choices (also in :meth:`SweepSpec.settings`):
 * Per-point quantities that do not depend on the draw (the noise gain of the
   estimate, the linearised stability margin) are computed once per grid point
   for the nominal plant.
+
+Files (see :func:`run_sweep`): ``sweep.json`` (settings), ``points.json``,
+``runs.jsonl`` and ``runs.csv`` (appended as runs finish), and at the end
+``summary.json`` and ``runs.parquet`` (when pyarrow is importable).
+
+Execution: in this process by default (the batch engine uses every core), or on
+dask.distributed (:func:`connect_dask`: a ``LocalCluster`` or a running
+scheduler; an optional extra, ``pip install 'ehss-design[dask]'``).
+
+Examples
+--------
+>>> from ehss_design import sweep
+>>> spec = sweep.SweepSpec(controllers=("cfo", "eso"), bandwidths=sweep.parse_grid("300:600:2"),
+...                        uncertainty=sweep.Uncertainty.from_table({"seed": 1, "draws": 2, "m": "uniform:10%"}),
+...                        duration=0.05, margins=False)
+>>> result = sweep.run_sweep(spec, progress=False)
+>>> len(result.rows), result.complete
+(8, True)
 """
 
 import csv
@@ -70,6 +88,8 @@ __all__ = [
     "point_quantities",
     "connect_dask",
     "DASK_INSTALL_HINT",
+    "monte_carlo_benchmark",
+    "BENCH_UNCERTAINTY",
 ]
 
 #: Controllers a sweep can run (same names as the simulation engine).
@@ -637,6 +657,9 @@ class GroupSummary(Result):
         Fraction of runs that failed for any reason.
     fraction_saturated : float
         Fraction of finished runs whose valve command saturated (``u_max``).
+    linear_stable : bool or None
+        Verdict of the linearised closed loop at the point (nominal plant), or
+        None when the margins were not computed.
     statistics : dict
         ``{metric: {mean, std, min, p5, p50, p95, max, worst}}`` over the finished
         runs; ``worst`` is ``max`` for error metrics and ``min`` for margins.
@@ -652,6 +675,7 @@ class GroupSummary(Result):
     fraction_invalid: float
     fraction_failed: float
     fraction_saturated: float
+    linear_stable: object
     statistics: dict
 
 
@@ -745,9 +769,11 @@ def summarize(rows, metrics=METRICS) -> list:
         diverged = sum(r["status"] == "diverged" for r in members)
         invalid = sum(1 for r in ok if r.get("valid") is False)
         saturated = sum(1 for r in ok if r.get("saturated") is True)
+        verdicts = {r.get("linear_stable") for r in members} - {None}
+        linear = None if not verdicts else all(verdicts)
         out.append(GroupSummary(controller, point, dict(members[0].get("grid", {})), n, len(ok),
                                 n - len(ok), diverged / n, invalid / n, (n - len(ok)) / n,
-                                saturated / n, stats))
+                                saturated / n, linear, stats))
     return out
 
 
@@ -1385,6 +1411,10 @@ def monte_carlo_benchmark(context, runs: int = 1000, python_control_runs: int = 
     time is reported as ``monte_carlo_first_call_s``); the timed part includes
     drawing the plants, the per-point noise gain, the batches and the
     incremental writing (margins off).
+    ``monte_carlo_cpu_s`` is the process CPU time of the timed part (all
+    threads), and ``monte_carlo_1000_s_if_idle_estimated`` that divided by the
+    number of cores: the wall time on an otherwise idle machine, an estimate
+    for shared machines (``monte_carlo_load_average`` says how busy it was).
     The python-control figure is an *estimate*: the mean wall time of a few
     ``input_output_response`` runs (``python_control_runs`` drawn plants, plus
     the ``python_control_ms`` of the ``python_control`` benchmark when it ran)
@@ -1402,9 +1432,9 @@ def monte_carlo_benchmark(context, runs: int = 1000, python_control_runs: int = 
     first_call = time.perf_counter() - start
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     with tempfile.TemporaryDirectory(prefix="ehss-mc-bench-") as tmp:
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         result = run_sweep(spec, Path(tmp) / "sweep", progress=False)
-        total = time.perf_counter() - start
+        total, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     samples = [_python_control_seconds(spec.plant.replace(**spec.uncertainty.draw(j, spec.plant)))
                for j in range(python_control_runs)]
     if context.get("python_control_ms"):
@@ -1426,6 +1456,9 @@ def monte_carlo_benchmark(context, runs: int = 1000, python_control_runs: int = 
                                       "sweep measured"),
         "monte_carlo_uncertainty": dict(BENCH_UNCERTAINTY),
         "monte_carlo_first_call_s": first_call,
+        "monte_carlo_cpu_s": cpu * 1000 / runs,
+        "monte_carlo_1000_s_if_idle_estimated": cpu * 1000 / runs / max(os.cpu_count() or 1, 1),
+        "monte_carlo_target_met_if_idle": cpu * 1000 / runs / max(os.cpu_count() or 1, 1) <= 30.0,
         "monte_carlo_load_average": load,
     }
 
