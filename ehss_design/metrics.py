@@ -319,12 +319,24 @@ def table2(metrics_by_controller: dict, case: str) -> Table2:
                       f"percentage points. From the paper's own Table 2 the percentage is "
                       f"{from_table:.3f} %.")))
         for row in rows:
+            m = metrics_by_controller[row.controller]
+            duration = getattr(m, "samples", 0) * getattr(m, "sample_period", 0.0)
             for k, v in row.printed.items():
+                note = "agreement within 10 %"
+                if k == "itae_eq48":
+                    note += ("; eq (48) is sum t_i |e1(i)| in m s (printed unit: m) and grows with the number "
+                             "of samples N")
+                    if duration > 0:
+                        # ITAE_48 / MAE = N * (|e|-weighted mean time); ~ N T / 2 for a spread-out error
+                        ours_ratio = row.ours["itae_eq48"] / row.ours["mae"]
+                        printed_ratio = v / row.printed["mae"]
+                        implied = printed_ratio / ours_ratio * getattr(m, "samples")
+                        note += (f"; ITAE/MAE: printed {printed_ratio:.4g} s, ours {ours_ratio:.4g} s with "
+                                 f"N = {getattr(m, 'samples')}; were the paper's error distributed in time like ours, "
+                                 f"its value would correspond to N = {implied:.3g} samples")
                 comparisons.append(Comparison(
                     equation=f"Table 2: {row.controller} {k}", printed=f"{v:.6g}",
-                    derived=f"{row.ours[k]:.6g}", agrees=abs(row.ours[k] / v - 1.0) <= 0.1,
-                    note="agreement within 10 %; ITAE of eq (48) is in m s, not m"
-                    if k == "itae_eq48" else "agreement within 10 %"))
+                    derived=f"{row.ours[k]:.6g}", agrees=abs(row.ours[k] / v - 1.0) <= 0.1, note=note))
     note = ("ours: e1 sampled every T_s over the run, eqs (46)-(48) as printed; eq (47) is the standard "
             "deviation of |e1| (rmse is the true RMS); eq (48) is sum t_i |e1(i)| in m s.")
     if not is_case2:
