@@ -439,3 +439,56 @@ def test_sweep_figures(tmp_path):
     assert len(fig.axes) == 3
     paths = plots.save_figure(fig, tmp_path, "hist")
     assert all(p.stat().st_size > 0 for p in paths)
+
+
+# ------------------------------------------------------------- interruptions
+
+def calm_evaluate(tasks, spec):
+    return [{"mae": cheap_mae(t.controller, t.bandwidth, t.plant.get("m", 30.0), 7e8)} for t in tasks]
+
+
+class Interrupting:
+    """Evaluator that is interrupted (Ctrl-C) when it reaches chunk ``at``."""
+
+    def __init__(self, at):
+        self.at, self.calls = at, 0
+
+    def __call__(self, tasks, spec):
+        self.calls += 1
+        if self.calls > self.at:
+            raise KeyboardInterrupt
+        return calm_evaluate(tasks, spec)
+
+
+def test_ctrl_c_keeps_finished_chunks_and_resume_completes(tmp_path):
+    spec = make_spec(uncertainty=sw.Uncertainty.from_table({"seed": 7, "draws": 6, "m": "uniform:10%"}))
+    with pytest.raises(KeyboardInterrupt):
+        sw.run_sweep(spec, tmp_path / "s", evaluate=Interrupting(3), progress=False)
+    kept = sw.load_sweep(tmp_path / "s")
+    assert len(kept.rows) == 3 * spec.chunk_size and not kept.complete
+    resumed = sw.run_sweep(spec, tmp_path / "s", evaluate=calm_evaluate, progress=False, resume=True)
+    reference = sw.run_sweep(spec, evaluate=calm_evaluate, progress=False)
+    assert canonical(resumed.rows) == canonical(reference.rows)
+
+
+def test_cli_ctrl_c_says_how_to_resume(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(sw, "evaluate_engine", Interrupting(1))
+    argv = ["sweep", "--controller", "pid", "--gain", "kp=100:1000:10", "--chunk", "2", "--no-margins",
+            "--quiet", "-o", str(tmp_path / "s")]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert "continue with --resume" in err and "interrupted" in err
+    assert len(sw.load_sweep(tmp_path / "s").rows) == 2
+
+
+def test_dask_scheduler_address(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    spec = make_spec()
+    local = sw.run_sweep(spec, evaluate=cheap_evaluate, progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp",
+                                  dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://")
+        remote = sw.run_sweep(spec, evaluate=cheap_evaluate, progress=False, dask=address)
+    assert remote.settings["backend"] == f"dask {address}"
+    assert canonical(remote.rows) == canonical(local.rows)
