@@ -514,7 +514,14 @@ class SweepSpec:
         return tuple(d.parameter for d in self.uncertainty.distributions)
 
     def settings(self) -> dict:
-        """JSON-safe description of the spec (what reproduces every run) and the modelling choices."""
+        """JSON-safe description of the spec (what reproduces every run) and the modelling choices.
+
+        Includes the resolved scenario (its expressions) and the engine's
+        numerical settings, so an invalid ``[scenario]`` or ``[simulation]``
+        entry is reported before any run.
+        """
+        from .scenarios import resolve
+
         return jsonable({
             "controllers": list(self.controllers),
             "bandwidths": list(self.bandwidths),
@@ -528,6 +535,8 @@ class SweepSpec:
             "scenario": self.scenario,
             "duration_s": self.duration,
             "simulation": self.simulation,
+            "scenario_resolved": resolve(self.scenario if self.case is None else self.case).to_dict(),
+            "engine": engine_options(self).settings(),
             "chunk_size": self.chunk_size,
             "margins": bool(self.margins),
             "seeding": "draw j: default_rng(SeedSequence(seed, spawn_key=(j,))); same draws at every grid point",

@@ -167,3 +167,23 @@ def test_monte_carlo_benchmark_keys_are_consistent():
     assert keys["monte_carlo_python_control_1000_s_estimated"] == pytest.approx(5000.0)
     assert keys["monte_carlo_speedup"] == pytest.approx(5000.0 / keys["monte_carlo_1000_s"])
     assert "extrapolated" in keys["monte_carlo_speedup_basis"]
+
+
+def test_user_scenario_from_the_design_file(tmp_path, capsys):
+    config = tmp_path / "design.toml"
+    config.write_text('[scenario]\nx_d = "0.01*sin(2*pi*t)"\nf_d = "500"\n'
+                      '[sweep]\ncontrollers = ["cfo"]\nduration = 0.05\nmargins = false\n')
+    assert main(["sweep", "--config", str(config), "--quiet", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["settings"]["case"] is None
+    assert data["settings"]["scenario_resolved"]["x_d"] == "0.01*sin(2*pi*t)"
+    (row,) = data["runs"]
+    run = engine.run({"x_d": "0.01*sin(2*pi*t)", "f_d": "500"}, "cfo", options=engine.EngineOptions(duration=0.05))
+    e = run.column("x1") - run.reference[0]
+    assert row["mae"] == pytest.approx(np.mean(np.abs(e[1:])), rel=1e-9)
+    # a bad expression or engine option stops before any run, one line, exit 2
+    config.write_text('[scenario]\nx_d = "sin(("\nf_d = "0"\n')
+    assert main(["sweep", "--config", str(config), "--quiet"]) == 2
+    config.write_text('[simulation]\nstep = -1\n')
+    assert main(["sweep", "--config", str(config), "--quiet"]) == 2
+    assert capsys.readouterr().err.count("\n") == 2

@@ -78,7 +78,7 @@ class Sweep:
         parser.add_argument("--uncertainty", action="append", metavar="PARAM=DIST",
                             help="plant parameter distribution: m=uniform:10%% (+/- 10 %%), beta_e=normal:5%% "
                                  "(sd 5 %% of nominal) or beta_e=normal:3.5e7 (sd in SI); repeatable")
-        parser.add_argument("--draws", type=int, default=None, metavar="N", help="Monte Carlo plants per grid point")
+        parser.add_argument("--draws", type=int, default=None, metavar="N", help="Monte Carlo plants per grid point (default 100 when distributions are given)")
         parser.add_argument("--seed", type=int, default=None, help="root seed of the draws (default 0)")
         parser.add_argument("--duration", default=None, metavar="T", help="simulated time per run [s] (default 10)")
         parser.add_argument("-o", "--output", metavar="DIR", default=None,
