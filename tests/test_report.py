@@ -14,6 +14,7 @@ from ehss_design.errors import InputError
 from ehss_design.params import Design, PlantParameters
 from ehss_design.report import builder, build_report, is_report_directory, MANIFEST
 from ehss_design.report.sections import inputs_section, plant_section, Section
+from ehss_design.report.analysis import ANALYSIS_DEFAULTS, SIMULATION_KEYS
 
 
 @pytest.fixture
@@ -48,8 +49,13 @@ def test_design_toml_reproduces_the_inputs(tmp_path, fast_stages):
                     extra={"simulation": {"duration": 2.0}})
     build_report(design, tmp_path / "a", quiet=True)
     again = Design.load(tmp_path / "a" / "design.toml")
-    assert again == design
+    # the inputs given, plus every default the report used, made explicit
+    assert (again.name, again.plant, again.bandwidth, again.pattern) == ("mine", design.plant, 300.0, "equal")
+    assert again.extra["simulation"]["duration"] == 2.0
+    assert set(again.extra["analysis"]) == set(ANALYSIS_DEFAULTS)
+    assert set(again.extra["simulation"]) == set(SIMULATION_KEYS)
     build_report(again, tmp_path / "b", quiet=True)
+    assert Design.load(tmp_path / "b" / "design.toml") == again  # a fixed point
     a = json.loads((tmp_path / "a" / "results.json").read_text())
     b = json.loads((tmp_path / "b" / "results.json").read_text())
     assert a["sections"] == b["sections"] and a["design"] == b["design"]
@@ -245,3 +251,18 @@ def test_allow_unstable_reports_it_prominently(tmp_path, monkeypatch):
 def test_a_stable_design_has_no_banner(tmp_path, fast_stages):
     build_report(Design(), tmp_path / "r", quiet=True)
     assert "UNSTABLE" not in (tmp_path / "r" / "report.html").read_text()
+
+
+def test_readme_first_command_is_the_report_and_ci_runs_the_readme_tests():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    block = readme.split("```bash", 1)[1].split("```", 1)[0].strip().splitlines()
+    assert block[0] == 'pip install -e ".[test]" && ehss-design report'
+    assert block[1] == "python -m pytest -q"
+    ci = (root / ".ci" / "run").read_text()
+    assert 'pip install -e ".[test]"' in ci
+    commands = [line.strip() for line in ci.splitlines() if line.strip().startswith("python -m pytest")]
+    assert commands == ["python -m pytest -q"]
+    assert "apt-get install -y chromium" in ci

@@ -12,7 +12,7 @@ from ..plots import plot_observer_poles
 from .sections import Section, Context, api, fmt, fmt_complex, sstr
 
 __all__ = ["observers_section", "tracking_section", "closed_loop_section", "simulation_section",
-           "simulation_options", "scenarios_of", "SIMULATION_KEYS", "analysis_options", "ANALYSIS_DEFAULTS"]
+           "simulation_options", "scenarios_of", "SIMULATION_KEYS", "complete_design", "analysis_options", "ANALYSIS_DEFAULTS"]
 
 OBSERVER_NAMES = {"cfo": "CFO (eq 9)", "eso": "ESO (linear, fourth order)"}
 
@@ -286,6 +286,22 @@ def simulation_options(design) -> dict:
     except InputError as exc:
         raise InputError(f"simulation.{exc.field}", exc.value, exc.reason) from None
     return table
+
+
+def complete_design(design):
+    """``design`` with its ``[analysis]`` and ``[simulation]`` tables filled in with every value used.
+
+    Written as the report's ``design.toml``, so the report does not depend on
+    defaults that a later toolkit version might change.
+    """
+    import dataclasses
+
+    EngineOptions = api("engine", "EngineOptions")
+    engine_options = EngineOptions(**simulation_options(design))
+    simulation = {k: getattr(engine_options, k) for k in SIMULATION_KEYS}
+    simulation["noise_std"] = list(simulation["noise_std"])
+    return dataclasses.replace(design, extra={**design.extra, "analysis": analysis_options(design),
+                                              "simulation": simulation})
 
 
 def scenarios_of(design) -> list:

@@ -20,7 +20,8 @@ import jinja2
 from ..errors import InputError
 from ..results import jsonable
 from . import output
-from .analysis import (analysis_options, closed_loop_section, observers_section, simulation_options,
+from .analysis import (analysis_options, closed_loop_section, complete_design, observers_section,
+                       simulation_options,
                        simulation_section, tracking_section)
 from .sections import (Context, Section, PendingAPI, errata_section, inputs_section, pending_section,
                        plant_section, settings_section, summary_section)
@@ -318,6 +319,7 @@ def build_report(design, directory=None, *, allow_unstable: bool = False, quiet:
     """
     target = Path(directory) if directory is not None else default_directory(design)
     output.check_target(target)
+    design = complete_design(design)  # every input made explicit (validates the extra tables)
     progress = progress or Progress(quiet=quiet)
     progress._say(f"ehss-design report: design {design.name!r} -> {target}")
     ctx, sections = collect_sections(design, allow_unstable=allow_unstable, progress=progress)
@@ -326,7 +328,7 @@ def build_report(design, directory=None, *, allow_unstable: bool = False, quiet:
         with progress.stage("write", "Figures, HTML, Markdown, JSON"):
             _save_figures(sections, staging)
             results = {
-                "design": design.to_dict(),
+                "design": jsonable(design.to_dict()),
                 "sections": {s.key: jsonable(s.data) for s in sections},
                 "meta": {"timings_s": dict(progress.timings), "versions": ctx.results.get("versions", {})},
             }
