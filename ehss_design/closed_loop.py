@@ -7,7 +7,9 @@ A verification the paper does not do. For each closed loop of
    :func:`control.find_operating_point` and then *checked* (its own success flag
    is not trusted: the state-derivative residual is measured, and a few Newton
    steps on the linearisation polish the point);
-2. the loop is linearised with :func:`control.linearize`; its eigenvalues are
+2. the loop is linearised with :func:`control.linearize`, applied in scaled
+   coordinates (:func:`linearize`: its single absolute step is below round-off
+   for ``P_L`` under load otherwise); its eigenvalues are
    set against the designed ones -- the observer poles (:mod:`ehss_design.observers`)
    together with the poles of the backstepping/sliding error dynamics
    ``[e1, e2, S]`` derived from the control law (:func:`ehss_design.controllers.derive_bsmc`),
@@ -822,9 +824,9 @@ class ClosedLoopAnalysis(Result):
     explanation : str
         Why the linearised eigenvalues differ from the designed ones.
     margins : LoopMargins
-    sampling : SamplingCheck
-    max_sampling_period_s : float
-        Longest stable ``Ts`` of the sampled-data check [s].
+    sampling : SamplingCheck or None
+    max_sampling_period_s : float or None
+        Longest stable ``Ts`` of the sampled-data check [s] (None when not run).
     curves : FrequencyCurves
         Omitted from :meth:`to_dict` unless ``curves=True``.
     """
@@ -986,7 +988,7 @@ def _sampled_pieces(controller, plant, op, bandwidth, pattern, bsmc, pid):
 
 def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameters(), bandwidth=450.0,
                         pattern="paper", bsmc: BSMCGains = BSMCGains(), pid: PIDGains = PIDGains(),
-                        load=0.0, *, min_phase_margin_deg=30.0) -> ClosedLoopAnalysis:
+                        load=0.0, *, min_phase_margin_deg=30.0, sampling=True) -> ClosedLoopAnalysis:
     """Linearised verification of one closed loop (see the module docstring).
 
     Parameters
@@ -1001,6 +1003,9 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
         Constant load force ``f_d0`` [N] of the operating point.
     min_phase_margin_deg : float
         Phase margin the sampled-data check must keep [deg].
+    sampling : bool
+        Run the sampled-data check (about half the cost); when False,
+        ``sampling`` and ``max_sampling_period_s`` are None.
 
     Returns
     -------
@@ -1043,8 +1048,11 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
     w = np.logspace(math.log10(_FREQ_RANGE[0]), math.log10(_FREQ_RANGE[1]), _FREQ_POINTS)
     margins = loop_margins(loop, w)
     curves = _curves(lin, _Siso.from_ss(loop), w)
-    sampled = _sampled_pieces(controller, plant, op, bandwidth, pattern, bsmc, pid)
-    sampling = sampling_check(sampled, min_pm, continuous_pm=margins.phase_margin_deg)
+    if sampling:
+        sampled = _sampled_pieces(controller, plant, op, bandwidth, pattern, bsmc, pid)
+        check = sampling_check(sampled, min_pm, continuous_pm=margins.phase_margin_deg)
+    else:
+        check = None
     lumped = _lumped_disturbance(plant, op)
     settings = {
         "controller": controller, "bandwidth": bandwidth, "pattern": pattern, "load": load,
@@ -1064,14 +1072,15 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
         controller=controller, settings=settings, operating_point=op, eigenvalues=eig,
         designed_eigenvalues=designed, eigenvalue_pairs=pairs, stable=stable, theorem2=t2,
         lumped_disturbance=lumped, explanation=_explanation(controller, pairs, lumped, stable, margins, load),
-        margins=margins, sampling=sampling, max_sampling_period_s=sampling.max_stable_period_s,
+        margins=margins, sampling=check, max_sampling_period_s=check.max_stable_period_s if check else None,
         curves=curves,
     )
 
 
 def analyze_all(plant: PlantParameters = PlantParameters(), bandwidth=450.0, pattern="paper",
                 bsmc: BSMCGains = BSMCGains(), pid: PIDGains = PIDGains(), load=0.0, *,
-                controllers=CONTROLLERS, min_phase_margin_deg=30.0) -> dict:
+                controllers=CONTROLLERS, min_phase_margin_deg=30.0, sampling=True) -> dict:
     """:func:`analyze_closed_loop` for several controllers -> ``{name: ClosedLoopAnalysis}``."""
     return {c: analyze_closed_loop(c, plant, bandwidth, pattern, bsmc, pid, load,
-                                   min_phase_margin_deg=min_phase_margin_deg) for c in controllers}
+                                   min_phase_margin_deg=min_phase_margin_deg, sampling=sampling)
+            for c in controllers}

@@ -330,6 +330,8 @@ def plot_sampling(results):
     for controller, r in _analyses(results).items():
         style = CONTROLLER_STYLE[controller]
         s = r.sampling
+        if s is None:          # analysed without the sampled-data check
+            continue
         required = s.min_phase_margin_deg
         ax_r.semilogx(s.periods, s.spectral_radius, color=style["color"], linestyle=style["linestyle"],
                       marker=".", label=style["label"])
