@@ -560,3 +560,25 @@ def _cfo_zero_error_orders(orders, vanishing):
                    f"orders {theorem}", str(zero), set(theorem) <= set(zero),
                    note=f"CFO steady-state errors for k = 0..4: {[str(e) for e in errors]}"),
     ]
+
+
+# ----------------------------------------------------------------------------- Section 3.3, Theorem 2
+
+@comparison("eq (33): dS, second line", "eq (33): dS", "eq (34): dx3d", "eq (36): dV3", "eq (37): u",
+            "eq (38): dV3", "eq (44): alpha0", "Theorem 2: conditions")
+def _bsmc(*printed):
+    from .controllers import bsmc_comparisons  # sympy derivation of eqs (26)-(44)
+
+    return bsmc_comparisons()
+
+
+@comparison("Section 4: BSMC gains", "Section 4: PID gains")
+def _controller_gains(bsmc_printed, pid_printed):
+    from .params import BSMCGains, PIDGains
+
+    out = [same_number(f"Section 4: BSMC gain {k}", v, getattr(BSMCGains(), k),
+                       note="default of BSMCGains (used by every analysis unless a design overrides it)")
+           for k, v in bsmc_printed.items()]
+    out += [same_number(f"Section 4: PID gain {k}", v, getattr(PIDGains(), k),
+                        note="default of PIDGains") for k, v in pid_printed.items()]
+    return out
