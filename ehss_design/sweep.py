@@ -87,6 +87,7 @@ __all__ = [
     "FLAGS",
     "point_quantities",
     "connect_dask",
+    "close_dask",
     "DASK_INSTALL_HINT",
     "monte_carlo_benchmark",
     "BENCH_UNCERTAINTY",
@@ -387,8 +388,8 @@ class SweepSpec:
     ----------
     controllers : tuple of str
         Subset of :data:`CONTROLLERS`.
-    bandwidths : tuple of float
-        Observer bandwidths ``omega`` [rad/s].
+    bandwidths : tuple of float, float or str
+        Observer bandwidths ``omega`` [rad/s] (a grid text is parsed by :func:`parse_grid`).
     gain_grid : dict
         ``{gain name: tuple of values}`` for BSMC gains (``k1, k2, k3, c1, c2``)
         and/or PID gains (``kp, ki, kd``); the grid is the Cartesian product.
@@ -439,7 +440,8 @@ class SweepSpec:
         if len(set(controllers)) != len(controllers):
             raise InputError("--controller", ",".join(controllers), "a controller is given twice")
         object.__setattr__(self, "controllers", controllers)
-        bws = parse_grid(tuple(self.bandwidths), "--bandwidth")
+        bws = self.bandwidths
+        bws = parse_grid(bws if isinstance(bws, (str, int, float)) else tuple(bws), "--bandwidth")
         for bw in bws:
             if bw <= 0:
                 raise InputError("--bandwidth", bw, "must be > 0")
@@ -1148,16 +1150,20 @@ def connect_dask(address, **cluster_options):
         cluster = LocalCluster(**options)
         client = Client(cluster)
         client._ehss_owns_cluster = cluster
+        client._ehss_label = "local"
         return client
     if not isinstance(address, str) or not address.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
         raise InputError("--dask", address, "expected 'local' or a scheduler address tcp://HOST:PORT")
     try:
-        return Client(address, timeout=cluster_options.get("timeout", 10))
+        client = Client(address, timeout=cluster_options.get("timeout", 10))
+        client._ehss_label = address
+        return client
     except OSError as exc:
         raise InputError("--dask", address, f"cannot connect to the scheduler ({exc})") from None
 
 
-def _close_dask(client) -> None:
+def close_dask(client) -> None:
+    """Close a client from :func:`connect_dask` (and the ``LocalCluster`` it started)."""
     cluster = getattr(client, "_ehss_owns_cluster", None)
     client.close()
     if cluster is not None:
@@ -1214,7 +1220,8 @@ def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, quantities=None
         raise InputError("--resume", True, "needs an output directory (-o DIR)")
     tasks = spec.tasks()
     settings = spec.settings()
-    settings["backend"] = "local" if dask is None else ("dask " + (dask if isinstance(dask, str) else "client"))
+    settings["backend"] = "local" if dask is None else (
+        "dask " + (dask if isinstance(dask, str) else getattr(dask, "_ehss_label", "client")))
     rows, files, journal, points = [], {}, None, {}
     if directory is not None:
         directory = Path(directory)
@@ -1269,7 +1276,7 @@ def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, quantities=None
             bar.close()
     finally:
         if isinstance(dask, str):
-            _close_dask(client)
+            close_dask(client)
     rows.sort(key=lambda r: r["index"])
     complete = len(rows) == len(tasks)
     summary = summarize(rows)

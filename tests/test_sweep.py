@@ -177,6 +177,12 @@ def test_task_list_layout():
     assert all(all(p == plants[0] for p in plants) for plants in by_draw.values())
 
 
+def test_spec_bandwidths_accept_grid_text_and_numbers():
+    assert make_spec(bandwidths="100:300:3").bandwidths == (100.0, 200.0, 300.0)
+    assert make_spec(bandwidths=450).bandwidths == (450.0,)
+    assert make_spec(bandwidths=[450, 900]).bandwidths == (450.0, 900.0)
+
+
 @pytest.mark.parametrize("kw", [dict(controllers=("lqr",)), dict(controllers=()), dict(bandwidths=(-5.0,)),
                                 dict(gain_grid={"k9": "1,2"}), dict(gain_grid={"k1": "-1,2"}),
                                 dict(case=3), dict(duration=0), dict(chunk_size=0), dict(pattern="x")])

@@ -115,7 +115,7 @@ class Sweep:
             raise
         finally:
             if dask is not None:
-                sw._close_dask(dask)
+                sw.close_dask(dask)
         figures = []
         if args.plot:
             from .. import plots
