@@ -276,7 +276,10 @@ def _freqresp(A, B, C, D, s):
     n = A.shape[0]
     s = np.atleast_1d(np.asarray(s, dtype=complex))
     if n == 0:
-        return np.full(s.shape, complex(D), dtype=complex)
+        return np.full(s.shape, complex(np.asarray(D).reshape(())), dtype=complex)
+    # balance first (states span 1e-3 m to 1e6 Pa): keeps the solve accurate at low frequency
+    _, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    A, B, C = A * d[None, :] / d[:, None], np.asarray(B).reshape(n) / d, np.asarray(C).reshape(n) * d
     M = s[:, None, None] * np.eye(n)[None] - A[None]
     rhs = np.broadcast_to(B.reshape(1, n, 1), (s.size, n, 1)).astype(complex)
     X = np.linalg.solve(M, rhs)[:, :, 0]

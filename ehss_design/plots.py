@@ -305,6 +305,8 @@ def plot_closed_loop_responses(results):
 
     ``x1/x_d`` includes the reference derivatives fed to the controllers; ``e1 = x1 - x_d``.
     """
+    import numpy as np
+
     fig, (ax_ref, ax_load) = new_figure(1, 2, width=10.0, height=4.2, sharex=True)
     for controller, r in _analyses(results).items():
         style = CONTROLLER_STYLE[controller]
@@ -314,6 +316,9 @@ def plot_closed_loop_responses(results):
         ax_load.semilogx(c.frequency, _db_of(c.load_to_error), **kw)
     ax_ref.set_title("reference x_d -> position x1")
     ax_ref.set_ylabel("|x1 / x_d| [dB]")
+    peaks = [float(np.max(_db_of(r.curves.load_to_error))) for r in _analyses(results).values()]
+    # below ~1e-12 of the peak the computed response is round-off (the CFO's is ~ s^5 at low frequency)
+    ax_load.set_ylim(bottom=max(peaks) - 240.0)
     ax_load.set_title("load force f_d -> tracking error e1")
     ax_load.set_ylabel("|e1 / f_d| [dB re 1 m/N]")
     for ax in (ax_ref, ax_load):
