@@ -173,14 +173,13 @@ def vanishes(expr) -> bool:
 def relation(printed, derived) -> str:
     """How a printed expression relates to the derived one, in words and sympy."""
     printed, derived = sp.sympify(printed), sp.sympify(derived)
-    difference = sp.cancel(printed - derived)
-    if vanishes(difference):
+    if vanishes(printed - derived):
         return "printed = derived"
     if derived != 0:
         ratio = sp.factor(sp.cancel(printed / derived))
         if sp.count_ops(ratio) <= 3:
             return f"printed = ({sp.sstr(ratio)}) * derived"
-    return f"printed - derived = {sp.sstr(sp.factor(difference))}"
+    return f"printed - derived = {sp.sstr(sp.factor(sp.simplify(printed - derived)))}"
 
 
 def expression_text(expr) -> str:
