@@ -34,6 +34,7 @@ anyway) and no valve saturation.
 import dataclasses
 import functools
 import math
+import warnings
 
 import control
 import numpy as np
@@ -133,6 +134,10 @@ def _check_load(load, plant):
     return load
 
 
+#: Relative size below which an entry of a scaled linearisation is round-off (see :func:`linearize`).
+_ROUNDOFF = 1e-10
+
+
 def linearize(system, x0, w0, eps=1e-6, scale=None):
     """:func:`control.linearize` in scaled coordinates, back-transformed to SI.
 
@@ -143,6 +148,10 @@ def linearize(system, x0, w0, eps=1e-6, scale=None):
     ``omega = w / r``) with ``s_i = max(|x0_i|, response of state i to unit
     inputs)``, linearised there with the relative step ``eps``, and transformed back:
     ``A = S A_xi S^-1``, ``B = S B_xi R^-1``, ``C = C_xi S^-1``, ``D = D_xi R^-1``.
+
+    Entries of ``A_xi`` smaller than ``1e-10 max|A_xi|`` are set to zero: that is the
+    round-off level of the differences (``1e-16 / eps``), and leaving it in splits the
+    CFO controller's exact 4-fold pole at the origin into a ring of spurious poles.
 
     ``scale`` may give ``s`` explicitly (e.g. the closed loop's scales for the
     loop broken at ``u``, whose integrators make its own unit responses huge).
@@ -176,7 +185,13 @@ def linearize(system, x0, w0, eps=1e-6, scale=None):
     else:
         wrapped = control.nlsys(None, out, inputs=system.ninputs, outputs=system.noutputs)
     lin = control.linearize(wrapped, x0 / s if n else [], w0 / r, eps=eps)
-    A = lin.A * s[:, None] / s[None, :] if n else lin.A
+    Axi = np.array(lin.A, dtype=float)
+    if n:
+        # forward differences with relative step eps carry round-off ~ 1e-16/eps of the terms
+        # differenced; entries below that level are zeros (e.g. the CFO's exact integrator
+        # chain, whose 4-fold pole at 0 round-off would otherwise split into a ring of poles)
+        Axi[np.abs(Axi) < _ROUNDOFF * np.abs(Axi).max()] = 0.0
+    A = Axi * s[:, None] / s[None, :] if n else lin.A
     B = lin.B * s[:, None] / r[None, :] if n else lin.B
     C = lin.C / s[None, :] if n else lin.C
     D = lin.D / r[None, :]
@@ -210,8 +225,8 @@ def _newton_residual(system, x, w):
     """Newton correction ``dx = A^-1 f(x)`` and its largest size relative to :func:`_state_scale`."""
     f = system.dynamics(0.0, x, w)
     lin = linearize(system, x, w)
-    try:
-        dx = np.linalg.solve(lin.A, f)
+    try:   # least squares: with ki = 0 (PID) the integrator state is not fixed by the equilibrium
+        dx = np.linalg.lstsq(lin.A, f, rcond=None)[0]
     except np.linalg.LinAlgError:
         return math.inf, None
     scale = _state_scale(lin.A, lin.B, _input_scale(system.input_labels, w), x)
@@ -464,7 +479,8 @@ class LoopMargins(Result):
         ``encirclements + open-loop RHP poles == 0``.
     python_control : dict
         :func:`control.stability_margins` (``gm, pm, sm, wpc, wgc, wms``) and
-        :func:`control.disk_margins` for comparison.
+        :func:`control.disk_margins` for comparison, with any warnings or errors
+        they raised (nan values then).
     agreement : dict
         Which of python-control's figures match the sweep (relative tol 1e-3, PM 0.1 deg).
     trust : str
@@ -530,9 +546,13 @@ def loop_margins(loop: control.StateSpace, frequencies=None) -> LoopMargins:
     axis = [p for p in poles if abs(p.real) <= 1e-6 * max(1.0, abs(p))]
     rhp = int(sum(1 for p in poles if p.real > 1e-6 * max(1.0, abs(p))))
     count = _winding_count(L, list(poles), w)
-    nyq = control.nyquist_response(loop, warn_encirclements=False, warn_nyquist=False)
-    gm, pm, sm, wpc, wgc, wms = (float(v) for v in control.stability_margins(loop))
-    dm_pc, dgm_pc_db, dpm_pc = (float(v) for v in control.disk_margins(loop, w))
+    pc_warnings = []
+    nyq_count = _python_control(pc_warnings, lambda: int(control.nyquist_response(
+        loop, warn_encirclements=False, warn_nyquist=False).count), -10 ** 9)
+    gm, pm, sm, wpc, wgc, wms = _python_control(
+        pc_warnings, lambda: tuple(float(v) for v in control.stability_margins(loop)), (math.nan,) * 6)
+    dm_pc, dgm_pc_db, dpm_pc = _python_control(
+        pc_warnings, lambda: tuple(float(v) for v in control.disk_margins(loop, w)), (math.nan,) * 3)
     alpha = sw["disk_margin"]
     dgm, dpm = _disk_from_alpha(alpha)
     agreement = {
@@ -541,9 +561,9 @@ def loop_margins(loop: control.StateSpace, frequencies=None) -> LoopMargins:
         "stability_margin": _close(sm, sw["min_return_difference"]),
         "gain_crossover": _close(wgc, sw["gain_crossover_frequency"]),
         "disk_margin": _close(dm_pc, alpha, rel=1e-6),
-        "nyquist_count": int(nyq.count) == count,
+        "nyquist_count": nyq_count == count,
     }
-    trust = _trust_text(agreement, sw, (gm, pm, sm, wgc), len(axis), int(nyq.count), count)
+    trust = _trust_text(agreement, sw, (gm, pm, sm, wgc), len(axis), nyq_count, count)
     return LoopMargins(
         gain_margin=sw["gain_margin"], gain_margin_db=_db(sw["gain_margin"]),
         phase_margin_deg=sw["phase_margin"], delay_margin_s=sw["delay_margin"],
@@ -554,12 +574,26 @@ def loop_margins(loop: control.StateSpace, frequencies=None) -> LoopMargins:
         gain_crossover_frequencies=sw["gain_crossovers"], phase_crossover_frequencies=sw["phase_crossovers"],
         sensitivity_peak_frequency=sw["min_return_difference_frequency"],
         open_loop_rhp_poles=rhp, open_loop_axis_poles=len(axis), nyquist_encirclements=count,
-        nyquist_encirclements_python_control=int(nyq.count), nyquist_stable=(count + rhp == 0),
+        nyquist_encirclements_python_control=nyq_count, nyquist_stable=(count + rhp == 0),
         python_control={"stability_margins": {"gm": gm, "pm": pm, "sm": sm, "wpc": wpc, "wgc": wgc, "wms": wms},
                         "disk_margins": {"disk_margin": dm_pc, "disk_gain_margin_db": dgm_pc_db,
-                                         "disk_phase_margin_deg": dpm_pc}},
+                                         "disk_phase_margin_deg": dpm_pc},
+                        "warnings": pc_warnings},
         agreement=agreement, trust=trust,
     )
+
+
+def _python_control(messages, call, failed):
+    """Run a python-control margin function, recording its warnings and errors in ``messages``."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            value = call()
+        except Exception as exc:  # noqa: BLE001 - reported as data, the sweep figures stand
+            messages.append(f"{type(exc).__name__}: {exc}")
+            value = failed
+    messages.extend(f"{w.category.__name__}: {w.message}" for w in caught)
+    return value
 
 
 def _trust_text(agreement, sw, pc, n_axis, nyq_pc, nyq_own):
