@@ -122,10 +122,9 @@ def _run(keys, fn) -> list:
 
 def compare(key: str) -> list:
     """Every comparison that involves the printed entry ``key``."""
-    found = [c for keys, (fn, _) in _COMPARISONS.items() if key in keys for c in _run(keys, fn)]
     if key not in PRINTED:
         raise KeyError(f"{key!r} is not a PRINTED entry")
-    return found
+    return [c for keys, (fn, _) in _COMPARISONS.items() if key in keys for c in _run(keys, fn)]
 
 
 def compare_all(include_slow: bool = True) -> list:
@@ -269,7 +268,6 @@ def _eq4(printed):
     from . import symbolic
 
     form = symbolic.derive_plant()
-    x2, R_1, R_2, F = sp.symbols("x2 R_1 R_2 F", real=True)
     x2r = sp.Symbol("x2", real=True)
     splits = sp.expand(form.jerk - (form.R1 * x2r + form.R2 * symbolic.u + form.F)) == 0
     states = {x2r, symbolic.u, symbolic.P_L, symbolic.f_d}
@@ -328,8 +326,7 @@ def _eq8_13(dx4, error_system):
     cfo = symbolic.derive_cfo()
     df_u = _symbols()["df_u"]
     # derive_cfo builds the extended plant with x4 = f_u, so dx4 = df_u, and the error
-    # system's input column multiplies df_u
-    inputs = sorted(str(x) for x in cfo.B.free_symbols) or ["df_u"]
+    # system's input column (cfo.B, the Jacobian of the error rates in df_u) multiplies df_u
     A_c, E_c, Bm = sp.symbols("A_c E_c B")
     derived = A_c * E_c + Bm * df_u
     note = ("x4 = f_u, so dx4/dt = df_u (the rate of the lumped disturbance); fhat_u is the "
@@ -338,8 +335,7 @@ def _eq8_13(dx4, error_system):
         Comparison("eq (8): dx4", dx4, "df_u", parse_printed(dx4) == df_u, note),
         same_expression("eq (13)", error_system, derived,
                         note="the error system E_c' = A_c E_c + B df_u is driven by the rate of f_u "
-                             f"(the derived B column {expression_text(cfo.B)} multiplies df_u"
-                             + (f"; symbols in B: {inputs}" if cfo.B.free_symbols else "") + ")"),
+                             f"(the derived B column {expression_text(cfo.B)} multiplies df_u)"),
     ]
 
 

@@ -416,8 +416,7 @@ def routh_array(poly, var=s) -> RouthArray:
             row[0] = epsilon
             eps_rows.append(k)
 
-    if n >= 1:
-        repair(1)
+    repair(1)
     for k in range(2, n + 1):
         above, top = rows[k - 1], rows[k - 2]
         new = [sp.cancel((above[0] * top[j + 1] - top[0] * above[j + 1]) / above[0])
@@ -435,8 +434,7 @@ def routh_array(poly, var=s) -> RouthArray:
         signs = [sp.sign(c) for c in conditions]
         rhp = sum(1 for a, b in zip(signs, signs[1:]) if a * b < 0)
         stable = not eps_rows and not auxiliary and all(x > 0 for x in signs)
-    shown_rows = [[e for e in r] for r in rows]
-    return RouthArray(polynomial, var, shown_rows, first, conditions,
+    return RouthArray(polynomial, var, rows, first, conditions,
                       tuple(eps_rows), tuple(auxiliary), stable, rhp)
 
 
@@ -538,9 +536,11 @@ class PlacementSolution(Result):
 
     def real_solutions(self) -> list:
         """Solutions of :attr:`all_solutions` whose gains are all real (any sign)."""
-        return [sol for sol in self.all_solutions
-                if all(abs(complex(sp.N(v.subs(omega, 1), 30)).imag) <= 1e-12 * max(1.0, abs(complex(sp.N(v.subs(omega, 1), 30))))
-                       for v in sol.values())]
+        def real(v):
+            z = complex(sp.N(v.subs(omega, 1), 30))
+            return abs(z.imag) <= 1e-12 * max(1.0, abs(z))
+
+        return [sol for sol in self.all_solutions if all(real(v) for v in sol.values())]
 
 
 def _admissible(values) -> bool:
