@@ -149,3 +149,14 @@ def test_probe_detects_a_broken_figure_and_a_network_fetch(chromium, tmp_path):
     sizes = {i["alt"]: (i["width"], i["height"]) for i in probe["images"]}
     assert sizes["broken"] == (0, 0)
     assert any(e.startswith("csp:") for e in probe["errors"])
+
+
+def test_committed_report_prints_to_pdf(chromium, tmp_path):
+    # the print stylesheet must give a multi-page PDF (A4, figures kept whole)
+    pdf = tmp_path / "report.pdf"
+    proc = _run(chromium, tmp_path, f"--print-to-pdf={pdf}", "--no-pdf-header-footer", PAPER_REPORT.as_uri())
+    assert pdf.exists(), proc.stderr[-2000:]
+    data = pdf.read_bytes()
+    assert data.startswith(b"%PDF")
+    pages = len(re.findall(rb"/Type\s*/Page[^s]", data))
+    assert pages >= 5, pages

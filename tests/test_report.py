@@ -266,3 +266,38 @@ def test_readme_first_command_is_the_report_and_ci_runs_the_readme_tests():
     commands = [line.strip() for line in ci.splitlines() if line.strip().startswith("python -m pytest")]
     assert commands == ["python -m pytest -q"]
     assert "apt-get install -y chromium" in ci
+
+
+@pytest.mark.parametrize("content, field", [
+    ("[scenario]\nx_d = '0.01*sin(t'\nf_d = '0'\n", "x_d"),
+    ("[scenario]\nx_d = 't'\nf_d = '0'\ncolour = 'red'\n", "colour"),
+    ("[simulation]\nduration = -1\n", "duration"),
+    ("[simulation]\nsteps = 3\n", "simulation.steps"),
+])
+def test_bad_scenario_or_simulation_table_stops_early(tmp_path, monkeypatch, capsys, content, field):
+    ran = []
+    monkeypatch.setattr(builder, "STAGES", [("x", "x", lambda ctx: ran.append(1) or Section("x", "x"))])
+    config = tmp_path / "d.toml"
+    config.write_text(content)
+    assert cli.main(["report", "--config", str(config), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert field in err and len(err.strip().splitlines()) == 1
+    assert ran == []
+
+
+def test_a_diverging_simulation_is_a_failed_gate(tmp_path, monkeypatch, capsys):
+    from ehss_design import engine, simulation
+    from ehss_design.report.analysis import simulation_section
+
+    def diverging(scenario, **kwargs):
+        raise engine.SimulationDiverged("cfo", 1.25, "case1")
+
+    monkeypatch.setattr(simulation, "simulate_all", diverging)
+    monkeypatch.setattr(builder, "STAGES", [("inputs", "Inputs", inputs_section),
+                                            ("simulation", "Simulation", simulation_section)])
+    assert cli.main(["report", "-o", str(tmp_path / "a"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "diverged at t = 1.25" in err and len(err.strip().splitlines()) == 1
+    assert cli.main(["report", "-o", str(tmp_path / "b"), "--quiet", "--allow-unstable"]) == 0
+    html = (tmp_path / "b" / "report.html").read_text()
+    assert "UNSTABLE DESIGN" in html and "diverged at t = 1.25" in html

@@ -336,9 +336,17 @@ def simulation_section(ctx: Context) -> Section:
           "integral: in m s, and proportional to the number of samples. Both are given exactly as printed "
           "(`rmse_eq47`, `itae_eq48`), next to the RMS error and the integral of t|e1| dt (`rmse`, `itae`).")
     data, validity_rows, all_valid = {}, [], True
+    SimulationDiverged = api("engine", "SimulationDiverged")
+    diverged = []
     for scenario in scenarios_of(d):
-        result = simulate_all(scenario, plant=d.plant, bandwidth=d.bandwidth, pattern=d.pattern,
-                              bsmc=d.bsmc, pid=d.pid, **options)
+        try:
+            result = simulate_all(scenario, plant=d.plant, bandwidth=d.bandwidth, pattern=d.pattern,
+                                  bsmc=d.bsmc, pid=d.pid, **options)
+        except SimulationDiverged as exc:
+            diverged.append(f"{scenario.name}: {exc}")
+            sec.p(f"Scenario {scenario.name}: the simulation diverged ({exc}); no results for it.", style="warning")
+            data[scenario.name] = {"diverged": str(exc)}
+            continue
         ctx.results.setdefault("simulation", {})[scenario.name] = result
         table = result.table
         label = {"case1": "Case 1", "case2": "Case 2"}.get(scenario.name, f"Scenario {scenario.name}")
@@ -385,6 +393,11 @@ def simulation_section(ctx: Context) -> Section:
             sec.figure(f"{scenario.name}_{kind}", getattr(plots, fname)(result),
                        f"{label}: {caption}" + (f" (the paper's Figure {paper_fig})." if paper_fig else "."))
         data[scenario.name] = result.to_dict()
+    sec.check("Nonlinear simulations stay bounded", not diverged,
+              "; ".join(diverged) if diverged else "every run of every scenario finished", gate=True)
+    if not validity_rows:
+        sec.data = {"options": options, **data}
+        return sec
     sec.table(["scenario", "controller", "max |P_L| / P_s", "|P_L| reached P_s", "command saturated"],
               validity_rows, "Physical validity of the runs")
     sec.check("Physical validity", all_valid,

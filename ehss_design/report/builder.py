@@ -21,7 +21,7 @@ from ..errors import InputError
 from ..results import jsonable
 from . import output
 from .analysis import (analysis_options, closed_loop_section, complete_design, observers_section,
-                       simulation_options,
+                       scenarios_of, simulation_options,
                        simulation_section, tracking_section)
 from .sections import (Context, Section, PendingAPI, errata_section, inputs_section, pending_section,
                        plant_section, settings_section, summary_section)
@@ -125,8 +125,9 @@ def collect_sections(design, *, allow_unstable: bool = False, progress: Progress
         soon as the stability is known, before the long stages run).
     """
     progress = progress or Progress(quiet=True)
-    analysis_options(design)  # bad [analysis] / [simulation] tables stop here, before any stage runs
+    analysis_options(design)  # bad [analysis] / [simulation] / [scenario] tables stop here, before any stage
     simulation_options(design)
+    scenarios_of(design)
     ctx = Context(design=design, allow_unstable=allow_unstable)
     sections = []
     for key, title, function in STAGES:
@@ -319,7 +320,8 @@ def build_report(design, directory=None, *, allow_unstable: bool = False, quiet:
     """
     target = Path(directory) if directory is not None else default_directory(design)
     output.check_target(target)
-    design = complete_design(design)  # every input made explicit (validates the extra tables)
+    scenarios_of(design)  # a bad [scenario] stops here, like the other tables below
+    design = complete_design(design)  # every input made explicit (validates [analysis], [simulation])
     progress = progress or Progress(quiet=quiet)
     progress._say(f"ehss-design report: design {design.name!r} -> {target}")
     ctx, sections = collect_sections(design, allow_unstable=allow_unstable, progress=progress)
