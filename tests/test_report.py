@@ -301,3 +301,15 @@ def test_a_diverging_simulation_is_a_failed_gate(tmp_path, monkeypatch, capsys):
     assert cli.main(["report", "-o", str(tmp_path / "b"), "--quiet", "--allow-unstable"]) == 0
     html = (tmp_path / "b" / "report.html").read_text()
     assert "UNSTABLE DESIGN" in html and "diverged at t = 1.25" in html
+
+
+def test_markdown_contents_links_match_the_headings(tmp_path, fast_stages):
+    build_report(Design(), tmp_path / "r", quiet=True)
+    md = (tmp_path / "r" / "report.md").read_text()
+    links = re.findall(r"^\d+\. \[[^\]]+\]\(#([^)]+)\)$", md, re.M)
+    headings = re.findall(r"^## (\d+\. .+)$", md, re.M)
+    assert len(links) == len(headings) >= 3
+    for link, heading in zip(links, headings):
+        # GitHub: lower case, punctuation other than - and _ dropped, spaces to hyphens
+        expected = re.sub(r"[^\w\- ]", "", heading.lower()).replace(" ", "-")
+        assert link == expected

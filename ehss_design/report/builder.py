@@ -165,8 +165,14 @@ def _environment() -> jinja2.Environment:
         keep_trailing_newline=True)
     env.filters["inline"] = _inline_html
     env.filters["md_cell"] = lambda text: str(text).replace("|", "\\|").replace("\n", " ")
-    env.filters["slug"] = lambda text: "".join(c if c.isalnum() else "-" for c in str(text).lower())
+    env.filters["slug"] = _github_slug
     return env
+
+
+def _github_slug(text) -> str:
+    """The anchor a code-hosting site gives a Markdown heading (GitHub's rule)."""
+    kept = "".join(c for c in str(text).lower() if c.isalnum() or c in " -_")
+    return kept.replace(" ", "-")
 
 
 def _inline_html(text) -> "jinja2.utils.Markup":
