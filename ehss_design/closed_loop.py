@@ -48,7 +48,7 @@ from .errors import InputError
 from .observers import design_gains, error_statespace, check_bandwidth
 from .params import BSMCGains, PIDGains, PlantParameters, PATTERNS, parse_number
 from .plant import jerk_coefficients
-from .results import Result
+from .results import Result, jsonable
 
 __all__ = [
     "CONTROLLERS",
@@ -149,8 +149,9 @@ def linearize(system, x0, w0, eps=1e-6, scale=None):
     inputs)``, linearised there with the relative step ``eps``, and transformed back:
     ``A = S A_xi S^-1``, ``B = S B_xi R^-1``, ``C = C_xi S^-1``, ``D = D_xi R^-1``.
 
-    Entries of ``A_xi`` smaller than ``1e-10 max|A_xi|`` are set to zero: that is the
-    round-off level of the differences (``1e-16 / eps``), and leaving it in splits the
+    Entries of row ``i`` of ``A_xi`` below the round-off level of the differences --
+    ``1e-10`` (``1e-16 / eps``) of the size of the terms of ``f_i`` at the point plus
+    ``2e-13`` of the row's largest entry -- are set to zero: left in, they split the
     CFO controller's exact 4-fold pole at the origin into a ring of spurious poles.
 
     ``scale`` may give ``s`` explicitly (e.g. the closed loop's scales for the
@@ -187,10 +188,14 @@ def linearize(system, x0, w0, eps=1e-6, scale=None):
     lin = control.linearize(wrapped, x0 / s if n else [], w0 / r, eps=eps)
     Axi = np.array(lin.A, dtype=float)
     if n:
-        # forward differences with relative step eps carry round-off ~ 1e-16/eps of the terms
-        # differenced; entries below that level are zeros (e.g. the CFO's exact integrator
-        # chain, whose 4-fold pole at 0 round-off would otherwise split into a ring of poles)
-        Axi[np.abs(Axi) < _ROUNDOFF * np.abs(Axi).max()] = 0.0
+        # forward differences with relative step eps carry round-off ~ 1e-16/eps of the size of
+        # the terms of f_i at the point, plus ~1e-16 of the perturbed terms themselves; entries
+        # below that level are zeros (e.g. the CFO's exact integrator chain, whose 4-fold pole
+        # at 0 would otherwise split into a ring of spurious poles)
+        xi0, om0 = np.abs(x0 / s), np.abs(w0 / r)
+        level = np.abs(Axi) @ xi0 + np.abs(np.asarray(lin.B)) @ om0
+        tol = _ROUNDOFF * level + 1e3 * np.finfo(float).eps * np.abs(Axi).max(axis=1)
+        Axi[np.abs(Axi) < tol[:, None]] = 0.0
     A = Axi * s[:, None] / s[None, :] if n else lin.A
     B = lin.B * s[:, None] / r[None, :] if n else lin.B
     C = lin.C / s[None, :] if n else lin.C
@@ -866,6 +871,9 @@ class ClosedLoopAnalysis(Result):
         Longest stable ``Ts`` of the sampled-data check [s] (None when not run).
     curves : FrequencyCurves
         Omitted from :meth:`to_dict` unless ``curves=True``.
+    loop : control.StateSpace
+        The loop transfer function ``L`` broken at ``u`` (negative-feedback
+        convention), linearised in the closed loop's state scales; not serialised.
     """
 
     controller: str
@@ -882,11 +890,14 @@ class ClosedLoopAnalysis(Result):
     sampling: SamplingCheck
     max_sampling_period_s: float
     curves: FrequencyCurves = dataclasses.field(repr=False, compare=False, default=None)
+    loop: object = dataclasses.field(repr=False, compare=False, default=None)
 
     def to_dict(self, curves: bool = False) -> dict:
-        out = super().to_dict()
-        if not curves:
-            out.pop("curves", None)
+        """JSON-safe dictionary; the curves only with ``curves=True``, never the ``loop`` object."""
+        saved = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("curves", "loop")}
+        out = {k: jsonable(v) for k, v in saved.items()}
+        if curves:
+            out["curves"] = jsonable(self.curves)
         return out
 
 
@@ -1110,7 +1121,7 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
         designed_eigenvalues=designed, eigenvalue_pairs=pairs, stable=stable, theorem2=t2,
         lumped_disturbance=lumped, explanation=_explanation(controller, pairs, lumped, stable, margins, load),
         margins=margins, sampling=check, max_sampling_period_s=check.max_stable_period_s if check else None,
-        curves=curves,
+        curves=curves, loop=loop,
     )
 
 

@@ -92,13 +92,13 @@ def test_load_beyond_actuator_force_is_input_error():
 
 # ----------------------------------------------------------------------------- margins
 
-def loop_of(controller, op):
-    ol = iosys.open_loop_at_input(controller)
-    x0 = np.array(list(op.states.values()))
-    w0 = np.concatenate([[op.control], list(op.inputs.values())])
-    lin = closed_loop.linearize(ol, x0, w0)
-    iu = list(ol.output_labels).index("u")
-    return control.ss(lin.A, lin.B[:, :1], -lin.C[iu:iu + 1], -lin.D[iu:iu + 1, :1])
+@pytest.mark.parametrize("controller", ["cfo", "eso", "pid"])
+def test_loop_closes_to_the_linearised_closed_loop(analyses, controller):
+    """Closing L (u_p = u) gives back the closed-loop eigenvalues: L is the loop of that closed loop."""
+    L = analyses[controller].loop
+    A_closed = L.A - L.B @ L.C / (1 + L.D[0, 0])
+    assert_allclose(np.sort_complex(np.linalg.eigvals(A_closed)),
+                    np.sort_complex(np.array(analyses[controller].eigenvalues)), rtol=1e-6)
 
 
 @pytest.mark.parametrize("controller", ["cfo", "eso", "pid"])
@@ -107,7 +107,7 @@ def test_margins_against_frequency_sweep(analyses, controller):
     frequency response of L on an independent, denser grid."""
     r = analyses[controller]
     m = r.margins
-    L = loop_of(controller, r.operating_point)
+    L = r.loop
     w = np.logspace(-2, 6, 40001)
     resp = control.frequency_response(L, w)
     Ljw = np.squeeze(resp.complex)
