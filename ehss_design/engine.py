@@ -135,7 +135,9 @@ def _guard_cache() -> str:
 DYNAMICS_HASH = _guard_cache()
 
 
-#: numba options of every compiled function: numpy error model (no zero-division checks) and
+#: numba options of every compiled function (the stage helpers ``_law``, ``_deriv`` and
+#: ``_continuous_stage`` are also inlined at numba-IR level, which removes their array
+#: arguments and tuple returns from the inner loop: 2.2x faster): numpy error model (no zero-division checks) and
 #: the fast-math flags that keep IEEE infinities and NaNs (so divergence checks stay valid):
 #: FMA contraction, reciprocal and reassociation (differences ~1e-17 m in x1, ~20 % faster).
 _JIT = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "reassoc", "afn"}}
@@ -196,7 +198,7 @@ def _normal(seed, run, index, channel):
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@numba.njit(cache=True, **_JIT)
+@numba.njit(cache=True, inline="always", **_JIT)
 def _law(ctrl, y, x1, x2, x3, j, S, P, G):
     """Estimate and unsaturated command from measured states at signal index ``j``."""
     if ctrl == 2:
@@ -210,7 +212,7 @@ def _law(ctrl, y, x1, x2, x3, j, S, P, G):
     return fhat, u
 
 
-@numba.njit(cache=True, **_JIT)
+@numba.njit(cache=True, inline="always", **_JIT)
 def _deriv(ctrl, y, dy, j, S, P, G, u, x1, x2, x3):
     """Closed-loop state derivative with applied command ``u`` and measurements ``x1..x3``."""
     dxp, dv, dpl = _plant_derivatives(y[0], y[1], y[2], u, S[5, j], S[7, j],
@@ -235,7 +237,7 @@ def _deriv(ctrl, y, dy, j, S, P, G, u, x1, x2, x3):
     dy[6] = d
 
 
-@numba.njit(cache=True, **_JIT)
+@numba.njit(cache=True, inline="always", **_JIT)
 def _continuous_stage(ctrl, y, dy, j, S, P, G, n1, n2, n3):
     x1 = y[0] + n1
     x2 = y[1] + n2
