@@ -101,8 +101,10 @@ def test_full_report_figures_exist_in_both_formats(fresh):
 def test_full_report_sections_and_checks(fresh):
     results = json.loads((fresh / "results.json").read_text())
     sections = results["sections"]
-    for key in ("summary", "inputs", "plant", "errata", "observers", "settings"):
+    for key in ("summary", "inputs", "plant", "errata", "observers", "tracking", "closed_loop",
+                "simulation", "settings"):
         assert key in sections, key
+        assert sections[key].get("available", True), f"section {key} is missing its API: {sections[key]}"
     checks = sections["summary"]["checks"]
     assert checks and all(c["passed"] in (True, False, None) for c in checks)
     html = (fresh / "report.html").read_text()
