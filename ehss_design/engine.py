@@ -23,8 +23,16 @@ the position against :func:`reference_solution` (scipy ``LSODA``,
 below 1e-9 m.
 
 Reference signals are evaluated once on the grid of the RK stages (every half
-step) with numpy-vectorised sympy functions (:mod:`ehss_design.scenarios`) and
-passed to the compiled loop as arrays.
+step) with numpy-vectorised sympy functions (:mod:`ehss_design.scenarios`,
+common subexpressions shared) and passed to the compiled loop as arrays; the
+grid is cached per (scenario, step, duration), so repeated runs and batches
+evaluate it once.
+
+Speed: a 10-s Case 2 CFO-BSMC run (1e5 RK4 steps, 4e5 closed-loop
+evaluations) takes about 14 ms on one core of the development machine
+(``ehss-design bench``); the loop is bound by the latency of the chain
+state -> measured x3 -> estimate -> control law -> valve flow -> derivatives in
+each RK stage.
 
 Modelling choices
 -----------------

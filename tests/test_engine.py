@@ -100,6 +100,16 @@ def test_batch_equals_single_runs():
     np.testing.assert_array_equal(again.mae, batch.mae)
 
 
+def test_batch_noise_and_sampling_match_single_run():
+    """Run 0 of a batch draws the same seeded noise as a single run; ZOH identical too."""
+    opts = EngineOptions(duration=0.3, step=5e-5, sample_period=2e-4, noise_std=(1e-7, 1e-5, 1e-3), seed=11)
+    batch = simulate_batch(case(1), "cfo", [PlantParameters()] * 2, options=opts)
+    run = engine.run(case(1), "cfo", options=opts)
+    m = tracking_metrics(run.column("t"), run.column("x1") - run.reference[0])
+    assert batch.mae[0] == pytest.approx(m.mae, rel=1e-12)
+    assert batch.mae[1] != batch.mae[0]   # run 1 has its own noise
+
+
 def test_divergence_raises_single_and_flags_batch():
     opts = EngineOptions(duration=0.1)
     with pytest.raises(SimulationDiverged) as info:
