@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "reports" / "paper"
 RTOL = 1e-6
 ATOL = 1e-12  # absolute floor for values that are zero up to rounding (e.g. imaginary parts)
+VERSION_KEYS = {"python_control", "numpy", "scipy", "sympy", "numba", "matplotlib", "toolkit_version"}
 
 pytestmark = pytest.mark.slow
 
@@ -51,6 +52,8 @@ def _differences(a, b, path="$", scale=0.0):
     if isinstance(a, dict) and isinstance(b, dict):
         out = [f"{path}: keys {sorted(set(a) ^ set(b))} only on one side"] if set(a) != set(b) else []
         for key in sorted(set(a) & set(b)):
+            if key in VERSION_KEYS and isinstance(a[key], str) and isinstance(b[key], str):
+                continue  # a package version recorded in settings, not a result
             out += _differences(a[key], b[key], f"{path}.{key}")
         return out
     if isinstance(a, list) and isinstance(b, list):
@@ -70,6 +73,8 @@ def test_differences_helper_can_fail():
     assert _differences({"x": [1.0]}, {"x": [1.001]})
     assert _differences({"x": "a"}, {"x": "b"})
     assert _differences({"x": 1}, {"y": 1})
+    assert _differences({"python_control": "0.10.2"}, {"python_control": "0.10.3"}) == []
+    assert _differences({"python_control": {"gm": 1.0}}, {"python_control": {"gm": 2.0}})
     assert _differences([-1800.0, 5.8e-5], [-1800.0, -3.1e-5]) == []  # pair: noise of a repeated root
     assert _differences([-1800.0, 1.0], [-1800.0, 2.0])
     assert _differences({"mae": 1e-7}, {"mae": 1.1e-7})  # small numbers are still compared

@@ -403,7 +403,8 @@ def simulation_section(ctx: Context) -> Section:
     sec.check("Physical validity", all_valid,
               "|P_L| < P_s (valve formula eq (3) holds) and no command saturation in every run"
               if all_valid else "some run left the valve formula's range or saturated; see the validity table")
-    first = next(iter(next(iter(ctx.results["simulation"].values())).results.values()))
+    runs = next(iter(ctx.results["simulation"].values())).results
+    first = runs.get("cfo") or next(iter(runs.values()))  # the design's own controller
     ctx.results.setdefault("settings", {})["simulation"] = {
         k: v for k, v in first.settings.items() if k not in ("plant", "nominal", "bsmc", "pid", "scenario")}
     sec.data = {"options": options, **data}

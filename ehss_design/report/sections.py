@@ -355,8 +355,9 @@ def settings_section(ctx: Context) -> Section:
     settings = {k: jsonable(v) for k, v in ctx.results.get("settings", {}).items()}
     for name, values in settings.items():
         if isinstance(values, dict) and values:
-            sec.table(["setting", "value"], [[k, _short(v)] for k, v in values.items()],
-                      f"Settings: {name}")
+            rows = [[k, _setting(v)] for k, v in _flatten(values)
+                    if k.split(".")[0] not in ("plant", "nominal_plant", "nominal")]
+            sec.table(["setting", "value"], rows, f"Settings: {name}")
     versions = {"ehss-design": __version__, "python-control": control.__version__,
                 "numpy": np.__version__, "scipy": scipy.__version__, "sympy": sympy.__version__,
                 "matplotlib": matplotlib.__version__, "python": platform.python_version()}
@@ -372,8 +373,19 @@ def settings_section(ctx: Context) -> Section:
     return sec
 
 
-def _short(value) -> str:
-    if isinstance(value, float):
+def _flatten(values: dict, prefix: str = ""):
+    """``(dotted key, value)`` pairs of a nested mapping."""
+    for key, value in values.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and value:
+            yield from _flatten(value, name + ".")
+        else:
+            yield name, value
+
+
+def _setting(value) -> str:
+    if isinstance(value, bool) or isinstance(value, (int, float)):
         return fmt(value, 6)
-    text = str(value)
-    return text if len(text) <= 120 else text[:117] + "..."
+    if isinstance(value, list):
+        return ", ".join(_setting(v) for v in value)
+    return "-" if value is None else str(value)
