@@ -28,7 +28,8 @@ Modelling choices (also in :meth:`SweepSpec.settings`):
   estimate, the linearised stability margin) are computed once per grid point
   for the nominal plant.
 
-Files (see :func:`run_sweep`): ``sweep.json`` (settings), ``points.json``,
+Files (see :func:`run_sweep`): ``sweep.toml`` (the inputs, as a design file
+that ``--config`` reads back), ``sweep.json`` (settings), ``points.json``,
 ``runs.jsonl`` and ``runs.csv`` (appended as runs finish), and at the end
 ``summary.json`` and ``runs.parquet`` (when pyarrow is importable).
 
@@ -468,6 +469,10 @@ class SweepSpec:
         if isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, (int, np.integer)) \
                 or self.chunk_size < 1:
             raise InputError("--chunk", self.chunk_size, "must be an integer >= 1")
+        if not isinstance(self.simulation, dict) or not isinstance(self.scenario, dict):
+            raise InputError("simulation/scenario", type(self.simulation).__name__, "must be tables")
+        object.__setattr__(self, "simulation", {k: tuple(v) if isinstance(v, list) else v
+                                                for k, v in self.simulation.items()})
         if not isinstance(self.margins, bool):
             raise InputError("sweep.margins", self.margins, "must be true or false")
 
@@ -552,6 +557,30 @@ class SweepSpec:
         """The part of :meth:`settings` that fixes the task list and results (``resume`` checks it)."""
         out = dict(self.settings())
         out.pop("chunk_size")
+        return out
+
+    def to_design_dict(self) -> dict:
+        """The spec as design-file tables; ``SweepSpec.from_design(Design.from_dict(...))`` rebuilds it.
+
+        Written as ``sweep.toml`` into a sweep's directory, so
+        ``ehss-design sweep --config DIR/sweep.toml`` repeats the sweep.
+        """
+        sweep = {"controllers": list(self.controllers), "bandwidth": list(self.bandwidths),
+                 "duration": self.duration, "chunk_size": int(self.chunk_size), "margins": bool(self.margins)}
+        if self.case is not None:
+            sweep["case"] = self.case
+        if self.gain_grid:
+            sweep["gains"] = {k: list(v) for k, v in self.gain_grid.items()}
+        uncertainty = {"seed": self.uncertainty.seed, "draws": self.uncertainty.draws}
+        uncertainty.update({d.parameter: d.to_dict() for d in self.uncertainty.distributions})
+        out = {"design": {"name": "sweep"}, "plant": self.plant.to_dict(),
+               "observer": {"bandwidth": self.bandwidths[0], "pattern": self.pattern},
+               "bsmc": self.bsmc.to_dict(), "pid": self.pid.to_dict(), "sweep": sweep,
+               "uncertainty": uncertainty}
+        if self.simulation:
+            out["simulation"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.simulation.items()}
+        if self.scenario:
+            out["scenario"] = dict(self.scenario)
         return out
 
     @classmethod
@@ -1002,6 +1031,7 @@ RUNS_PARQUET = "runs.parquet"
 SETTINGS_JSON = "sweep.json"
 SUMMARY_JSON = "summary.json"
 POINTS_JSON = "points.json"
+SPEC_TOML = "sweep.toml"
 
 
 def _csv_columns(spec: SweepSpec) -> list:
@@ -1178,7 +1208,8 @@ def run_sweep(spec: SweepSpec, directory=None, *, evaluate=None, quantities=None
     ----------
     spec : SweepSpec
     directory : path-like, optional
-        Output directory. Written: ``sweep.json`` (settings, at the start),
+        Output directory. Written: ``sweep.toml`` (the inputs as a design file)
+        and ``sweep.json`` (settings) at the start,
         ``points.json`` (per-point quantities, as they are computed),
         ``runs.jsonl`` and ``runs.csv`` (appended as chunks finish), and when the
         sweep completes ``runs.csv`` sorted, ``runs.parquet`` (with pyarrow) and
@@ -1357,10 +1388,13 @@ def _prepare_directory(directory: Path, spec: SweepSpec, resume: bool, overwrite
             raise InputError("-o", str(directory), "exists and does not hold a sweep; choose another directory")
         if not overwrite:
             raise InputError("-o", str(directory), "holds a sweep already; use --resume or --overwrite")
-        for name in (RUNS_JSONL, RUNS_CSV, RUNS_PARQUET, SUMMARY_JSON, POINTS_JSON):
+        for name in (RUNS_JSONL, RUNS_CSV, RUNS_PARQUET, SUMMARY_JSON, POINTS_JSON, SPEC_TOML):
             if (directory / name).exists():
                 (directory / name).unlink()
     directory.mkdir(parents=True, exist_ok=True)
+    from .params import write_toml
+
+    write_toml(directory / SPEC_TOML, spec.to_design_dict())
     atomic_write_text(settings_path, json.dumps({"identity": identity, "settings": spec.settings()},
                                                 indent=1, allow_nan=False) + "\n")
     return []

@@ -498,3 +498,20 @@ def test_dask_scheduler_address(tmp_path):
         remote = sw.run_sweep(spec, evaluate=cheap_evaluate, progress=False, dask=address)
     assert remote.settings["backend"] == f"dask {address}"
     assert canonical(remote.rows) == canonical(local.rows)
+
+
+@pytest.mark.parametrize("kw", [
+    dict(),
+    dict(gain_grid={"k3": "100,200", "kp": "400,550"}, pattern="butterworth", case=1, duration=2.5,
+         simulation={"noise_std": (1e-7, 0.0, 0.0), "u_max": 10.0}, chunk_size=7),
+    dict(case=None, scenario={"x_d": "0.01*sin(t)", "f_d": "100"},
+         uncertainty=sw.Uncertainty.from_table({"seed": 4, "draws": 3, "B": {"distribution": "normal", "sd": 50.0},
+                                                "k_t": "uniform:5%"})),
+])
+def test_sweep_toml_reproduces_the_spec(tmp_path, kw):
+    from ehss_design.params import Design
+
+    spec = make_spec(**kw)
+    sw.run_sweep(spec, tmp_path / "s", evaluate=calm_evaluate, progress=False)
+    again = sw.SweepSpec.from_design(Design.load(tmp_path / "s" / "sweep.toml"))
+    assert again == spec
