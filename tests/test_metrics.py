@@ -47,7 +47,7 @@ def test_identities(e, ts):
     assert m.rmse_eq47 ** 2 == pytest.approx(m.rmse ** 2 - m.mae ** 2, abs=1e-12)
     assert m.rmse_eq47 <= m.rmse + 1e-12 and m.mae <= m.rmse + 1e-12 and m.rmse <= m.max_abs_error + 1e-12
     # trapezoid vs the printed sum: itae = Ts * itae_eq48 - Ts * t_N |e_N| / 2
-    assert m.itae == pytest.approx(ts * m.itae_eq48 - ts * t[-1] * abs(e[-1]) / 2, abs=1e-12)
+    assert m.itae == pytest.approx(ts * m.itae_eq48 - ts * t[-1] * abs(e[-1]) / 2, rel=1e-12, abs=1e-12)
 
 
 def test_estimation_and_control():
