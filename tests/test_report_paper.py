@@ -116,3 +116,74 @@ def test_full_report_sections_and_checks(fresh):
     for check in checks:
         assert check["name"] in html
     assert "meta" in results and "versions" in results["meta"]
+
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?"
+_CELL = re.compile(rf"^(?P<re>{_NUMBER})(?: [-+] (?P<im>{_NUMBER})j)?$")
+
+
+def _numbers(value, out):
+    """Every number in a results.json tree (``"inf"`` strings included)."""
+    if isinstance(value, bool):
+        return
+    if isinstance(value, (int, float)):
+        out.append(float(value))
+    elif isinstance(value, dict):
+        for v in value.values():
+            _numbers(v, out)
+    elif isinstance(value, list):
+        for v in value:
+            _numbers(v, out)
+    elif value in ("inf", "-inf"):
+        out.append(math.inf)
+    elif isinstance(value, str) and re.fullmatch(_NUMBER, value.strip()):
+        out.append(float(value))  # a printed number, kept as the paper prints it
+
+
+def _tolerance(text: str) -> float:
+    """Half a unit in the last significant digit shown (the rounding error), plus a hair."""
+    value = abs(float(text))
+    if value == 0 or math.isinf(value):
+        return 0.0
+    mantissa = re.split("e", text.lstrip("+-"), flags=re.I)[0]
+    digits = len(mantissa.replace(".", "").lstrip("0")) or 1
+    return 0.5 * 10.0 ** (math.floor(math.log10(value)) - digits + 1) * (1 + 1e-9)
+
+
+def _unbacked(cells, pool) -> list:
+    """Table cells holding a number (or complex number) that no value of ``pool`` rounds to."""
+    import bisect
+
+    magnitudes = sorted({abs(p) for p in pool})
+    out = []
+    for cell in cells:
+        match = _CELL.match(cell)
+        if not match:
+            continue
+        for text in filter(None, (match["re"], match["im"])):
+            value, tol = abs(float(text)), _tolerance(text)
+            i = bisect.bisect_left(magnitudes, value - tol)
+            if not (i < len(magnitudes) and magnitudes[i] <= value + tol):
+                out.append(cell)
+    return out
+
+
+def test_unbacked_helper_can_fail():
+    pool = [4500.0, -1800.0000423, 5.8e-05, 0.0145845]
+    assert _unbacked(["4500", "-1800 - 5.8e-05j", "0.01458"], pool) == []
+    assert _unbacked(["4501", "-1800 - 7e-05j"], pool) == ["4501", "-1800 - 7e-05j"]
+    assert _unbacked(["PID", "0 / 0", "-"], pool) == []
+
+
+def test_every_number_in_the_tables_is_in_results_json(fresh):
+    """The report shows no number that results.json does not hold (to the digits shown)."""
+    results = json.loads((fresh / "results.json").read_text())
+    pool = []
+    _numbers({k: v for k, v in results.items() if k != "meta"}, pool)
+    md = (fresh / "report.md").read_text()
+    cells = [c.strip() for line in md.splitlines() if line.startswith("|") and "---" not in line
+             for c in line.strip().strip("|").split(" | ")]
+    numeric = [c for c in cells if _CELL.match(c)]
+    assert len(numeric) > 200
+    missing = _unbacked(numeric, pool)
+    assert not missing, f"numbers shown but not in results.json: {missing[:20]}"
