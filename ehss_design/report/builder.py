@@ -26,19 +26,25 @@ from .analysis import (analysis_options, closed_loop_section, complete_design, o
 from .sections import (Context, Section, PendingAPI, errata_section, inputs_section, pending_section,
                        plant_section, settings_section, summary_section)
 
-__all__ = ["STAGES", "Progress", "ReportResult", "build_report", "collect_sections",
+__all__ = ["STAGES", "DISPLAY_ORDER", "Progress", "ReportResult", "build_report", "collect_sections",
            "default_directory", "render_html", "render_markdown", "EMBED_SVG_LIMIT"]
 
-#: The stages in the order they run: (key, title, section function).
+#: The stages in the order they run: (key, title, section function). The stability of the
+#: design (observers, closed loop) is known before the slower stages run, so an unstable design
+#: stops early; the sections are shown in :data:`DISPLAY_ORDER`.
 STAGES = [
     ("inputs", "Inputs", inputs_section),
     ("plant", "Plant model and the derived jerk form", plant_section),
-    ("errata", "The paper's printed equations against the derived ones", errata_section),
     ("observers", "Observer design", observers_section),
-    ("tracking", "Error-tracking analysis", tracking_section),
     ("closed_loop", "Closed loop (linearised)", closed_loop_section),
+    ("errata", "The paper's printed equations against the derived ones", errata_section),
+    ("tracking", "Error-tracking analysis", tracking_section),
     ("simulation", "Nonlinear simulation, Cases 1 and 2", simulation_section),
 ]
+
+#: Section order in the report (sections not listed follow in the order they ran).
+DISPLAY_ORDER = ("summary", "inputs", "plant", "errata", "observers", "tracking", "closed_loop",
+                 "simulation", "settings")
 
 #: SVG figures up to this size [bytes] are embedded as SVG in the HTML, larger ones as PNG.
 EMBED_SVG_LIMIT = 600_000
@@ -140,6 +146,8 @@ def collect_sections(design, *, allow_unstable: bool = False, progress: Progress
         _gate_stability(ctx, section)
     with progress.stage("settings", "Settings and versions"):
         sections.append(settings_section(ctx))
+    rank = {key: i for i, key in enumerate(DISPLAY_ORDER)}
+    sections.sort(key=lambda sec: rank.get(sec.key, len(rank)))  # stable: unlisted keep their order
     summary = summary_section(ctx, sections)
     return ctx, [summary] + sections
 
