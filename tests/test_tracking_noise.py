@@ -48,9 +48,14 @@ def test_peak_gain_equals_hamiltonian_bisection(observer, bandwidth, pattern):
     for sensor, tf in tracking.noise_tfs(gains, SMALL_R1).items():
         peak, where = tracking.peak_gain(tf)
         reference = control.norm(tf.tf(), "inf", tol=1e-9, method="scipy", print_warning=False)
-        assert peak == pytest.approx(reference, rel=1e-6), sensor
+        # python-control's bisection stops short of the supremum by up to ~2e-6 relative
+        # (seen: cfo, butterworth, omega = 3), so the reference is compared at 1e-5; the
+        # sharper check is that the peak is attained and is a local maximum.
+        assert peak == pytest.approx(reference, rel=1e-5), sensor
         if math.isfinite(where):
             assert abs(tf(1j * where)) == pytest.approx(peak, rel=1e-9)
+            for factor in (1 - 1e-3, 1 + 1e-3):
+                assert abs(tf(1j * where * factor)) <= peak * (1 + 1e-12)
         else:
             assert abs(tf.feedthrough) == pytest.approx(peak, rel=1e-12)
 
