@@ -406,7 +406,7 @@ def _sweep_lines(result, controller):
     return lines
 
 
-def plot_sweep_metric(result, metric="mae", tradeoff="noise_gain"):
+def plot_sweep_metric(result, metric="mae", tradeoff="noise_gain", log=True, ylabel=None):
     """A metric against the observer bandwidth ``omega``, with the noise trade-off.
 
     Each observer-based controller is a line of the Monte Carlo mean of
@@ -421,6 +421,10 @@ def plot_sweep_metric(result, metric="mae", tradeoff="noise_gain"):
         A key of :data:`ehss_design.sweep.METRICS` (default ``"mae"``, eq 46 [m]).
     tradeoff : str or None
         Per-point quantity for the right axis; skipped when absent.
+    log : bool
+        Logarithmic metric axis (default); ``False`` for margins.
+    ylabel : str, optional
+        Label of the metric axis (default: the metric, "Monte Carlo mean, 5-95 %").
     """
     fig, ax = new_figure()
     right = None
@@ -447,20 +451,22 @@ def plot_sweep_metric(result, metric="mae", tradeoff="noise_gain"):
                 drawn.add(controller)
                 if right is None:
                     right = ax.twinx()
-                    right.set_ylabel(tradeoff.replace("_", " "))
+                    right.set_ylabel("peak gain x1 noise -> estimate [(m/s^3)/m]" if tradeoff == "noise_gain"
+                                     else tradeoff.replace("_", " "))
                     right.set_yscale("log")
                 right.plot(omega, [g.statistics[tradeoff]["mean"] for g in groups], color=style["color"],
                            linestyle=":", label=f"{style['label']} {tradeoff.replace('_', ' ')}")
     ax.set_xlabel("observer bandwidth omega [rad/s]")
-    ax.set_ylabel(f"{metric} (Monte Carlo mean, 5-95 %)")
-    ax.set_yscale("log")
+    ax.set_ylabel(ylabel or f"{metric} (Monte Carlo mean, 5-95 %)")
+    if log:
+        ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
     handles, labels = ax.get_legend_handles_labels()
     if right is not None:
         h2, l2 = right.get_legend_handles_labels()
         handles, labels = handles + h2, labels + l2
-    if handles:
-        ax.legend(handles, labels, fontsize="small", loc="best")
+    if handles:  # below the axes: the curves span the whole plot
+        fig.legend(handles, labels, fontsize="small", loc="outside lower center", ncols=3)
     runs = result.settings.get("uncertainty", {}).get("draws", 0)
     ax.set_title(f"{metric} against bandwidth" + (f" ({runs} plants per point)" if runs else ""))
     return fig

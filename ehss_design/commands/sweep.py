@@ -35,11 +35,13 @@ def _format_summary(result, metric="mae") -> str:
     lines = []
     varied = [k for k in result.settings.get("gain_grid", {})]
     head = f"{'controller':<10} {'omega':>8} " + "".join(f"{k:>9} " for k in varied) + \
-        f"{'runs':>6} {'failed':>6} {'invalid':>7} {metric + ' mean':>12} {'p95':>11} {'worst':>11} {'noise gain':>11}"
+        f"{'runs':>6} {'failed':>6} {'invalid':>7} {metric + ' mean':>12} {'p95':>11} {'worst':>11} {'noise gain':>11}" \
+        f" {'disk margin':>11}"
     lines.append(head)
     for g in result.summary:
         stats = g.statistics.get(metric, {})
         noise = g.statistics.get("noise_gain", {}).get("mean")
+        margin = g.statistics.get("stability_margin", {}).get("mean")
         omega = g.grid.get("bandwidth")
         lines.append(
             f"{g.controller:<10} {'-' if omega is None else f'{omega:g}':>8} "
@@ -47,7 +49,8 @@ def _format_summary(result, metric="mae") -> str:
             + f"{g.runs:>6} {g.failed:>6} {g.fraction_invalid:>7.1%} "
             + "".join(f"{stats.get(k, float('nan')):>12.4g} " if k == "mean" else f"{stats.get(k, float('nan')):>11.4g} "
                       for k in ("mean", "p95", "worst"))
-            + ("" if noise is None else f"{noise:>11.4g}"))
+            + ("" if noise is None else f"{noise:>11.4g}").rjust(11)
+            + ("" if margin is None else f" {margin:>11.4g}"))
     done = len(result.rows)
     state = "complete" if result.complete else f"INCOMPLETE ({done} of {result.total} runs; continue with --resume)"
     lines.append(f"{done} runs, {result.elapsed_s:.1f} s, {state}")
@@ -121,6 +124,11 @@ class Sweep:
             from .. import plots
 
             figures += plots.save_figure(plots.plot_sweep_metric(result), args.plot, "sweep_mae")
+            if any("stability_margin" in g.statistics for g in result.summary):
+                figures += plots.save_figure(
+                    plots.plot_sweep_metric(result, "stability_margin", tradeoff=None, log=False,
+                                            ylabel="disk margin alpha (linearised loop at u, nominal plant)"),
+                    args.plot, "sweep_stability_margin")
             # histograms at the grid bandwidth nearest the design's (pooling points would mix designs)
             target = spec_design_bandwidth(args)
             omega = min(spec.bandwidths, key=lambda w: (abs(w - target), w))
