@@ -187,3 +187,14 @@ def test_user_scenario_from_the_design_file(tmp_path, capsys):
     config.write_text('[simulation]\nstep = -1\n')
     assert main(["sweep", "--config", str(config), "--quiet"]) == 2
     assert capsys.readouterr().err.count("\n") == 2
+
+
+def test_cli_simulation_options_reach_the_engine(capsys):
+    argv = ["sweep", "--controller", "cfo", "--duration", "0.05", "--no-margins", "--quiet", "--json"]
+    assert main(argv + ["--simulation", "u_max=0.5"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)["runs"]
+    run = engine.run(2, "cfo", options=engine.EngineOptions(duration=0.05, u_max=0.5))
+    assert row["saturated"] is run.validity()["saturated"] is True
+    assert row["control_max"] == pytest.approx(0.5)
+    assert main(argv + ["--simulation", "u_mx=1"]) == 2
+    assert "simulation.u_mx" in capsys.readouterr().err

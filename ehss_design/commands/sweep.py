@@ -5,7 +5,7 @@ import sys
 from ..errors import InputError
 from ..params import Design, PATTERNS
 from .. import sweep as sw
-from . import Output, add_json, add_params, plant_from_args
+from . import Output, add_json, add_params, parse_assignments, plant_from_args
 
 __all__ = ["Sweep", "COMMANDS"]
 
@@ -84,6 +84,9 @@ class Sweep:
         parser.add_argument("--draws", type=int, default=None, metavar="N", help="Monte Carlo plants per grid point (default 100 when distributions are given)")
         parser.add_argument("--seed", type=int, default=None, help="root seed of the draws (default 0)")
         parser.add_argument("--duration", default=None, metavar="T", help="simulated time per run [s] (default 10)")
+        parser.add_argument("--simulation", metavar="K=V,...", default=None,
+                            help="engine options over the [simulation] table, e.g. u_max=10,step=2.5e-5,"
+                                 "sample_period=1e-4 (noise_std: in the TOML table)")
         parser.add_argument("-o", "--output", metavar="DIR", default=None,
                             help="write sweep.json, runs.jsonl, runs.csv (and runs.parquet with pyarrow), "
                                  "summary.json incrementally into DIR; without it nothing is written")
@@ -158,6 +161,12 @@ def spec_from_args(args) -> sw.SweepSpec:
         table["draws"] = args.draws
     if args.seed is not None:
         table["seed"] = args.seed
+    simulation = None
+    if args.simulation:
+        simulation = {k: v for k, v in design.extra.get("simulation", {}).items() if k != "duration"}
+        simulation.update(parse_assignments(args.simulation, "--simulation"))
+        if "duration" in simulation:
+            raise InputError("--simulation", "duration", "use --duration")
     gains = None
     if args.gain:
         gains = dict(design.extra.get("sweep", {}).get("gains", {}))
@@ -172,6 +181,7 @@ def spec_from_args(args) -> sw.SweepSpec:
         case=args.case,
         scenario={} if args.case is not None else None,
         duration=args.duration,
+        simulation=simulation,
         chunk_size=args.chunk,
         margins=False if args.no_margins else None,
     )
