@@ -8,7 +8,7 @@ import pytest
 
 from ehss_design import sweep as sw
 from ehss_design.cli import main
-from ehss_design.params import BSMCGains, PIDGains, PlantParameters
+from ehss_design.params import BSMCGains, PlantParameters
 
 engine = pytest.importorskip("ehss_design.engine")
 
