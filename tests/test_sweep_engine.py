@@ -198,3 +198,16 @@ def test_cli_simulation_options_reach_the_engine(capsys):
     assert row["control_max"] == pytest.approx(0.5)
     assert main(argv + ["--simulation", "u_mx=1"]) == 2
     assert "simulation.u_mx" in capsys.readouterr().err
+
+
+def test_a_non_positive_drawn_parameter_is_a_failed_run():
+    spec = sw.SweepSpec(controllers=("cfo",), duration=0.02, margins=False,
+                        uncertainty=sw.Uncertainty.from_table({"seed": 0, "draws": 12, "C_t": "normal:150%"}))
+    result = sw.run_sweep(spec, progress=False)
+    bad = [r for r in result.rows if r["plant"]["C_t"] <= 0]
+    good = [r for r in result.rows if r["plant"]["C_t"] > 0]
+    assert bad and good  # with sd = 1.5 x nominal, P(C_t <= 0) = 25 %
+    assert all(r["status"] == "error" and "invalid drawn plant" in r["reason"] and "C_t" in r["reason"]
+               for r in bad)
+    assert all(r["status"] == "ok" for r in good)
+    assert result.summary[0].fraction_failed == len(bad) / 12
