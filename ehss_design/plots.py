@@ -590,19 +590,29 @@ def _case_title(runs, what):
     return f"{what} ({first.scenario.name})"
 
 
+def _controller_lines(ax, items, signal):
+    """One line per controller run: ``signal(run)`` against time, in the controller's style."""
+    for r in items:
+        _line(ax, r.time, signal(r), **CONTROLLER_STYLE[r.controller], linewidth=1.0)
+
+
+def _finish_time_axes(ax, runs, ylabel, what):
+    """Labels, case title, grid and legend of a single-axes time plot of the simulation figures."""
+    ax.set_xlabel("time $t$ [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(_case_title(runs, what))
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+
+
 def plot_simulation_tracking(runs):
     """Reference ``x_d`` and position ``x1`` of every controller (Figures 3 and 7)."""
     fig, ax = new_figure()
     items = _simulation_runs(runs)
     _line(ax, items[0].time, items[0].reference * 1e3, color="black", linewidth=2.5, alpha=0.35,
             label="reference $x_d$")
-    for r in items:
-        _line(ax, r.time, r.position * 1e3, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
-    ax.set_xlabel("time $t$ [s]")
-    ax.set_ylabel("position $x_1$ [mm]")
-    ax.set_title(_case_title(runs, "Tracking performance"))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best")
+    _controller_lines(ax, items, lambda r: r.position * 1e3)
+    _finish_time_axes(ax, runs, "position $x_1$ [mm]", "Tracking performance")
     return fig
 
 
@@ -611,14 +621,9 @@ def plot_simulation_error(runs):
     fig, ax = new_figure()
     items = _simulation_runs(runs)
     smallest = min(max(r.metrics.mae, 1e-12) for r in items) / 10
-    for r in items:
-        _line(ax, r.time, r.error, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
+    _controller_lines(ax, items, lambda r: r.error)
     ax.set_yscale("symlog", linthresh=smallest)
-    ax.set_xlabel("time $t$ [s]")
-    ax.set_ylabel("tracking error $e_1$ [m] (symlog)")
-    ax.set_title(_case_title(runs, "Tracking errors"))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best")
+    _finish_time_axes(ax, runs, "tracking error $e_1$ [m] (symlog)", "Tracking errors")
     return fig
 
 
@@ -646,13 +651,8 @@ def plot_simulation_estimation(runs):
 def plot_simulation_control(runs):
     """Applied valve command ``u`` of every controller (Figures 6 and 10)."""
     fig, ax = new_figure()
-    for r in _simulation_runs(runs):
-        _line(ax, r.time, r.control, **CONTROLLER_STYLE[r.controller], linewidth=1.0)
-    ax.set_xlabel("time $t$ [s]")
-    ax.set_ylabel("control input $u$ [V]")
-    ax.set_title(_case_title(runs, "Control input"))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best")
+    _controller_lines(ax, _simulation_runs(runs), lambda r: r.control)
+    _finish_time_axes(ax, runs, "control input $u$ [V]", "Control input")
     return fig
 
 
