@@ -313,3 +313,30 @@ def test_markdown_contents_links_match_the_headings(tmp_path, fast_stages):
         # GitHub: lower case, punctuation other than - and _ dropped, spaces to hyphens
         expected = re.sub(r"[^\w\- ]", "", heading.lower()).replace(" ", "-")
         assert link == expected
+
+
+def test_report_benchmark_is_registered():
+    from ehss_design import bench
+
+    bench._discover()
+    assert "report" in bench.BENCHMARKS
+    from ehss_design.report.bench import COLD_BUDGET_S
+
+    assert COLD_BUDGET_S == 60.0
+
+
+def test_user_scenario_is_simulated_next_to_the_cases(tmp_path, monkeypatch):
+    from ehss_design.report.analysis import simulation_section
+
+    monkeypatch.setattr(builder, "STAGES", [("inputs", "Inputs", inputs_section),
+                                            ("simulation", "Simulation", simulation_section)])
+    design = Design(extra={"scenario": {"name": "mine", "x_d": "0.01*sin(2*pi*t)", "f_d": "100"},
+                           "simulation": {"duration": 0.5}})
+    build_report(design, tmp_path / "r", quiet=True)
+    data = json.loads((tmp_path / "r" / "results.json").read_text())["sections"]["simulation"]
+    assert {"case1", "case2", "mine"} <= set(data)
+    assert data["mine"]["scenario"]["x_d"] == "0.01*sin(2*pi*t)"
+    run = data["mine"]["controllers"]["cfo"]
+    assert run["settings"]["duration_s"] == 0.5
+    assert run["metrics"]["samples"] == 5000  # 0.5 s sampled every 1e-4 s
+    assert (tmp_path / "r" / "figures" / "mine_tracking.svg").exists()

@@ -247,10 +247,11 @@ def closed_loop_section(ctx: Context) -> Section:
               f"Nyquist {'consistent' if m.nyquist_stable else 'INCONSISTENT'} with the open-loop poles")
     needed = opts["sampling_period"]
     longest = cfo.sampling.max_period_for_phase_margin_s
+    pm_text = (f"CFO-BSMC keeps PM >= {fmt(opts['min_phase_margin_deg'])} deg up to Ts = {fmt(longest, 4)} s "
+               f"(sampling at >= {fmt(1 / longest, 4)} Hz)" if longest else
+               f"even the continuous CFO-BSMC loop has PM < {fmt(opts['min_phase_margin_deg'])} deg")
     sec.check("Sampling-rate requirement", longest is not None and longest >= needed,
-              f"CFO-BSMC keeps PM >= {fmt(opts['min_phase_margin_deg'])} deg up to Ts = {fmt(longest, 4)} s "
-              f"(>= {fmt(1 / longest if longest else math.inf, 4)} Hz); stable up to {fmt(cfo.max_sampling_period_s, 4)} s; "
-              f"required Ts = {fmt(needed)} s")
+              f"{pm_text}; stable up to Ts = {fmt(cfo.max_sampling_period_s, 4)} s; required Ts = {fmt(needed)} s")
     sec.figure("closed_loop_eigenvalues", plots.plot_eigenvalues(results),
                "Designed against linearised closed-loop eigenvalues.")
     sec.figure("closed_loop_bode", plots.plot_closed_loop_bode(results),

@@ -338,7 +338,12 @@ def build_report(design, directory=None, *, allow_unstable: bool = False, quiet:
     design = complete_design(design)  # every input made explicit (validates [analysis], [simulation])
     progress = progress or Progress(quiet=quiet)
     progress._say(f"ehss-design report: design {design.name!r} -> {target}")
-    ctx, sections = collect_sections(design, allow_unstable=allow_unstable, progress=progress)
+    import matplotlib
+
+    # the figures stay open until they are saved together; a report with an extra scenario has
+    # more than matplotlib's default 20, which is expected here
+    with matplotlib.rc_context({"figure.max_open_warning": 0}):
+        ctx, sections = collect_sections(design, allow_unstable=allow_unstable, progress=progress)
     staging = output.staging_directory(target)
     try:
         with progress.stage("write", "Figures, HTML, Markdown, JSON"):
