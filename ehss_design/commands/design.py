@@ -14,8 +14,10 @@ __all__ = ["Gains", "Check", "Derive", "COMMANDS", "GAIN_NAMES", "parse_poles"]
 _NEGATIVE_VALUE = re.compile(r"^-\.?\d")
 
 
-def _allow_negative_values(parser) -> None:
+def _add_observer(parser) -> None:
+    """Add ``--observer`` (cfo or eso) and let option values such as ``-450`` through as values."""
     parser._negative_number_matcher = _NEGATIVE_VALUE
+    parser.add_argument("--observer", choices=OBSERVERS, default="cfo")
 
 
 def parse_poles(text: str) -> list:
@@ -40,8 +42,7 @@ class Gains:
 
     @staticmethod
     def add_arguments(parser):
-        _allow_negative_values(parser)
-        parser.add_argument("--observer", choices=OBSERVERS, default="cfo")
+        _add_observer(parser)
         parser.add_argument("--bandwidth", default=None, metavar="OMEGA",
                             help="observer bandwidth omega [rad/s] (default 450)")
         parser.add_argument("--pattern", choices=PATTERNS, default=None,
@@ -93,8 +94,7 @@ class Check:
 
     @staticmethod
     def add_arguments(parser):
-        _allow_negative_values(parser)
-        parser.add_argument("--observer", choices=OBSERVERS, default="cfo")
+        _add_observer(parser)
         parser.add_argument("--gains", required=True, metavar="NAME=VALUE,...",
                             help="CFO: l1=..,l2=..,l3=..,lambda=..; ESO: le1=..,le2=..,le3=..,le4=..")
         add_json(parser)
