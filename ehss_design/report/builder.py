@@ -63,8 +63,14 @@ class Progress:
         if not self.quiet:
             print(text, file=self.stream, flush=True)
 
+    #: Number of stages of a full report (set by :func:`build_report`), for the ``[i/n]`` prefix.
+    total = None
+
     def stage(self, key: str, title: str):
-        return _Stage(self, key, title)
+        """Context manager announcing a stage and recording how long it took."""
+        count = len(self.timings) + 1
+        prefix = f"[{count}/{self.total}] " if self.total else ""
+        return _Stage(self, key, prefix + title)
 
     def done(self, text: str):
         self.timings["total"] = time.perf_counter() - self._start
@@ -337,6 +343,7 @@ def build_report(design, directory=None, *, allow_unstable: bool = False, quiet:
     scenarios_of(design)  # a bad [scenario] stops here, like the other tables below
     design = complete_design(design)  # every input made explicit (validates [analysis], [simulation])
     progress = progress or Progress(quiet=quiet)
+    progress.total = len(STAGES) + 2  # the stages, settings, and writing the files
     progress._say(f"ehss-design report: design {design.name!r} -> {target}")
     import matplotlib
 
