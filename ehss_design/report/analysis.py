@@ -18,6 +18,10 @@ OBSERVER_NAMES = {"cfo": "CFO (eq 9)", "eso": "ESO (linear, fourth order)"}
 
 
 def observers_section(ctx: Context) -> Section:
+    """Observer design: polynomials, Routh arrays, gains from :func:`ehss_design.observers.design`, poles.
+
+    Checks: Routh conditions and stability of both observers (stability gates the report).
+    """
     design_observer = api("observers", "design")
     observer_routh = api("symbolic", "observer_routh")
     characteristic_polynomial = api("symbolic", "characteristic_polynomial")
@@ -123,6 +127,10 @@ def _ss(values) -> str:
 
 
 def tracking_section(ctx: Context) -> Section:
+    """Error tracking of both observers from :func:`ehss_design.tracking.analyze_observers`.
+
+    Uses the ``[analysis]`` ``frequency`` [rad/s] and ``bandwidth_sweep`` options.
+    """
     analyze_observers = api("tracking", "analyze_observers")
     d = ctx.design
     opts = analysis_options(d)
@@ -179,6 +187,13 @@ CONTROLLER_NAMES = {"cfo": "CFO-BSMC", "eso": "ESO-BSMC", "pid": "PID"}
 
 
 def closed_loop_section(ctx: Context) -> Section:
+    """Linearised closed loops of the three controllers from :func:`ehss_design.closed_loop.analyze_closed_loop`.
+
+    Checks: Theorem 2, CFO-BSMC closed-loop stability (gates the report), the stability of the
+    comparison loops, CFO-BSMC margins (``Ms <= max_sensitivity_peak``, disk phase margin
+    ``>= min_phase_margin_deg``, Nyquist consistent) and the sampling-rate requirement (the
+    longest ``Ts`` keeping the phase margin must be at least ``sampling_period`` [s]).
+    """
     analyze_closed_loop = api("closed_loop", "analyze_closed_loop")
     d = ctx.design
     opts = analysis_options(d)
@@ -324,6 +339,11 @@ _FIGURES = (  # (plots function, kind in plots.SIMULATION_FIGURES, caption)
 
 
 def simulation_section(ctx: Context) -> Section:
+    """Cases 1 and 2 (and the design's ``[scenario]``) from :func:`ehss_design.simulation.simulate_all`.
+
+    Table 2 side by side with the paper, estimation and control effort, the Figures 3-10
+    equivalents. Checks: every run bounded (gates the report) and physically valid.
+    """
     simulate_all = api("simulation", "simulate_all")
     d = ctx.design
     options = simulation_options(d)

@@ -190,6 +190,7 @@ def sstr(expr) -> str:
 # ----------------------------------------------------------------------------- sections
 
 def inputs_section(ctx: Context) -> Section:
+    """The complete inputs: plant parameters, observer and controller settings, extra tables."""
     d = ctx.design
     sec = Section("inputs", "Inputs")
     sec.p(f"Design `{d.name}`: the complete inputs are in `design.toml` next to this report; "
@@ -211,6 +212,7 @@ def inputs_section(ctx: Context) -> Section:
 
 
 def plant_section(ctx: Context) -> Section:
+    """The derived jerk form (4)-(5) and its numbers (:mod:`ehss_design.symbolic`, :mod:`ehss_design.plant`)."""
     derive_plant = api("symbolic", "derive_plant")
     jerk_coefficients = api("plant", "jerk_coefficients")
     sec = Section("plant", "Plant model and the derived jerk form")
@@ -241,6 +243,7 @@ def plant_section(ctx: Context) -> Section:
 
 
 def errata_section(ctx: Context) -> Section:
+    """Every registered comparison of :mod:`ehss_design.paper`: the errata first, then what agrees."""
     compare_all = api("paper", "compare_all")
     sec = Section("errata", "The paper's printed equations against the derived ones")
     items = list(compare_all())
