@@ -3,10 +3,11 @@
 import dataclasses
 
 from ..errors import InputError
-from ..params import load_plant, from_mapping, parse_number
+from ..params import Design, load_plant, from_mapping, parse_number
 from ..results import jsonable
 
-__all__ = ["Output", "add_json", "add_params", "plant_from_args", "parse_assignments"]
+__all__ = ["Output", "add_json", "add_params", "add_design_file", "add_output_dir", "add_plot", "add_quiet",
+           "plant_from_args", "design_from_args", "parse_assignments", "named_values", "parse_list"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -32,19 +33,56 @@ def add_params(parser) -> None:
                         help="TOML file with a [plant] table (default: the paper's Table 1)")
 
 
+def add_design_file(parser, help, option="--config", metavar="FILE") -> None:
+    """Add the design-file option (``--config`` or ``--params``) read by :func:`design_from_args`."""
+    parser.add_argument(option, metavar=metavar, default=None, help=help)
+
+
+def add_output_dir(parser, help) -> None:
+    """Add ``-o/--output DIR`` (default none)."""
+    parser.add_argument("-o", "--output", metavar="DIR", default=None, help=help)
+
+
+def add_plot(parser, help="write the figures (SVG and PNG) to DIR") -> None:
+    """Add ``--plot DIR`` (write the command's figures into DIR)."""
+    parser.add_argument("--plot", metavar="DIR", default=None, help=help)
+
+
+def add_quiet(parser, help) -> None:
+    """Add ``--quiet``."""
+    parser.add_argument("--quiet", action="store_true", help=help)
+
+
 def plant_from_args(args):
     """The :class:`~ehss_design.params.PlantParameters` chosen by ``--params``."""
     return load_plant(getattr(args, "params", None))
 
 
-def parse_assignments(text: str, field: str) -> dict:
-    """Parse ``"a=1,b=2"`` into ``{"a": 1.0, "b": 2.0}``; bad items are an InputError."""
+def design_from_args(args, option="config") -> Design:
+    """The :class:`~ehss_design.params.Design` of the design-file option (the paper's without one)."""
+    path = getattr(args, option)
+    return Design.load(path) if path else Design()
+
+
+def named_values(items, field, expected="expected name=value", convert=None) -> dict:
+    """``["a=x", "b=y"]`` -> ``{"a": convert(a, x), ...}``; a missing ``=`` or a repeated name is an InputError."""
     out = {}
-    for item in filter(None, (p.strip() for p in (text or "").split(","))):
+    for item in items:
         if "=" not in item:
-            raise InputError(field, item, "expected name=value")
+            raise InputError(field, item, expected)
         key, value = (p.strip() for p in item.split("=", 1))
         if key in out:
             raise InputError(field, key, "given twice")
-        out[key] = parse_number(f"{field} {key}", value)
+        out[key] = value if convert is None else convert(key, value)
     return out
+
+
+def parse_assignments(text: str, field: str) -> dict:
+    """Parse ``"a=1,b=2"`` into ``{"a": 1.0, "b": 2.0}``; bad items are an InputError."""
+    return named_values(filter(None, (p.strip() for p in (text or "").split(","))), field,
+                        convert=lambda key, value: parse_number(f"{field} {key}", value))
+
+
+def parse_list(text: str) -> list:
+    """``"a, b,,c"`` -> ``["a", "b", "c"]``."""
+    return [p.strip() for p in text.split(",") if p.strip()]

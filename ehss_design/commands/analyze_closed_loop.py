@@ -3,8 +3,8 @@
 import math
 
 from ..closed_loop import CONTROLLERS, analyze_all
-from ..params import Design, PATTERNS, parse_number
-from . import Output, add_json
+from ..params import PATTERNS, parse_number
+from . import Output, add_design_file, add_json, add_plot, design_from_args
 
 _NAMES = {"cfo": "CFO-BSMC", "eso": "ESO-BSMC", "pid": "PID"}
 
@@ -65,15 +65,14 @@ class AnalyzeClosedLoop:
                             help="observer pole pattern (default paper, or the design file's)")
         parser.add_argument("--min-phase-margin", default=None, metavar="DEG",
                             help="phase margin the sampled loop must keep [deg] (default 30)")
-        parser.add_argument("--params", metavar="FILE", default=None,
-                            help="TOML design file: [plant] and optionally [observer], [bsmc], [pid], "
-                                 "[analysis] (default: the paper's values)")
-        parser.add_argument("--plot", metavar="DIR", default=None, help="write the figures (SVG and PNG) to DIR")
+        add_design_file(parser, "TOML design file: [plant] and optionally [observer], [bsmc], [pid], "
+                                "[analysis] (default: the paper's values)", option="--params")
+        add_plot(parser)
         add_json(parser)
 
     @staticmethod
     def run(args):
-        design = Design.load(args.params) if args.params else Design()
+        design = design_from_args(args, "params")
         analysis = design.extra.get("analysis", {})
         load = parse_number("--load", args.load if args.load is not None else analysis.get("load", 0.0))
         bandwidth = args.bandwidth if args.bandwidth is not None else design.bandwidth

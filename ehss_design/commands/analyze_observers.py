@@ -3,7 +3,7 @@
 import math
 
 from ..params import PATTERNS, parse_number
-from . import Output, add_json, add_params, parse_assignments, plant_from_args
+from . import Output, add_json, add_params, add_plot, parse_assignments, plant_from_args
 
 
 def _fmt(value, spec=".4g") -> str:
@@ -32,8 +32,7 @@ class AnalyzeObservers:
                             help="skip the time-domain confirmation")
         parser.add_argument("--sweep", action="store_true",
                             help="include the bandwidth dependence (always computed with --plot)")
-        parser.add_argument("--plot", metavar="DIR", default=None,
-                            help="write the figures (SVG and PNG) to DIR")
+        add_plot(parser)
         add_params(parser)
         add_json(parser)
 

@@ -1,7 +1,7 @@
 """``ehss-design bench``: the benchmarks of :mod:`ehss_design.bench`, measured in one run."""
 
 from ..bench import run_benchmarks
-from . import Output, add_json
+from . import Output, add_json, parse_list
 
 
 class Bench:
@@ -18,7 +18,7 @@ class Bench:
 
     @staticmethod
     def run(args):
-        names = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
+        names = parse_list(args.only) if args.only else None
         report = run_benchmarks(names, repeat=args.repeat)
         return Output(report.to_dict(), report.text())
 

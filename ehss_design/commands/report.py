@@ -1,7 +1,6 @@
 """``ehss-design report``: the whole pipeline for one design, written as a report directory."""
 
-from ..params import Design
-from . import Output, add_json
+from . import Output, add_design_file, add_json, add_output_dir, add_quiet, design_from_args
 
 
 class Report:
@@ -10,13 +9,11 @@ class Report:
 
     @staticmethod
     def add_arguments(parser):
-        parser.add_argument("--config", metavar="DESIGN.toml", default=None,
-                            help="design file (tables design, plant, observer, bsmc, pid, ...); "
-                                 "default: the paper's design")
-        parser.add_argument("-o", "--output", metavar="DIR", default=None,
-                            help="report directory (default reports/<design name>); must be missing, "
-                                 "empty or an earlier report")
-        parser.add_argument("--quiet", action="store_true", help="no progress on the terminal")
+        add_design_file(parser, "design file (tables design, plant, observer, bsmc, pid, ...); "
+                                "default: the paper's design", metavar="DESIGN.toml")
+        add_output_dir(parser, "report directory (default reports/<design name>); must be missing, "
+                               "empty or an earlier report")
+        add_quiet(parser, "no progress on the terminal")
         parser.add_argument("--allow-unstable", action="store_true",
                             help="write the report even when the design is unstable (it says so prominently)")
         add_json(parser)
@@ -25,7 +22,7 @@ class Report:
     def run(args):
         from ..report import build_report
 
-        design = Design.load(args.config) if args.config else Design()
+        design = design_from_args(args)
         result = build_report(design, args.output, allow_unstable=args.allow_unstable,
                               quiet=args.quiet or args.json)
         text = (f"{result.directory}: {result.checks_passed} design checks pass, "

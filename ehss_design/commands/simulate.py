@@ -9,13 +9,13 @@ from ..params import Design, parse_number, read_toml
 from .. import scenarios
 from ..simulation import CONTROLLER_NAMES, simulate
 from ..metrics import table2
-from . import Output, add_json, parse_assignments
+from . import Output, add_design_file, add_json, add_plot, design_from_args, parse_assignments
 
 _SIMULATION_KEYS = ("duration", "step", "output_period", "u_max", "noise_std", "seed", "sample_period")
 
 
 def _design(args) -> Design:
-    return Design.load(args.params) if args.params else Design()
+    return design_from_args(args, "params")
 
 
 def _scenario(args, design):
@@ -104,15 +104,15 @@ class Simulate:
                             help="sampled-data controller with zero-order hold [s] (default continuous)")
         parser.add_argument("--bandwidth", default=None, metavar="OMEGA",
                             help="observer bandwidth [rad/s] (default 450 or the --params file)")
-        parser.add_argument("--params", metavar="FILE", default=None,
-                            help="design TOML: [plant], [observer], [bsmc], [pid], [simulation], [scenario]")
+        add_design_file(parser, "design TOML: [plant], [observer], [bsmc], [pid], [simulation], [scenario]",
+                        option="--params")
         parser.add_argument("--scenario", metavar="FILE", default=None,
                             help="TOML with a [scenario] table: x_d, f_d, perturbation (expressions of t)")
         parser.add_argument("--x-d", dest="x_d", default=None, metavar="EXPR", help="reference x_d(t) [m]")
         parser.add_argument("--f-d", dest="f_d", default=None, metavar="EXPR", help="load force f_d(t) [N]")
         parser.add_argument("--perturbation", default=None, metavar="EXPR",
                             help="relative perturbation delta(t) of R1, R2 (default 0.1*sin(pi*t))")
-        parser.add_argument("--plot", metavar="DIR", default=None, help="write the figures to DIR")
+        add_plot(parser, "write the figures to DIR")
         add_json(parser)
 
     @staticmethod

@@ -5,7 +5,8 @@ import sys
 from ..errors import InputError
 from ..params import Design, PATTERNS
 from .. import sweep as sw
-from . import Output, add_json, add_params, parse_assignments, plant_from_args
+from . import (Output, add_design_file, add_json, add_output_dir, add_params, add_plot, add_quiet,
+               design_from_args, named_values, parse_assignments, parse_list, plant_from_args)
 
 __all__ = ["Sweep", "COMMANDS"]
 
@@ -15,20 +16,12 @@ def _controllers(text):
         return None
     if text == "all":
         return sw.CONTROLLERS
-    return tuple(p.strip() for p in text.split(",") if p.strip())
+    return tuple(parse_list(text))
 
 
 def _named_items(items, field):
     """``["k1=10:100:5", ...]`` -> ``{"k1": "10:100:5"}``."""
-    out = {}
-    for item in items or ():
-        if "=" not in item:
-            raise InputError(field, item, "expected NAME=VALUE")
-        name, value = (p.strip() for p in item.split("=", 1))
-        if name in out:
-            raise InputError(field, name, "given twice")
-        out[name] = value
-    return out
+    return named_values(items or (), field, "expected NAME=VALUE")
 
 
 def _format_summary(result, metric="mae") -> str:
@@ -65,8 +58,7 @@ class Sweep:
 
     @staticmethod
     def add_arguments(parser):
-        parser.add_argument("--config", metavar="FILE", default=None,
-                            help="design TOML (tables plant, observer, bsmc, pid, sweep, uncertainty, simulation)")
+        add_design_file(parser, "design TOML (tables plant, observer, bsmc, pid, sweep, uncertainty, simulation)")
         add_params(parser)
         parser.add_argument("--case", type=int, choices=(1, 2), default=None,
                             help="the paper's Case 1 or 2 (default 2)")
@@ -87,9 +79,8 @@ class Sweep:
         parser.add_argument("--simulation", metavar="K=V,...", default=None,
                             help="engine options over the [simulation] table, e.g. u_max=10,step=2.5e-5,"
                                  "sample_period=1e-4 (noise_std: in the TOML table)")
-        parser.add_argument("-o", "--output", metavar="DIR", default=None,
-                            help="write sweep.json, runs.jsonl, runs.csv (and runs.parquet with pyarrow), "
-                                 "summary.json incrementally into DIR; without it nothing is written")
+        add_output_dir(parser, "write sweep.json, runs.jsonl, runs.csv (and runs.parquet with pyarrow), "
+                               "summary.json incrementally into DIR; without it nothing is written")
         parser.add_argument("--resume", action="store_true", help="continue the unfinished sweep in DIR")
         parser.add_argument("--overwrite", action="store_true", help="replace an earlier sweep in DIR")
         parser.add_argument("--dask", metavar="ADDR", default=None,
@@ -99,8 +90,8 @@ class Sweep:
                             help="runs per batch / Dask task (default 100)")
         parser.add_argument("--no-margins", action="store_true",
                             help="skip the linearised stability margins per grid point (a few s each)")
-        parser.add_argument("--plot", metavar="DIR", default=None, help="write the sweep figures (SVG, PNG) into DIR")
-        parser.add_argument("--quiet", action="store_true", help="no progress bar")
+        add_plot(parser, "write the sweep figures (SVG, PNG) into DIR")
+        add_quiet(parser, "no progress bar")
         add_json(parser)
 
     @staticmethod
@@ -146,12 +137,12 @@ class Sweep:
 
 def spec_design_bandwidth(args) -> float:
     """The design bandwidth ``omega`` of ``--config`` (450 rad/s without one)."""
-    return (Design.load(args.config) if args.config else Design()).bandwidth
+    return design_from_args(args).bandwidth
 
 
 def spec_from_args(args) -> sw.SweepSpec:
     """The :class:`~ehss_design.sweep.SweepSpec` of the command-line options (over ``--config``)."""
-    design = Design.load(args.config) if args.config else Design()
+    design = design_from_args(args)
     if args.params:
         design = Design(design.name, plant_from_args(args), design.bandwidth, design.pattern,
                         design.bsmc, design.pid, design.extra)
