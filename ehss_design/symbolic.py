@@ -14,6 +14,7 @@ import functools
 
 import sympy as sp
 
+from . import dynamics
 from .results import Result
 
 __all__ = [
@@ -178,18 +179,18 @@ def derive_cfo() -> ObserverErrorSystem:
     """Error dynamics of the CFO (9) against the extended plant (8).
 
     Plant (8): ``dx1 = x2, dx2 = x3, dx3 = f_k + R2 u + x4, dx4 = df_u`` with
-    ``x4 = f_u``. Observer (9): ``dz1 = z2, dz2 = z3,
-    dz3 = f_k + R2 u + L e_c + z4, dz4 = lambda L e_c``, ``fhat_u = L e_c + z4``.
-    The error state is ``[x1 - z1, x2 - z2, x3 - z3, x4 - fhat_u]``.
+    ``x4 = f_u`` and the nominal ``f_k = R1 x2``. Observer (9):
+    :func:`ehss_design.dynamics.cfo_derivatives` and
+    :func:`~ehss_design.dynamics.cfo_estimate` (``fhat_u = L e_c + z4``), called
+    with sympy symbols. The error state is ``[x1 - z1, x2 - z2, x3 - z3, x4 - fhat_u]``.
     """
     x = sp.symbols("x1:5", real=True)
     z = sp.symbols("z1:5", real=True)
-    fk, R2s, dfu = sp.symbols("f_k R_2 df_u", real=True)
-    ec = [x[0] - z[0], x[1] - z[1], x[2] - z[2]]
-    Lec = l3 * ec[0] + l2 * ec[1] + l1 * ec[2]
+    R1s, R2s, dfu = sp.symbols("R_1 R_2 df_u", real=True)
+    fk = R1s * x[1]
     dx = [x[1], x[2], fk + R2s * u + x[3], dfu]
-    dz = [z[1], z[2], fk + R2s * u + Lec + z[3], lam * Lec]
-    f_hat = Lec + z[3]
+    dz = list(dynamics.cfo_derivatives(*z, x[0], x[1], x[2], u, l1, l2, l3, lam, R1s, R2s))
+    f_hat = dynamics.cfo_estimate(*z, x[0], x[1], x[2], l1, l2, l3)
     # time derivative of fhat along the trajectories (chain rule through x and z)
     dfhat = sum(sp.diff(f_hat, xi) * dxi for xi, dxi in zip(x, dx)) + \
         sum(sp.diff(f_hat, zi) * dzi for zi, dzi in zip(z, dz))
@@ -210,14 +211,15 @@ def derive_eso() -> ObserverErrorSystem:
     """Error dynamics of the fourth-order linear ESO driven by ``x1`` only.
 
     ``dz1 = z2 + le1 e, dz2 = z3 + le2 e, dz3 = f_k + R2 u + z4 + le3 e,
-    dz4 = le4 e`` with ``e = x1 - z1``; the estimate is ``z4``.
+    dz4 = le4 e`` with ``e = x1 - z1`` (:func:`ehss_design.dynamics.eso_derivatives`,
+    called with sympy symbols, against the plant (8) with the nominal ``f_k = R1 x2``);
+    the estimate is ``z4``.
     """
     x = sp.symbols("x1:5", real=True)
     z = sp.symbols("z1:5", real=True)
-    fk, R2s, dfu = sp.symbols("f_k R_2 df_u", real=True)
-    err = x[0] - z[0]
-    dx = [x[1], x[2], fk + R2s * u + x[3], dfu]
-    dz = [z[1] + le1 * err, z[2] + le2 * err, fk + R2s * u + z[3] + le3 * err, le4 * err]
+    R1s, R2s, dfu = sp.symbols("R_1 R_2 df_u", real=True)
+    dx = [x[1], x[2], R1s * x[1] + R2s * u + x[3], dfu]
+    dz = list(dynamics.eso_derivatives(*z, x[0], x[1], u, le1, le2, le3, le4, R1s, R2s))
     e = sp.symbols("e1:5", real=True)
     z_of_e = {z[i]: x[i] - e[i] for i in range(4)}
     rates = [sp.expand((dx[i] - dz[i]).subs(z_of_e)) for i in range(4)]
