@@ -65,7 +65,7 @@ def plant_derivatives(x_p, v, P_L, u, f_d, perturbation, m, A, B, beta_e, V_t, C
     """
     flow = valve_flow(u, P_L, k_t, P_s)
     dx_p = v
-    dv = (P_L * A - B * v - f_d) / m
+    dv = plant_acceleration(v, P_L, f_d, m, A, B)
     dP_L = 4.0 * beta_e / V_t * (flow - A * v - C_t * P_L)
     if perturbation != 0.0:
         # R2(P_L, u) u = 4 A beta_e Q_L / (m V_t); times m/A gives 4 beta_e Q_L / V_t

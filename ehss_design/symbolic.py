@@ -110,7 +110,7 @@ def derive_plant() -> PlantJerkForm:
     # d/dt of eq (1): A dP_L = m dddx_p + B x3 + df_d
     jerk = (A * dP_L - B * x3 - df_d) / m
     # eliminate x3 with eq (1): x3 = (P_L A - B x2 - f_d) / m, keeping P_L as the state
-    jerk = sp.expand(jerk.subs(x3, (P_L * A - B * x2 - f_d) / m))
+    jerk = sp.expand(jerk.subs(x3, dynamics.plant_acceleration(x2, P_L, f_d, m, A, B)))
     R1 = sp.factor(jerk.coeff(x2))
     R2 = sp.factor(jerk.coeff(u))
     rest = sp.expand(jerk - R1 * x2 - R2 * u)
