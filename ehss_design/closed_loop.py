@@ -46,7 +46,7 @@ from . import dynamics, iosys, symbolic
 from .controllers import error_dynamics_matrix, theorem2
 from .errors import InputError
 from .observers import design_gains, error_statespace, check_bandwidth
-from .params import BSMCGains, PIDGains, PlantParameters, PATTERNS, parse_number
+from .params import BSMCGains, PIDGains, PlantParameters, PATTERNS, check_choice, parse_number
 from .plant import jerk_coefficients
 from .results import Result, jsonable
 
@@ -1059,10 +1059,8 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
     -------
     ClosedLoopAnalysis
     """
-    if controller not in CONTROLLERS:
-        raise InputError("controller", controller, f"must be one of {', '.join(CONTROLLERS)}")
-    if pattern not in PATTERNS:
-        raise InputError("pattern", pattern, f"must be one of {', '.join(PATTERNS)}")
+    check_choice("controller", controller, CONTROLLERS)
+    check_choice("pattern", pattern, PATTERNS)
     bandwidth = check_bandwidth(bandwidth)
     min_pm = parse_number("min_phase_margin_deg", min_phase_margin_deg)
     if not (math.isfinite(min_pm) and 0 < min_pm < 180):

@@ -34,7 +34,8 @@ import numpy as np
 from . import dynamics
 from .errors import InputError
 from .observers import design_gains
-from .params import BSMCGains, CFOGains, ESOGains, PIDGains, PlantParameters, PATTERNS, parse_number
+from .params import (BSMCGains, CFOGains, ESOGains, PIDGains, PlantParameters, PATTERNS, check_choice,
+                     parse_number)
 from .plant import jerk_coefficients
 
 __all__ = [
@@ -247,10 +248,8 @@ def pid_system(pid: PIDGains = PIDGains(), *, u_max=math.inf) -> control.Nonline
 
 def _blocks(controller, plant, bandwidth, pattern, bsmc, pid, u_max):
     """Observer and control-law blocks of one closed loop."""
-    if controller not in CONTROLLERS:
-        raise InputError("controller", controller, f"must be one of {', '.join(CONTROLLERS)}")
-    if pattern not in PATTERNS:
-        raise InputError("pattern", pattern, f"must be one of {', '.join(PATTERNS)}")
+    check_choice("controller", controller, CONTROLLERS)
+    check_choice("pattern", pattern, PATTERNS)
     if controller == "pid":
         return [null_observer_system(), pid_system(pid, u_max=u_max)]
     gains = design_gains(controller, bandwidth, pattern)

@@ -12,7 +12,7 @@ import numpy as np
 import sympy as sp
 
 from .errors import InputError
-from .params import CFOGains, ESOGains, PATTERNS, parse_number
+from .params import CFOGains, ESOGains, PATTERNS, check_choice, parse_number
 from .results import Result
 from . import symbolic
 
@@ -60,8 +60,7 @@ def design_gains(observer: str, bandwidth: float, pattern: str = "paper", soluti
     """
     if observer not in OBSERVERS:
         raise InputError("observer", observer, "must be cfo or eso")
-    if pattern not in PATTERNS:
-        raise InputError("pattern", pattern, f"must be one of {', '.join(PATTERNS)}")
+    check_choice("pattern", pattern, PATTERNS)
     omega = check_bandwidth(bandwidth)
     _, fns = _placement(observer, pattern)
     if not fns:
@@ -231,8 +230,7 @@ def design(observer: str = "cfo", bandwidth=None, pattern=None, poles=None,
         if bandwidth is None:
             raise InputError("bandwidth", bandwidth, "is required with a pattern")
         bandwidth = check_bandwidth(bandwidth)
-        if pattern not in PATTERNS:
-            raise InputError("pattern", pattern, f"must be one of {', '.join(PATTERNS)}")
+        check_choice("pattern", pattern, PATTERNS)
         _, fns = _placement(observer, pattern)
         found = [make_gains(observer, fn(bandwidth)) for fn in fns]
         if not found:

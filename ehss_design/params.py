@@ -22,6 +22,7 @@ __all__ = [
     "PIDGains",
     "Design",
     "PATTERNS",
+    "check_choice",
     "from_mapping",
     "read_toml",
     "write_toml",
@@ -33,6 +34,13 @@ __all__ = [
 
 #: Named pole patterns for observer design (see :mod:`ehss_design.symbolic`).
 PATTERNS = ("paper", "equal", "butterworth")
+
+
+def check_choice(field: str, value, choices):
+    """``value`` if it is one of ``choices``, else an InputError naming them."""
+    if value not in choices:
+        raise InputError(field, value, f"must be one of {', '.join(choices)}")
+    return value
 
 
 def parse_number(field: str, value) -> float:
@@ -217,8 +225,7 @@ class Design:
         if not (math.isfinite(bw) and bw > 0):
             raise InputError("observer.bandwidth", self.bandwidth, "must be finite and > 0")
         object.__setattr__(self, "bandwidth", bw)
-        if self.pattern not in PATTERNS:
-            raise InputError("observer.pattern", self.pattern, f"must be one of {', '.join(PATTERNS)}")
+        check_choice("observer.pattern", self.pattern, PATTERNS)
         if not isinstance(self.name, str) or not self.name or "/" in self.name or self.name.startswith("."):
             raise InputError("design.name", self.name, "must be a non-empty name without '/'")
 

@@ -64,7 +64,7 @@ import numpy as np
 
 from .errors import InputError
 from .params import (BSMCGains, PIDGains, PlantParameters, atomic_write_text, from_mapping,
-                     parse_number, PATTERNS)
+                     check_choice, parse_number, PATTERNS)
 from .results import Result, jsonable
 
 __all__ = [
@@ -456,8 +456,7 @@ class SweepSpec:
             for v in grid[name]:  # validate each value through the gain dataclass
                 base.replace(**{name: v})
         object.__setattr__(self, "gain_grid", dict(sorted(grid.items(), key=lambda kv: (_BSMC_NAMES + _PID_NAMES).index(kv[0]))))
-        if self.pattern not in PATTERNS:
-            raise InputError("--pattern", self.pattern, f"must be one of {', '.join(PATTERNS)}")
+        check_choice("--pattern", self.pattern, PATTERNS)
         if self.case is not None and self.case not in (1, 2):
             raise InputError("--case", self.case, "must be 1 or 2")
         if self.case is None and not self.scenario:

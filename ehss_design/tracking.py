@@ -38,7 +38,7 @@ import sympy as sp
 from . import dynamics, symbolic
 from .errors import InputError
 from .observers import OBSERVERS, check_bandwidth, design_gains, error_statespace, gain_values
-from .params import CFOGains, ESOGains, PATTERNS, PlantParameters, parse_number
+from .params import CFOGains, ESOGains, PATTERNS, PlantParameters, check_choice, parse_number
 from .plant import jerk_coefficients
 from .results import Result, jsonable
 
@@ -1183,8 +1183,7 @@ def bandwidth_dependence(bandwidths=None, pattern: str = "paper", frequency: flo
     values = np.array([check_bandwidth(b) for b in np.atleast_1d(np.asarray(bandwidths, dtype=float))])
     if values.size == 0:
         raise InputError("bandwidths", bandwidths, "must not be empty")
-    if pattern not in PATTERNS:
-        raise InputError("pattern", pattern, f"must be one of {', '.join(PATTERNS)}")
+    check_choice("pattern", pattern, PATTERNS)
     w = _check_frequency(frequency)
     gain, lag, ess, peak, h2, band = {}, {}, {}, {}, {}, {}
     for observer in OBSERVERS:
@@ -1359,8 +1358,7 @@ def analyze_observers(bandwidth: float = 450.0, pattern: str = "paper", frequenc
     (4, 1)
     """
     omega = check_bandwidth(bandwidth)
-    if pattern not in PATTERNS:
-        raise InputError("pattern", pattern, f"must be one of {', '.join(PATTERNS)}")
+    check_choice("pattern", pattern, PATTERNS)
     w = _check_frequency(frequency)
     wc = check_bandwidth(sensor_bandwidth, "sensor_bandwidth")
     results = {o: analyze_observer(design_gains(o, omega, pattern), w, plant, intensity, wc, simulate)
