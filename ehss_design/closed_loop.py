@@ -46,7 +46,8 @@ from . import dynamics, iosys, symbolic
 from .controllers import error_dynamics_matrix, theorem2
 from .errors import InputError
 from .observers import design_gains, error_statespace, check_bandwidth
-from .params import BSMCGains, PIDGains, PlantParameters, PATTERNS, check_choice, parse_number
+from .params import (DEFAULT_BANDWIDTH, BSMCGains, PIDGains, PlantParameters, PATTERNS, check_choice,
+                     parse_number)
 from .plant import jerk_coefficients
 from .results import Result, jsonable
 
@@ -1034,7 +1035,7 @@ def _sampled_pieces(controller, plant, op, bandwidth, pattern, bsmc, pid):
     return _SampledLoop(plant_ss, obs_ss, law_D, controller)
 
 
-def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameters(), bandwidth=450.0,
+def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameters(), bandwidth=DEFAULT_BANDWIDTH,
                         pattern="paper", bsmc: BSMCGains = BSMCGains(), pid: PIDGains = PIDGains(),
                         load=0.0, *, min_phase_margin_deg=30.0, sampling=True) -> ClosedLoopAnalysis:
     """Linearised verification of one closed loop (see the module docstring).
@@ -1123,7 +1124,7 @@ def analyze_closed_loop(controller: str, plant: PlantParameters = PlantParameter
     )
 
 
-def analyze_all(plant: PlantParameters = PlantParameters(), bandwidth=450.0, pattern="paper",
+def analyze_all(plant: PlantParameters = PlantParameters(), bandwidth=DEFAULT_BANDWIDTH, pattern="paper",
                 bsmc: BSMCGains = BSMCGains(), pid: PIDGains = PIDGains(), load=0.0, *,
                 controllers=CONTROLLERS, min_phase_margin_deg=30.0, sampling=True) -> dict:
     """:func:`analyze_closed_loop` for several controllers -> ``{name: ClosedLoopAnalysis}``."""

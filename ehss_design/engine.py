@@ -80,7 +80,7 @@ import numpy as np
 
 from . import dynamics
 from .errors import InputError
-from .params import BSMCGains, CFOGains, ESOGains, PIDGains, PlantParameters, parse_number
+from .params import DEFAULT_BANDWIDTH, BSMCGains, CFOGains, ESOGains, PIDGains, PlantParameters, parse_number
 from .plant import jerk_coefficients
 from .results import Result
 
@@ -682,7 +682,7 @@ def _validity(acc, options) -> dict:
 
 
 def run(scenario, controller: str, plant: PlantParameters = PlantParameters(), *,
-        observer_gains=None, bandwidth: float = 450.0, pattern: str = "paper",
+        observer_gains=None, bandwidth: float = DEFAULT_BANDWIDTH, pattern: str = "paper",
         bsmc: BSMCGains = BSMCGains(), pid: PIDGains = PIDGains(),
         nominal: PlantParameters | None = None, options: EngineOptions = EngineOptions()) -> EngineRun:
     """Integrate one closed-loop run.
@@ -850,7 +850,7 @@ def _plants(plants) -> list:
     return plants
 
 
-def simulate_batch(scenario, controller, plants, *, observer_gains=None, bandwidth: float = 450.0,
+def simulate_batch(scenario, controller, plants, *, observer_gains=None, bandwidth: float = DEFAULT_BANDWIDTH,
                    pattern: str = "paper", bsmc=BSMCGains(), pid=PIDGains(), nominal=None,
                    options: EngineOptions = EngineOptions()) -> BatchResult:
     """Run many closed loops of one scenario in parallel; metrics per run, no trajectories.
@@ -928,7 +928,7 @@ def simulate_batch(scenario, controller, plants, *, observer_gains=None, bandwid
 
 
 def reference_rhs(scenario, controller: str, plant: PlantParameters = PlantParameters(), *,
-                  observer_gains=None, bandwidth: float = 450.0, pattern: str = "paper",
+                  observer_gains=None, bandwidth: float = DEFAULT_BANDWIDTH, pattern: str = "paper",
                   bsmc=BSMCGains(), pid=PIDGains(), nominal=None, u_max: float = math.inf):
     """Pure-python closed-loop right-hand side ``f(t, y)`` from the :mod:`dynamics` functions.
 

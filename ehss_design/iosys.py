@@ -34,8 +34,8 @@ import numpy as np
 from . import dynamics
 from .errors import InputError
 from .observers import design_gains
-from .params import (BSMCGains, CFOGains, ESOGains, PIDGains, PlantParameters, PATTERNS, check_choice,
-                     parse_number)
+from .params import (DEFAULT_BANDWIDTH, BSMCGains, CFOGains, ESOGains, PIDGains, PlantParameters, PATTERNS,
+                     check_choice, parse_number)
 from .plant import jerk_coefficients
 
 __all__ = [
@@ -265,7 +265,7 @@ def _join(blocks, plant_block, inputs, outputs, name):
                                 name=name)
 
 
-def closed_loop(controller: str, plant: PlantParameters = PlantParameters(), *, bandwidth=450.0,
+def closed_loop(controller: str, plant: PlantParameters = PlantParameters(), *, bandwidth=DEFAULT_BANDWIDTH,
                 pattern="paper", bsmc: BSMCGains = BSMCGains(), pid: PIDGains = PIDGains(),
                 perturbation_amplitude=0.0, perturbation_frequency=math.pi, u_max=math.inf,
                 plant_model="physical") -> control.InterconnectedSystem:
@@ -311,7 +311,7 @@ def closed_loop(controller: str, plant: PlantParameters = PlantParameters(), *, 
     return _join(blocks, plant_block, CLOSED_LOOP_INPUTS, outputs, f"{controller}_closed_loop")
 
 
-def open_loop_at_input(controller: str, plant: PlantParameters = PlantParameters(), *, bandwidth=450.0,
+def open_loop_at_input(controller: str, plant: PlantParameters = PlantParameters(), *, bandwidth=DEFAULT_BANDWIDTH,
                        pattern="paper", bsmc: BSMCGains = BSMCGains(), pid: PIDGains = PIDGains(),
                        u_max=math.inf) -> control.InterconnectedSystem:
     """The loop of :func:`closed_loop` broken at the plant input.

@@ -22,6 +22,7 @@ __all__ = [
     "PIDGains",
     "Design",
     "PATTERNS",
+    "DEFAULT_BANDWIDTH",
     "check_choice",
     "from_mapping",
     "read_toml",
@@ -34,6 +35,9 @@ __all__ = [
 
 #: Named pole patterns for observer design (see :mod:`ehss_design.symbolic`).
 PATTERNS = ("paper", "equal", "butterworth")
+
+#: The paper's observer bandwidth ``omega`` [rad/s] (Section 4), the default of every design.
+DEFAULT_BANDWIDTH = 450.0
 
 
 def check_choice(field: str, value, choices):
@@ -214,7 +218,7 @@ class Design:
 
     name: str = "paper"
     plant: PlantParameters = dataclasses.field(default_factory=PlantParameters)
-    bandwidth: float = 450.0
+    bandwidth: float = DEFAULT_BANDWIDTH
     pattern: str = "paper"
     bsmc: BSMCGains = dataclasses.field(default_factory=BSMCGains)
     pid: PIDGains = dataclasses.field(default_factory=PIDGains)
@@ -246,7 +250,7 @@ class Design:
         return cls(
             name=design_table.get("name", "paper"),
             plant=from_mapping(PlantParameters, _table(data, "plant", source), source),
-            bandwidth=observer.get("bandwidth", 450.0),
+            bandwidth=observer.get("bandwidth", DEFAULT_BANDWIDTH),
             pattern=observer.get("pattern", "paper"),
             bsmc=from_mapping(BSMCGains, _table(data, "bsmc", source), source),
             pid=from_mapping(PIDGains, _table(data, "pid", source), source),

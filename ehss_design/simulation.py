@@ -30,7 +30,7 @@ import numpy as np
 from . import engine
 from .metrics import (ControlMetrics, EstimationMetrics, Table2, TrackingMetrics, control_metrics,
                       estimation_metrics, table2, tracking_metrics)
-from .params import BSMCGains, PIDGains, PlantParameters
+from .params import DEFAULT_BANDWIDTH, BSMCGains, PIDGains, PlantParameters
 from .plant import jerk_coefficients
 from .results import Result, jsonable
 from .scenarios import Scenario, resolve
@@ -158,7 +158,7 @@ class SimulationSet(Result):
 
 
 def simulate(case_or_scenario, controller: str, plant: PlantParameters = PlantParameters(), *,
-             bandwidth: float = 450.0, pattern: str = "paper", bsmc: BSMCGains = BSMCGains(),
+             bandwidth: float = DEFAULT_BANDWIDTH, pattern: str = "paper", bsmc: BSMCGains = BSMCGains(),
              pid: PIDGains = PIDGains(), observer_gains=None, nominal: PlantParameters | None = None,
              duration: float = 10.0, step: float = engine.DEFAULT_STEP,
              output_period: float = engine.DEFAULT_OUTPUT_PERIOD, u_max: float = math.inf,

@@ -63,7 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .params import (BSMCGains, PIDGains, PlantParameters, atomic_write_text, from_mapping,
+from .params import (DEFAULT_BANDWIDTH, BSMCGains, PIDGains, PlantParameters, atomic_write_text, from_mapping,
                      check_choice, parse_number, PATTERNS)
 from .results import Result, jsonable
 
@@ -417,7 +417,7 @@ class SweepSpec:
     """
 
     controllers: tuple = ("cfo",)
-    bandwidths: tuple = (450.0,)
+    bandwidths: tuple = (DEFAULT_BANDWIDTH,)
     gain_grid: dict = dataclasses.field(default_factory=dict)
     uncertainty: Uncertainty = dataclasses.field(default_factory=Uncertainty)
     plant: PlantParameters = dataclasses.field(default_factory=PlantParameters)
@@ -871,7 +871,7 @@ def _margins(task: Task, spec: SweepSpec) -> dict:
         return {}
     bsmc = spec.bsmc.replace(**task.gains) if task.controller != "pid" else spec.bsmc
     pid = spec.pid.replace(**task.gains) if task.controller == "pid" else spec.pid
-    bandwidth = task.bandwidth if task.controller != "pid" else 450.0  # unused by PID
+    bandwidth = task.bandwidth if task.controller != "pid" else DEFAULT_BANDWIDTH  # unused by PID
     analysis = analyze_closed_loop(task.controller, spec.plant, bandwidth, spec.pattern, bsmc, pid)
     return {"stability_margin": float(analysis.margins.disk_margin),
             "phase_margin_deg": float(analysis.margins.phase_margin_deg),
@@ -1474,7 +1474,7 @@ def monte_carlo_benchmark(context, runs: int = 1000, python_control_runs: int = 
     from . import engine
 
     engine.warm_up()
-    spec = SweepSpec(controllers=("cfo",), bandwidths=(450.0,), case=2, duration=10.0, margins=False,
+    spec = SweepSpec(controllers=("cfo",), bandwidths=(DEFAULT_BANDWIDTH,), case=2, duration=10.0, margins=False,
                      uncertainty=Uncertainty.from_table({"seed": 0, "draws": runs, **BENCH_UNCERTAINTY}))
     start = time.perf_counter()
     point_quantities(spec.tasks()[0], spec)  # one-off sympy derivations, cached afterwards

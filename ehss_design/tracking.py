@@ -38,7 +38,7 @@ import sympy as sp
 from . import dynamics, symbolic
 from .errors import InputError
 from .observers import OBSERVERS, check_bandwidth, design_gains, error_statespace, gain_values
-from .params import CFOGains, ESOGains, PATTERNS, PlantParameters, check_choice, parse_number
+from .params import DEFAULT_BANDWIDTH, CFOGains, ESOGains, PATTERNS, PlantParameters, check_choice, parse_number
 from .plant import jerk_coefficients
 from .results import Result, jsonable
 
@@ -1323,7 +1323,7 @@ def _claims(cfo: ObserverTracking, eso: ObserverTracking, growth: dict) -> tuple
     return tuple(claims)
 
 
-def analyze_observers(bandwidth: float = 450.0, pattern: str = "paper", frequency: float = math.pi,
+def analyze_observers(bandwidth: float = DEFAULT_BANDWIDTH, pattern: str = "paper", frequency: float = math.pi,
                       plant: PlantParameters = PlantParameters(), intensity=None,
                       sensor_bandwidth: float = SENSOR_BANDWIDTH, simulate: bool = True,
                       sweep=None) -> ObserverComparison:
