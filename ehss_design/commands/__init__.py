@@ -3,7 +3,7 @@
 import dataclasses
 
 from ..errors import InputError
-from ..params import Design, load_plant, from_mapping, parse_number
+from ..params import Design, load_plant, parse_number
 from ..results import jsonable
 
 __all__ = ["Output", "add_json", "add_params", "add_design_file", "add_output_dir", "add_plot", "add_quiet",
