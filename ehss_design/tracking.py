@@ -280,12 +280,12 @@ def _compiled(observer: str):
         num, den = sp.fraction(sp.cancel(expr))
         coeffs = [sp.Poly(num, s).all_coeffs(), sp.Poly(den, s).all_coeffs()]
         out[key] = sp.lambdify(args, coeffs, modules="math")
-    ess = sp.lambdify(list(derived.gains), [sp.Float(0) if e == sp.oo else e
-                                            for e in derived.steady_state_errors], modules="math")
-    consts = sp.lambdify(list(derived.gains), [sp.Float(0) if e == sp.oo else e
-                                               for e in derived.static_error_constants],
-                         modules="math")
-    return out, ess, consts
+
+    def finite(values):  # infinite entries compile as 0 (put back by _with_infinity)
+        return sp.lambdify(list(derived.gains), [sp.Float(0) if e == sp.oo else e for e in values],
+                           modules="math")
+
+    return out, finite(derived.steady_state_errors), finite(derived.static_error_constants)
 
 
 def _observer_of(gains) -> str:
