@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "reports" / "paper"
 RTOL = 1e-6
 ATOL = 1e-12  # absolute floor for values that are zero up to rounding (e.g. imaginary parts)
-VERSION_KEYS = {"python_control", "numpy", "scipy", "sympy", "numba", "matplotlib", "toolkit_version"}
+VERSION_KEYS = {"python_control", "numpy", "scipy", "sympy", "numba", "matplotlib", "toolkit_version",
+                "dynamics_hash"}  # versions of packages and of the engine source, recorded in settings
 
 pytestmark = pytest.mark.slow
 
