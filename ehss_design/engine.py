@@ -256,6 +256,24 @@ def _continuous_stage(ctrl, y, dy, j, S, P, G, n1, n2, n3):
     return fhat, u_raw, u
 
 
+@numba.njit(cache=True, inline="always", **_JIT)
+def _noise(P, seed, run_index, index):
+    """Measurement noise on ``x1, x2, x3`` of sample ``index``."""
+    return (P[12] * _normal(seed, run_index, index, 0), P[13] * _normal(seed, run_index, index, 1),
+            P[14] * _normal(seed, run_index, index, 2))
+
+
+@numba.njit(cache=True, inline="always", **_JIT)
+def _rk4_stage(ctrl, y, yt, k_prev, c, k, j, S, P, G, hold, uh, x1h, x2h, x3h, n1, n2, n3):
+    """One later RK4 stage: ``k = f(y + c k_prev)`` at signal index ``j``."""
+    for q in range(8):
+        yt[q] = y[q] + c * k_prev[q]
+    if hold == 0:
+        _continuous_stage(ctrl, yt, k, j, S, P, G, n1, n2, n3)
+    else:
+        _deriv(ctrl, yt, k, j, S, P, G, uh, x1h, x2h, x3h)
+
+
 @numba.njit(cache=True, **_JIT)
 def _run(S, h, n_steps, out_every, hold, ctrl, P, G, seed, run_index, store, out, acc):
     """Integrate one closed-loop run; fill ``out`` (if ``store``) and the accumulators ``acc``.
@@ -310,17 +328,12 @@ def _run(S, h, n_steps, out_every, hold, ctrl, P, G, seed, run_index, store, out
         t = n * h
         if hold == 0:
             if noisy:
-                n1 = P[12] * _normal(seed, run_index, n, 0)
-                n2 = P[13] * _normal(seed, run_index, n, 1)
-                n3 = P[14] * _normal(seed, run_index, n, 2)
+                n1, n2, n3 = _noise(P, seed, run_index, n)
             fhat, u_raw, u = _continuous_stage(ctrl, y, k1, j, S, P, G, n1, n2, n3)
         else:
             if n % hold == 0:
                 if noisy:
-                    k = n // hold
-                    n1 = P[12] * _normal(seed, run_index, k, 0)
-                    n2 = P[13] * _normal(seed, run_index, k, 1)
-                    n3 = P[14] * _normal(seed, run_index, k, 2)
+                    n1, n2, n3 = _noise(P, seed, run_index, n // hold)
                 x1h = y[0] + n1
                 x2h = y[1] + n2
                 x3h = _plant_acceleration(y[1], y[2], S[5, j], P[0], P[1], P[2]) + n3
@@ -337,8 +350,9 @@ def _run(S, h, n_steps, out_every, hold, ctrl, P, G, seed, run_index, store, out
         if n % out_every == 0:
             i = n // out_every
             x3 = _plant_acceleration(y[1], y[2], S[5, j], P[0], P[1], P[2])
-            # true lumped disturbance, eqs (6)-(7): jerk - R1n x2 - R2n u
-            jerk = (P[1] * k1[2] - P[2] * k1[1] - S[6, j]) / P[0]
+            # true lumped disturbance, eqs (6)-(7): jerk - R1n x2 - R2n u; the jerk is eq (1)
+            # differentiated, i.e. the acceleration formula applied to (dv, dP_L, df_d)
+            jerk = _plant_acceleration(k1[1], k1[2], S[6, j], P[0], P[1], P[2])
             fu = jerk - P[9] * y[1] - P[10] * u
             e = y[0] - S[0, j]
             ae = abs(e)
@@ -376,24 +390,9 @@ def _run(S, h, n_steps, out_every, hold, ctrl, P, G, seed, run_index, store, out
                 out[i, 8] = fu
         if n == n_steps:
             break
-        for q in range(8):
-            yt[q] = y[q] + 0.5 * h * k1[q]
-        if hold == 0:
-            _continuous_stage(ctrl, yt, k2, j + 1, S, P, G, n1, n2, n3)
-        else:
-            _deriv(ctrl, yt, k2, j + 1, S, P, G, uh, x1h, x2h, x3h)
-        for q in range(8):
-            yt[q] = y[q] + 0.5 * h * k2[q]
-        if hold == 0:
-            _continuous_stage(ctrl, yt, k3, j + 1, S, P, G, n1, n2, n3)
-        else:
-            _deriv(ctrl, yt, k3, j + 1, S, P, G, uh, x1h, x2h, x3h)
-        for q in range(8):
-            yt[q] = y[q] + h * k3[q]
-        if hold == 0:
-            _continuous_stage(ctrl, yt, k4, j + 2, S, P, G, n1, n2, n3)
-        else:
-            _deriv(ctrl, yt, k4, j + 2, S, P, G, uh, x1h, x2h, x3h)
+        _rk4_stage(ctrl, y, yt, k1, 0.5 * h, k2, j + 1, S, P, G, hold, uh, x1h, x2h, x3h, n1, n2, n3)
+        _rk4_stage(ctrl, y, yt, k2, 0.5 * h, k3, j + 1, S, P, G, hold, uh, x1h, x2h, x3h, n1, n2, n3)
+        _rk4_stage(ctrl, y, yt, k3, h, k4, j + 2, S, P, G, hold, uh, x1h, x2h, x3h, n1, n2, n3)
         finite = True
         for q in range(8):
             y[q] += h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
