@@ -8,7 +8,6 @@ from hypothesis import given, settings, strategies as st
 from ehss_design import PlantParameters, dynamics, symbolic
 from ehss_design.observers import design_gains, error_statespace
 from ehss_design.plant import jerk_coefficients
-import control
 
 positive = st.floats(0.5, 2.0)
 

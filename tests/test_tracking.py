@@ -11,7 +11,6 @@ References used here, none taken from tracking's own output:
 
 import math
 
-import control
 import numpy as np
 import pytest
 import sympy as sp
