@@ -36,6 +36,15 @@ def new_figure(nrows=1, ncols=1, *, width=7.0, height=4.0, **kwargs):
     return fig, axes
 
 
+def _label_axes(ax, xlabel, ylabel, title, legend_loc="best", legend_size=None) -> None:
+    """Axis labels, title, legend and the light grid of a single plot."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(loc=legend_loc, fontsize=legend_size)
+    ax.grid(True, alpha=0.3)
+
+
 def save_figure(fig, directory, name, formats=("svg", "png"), dpi=150) -> list:
     """Write ``fig`` as ``DIR/name.svg`` and ``DIR/name.png`` (atomically); close it.
 
@@ -292,11 +301,8 @@ def plot_closed_loop_nyquist(results, limit=3.0):
     ax.set_xlim(-limit, limit)
     ax.set_ylim(-limit, limit)
     ax.set_aspect("equal")
-    ax.set_xlabel("Re L(jw)")
-    ax.set_ylabel("Im L(jw)")
-    ax.set_title("Nyquist plot of L (dotted: circle of radius 1/Ms around -1)")
-    ax.legend(loc="lower left", fontsize="small")
-    ax.grid(True, alpha=0.3)
+    _label_axes(ax, "Re L(jw)", "Im L(jw)", "Nyquist plot of L (dotted: circle of radius 1/Ms around -1)",
+                legend_loc="lower left", legend_size="small")
     return fig
 
 
@@ -372,11 +378,8 @@ def plot_eigenvalues(results):
         ax.scatter([z.real for z in e], [z.imag for z in e], marker="o", facecolors="none",
                    edgecolors=style["color"], label=f"{style['label']} linearised")
     ax.axvline(0.0, color="0.5", linewidth=0.8)
-    ax.set_xlabel("real part [1/s]")
-    ax.set_ylabel("imaginary part [rad/s]")
-    ax.set_title("Closed-loop eigenvalues: designed vs linearised")
-    ax.legend(loc="best", fontsize="small")
-    ax.grid(True, alpha=0.3)
+    _label_axes(ax, "real part [1/s]", "imaginary part [rad/s]", "Closed-loop eigenvalues: designed vs linearised",
+                legend_size="small")
     return fig
 
 
@@ -538,11 +541,8 @@ def plot_observer_poles(stability, bandwidth=None):
                 label=f"|s| = omega = {bandwidth:g} rad/s")
     ax.axvline(0.0, color="0.3", linewidth=0.8)
     ax.axhline(0.0, color="0.3", linewidth=0.8)
-    ax.set_xlabel("real part [rad/s]")
-    ax.set_ylabel("imaginary part [rad/s]")
-    ax.set_title("Observer estimation-error poles")
-    ax.legend(loc="best", fontsize="small")
-    ax.grid(True, alpha=0.3)
+    _label_axes(ax, "real part [rad/s]", "imaginary part [rad/s]", "Observer estimation-error poles",
+                legend_size="small")
     return fig
 
 
@@ -597,12 +597,8 @@ def _controller_lines(ax, items, signal):
 
 
 def _finish_time_axes(ax, runs, ylabel, what):
-    """Labels, case title, grid and legend of a single-axes time plot of the simulation figures."""
-    ax.set_xlabel("time $t$ [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(_case_title(runs, what))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best")
+    """Labels, case title, legend and grid of a single-axes time plot of the simulation figures."""
+    _label_axes(ax, "time $t$ [s]", ylabel, _case_title(runs, what))
 
 
 def plot_simulation_tracking(runs):
