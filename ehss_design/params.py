@@ -24,6 +24,7 @@ __all__ = [
     "PATTERNS",
     "DEFAULT_BANDWIDTH",
     "check_choice",
+    "check_keys",
     "from_mapping",
     "read_toml",
     "write_toml",
@@ -245,8 +246,8 @@ class Design:
                 raise InputError(f"{source}: [{key}]", key, f"unknown table (known: {', '.join(sorted(known))})")
         design_table = _table(data, "design", source)
         observer = _table(data, "observer", source)
-        _check_keys(design_table, ("name",), "design", source)
-        _check_keys(observer, ("bandwidth", "pattern"), "observer", source)
+        check_keys(design_table, ("name",), "design", source)
+        check_keys(observer, ("bandwidth", "pattern"), "observer", source)
         return cls(
             name=design_table.get("name", "paper"),
             plant=from_mapping(PlantParameters, _table(data, "plant", source), source),
@@ -285,7 +286,8 @@ def _table(data: dict, name: str, source: str) -> dict:
     return table
 
 
-def _check_keys(mapping: dict, allowed, table: str, source: str) -> None:
+def check_keys(mapping: dict, allowed, table: str, source: str) -> None:
+    """An InputError for the first key of ``mapping`` (the TOML table ``table`` of ``source``) not in ``allowed``."""
     for key in mapping:
         if key not in allowed:
             raise InputError(f"{source}: {table}.{key}", mapping[key],
@@ -304,7 +306,7 @@ def from_mapping(cls, mapping: dict, source: str = "input"):
                 mapping["filter_gain"] = mapping.pop(alias)
     names = [f.name for f in dataclasses.fields(cls)]
     table = cls._table
-    _check_keys(mapping, names, table, source)
+    check_keys(mapping, names, table, source)
     missing = [n for n in names
                if n not in mapping and dataclasses.fields(cls)[names.index(n)].default is dataclasses.MISSING]
     if missing:

@@ -5,7 +5,7 @@ import sys
 
 from ..engine import SimulationDiverged
 from ..errors import InputError
-from ..params import Design, parse_number, read_toml
+from ..params import Design, check_keys, parse_number, read_toml
 from .. import scenarios
 from ..simulation import CONTROLLER_NAMES, simulate
 from ..metrics import table2
@@ -38,10 +38,7 @@ def _scenario(args, design):
 
 def _options(args, design) -> dict:
     table = dict(design.extra.get("simulation", {}))
-    for key in table:
-        if key not in _SIMULATION_KEYS:
-            raise InputError(f"{args.params}: simulation.{key}", table[key],
-                             f"unknown key (known: {', '.join(_SIMULATION_KEYS)})")
+    check_keys(table, _SIMULATION_KEYS, "simulation", str(args.params))
     for key in ("duration", "step", "output_period", "u_max", "sample_period", "seed"):
         value = getattr(args, key)
         if value is not None:
