@@ -484,6 +484,7 @@ def _gain_ratio(ratio, cfo_printed):
                             f"{kc} = {cfo[kc]:.6g} at omega = {w:g}: 16 omega^4 / (20 omega^3) "
                             f"= 0.8 omega")
 
+
 # ----------------------------------------------------------------------------- Section 4 simulations
 
 # Table 2 (Case 2) with the keys of ehss_design.metrics: eq (46) mae, eq (47) rmse_eq47,
