@@ -7,13 +7,15 @@ tolerance, strings and structure exactly; timings and versions excluded).
 
 import json
 import math
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-from ehss_design.params import Design
-from ehss_design.report import build_report, is_report_directory
+from ehss_design.report import is_report_directory
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "reports" / "paper"
@@ -25,11 +27,22 @@ VERSION_KEYS = {"python_control", "numpy", "scipy", "sympy", "numba", "matplotli
 pytestmark = pytest.mark.slow
 
 
+#: The committed report is generated with this hash seed (``PYTHONHASHSEED=0 ehss-design report``)
+#: and regenerated here the same way: a few sympy strings in the comparisons' notes order
+#: terms by hash when two symbols share a name, and the seed makes that order reproducible.
+HASH_SEED = "0"
+
+
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper") / "paper"
-    design = Design.load(COMMITTED / "design.toml") if (COMMITTED / "design.toml").exists() else Design()
-    build_report(design, out, quiet=True)
+    config = COMMITTED / "design.toml"
+    command = [sys.executable, "-m", "ehss_design.cli", "report", "--quiet", "-o", str(out)]
+    if config.exists():
+        command += ["--config", str(config)]
+    env = dict(os.environ, PYTHONHASHSEED=HASH_SEED, MPLBACKEND="Agg")
+    proc = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
     return out
 
 
@@ -86,7 +99,7 @@ def test_committed_report_is_current(fresh):
     committed = json.loads((COMMITTED / "results.json").read_text())
     regenerated = json.loads((fresh / "results.json").read_text())
     diffs = _differences(_comparable(regenerated), _comparable(committed))
-    assert not diffs, ("reports/paper/ is stale; regenerate with `ehss-design report`:\n"
+    assert not diffs, ("reports/paper/ is stale; regenerate with `PYTHONHASHSEED=0 ehss-design report`:\n"
                        + "\n".join(diffs[:30]))
     committed_files = set(json.loads((COMMITTED / "manifest.json").read_text())["files"])
     fresh_files = set(json.loads((fresh / "manifest.json").read_text())["files"])
