@@ -177,8 +177,8 @@ def relation(printed, derived) -> str:
     if derived != 0:
         ratio = sp.factor(sp.cancel(printed / derived))
         if sp.count_ops(ratio) <= 3:
-            return f"printed = ({sp.sstr(ratio)}) * derived"
-    return f"printed - derived = {sp.sstr(sp.factor(sp.simplify(printed - derived)))}"
+            return f"printed = ({sp.sstr(ratio, order='lex')}) * derived"
+    return f"printed - derived = {sp.sstr(sp.factor(sp.simplify(printed - derived)), order='lex')}"
 
 
 def expression_text(expr) -> str:
@@ -327,7 +327,9 @@ def _eq8_13(dx4, error_system):
     df_u = _symbols()["df_u"]
     # derive_cfo builds the extended plant with x4 = f_u, so dx4 = df_u, and the error
     # system's input column (cfo.B, the Jacobian of the error rates in df_u) multiplies df_u
-    A_c, E_c, Bm = sp.symbols("A_c E_c B")
+    # the same symbols the printed text parses to, so the difference is not between
+    # two different symbols that print alike (whose order would follow the hash seed)
+    A_c, E_c, Bm = (parse_printed(name) for name in ("A_c", "E_c", "B"))
     derived = A_c * E_c + Bm * df_u
     note = ("x4 = f_u, so dx4/dt = df_u (the rate of the lumped disturbance); fhat_u is the "
             "CFO's estimate (eq 9), which the plant does not see")
