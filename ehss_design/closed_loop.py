@@ -331,7 +331,16 @@ class _Siso:
 
 
 def _refine(fun, a, b):
-    """Root of ``fun(log w)`` between grid points ``a`` and ``b`` (log frequencies)."""
+    """Root of ``fun(log w)`` between grid points ``a`` and ``b`` (log frequencies).
+
+    The bracket comes from a sign change on the vectorised grid evaluation; where
+    the scalar re-evaluation at the ends no longer changes sign (the crossing sits
+    at round-off level on a grid point), the end with the smaller ``|fun|`` is the
+    crossing to grid resolution.
+    """
+    fa, fb = fun(a), fun(b)
+    if fa == 0.0 or fb == 0.0 or np.sign(fa) == np.sign(fb):
+        return math.exp(a if abs(fa) <= abs(fb) else b)
     return math.exp(scipy.optimize.brentq(fun, a, b, xtol=1e-13, rtol=1e-13))
 
 

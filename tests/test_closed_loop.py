@@ -269,3 +269,16 @@ def test_figures(analyses, tmp_path):
     for name, function in plots.CLOSED_LOOP_FIGURES.items():
         written = plots.save_figure(function(analyses), tmp_path, name, formats=("png",), dpi=60)
         assert [p.suffix for p in written] == [".png"] and written[0].stat().st_size > 1000
+
+
+def test_heavy_plant_margins_do_not_crash_and_match_the_loop():
+    """m = 3000 kg once put a crossing at round-off level on a grid point (brentq raised)."""
+    from ehss_design import PlantParameters
+    result = closed_loop.analyze_closed_loop("cfo", plant=PlantParameters(m=3000.0), sampling=False)
+    margins = result.to_dict()["margins"]
+    wc = margins["gain_crossover_frequency"]
+    L = result.loop(1j * wc)
+    L = complex(np.squeeze(L))
+    assert abs(L) == pytest.approx(1.0, rel=1e-6)
+    pm = (math.degrees(np.angle(L)) + 360.0) % 360.0 - 180.0
+    assert margins["phase_margin_deg"] == pytest.approx(pm, abs=1e-6)
