@@ -230,10 +230,11 @@ def engine_benchmark(context) -> dict:
 
 @benchmark("python_control", order=20)
 def python_control_benchmark(context) -> dict:
-    """python-control ``input_output_response`` of the same closed loop, and accuracy of both."""
-    import math
+    """python-control ``input_output_response`` of the same closed loop, and accuracy of both.
 
-    import control
+    The timed part is :func:`ehss_design.iosys.scenario_response` (building the
+    interconnection, a few ms, and the LSODA solve).
+    """
     import numpy as np
 
     from . import engine
@@ -243,14 +244,8 @@ def python_control_benchmark(context) -> dict:
     scenario = case(2)
     result = context.get("_engine_run") or _engine_case2_cfo()()
     times = result.column("t")
-    loop = iosys.closed_loop("cfo", perturbation_amplitude=0.1, perturbation_frequency=math.pi)
-    signals = scenario.signals(times)
-    inputs = np.vstack([signals[0], signals[1], signals[2], signals[3], signals[5]])
-    x0 = np.zeros(loop.nstates)
-    x0[2] = signals[5, 0] / engine.PlantParameters().A
     start = time.perf_counter()
-    response = control.input_output_response(loop, times, inputs, x0, solve_ivp_method="LSODA",
-                                             solve_ivp_kwargs={"rtol": 1e-8})
+    loop, response = iosys.scenario_response(scenario, "cfo", times)
     pc_ms = 1e3 * (time.perf_counter() - start)
     pc_x1 = np.asarray(response.outputs)[list(loop.output_labels).index("x1")]
     start = time.perf_counter()

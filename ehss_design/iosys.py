@@ -56,6 +56,8 @@ __all__ = [
     "pid_system",
     "closed_loop",
     "open_loop_at_input",
+    "sinusoidal_perturbation",
+    "scenario_response",
 ]
 
 PLANT_STATES = ["x_p", "v", "P_L"]
@@ -326,3 +328,52 @@ def open_loop_at_input(controller: str, plant: PlantParameters = PlantParameters
     plant_block = _plant(plant, 0.0, math.pi, u_name="u_p")
     outputs = ["u", "x1", "x2", "x3", "f_hat", "P_L"]
     return _join(blocks, plant_block, ["u_p"] + CLOSED_LOOP_INPUTS, outputs, f"{controller}_open_loop")
+
+
+def sinusoidal_perturbation(scenario) -> tuple:
+    """``(amplitude, frequency)`` of a scenario's ``delta(t) = a sin(w t)`` [-, rad/s].
+
+    :func:`plant_system` takes the perturbation in that form; ``delta = 0``
+    gives ``(0.0, pi)``. Any other form is an :class:`InputError`.
+    """
+    import sympy as sp
+
+    from .symbolic import t
+
+    delta = sp.sympify(scenario.expressions()["delta"])
+    if delta == 0:
+        return 0.0, math.pi
+    a, w = sp.Wild("a", exclude=[t]), sp.Wild("w", exclude=[t])
+    match = delta.match(a * sp.sin(w * t))
+    if not match or not match[a].is_number or not match[w].is_number:
+        raise InputError(f"scenario {scenario.name}: perturbation", scenario.perturbation,
+                         "the python-control plant takes only a sin(w t)")
+    return float(match[a]), float(match[w])
+
+
+def scenario_response(scenario, controller: str, times, plant: PlantParameters = PlantParameters(), *,
+                      method: str = "LSODA", rtol: float = 1e-8, **loop_options):
+    """python-control ``input_output_response`` of :func:`closed_loop` for a scenario.
+
+    The closed loop gets the scenario's perturbation, the reference and its
+    derivatives and ``f_d`` as inputs on ``times`` [s], and starts at rest
+    (``P_L(0) = f_d(0)/A``, every other state zero), as the engine does.
+    ``loop_options`` go to :func:`closed_loop`.
+
+    Returns
+    -------
+    (loop, response) : (control.InterconnectedSystem, control.TimeResponseData)
+    """
+    from .scenarios import SIGNALS
+
+    amplitude, frequency = sinusoidal_perturbation(scenario)
+    loop = closed_loop(controller, plant, perturbation_amplitude=amplitude,
+                       perturbation_frequency=frequency, **loop_options)
+    signals = scenario.signals(times)
+    inputs = signals[[SIGNALS.index(name) for name in CLOSED_LOOP_INPUTS]]
+    x0 = np.zeros(loop.nstates)
+    pressure = next(i for i, label in enumerate(loop.state_labels) if label.endswith("P_L"))
+    x0[pressure] = dynamics.load_pressure_at_rest(signals[SIGNALS.index("f_d"), 0], plant.A)
+    response = control.input_output_response(loop, times, inputs, x0, solve_ivp_method=method,
+                                             solve_ivp_kwargs={"rtol": rtol})
+    return loop, response

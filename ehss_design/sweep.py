@@ -1431,23 +1431,14 @@ def _python_control_seconds(plant: PlantParameters, duration: float = 10.0) -> f
     :func:`ehss_design.iosys.closed_loop` for ``plant`` (there the controller
     knows the same plant; for timing purposes the difference does not matter).
     """
-    import control
-
     from . import iosys
     from .engine import DEFAULT_OUTPUT_PERIOD
     from .scenarios import case
 
     scenario = case(2)
     times = np.arange(int(round(duration / DEFAULT_OUTPUT_PERIOD)) + 1) * DEFAULT_OUTPUT_PERIOD
-    loop = iosys.closed_loop("cfo", plant, perturbation_amplitude=0.1, perturbation_frequency=math.pi)
-    signals = scenario.signals(times)
-    inputs = np.vstack([signals[0], signals[1], signals[2], signals[3], signals[5]])
-    x0 = np.zeros(loop.nstates)
-    x0[list(loop.state_labels).index(next(s for s in loop.state_labels if s.endswith("P_L")))] = \
-        signals[5, 0] / plant.A
     start = time.perf_counter()
-    control.input_output_response(loop, times, inputs, x0, solve_ivp_method="LSODA",
-                                  solve_ivp_kwargs={"rtol": 1e-8})
+    iosys.scenario_response(scenario, "cfo", times, plant)
     return time.perf_counter() - start
 
 

@@ -39,17 +39,11 @@ def test_other_controllers_match_reference_short_horizon(controller):
 
 @pytest.mark.parametrize("controller", ["cfo", "eso", "pid"])
 def test_python_control_input_output_response_agrees(controller):
-    control = pytest.importorskip("control")
     iosys = pytest.importorskip("ehss_design.iosys")
     opts = EngineOptions(duration=0.25)
     run = engine.run(case(2), controller, options=opts)
     t = run.column("t")
-    loop = iosys.closed_loop(controller, perturbation_amplitude=0.1, perturbation_frequency=math.pi)
-    s = case(2).signals(t)
-    x0 = np.zeros(loop.nstates)
-    x0[2] = s[5, 0] / PlantParameters().A
-    resp = control.input_output_response(loop, t, np.vstack([s[0], s[1], s[2], s[3], s[5]]), x0,
-                                         solve_ivp_method="LSODA", solve_ivp_kwargs={"rtol": 1e-8})
+    loop, resp = iosys.scenario_response(case(2), controller, t)
     out = dict(zip(loop.output_labels, np.asarray(resp.outputs)))
     # x1 is up to 0.04 m here; python-control's own error at rtol 1e-8 is ~1e-9 m
     assert np.max(np.abs(out["x1"] - run.column("x1"))) <= 1e-7

@@ -150,3 +150,15 @@ def test_bad_input():
         iosys.bsmc_system(u_max=-1.0)
     with pytest.raises(InputError, match="gains"):
         iosys.cfo_system(design_gains("eso", 450.0))
+
+
+def test_sinusoidal_perturbation_read_from_the_scenario():
+    """Section 4's delta = 0.1 sin(pi t) for both cases; other forms are refused."""
+    from ehss_design.scenarios import Scenario, case
+    for number in (1, 2):
+        amplitude, frequency = iosys.sinusoidal_perturbation(case(number))
+        assert amplitude == pytest.approx(0.1) and frequency == pytest.approx(math.pi)
+    assert iosys.sinusoidal_perturbation(Scenario("z", "0", "0", "0")) == (0.0, math.pi)
+    assert iosys.sinusoidal_perturbation(Scenario("s", "0", "0", "0.3*sin(2*t)")) == pytest.approx((0.3, 2.0))
+    with pytest.raises(InputError, match="perturbation"):
+        iosys.sinusoidal_perturbation(Scenario("c", "0", "0", "0.1*cos(t)"))
