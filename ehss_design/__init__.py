@@ -9,14 +9,8 @@ All physical quantities are SI: metres, seconds, newtons, pascals, volts (valve
 command ``u``), cubic metres per second.
 """
 
-from .errors import InputError
-from .params import (
-    PlantParameters,
-    CFOGains,
-    ESOGains,
-    BSMCGains,
-    PIDGains,
-)
+from ehss_design.errors import InputError
+from ehss_design.model.parameters import PlantParameters, CFOGains, ESOGains, BSMCGains, PIDGains
 
 __all__ = [
     "InputError",

@@ -125,10 +125,10 @@ def test_committed_paper_report_in_chromium(chromium, tmp_path):
 
 
 def test_fresh_report_in_chromium(chromium, tmp_path, monkeypatch):
-    from ehss_design.params import Design
-    from ehss_design.report import builder, build_report
-    from ehss_design.report.sections import inputs_section, plant_section
-    from ehss_design.report.analysis import observers_section
+    from ehss_design.model.parameters import Design
+    from ehss_design.presentation.report import builder, build_report
+    from ehss_design.presentation.report.sections import inputs_section, plant_section
+    from ehss_design.presentation.report.analysis import observers_section
 
     monkeypatch.setattr(builder, "STAGES", [("inputs", "Inputs", inputs_section),
                                             ("plant", "Plant", plant_section),

@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from ehss_design import cli
-from ehss_design.paper import PRINTED
+from ehss_design.studies.paper import PRINTED
 
 #: The symbols ``derive`` may use (issue 2), plus the plant's own x2 and df_d in F and the jerk.
 ALLOWED = {"s", "omega", "l1", "l2", "l3", "lam", "le1", "le2", "le3", "le4", "m", "A", "B",

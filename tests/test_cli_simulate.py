@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from ehss_design import bench
+from ehss_design.studies import bench
 from ehss_design.cli import main
 
 

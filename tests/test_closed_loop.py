@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ehss_design import closed_loop, iosys
+from ehss_design.analysis import closed_loop
+from ehss_design.design import iosys
 from ehss_design.cli import main
 from ehss_design.errors import InputError
-from ehss_design.params import BSMCGains, PIDGains, PlantParameters
+from ehss_design.model.parameters import BSMCGains, PIDGains, PlantParameters
 
 PLANT = PlantParameters()
 
@@ -264,7 +265,7 @@ def test_cli_bad_load(capsys):
 
 
 def test_figures(analyses, tmp_path):
-    from ehss_design import plots
+    from ehss_design.presentation import plots
 
     for name, function in plots.CLOSED_LOOP_FIGURES.items():
         written = plots.save_figure(function(analyses), tmp_path, name, formats=("png",), dpi=60)

@@ -9,9 +9,10 @@ import sympy as sp
 from hypothesis import given, settings, strategies as st
 from numpy.testing import assert_allclose
 
-from ehss_design import controllers, dynamics
-from ehss_design.controllers import BSMC_SYMBOLS as SYM
-from ehss_design.params import BSMCGains
+from ehss_design.design import bsmc as controllers
+from ehss_design.model import dynamics
+from ehss_design.design.bsmc import BSMC_SYMBOLS as SYM
+from ehss_design.model.parameters import BSMCGains
 
 finite = st.floats(-10.0, 10.0, allow_nan=False)
 positive = st.floats(0.1, 500.0, allow_nan=False)

@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ehss_design import engine
-from ehss_design.engine import EngineOptions, SimulationDiverged, reference_solution, simulate_batch
+from ehss_design.simulation import engine
+from ehss_design.simulation.engine import EngineOptions, SimulationDiverged, reference_solution, simulate_batch
 from ehss_design.errors import InputError
-from ehss_design.metrics import control_metrics, estimation_metrics, tracking_metrics
-from ehss_design.params import PIDGains, PlantParameters
-from ehss_design.plant import jerk_coefficients
-from ehss_design.scenarios import Scenario, case
+from ehss_design.simulation.metrics import control_metrics, estimation_metrics, tracking_metrics
+from ehss_design.model.parameters import PIDGains, PlantParameters
+from ehss_design.model.plant import jerk_coefficients
+from ehss_design.model.scenarios import Scenario, case
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -39,7 +39,7 @@ def test_other_controllers_match_reference_short_horizon(controller):
 
 @pytest.mark.parametrize("controller", ["cfo", "eso", "pid"])
 def test_python_control_input_output_response_agrees(controller):
-    iosys = pytest.importorskip("ehss_design.iosys")
+    from ehss_design.design import iosys
     opts = EngineOptions(duration=0.25)
     run = engine.run(case(2), controller, options=opts)
     t = run.column("t")
@@ -171,11 +171,11 @@ def test_options_validation(kwargs):
 def test_bad_controller_and_gains():
     with pytest.raises(InputError):
         engine.run(case(2), "lqr", options=EngineOptions(duration=0.01))
-    from ehss_design.observers import eso_gains
+    from ehss_design.design.observers import eso_gains
     with pytest.raises(InputError):
         engine.run(case(2), "cfo", observer_gains=eso_gains(450), options=EngineOptions(duration=0.01))
 
 
 def test_cache_guard_hash_is_the_dynamics_source():
-    source = (Path(engine.__file__).parent / "dynamics.py").read_bytes()
+    source = (Path(engine.__file__).parent.parent / "model" / "dynamics.py").read_bytes()
     assert engine.DYNAMICS_HASH == hashlib.sha256(source).hexdigest()[:16]

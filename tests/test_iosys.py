@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ehss_design import dynamics, iosys
-from ehss_design.controllers import error_dynamics_matrix
+from ehss_design.model import dynamics
+from ehss_design.design import iosys
+from ehss_design.design.bsmc import error_dynamics_matrix
 from ehss_design.errors import InputError
-from ehss_design.observers import design_gains, error_statespace
-from ehss_design.params import BSMCGains, PIDGains, PlantParameters
-from ehss_design.plant import jerk_coefficients
+from ehss_design.design.observers import design_gains, error_statespace
+from ehss_design.model.parameters import BSMCGains, PIDGains, PlantParameters
+from ehss_design.model.plant import jerk_coefficients
 
 PLANT = PlantParameters()
 JC = jerk_coefficients(PLANT)
@@ -154,7 +155,7 @@ def test_bad_input():
 
 def test_sinusoidal_perturbation_read_from_the_scenario():
     """Section 4's delta = 0.1 sin(pi t) for both cases; other forms are refused."""
-    from ehss_design.scenarios import Scenario, case
+    from ehss_design.model.scenarios import Scenario, case
     for number in (1, 2):
         amplitude, frequency = iosys.sinusoidal_perturbation(case(number))
         assert amplitude == pytest.approx(0.1) and frequency == pytest.approx(math.pi)

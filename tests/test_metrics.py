@@ -8,9 +8,8 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from ehss_design.errors import InputError
-from ehss_design.metrics import (control_metrics, estimation_metrics, improvement, table2,
-                                 tracking_metrics)
-from ehss_design.paper import PRINTED
+from ehss_design.simulation.metrics import control_metrics, estimation_metrics, improvement, table2, tracking_metrics
+from ehss_design.studies.paper import PRINTED
 
 
 def test_constant_error_closed_forms():

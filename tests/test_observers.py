@@ -7,9 +7,10 @@ import pytest
 import sympy as sp
 from hypothesis import given, settings, strategies as st
 
-from ehss_design import CFOGains, ESOGains, InputError, symbolic
-from ehss_design.observers import check_stability, design, make_gains
-from ehss_design.paper import PRINTED
+from ehss_design import CFOGains, ESOGains, InputError
+from ehss_design.model import symbolic
+from ehss_design.design.observers import check_stability, design, make_gains
+from ehss_design.studies.paper import PRINTED
 
 
 def test_paper_design_is_section_4():

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from ehss_design import paper, symbolic
-from ehss_design.paper import PRINTED, Comparison
+from ehss_design.studies import paper
+from ehss_design.model import symbolic
+from ehss_design.studies.paper import PRINTED, Comparison
 
 
 #: The PRINTED entries of the plant, the CFO, placement and the Section 4 gains.

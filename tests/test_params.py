@@ -3,7 +3,7 @@ import math
 import pytest
 
 from ehss_design import InputError, PlantParameters, CFOGains
-from ehss_design.params import Design, load_plant, save_plant, from_mapping
+from ehss_design.model.parameters import Design, load_plant, save_plant, from_mapping
 
 
 def test_table1_defaults_are_si():

@@ -11,10 +11,10 @@ import pytest
 
 from ehss_design import cli
 from ehss_design.errors import InputError
-from ehss_design.params import Design, PlantParameters
-from ehss_design.report import builder, build_report, is_report_directory, MANIFEST
-from ehss_design.report.sections import inputs_section, plant_section, Section
-from ehss_design.report.analysis import ANALYSIS_DEFAULTS, SIMULATION_KEYS
+from ehss_design.model.parameters import Design, PlantParameters
+from ehss_design.presentation.report import builder, build_report, is_report_directory, MANIFEST
+from ehss_design.presentation.report.sections import inputs_section, plant_section, Section
+from ehss_design.presentation.report.analysis import ANALYSIS_DEFAULTS, SIMULATION_KEYS
 
 
 @pytest.fixture
@@ -286,8 +286,8 @@ def test_bad_scenario_or_simulation_table_stops_early(tmp_path, monkeypatch, cap
 
 
 def test_a_diverging_simulation_is_a_failed_gate(tmp_path, monkeypatch, capsys):
-    from ehss_design import engine, simulation
-    from ehss_design.report.analysis import simulation_section
+    from ehss_design.simulation import engine, simulate as simulation
+    from ehss_design.presentation.report.analysis import simulation_section
 
     def diverging(scenario, **kwargs):
         raise engine.SimulationDiverged("cfo", 1.25, "case1")
@@ -316,17 +316,17 @@ def test_markdown_contents_links_match_the_headings(tmp_path, fast_stages):
 
 
 def test_report_benchmark_is_registered():
-    from ehss_design import bench
+    from ehss_design.studies import bench
 
     bench._discover()
     assert "report" in bench.BENCHMARKS
-    from ehss_design.report.bench import COLD_BUDGET_S
+    from ehss_design.presentation.report.bench import COLD_BUDGET_S
 
     assert COLD_BUDGET_S == 60.0
 
 
 def test_user_scenario_is_simulated_next_to_the_cases(tmp_path, monkeypatch):
-    from ehss_design.report.analysis import simulation_section
+    from ehss_design.presentation.report.analysis import simulation_section
 
     monkeypatch.setattr(builder, "STAGES", [("inputs", "Inputs", inputs_section),
                                             ("simulation", "Simulation", simulation_section)])

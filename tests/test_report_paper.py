@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from ehss_design.report import is_report_directory
+from ehss_design.presentation.report import is_report_directory
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "reports" / "paper"
@@ -37,7 +37,7 @@ HASH_SEED = "0"
 def fresh(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper") / "paper"
     config = COMMITTED / "design.toml"
-    command = [sys.executable, "-m", "ehss_design.cli", "report", "--quiet", "-o", str(out)]
+    command = [sys.executable, "-m", "ehss_design", "report", "--quiet", "-o", str(out)]
     if config.exists():
         command += ["--config", str(config)]
     env = dict(os.environ, PYTHONHASHSEED=HASH_SEED, MPLBACKEND="Agg")

@@ -5,8 +5,8 @@ import pytest
 import sympy as sp
 from hypothesis import given, settings, strategies as st
 
-from ehss_design import symbolic
-from ehss_design.symbolic import routh_array, epsilon, s
+from ehss_design.model import symbolic
+from ehss_design.model.symbolic import routh_array, epsilon, s
 
 
 def hurwitz_minors(coeffs):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from ehss_design import scenarios
+from ehss_design.model import scenarios
 from ehss_design.errors import InputError
-from ehss_design.scenarios import SIGNALS, Scenario, case, from_mapping, parse_expression
+from ehss_design.model.scenarios import SIGNALS, Scenario, case, from_mapping, parse_expression
 
 
 def test_case2_closed_form_derivatives():

@@ -5,9 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from ehss_design import engine, plots
-from ehss_design.metrics import tracking_metrics
-from ehss_design.simulation import MODELLING_CHOICES, simulate, simulate_all
+from ehss_design.simulation import engine
+from ehss_design.presentation import plots
+from ehss_design.simulation.metrics import tracking_metrics
+from ehss_design.simulation.simulate import MODELLING_CHOICES, simulate, simulate_all
 
 
 @pytest.fixture(scope="module")

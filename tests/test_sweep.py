@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from ehss_design import sweep as sw
+from ehss_design.studies import sweep as sw
 from ehss_design.cli import main
 from ehss_design.errors import InputError
-from ehss_design.params import PlantParameters
+from ehss_design.model.parameters import PlantParameters
 
 
 # ------------------------------------------------------------- cheap evaluator
@@ -411,7 +411,7 @@ def test_cli_bad_input_exit_2(argv, capsys):
 
 def test_cli_spec_from_config_and_options(tmp_path):
     from ehss_design.cli import build_parser
-    from ehss_design.commands.sweep import spec_from_args
+    from ehss_design.cli.commands.sweep import spec_from_args
 
     config = tmp_path / "design.toml"
     config.write_text('[sweep]\ncontrollers = "all"\nbandwidth = "100:300:3"\ngains = {k3 = [100, 200]}\n'
@@ -429,7 +429,7 @@ def test_cli_spec_from_config_and_options(tmp_path):
 # ---------------------------------------------------------------------- plots
 
 def test_sweep_figures(tmp_path):
-    from ehss_design import plots
+    from ehss_design.presentation import plots
 
     result = sw.run_sweep(make_spec(), evaluate=cheap_evaluate, progress=False)
     fig = plots.plot_sweep_metric(result)
@@ -509,7 +509,7 @@ def test_dask_scheduler_address(tmp_path):
                                                 "k_t": "uniform:5%"})),
 ])
 def test_sweep_toml_reproduces_the_spec(tmp_path, kw):
-    from ehss_design.params import Design
+    from ehss_design.model.parameters import Design
 
     spec = make_spec(**kw)
     sw.run_sweep(spec, tmp_path / "s", evaluate=calm_evaluate, progress=False)

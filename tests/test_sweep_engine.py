@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from ehss_design import sweep as sw
+from ehss_design.studies import sweep as sw
 from ehss_design.cli import main
-from ehss_design.params import BSMCGains, PlantParameters
+from ehss_design.model.parameters import BSMCGains, PlantParameters
 
-engine = pytest.importorskip("ehss_design.engine")
+from ehss_design.simulation import engine
 
 DURATION = 0.3
 
@@ -57,8 +57,8 @@ def test_rows_are_the_runs_they_claim_to_be(local_result):
 
 
 def test_noise_gain_per_point_and_no_estimate_for_pid(local_result):
-    from ehss_design.observers import design_gains
-    from ehss_design.tracking import noise_analysis
+    from ehss_design.design.observers import design_gains
+    from ehss_design.analysis.tracking import noise_analysis
 
     for row in local_result.rows:
         if row["controller"] == "pid":
@@ -146,7 +146,7 @@ def test_cli_sweep_end_to_end(tmp_path, capsys):
 
 
 def test_stability_margins_per_point_come_from_the_closed_loop_analysis(tmp_path):
-    closed_loop = pytest.importorskip("ehss_design.closed_loop")
+    from ehss_design.analysis import closed_loop
     spec = sw.SweepSpec(controllers=("eso",), bandwidths=(450.0,), duration=0.05, margins=True,
                         uncertainty=sw.Uncertainty.from_table({"seed": 2, "draws": 2, "m": "uniform:5%"}))
     result = sw.run_sweep(spec, tmp_path / "s", progress=False)

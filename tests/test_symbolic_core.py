@@ -5,9 +5,10 @@ import pytest
 import sympy as sp
 from hypothesis import given, settings, strategies as st
 
-from ehss_design import PlantParameters, dynamics, symbolic
-from ehss_design.observers import design_gains, error_statespace
-from ehss_design.plant import jerk_coefficients
+from ehss_design import PlantParameters
+from ehss_design.model import dynamics, symbolic
+from ehss_design.design.observers import design_gains, error_statespace
+from ehss_design.model.plant import jerk_coefficients
 
 positive = st.floats(0.5, 2.0)
 

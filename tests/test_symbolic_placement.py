@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from ehss_design import symbolic
-from ehss_design.observers import design, error_statespace
-from ehss_design.symbolic import s, omega, lam
+from ehss_design.model import symbolic
+from ehss_design.design.observers import design, error_statespace
+from ehss_design.model.symbolic import s, omega, lam
 
 
 def test_pattern_polynomials_match_their_closed_forms():

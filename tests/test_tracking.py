@@ -17,9 +17,10 @@ import sympy as sp
 from hypothesis import assume, given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
-from ehss_design import dynamics, symbolic, tracking
-from ehss_design.observers import design_gains, error_statespace
-from ehss_design.params import CFOGains, ESOGains, PATTERNS
+from ehss_design.model import dynamics, symbolic
+from ehss_design.analysis import tracking
+from ehss_design.design.observers import design_gains, error_statespace
+from ehss_design.model.parameters import CFOGains, ESOGains, PATTERNS
 
 s = symbolic.s
 
@@ -255,7 +256,7 @@ def _linear_maps(gains, R1):
 @given(gains=any_gains, x=st.floats(-2, 2), y=st.floats(0.01, 2))
 def test_noise_tfs_equal_numeric_observer_response(gains, x, y):
     """Fhat/N_i(s) = Cz (sI - Mz)^-1 My_i + Cy_i with the maps of the observer equations."""
-    from ehss_design.plant import jerk_coefficients
+    from ehss_design.model.plant import jerk_coefficients
 
     R1 = jerk_coefficients().R1
     Mz, My, Cz, Cy = _linear_maps(gains, R1)
@@ -302,7 +303,7 @@ def test_bode_data_against_statespace(gains):
 
 def test_case_profiles_follow_eq5_at_rest():
     """f_u = F(P_L = f_d/A): B terms cancel, leaving -4 beta_e C_t f_d/(V_t m) - df_d/m."""
-    from ehss_design.params import PlantParameters
+    from ehss_design.model.parameters import PlantParameters
 
     p = PlantParameters()
     prof = tracking.lumped_profile("case2", p)

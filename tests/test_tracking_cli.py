@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from ehss_design import cli, tracking
+from ehss_design import cli
+from ehss_design.analysis import tracking
 
 
 def _run(capsys, *argv):
@@ -117,7 +118,7 @@ def test_plot_writes_svg_and_png(tmp_path, capsys):
 
 
 def tracking_figure_names():
-    from ehss_design import plots
+    from ehss_design.presentation import plots
 
     return plots.TRACKING_FIGURES.keys()
 

@@ -13,10 +13,10 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.integrate import quad
 
-from ehss_design import tracking
-from ehss_design.observers import design_gains
-from ehss_design.params import PATTERNS, PlantParameters
-from ehss_design.plant import jerk_coefficients
+from ehss_design.analysis import tracking
+from ehss_design.design.observers import design_gains
+from ehss_design.model.parameters import PATTERNS, PlantParameters
+from ehss_design.model.plant import jerk_coefficients
 
 small_bandwidth = st.floats(0.5, 5.0)  # well-scaled systems for python-control's norms
 
