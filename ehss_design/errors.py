@@ -1,12 +1,15 @@
-"""The one exception type for bad user input."""
+"""The toolkit's exception types: bad user input, and a computation that failed.
 
-__all__ = ["InputError"]
+The command line turns an :class:`InputError` into one line and exit status 2,
+and a :class:`ComputationError` (a diverged simulation, an unstable design the
+user asked to gate on) into one line and exit status 1.
+"""
+
+__all__ = ["InputError", "ComputationError"]
 
 
 class InputError(ValueError):
     """Bad user input: names the field and the offending value.
-
-    The command line turns it into one line on stderr and exit status 2.
 
     Parameters
     ----------
@@ -22,4 +25,11 @@ class InputError(ValueError):
         self.field = field
         self.value = value
         self.reason = reason
-        super().__init__(f"{field} = {value!r}: {reason}")
+        shown = repr(value)
+        if len(shown) > 120:
+            shown = shown[:117] + "..."
+        super().__init__(f"{field} = {shown}: {reason}")
+
+
+class ComputationError(RuntimeError):
+    """A computation on valid input failed (e.g. a simulation diverged)."""

@@ -1,59 +1,131 @@
-"""Backstepping sliding mode control (Section 3.3), Theorem 2, and the PID baseline.
+"""Backstepping sliding mode control (Section 3.3): the law, its derivation, Theorem 2, gains.
 
-The backstepping design of eqs (23)-(37) is *derived* here with sympy from the
-jerk form (7)/(8) -- ``dx1 = x2, dx2 = x3, dx3 = f_k + R2 u + x4`` with
-``x4 = f_u`` -- and compared with the forms the paper prints (kept in
-:data:`ehss_design.studies.paper.PRINTED`); the comparisons are returned as
-:class:`~ehss_design.studies.paper.Comparison` objects. The numeric control law used by
-the simulations and the python-control systems is
-:func:`ehss_design.model.dynamics.bsmc_control`; the tests check it against the law
-derived here.
+The control law exists once here as a plain numeric function
+(:func:`bsmc_control`, eq 37), used by the CFO-BSMC and ESO-BSMC controllers of
+this layer. The backstepping design of eqs (23)-(37) is also *derived* with
+sympy from the jerk form (7)/(8) -- ``dx1 = x2, dx2 = x3, dx3 = f_k + R2 u +
+x4`` with ``x4 = f_u`` -- (:func:`derive_bsmc`); the tests check the numeric law
+against the derived one, and :mod:`ehss_design.studies.audit` compares the
+derivation with the forms the paper prints.
 
 Derived objects
 ---------------
 * ``dx3d`` (eq 34), ``dS`` (eq 33), the control law ``u`` (eq 37) and ``X_d``;
 * the nominal closed-loop error dynamics in ``[e1, e2, S]`` under the law (37)
   with estimation error ``e_c4 = x4 - xhat4``: ``d[e1, e2, S]/dt = M [e1, e2, S]
-  + b e_c4``, whose eigenvalues are the "designed" tracking poles;
+  + b e_c4``, whose eigenvalues are the designed tracking poles. Their
+  characteristic polynomial factors as ``(s + k3)(s^2 + (k1 + k2 + c2) s + k1 k2
+  + c2 k1 + c1 + 1)`` (:func:`tracking_polynomial`);
 * ``dV3/dt`` of the Lyapunov function (35), before (eq 36) and after (eq 38)
   substituting the law, and the convergence rate of eq (44).
 
+Gains from a tracking bandwidth
+-------------------------------
+:func:`gains_from_bandwidth` places the three tracking poles at ``-omega_c``
+(the tracking pole, set by ``k1``), ``-surface_ratio omega_c`` (the sliding
+surface) and ``-reaching_ratio omega_c`` (the reaching law, ``k3``). The free
+choices are ``c1 = c1_ratio omega_c`` and the split ``c2 = c2_ratio k2``; the
+default ratios (40, 4, 0.4, 20) are those of the paper's Section 4 gains
+(``(k2 + c2)/k1 = 42``, ``k3/k1 = 4``, ``c1/k1 = 0.4``, ``c2/k2 = 20``). The
+placement is exact, and Theorem 2's conditions are checked on the result.
+
 Modelling choice (shared by the whole toolkit): the controller knows only the
 nominal ``f_k = R1 x2`` and the constant nominal ``R2`` at ``P_L = 0``
-(:func:`ehss_design.model.plant.jerk_coefficients`); everything else is in ``f_u``
-and is left to the observer's estimate ``xhat4``.
+(:func:`ehss_design.model.jerk_form.jerk_coefficients`); everything else is in
+``f_u`` and is left to the observer's estimate ``xhat4``.
 """
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 import sympy as sp
 
-from ehss_design.studies.paper import PRINTED, Comparison
-from ehss_design.model.parameters import BSMCGains, PIDGains
+from ehss_design.errors import InputError
+from ehss_design.model.parameters import MAX_BANDWIDTH, Validated, check_range, field
+from ehss_design.model.schema import Key, Table
 from ehss_design.results import Result
 
 __all__ = [
-    "PAPER_BSMC",
-    "PAPER_PID",
-    "CONTROLLERS",
+    "BSMCGains",
+    "PAPER_GAINS",
     "BSMC_SYMBOLS",
+    "bsmc_surface",
+    "bsmc_control",
     "BSMCDerivation",
     "derive_bsmc",
-    "bsmc_comparisons",
+    "tracking_polynomial",
     "error_dynamics_matrix",
+    "tracking_poles",
     "Theorem2Condition",
     "Theorem2Check",
     "theorem2",
+    "PLACEMENT_DEFAULTS",
+    "gains_from_bandwidth",
+    "TABLE",
+    "DEFAULT_BANDWIDTH_RATIO",
+    "design_gains",
+    "LAW_GAINS",
+    "observer_law_gains",
+    "law_checks",
 ]
 
-#: The paper's Section 4 controller gains (also the dataclass defaults).
-PAPER_BSMC = BSMCGains()
-PAPER_PID = PIDGains()
 
-#: Closed-loop controller names: CFO-BSMC, ESO-BSMC and the PID baseline.
-CONTROLLERS = ("cfo", "eso", "pid")
+def _gain(doc, unit, symbol):
+    return field(dataclasses.MISSING, unit=unit, doc=doc, low=0.0, high=1e12, symbol=symbol)
+
+
+@dataclasses.dataclass(frozen=True)
+class BSMCGains(Validated):
+    """Backstepping sliding mode controller gains, eqs (26), (30), (32), (37)."""
+
+    k1: float = _gain("virtual-control gain of x2d = -k1 e1 + dx_d (eq 26)", "1/s", "k_1")
+    k2: float = _gain("virtual-control gain of x3d = -k2 e2 - e1 + dx2d (eq 30)", "1/s", "k_2")
+    k3: float = _gain("reaching-law gain, dS = -k3 S (eq 37)", "1/s", "k_3")
+    c1: float = _gain("surface weight of e1, S = c1 e1 + c2 e2 + e3 (eq 32)", "1/s^2", "c_1")
+    c2: float = _gain("surface weight of e2 (eq 32)", "1/s", "c_2")
+
+    _table = "bsmc"
+
+
+#: The paper's Section 4 gains (the gains of the paper's design).
+PAPER_GAINS = BSMCGains(k1=50.0, k2=100.0, k3=200.0, c1=20.0, c2=2000.0)
+
+
+# ----------------------------------------------------------------------------- the law
+
+def bsmc_surface(x1, x2, x3, xd, dxd, ddxd, k1, k2, c1, c2):
+    """Tracking errors and sliding surface of the backstepping design, eqs (23)-(32).
+
+    Returns ``(e1, e2, e3, S)`` with ``x2d = -k1 e1 + dx_d`` (26) and
+    ``x3d = -k2 e2 - e1 + dx2d`` (30).
+    """
+    e1 = x1 - xd
+    x2d = -k1 * e1 + dxd
+    e2 = x2 - x2d
+    dx2d = -k1 * (x2 - dxd) + ddxd
+    x3d = -k2 * e2 - e1 + dx2d
+    e3 = x3 - x3d
+    return e1, e2, e3, c1 * e1 + c2 * e2 + e3
+
+
+def bsmc_control(x1, x2, x3, xd, dxd, ddxd, dddxd, f_hat, k1, k2, k3, c1, c2, R1, R2):
+    """Backstepping sliding mode control law, eq (37) [V].
+
+    ``u = -[(c1 + c2 k1) x2 + c2 x3 + fhat + X_d + f_k + k3 S] / R2`` with
+    ``X_d = -(c1 + c2 k1) dx_d - c2 ddx_d - dx3d`` and ``dx3d`` from eq (34);
+    ``f_k = R1 x2`` and ``R2`` is the nominal input gain. ``f_hat`` is the
+    observer's lumped-disturbance estimate [m/s^3].
+    """
+    S = bsmc_surface(x1, x2, x3, xd, dxd, ddxd, k1, k2, c1, c2)[3]
+    dx3d = (-(k1 * k2 + 1.0) * x2 - (k1 + k2) * x3
+            + (k1 * k2 + 1.0) * dxd + (k1 + k2) * ddxd + dddxd)
+    X_d = -(c1 + c2 * k1) * dxd - c2 * ddxd - dx3d
+    return -((c1 + c2 * k1) * x2 + c2 * x3 + f_hat + X_d + R1 * x2 + k3 * S) / R2
+
+
+# ----------------------------------------------------------------------------- derivation
 
 _t = sp.Symbol("t", real=True)
 k1, k2, k3, c1, c2 = sp.symbols("k1 k2 k3 c1 c2", positive=True)
@@ -62,15 +134,11 @@ x_d, dx_d, ddx_d, dddx_d, ddddx_d = sp.symbols("x_d dx_d ddx_d dddx_d ddddx_d", 
 f_k, R_2, u = sp.symbols("f_k R_2 u", real=True)
 xhat_4, e_c4, X_d, dx_3d = sp.symbols("xhat_4 e_c4 X_d dx_3d", real=True)
 e1, e2, e3, S = sp.symbols("e1 e2 e3 S", real=True)
+_s = sp.Symbol("s")
 
-#: Symbols of the printed BSMC forms in :data:`~ehss_design.studies.paper.PRINTED`, by name.
+#: Symbols of the derived (and the paper's printed) BSMC forms, by name.
 BSMC_SYMBOLS = {str(v): v for v in (k1, k2, k3, c1, c2, x1, x2, x3, x4, x_d, dx_d, ddx_d, dddx_d,
                                     ddddx_d, f_k, R_2, u, xhat_4, e_c4, X_d, dx_3d, e1, e2, e3, S)}
-
-
-def _printed(key: str) -> sp.Expr:
-    """Parse the printed form ``PRINTED[key]`` in the BSMC symbols."""
-    return sp.sympify(PRINTED[key], locals=BSMC_SYMBOLS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,7 +204,7 @@ def derive_bsmc() -> BSMCDerivation:
     ``(x1, x2, x3)`` to ``(e1, e2, S)``; their linearity (no reference terms left)
     is checked.
     """
-    s = sp.Symbol("s")
+    s = _s
     X1, X2, X3 = (sp.Function(n)(_t) for n in ("X1", "X2", "X3"))
     XD = sp.Function("XD")(_t)
     model = {X1.diff(_t): X2, X2.diff(_t): X3, X3.diff(_t): f_k + R_2 * u + x4}
@@ -192,112 +260,38 @@ def derive_bsmc() -> BSMCDerivation:
     )
 
 
-def _in_states(expr, derivation):
-    """Substitute ``e1, e2, S, X_d, dx_3d`` by their expressions in the states."""
-    e_of_x = {e1: sp.expand(x1 - x_d), e2: sp.expand(x2 - derivation.x2d), S: derivation.surface}
-    expr = expr.subs(X_d, -(c1 + c2 * k1) * dx_d - c2 * ddx_d - dx_3d)
-    expr = expr.subs(dx_3d, derivation.dx3d)
-    return sp.expand(expr.subs(e_of_x))
-
-
-def _same(a, b) -> bool:
-    return sp.simplify(sp.expand(a - b)) == 0
-
-
-@functools.cache
-def _comparisons() -> tuple:
-    d = derive_bsmc()
-    out = []
-
-    printed34 = _printed("eq (34): dx3d")
-    literal = _same(printed34, d.dx3d)
-    as_third = _same(printed34.subs(ddddx_d, dddx_d), d.dx3d)
-    out.append(Comparison(
-        "eq (34): dx3d", PRINTED["eq (34): dx3d"], sp.sstr(d.dx3d), literal,
-        "The last term is printed as \\ddot{\\ddot{x}}_d (four dots, entered as ddddx_d); "
-        "differentiating x3d (30) along (8) gives the third derivative dddx_d. "
-        + ("Read as dddx_d the printed form agrees term by term, so this is a typesetting slip."
-           if as_third else "Even read as dddx_d the forms differ.")))
-
-    printed_mid = _in_states(_printed("eq (33): dS, second line"), d)
-    out.append(Comparison(
-        "eq (33): dS, second line", PRINTED["eq (33): dS, second line"], sp.sstr(d.dS),
-        _same(printed_mid, d.dS), "dS/dt along (8), compared after substituting dx_3d by the derived eq (34)."))
-
-    printed33 = _in_states(_printed("eq (33): dS"), d)
-    out.append(Comparison(
-        "eq (33): dS", PRINTED["eq (33): dS"], sp.sstr(d.dS), _same(printed33, d.dS),
-        "With X_d = -(c1 + c2 k1) dx_d - c2 ddx_d - dx_3d (printed under eq 33) and dx_3d from the "
-        "derived eq (34)."))
-
-    printed37 = _in_states(_printed("eq (37): u"), d)
-    out.append(Comparison(
-        "eq (37): u", PRINTED["eq (37): u"], sp.sstr(d.control), _same(printed37, d.control),
-        "Derived as the u that gives dS = -k3 S + (x4 - xhat4); compared in the states."))
-
-    printed36 = _in_states(_printed("eq (36): dV3"), d)
-    out.append(Comparison(
-        "eq (36): dV3", PRINTED["eq (36): dV3"], sp.sstr(d.dV3_before_law),
-        _same(printed36, d.dV3_before_law),
-        "dV3/dt of V3 = S^2/2 + e1^2/2 + e2^2/2 before the law is substituted, compared in the states."))
-
-    printed38 = _printed("eq (38): dV3")
-    agrees38 = _same(printed38, d.dV3)
-    missing = sp.factor(sp.expand(d.dV3 - printed38))
-    out.append(Comparison(
-        "eq (38): dV3", PRINTED["eq (38): dV3"], sp.sstr(d.dV3), agrees38,
-        "" if agrees38 else
-        f"Substituting (37) into (36) leaves derived - printed = {sp.sstr(missing)}: eq (36) carries "
-        "-(k2 + c2) e2^2 but eq (38) drops the -c2 e2^2 part. The printed form is an upper bound "
-        "(c2 > 0), so the proof stays valid but Theorem 2's condition on k2 is stricter than needed."))
-
-    # Young's inequality (41) applied to the derived (38): conditions and rate
-    rate_printed = _printed("eq (44): alpha0")
-    out.append(Comparison(
-        "eq (43)-(44): alpha0", PRINTED["eq (44): alpha0"],
-        "2*Min(k1 - c1/2, k2 + c2 - (c1 + 1)/2, k3 - 1/2)", False,
-        "With V3 = (e1^2 + e2^2 + S^2)/2, the bound (42) -a e1^2 - b e2^2 - c S^2 <= -min(a, b, c) "
-        "(e1^2 + e2^2 + S^2) = -2 min(a, b, c) V3, so (43) holds with twice the printed alpha0 "
-        "(the printed rate is valid but conservative by a factor 2); with the c2 e2^2 term of "
-        "(36) kept, b = k2 + c2 - (c1 + 1)/2. Printed: " + sp.sstr(rate_printed) + "."))
-
-    out.append(Comparison(
-        "Theorem 2: conditions", "; ".join(PRINTED["Theorem 2: conditions"]),
-        "k1 > c1/2; k2 + c2 > (c1 + 1)/2; k3 > 1/2 (sufficient, Young's inequality on the derived "
-        "(38)); the nominal error dynamics are exponentially stable for all positive gains: "
-        + sp.sstr(d.error_polynomial), False,
-        "The printed conditions are sufficient for the Lyapunov argument but not necessary: "
-        "det(sI - M) has only positive coefficients for any positive gains, so the nominal "
-        "tracking-error dynamics are Hurwitz whether or not the conditions hold."))
-    return tuple(out)
-
-
-def bsmc_comparisons() -> list:
-    """The derived eqs (33)-(38), (44) and Theorem 2 against the printed forms.
-
-    Returns
-    -------
-    list of Comparison
-        One entry per printed item; ``agrees`` is False where the paper's form
-        differs from the derivation, with the difference explained in ``note``.
-    """
-    return list(_comparisons())
-
-
 @functools.cache
 def _error_matrix_function():
     d = derive_bsmc()
     return sp.lambdify((k1, k2, k3, c1, c2), d.error_matrix, modules="numpy")
 
 
-def error_dynamics_matrix(bsmc: BSMCGains = PAPER_BSMC) -> np.ndarray:
+def tracking_polynomial() -> sp.Expr:
+    """``det(s I - M)`` of the nominal tracking-error dynamics, factored (in ``s`` and the gains).
+
+    Derived by :func:`derive_bsmc`; it is ``(s + k3)(s^2 + (k1 + k2 + c2) s +
+    k1 k2 + c2 k1 + c1 + 1)`` (checked by the tests against that product).
+    """
+    return derive_bsmc().error_polynomial
+
+
+def error_dynamics_matrix(gains: BSMCGains) -> np.ndarray:
     """Numeric ``M`` of the nominal tracking-error dynamics ``d[e1, e2, S]/dt = M [e1, e2, S]``.
 
     Derived from the law (37) by :func:`derive_bsmc` (not typed in); its
     eigenvalues are the designed poles of the backstepping/sliding part [1/s].
     """
-    return np.array(_error_matrix_function()(bsmc.k1, bsmc.k2, bsmc.k3, bsmc.c1, bsmc.c2), dtype=float)
+    g = gains
+    return np.array(_error_matrix_function()(g.k1, g.k2, g.k3, g.c1, g.c2), dtype=float)
 
+
+def tracking_poles(gains: BSMCGains) -> list:
+    """Eigenvalues of :func:`error_dynamics_matrix`, sorted by real part [1/s]."""
+    eig = np.linalg.eigvals(error_dynamics_matrix(gains))
+    return sorted((complex(z) for z in eig), key=lambda z: (z.real, z.imag))
+
+
+# ----------------------------------------------------------------------------- Theorem 2
 
 @dataclasses.dataclass(frozen=True)
 class Theorem2Condition(Result):
@@ -306,20 +300,17 @@ class Theorem2Condition(Result):
     Attributes
     ----------
     condition : str
-        As printed, e.g. ``"k1 > c1/2"``.
+        The inequality as printed, e.g. ``"k1 > c1/2"``.
     lhs, rhs : float
-        The two sides for the given gains.
+        Its two sides for the given gains.
     satisfied : bool
         ``lhs > rhs``.
-    explanation : str
-        What the condition secures and, if violated, what fails.
     """
 
     condition: str
     lhs: float
     rhs: float
     satisfied: bool
-    explanation: str
 
 
 @dataclasses.dataclass(frozen=True)
@@ -337,8 +328,9 @@ class Theorem2Check(Result):
     alpha0 : float
         ``min(k1 - c1/2, k2 - (c1 + 1)/2, k3 - 1/2)`` exactly as eq (44) prints it [1/s].
     alpha0_derived : float
-        The rate the proof actually gives, ``2 min(k1 - c1/2, k2 + c2 - (c1 + 1)/2, k3 - 1/2)``
-        (see :func:`bsmc_comparisons`) [1/s].
+        The rate the proof gives with the ``c2 e2^2`` term of (36) kept and
+        ``V3 = (e1^2 + e2^2 + S^2)/2``: ``2 min(k1 - c1/2, k2 + c2 - (c1 + 1)/2,
+        k3 - 1/2)`` [1/s] (a sharper bound; the printed one is valid).
     lyapunov_rate : float
         The largest ``alpha`` with ``dV3 <= -alpha V3`` for ``e_c4 = 0``:
         twice the smallest eigenvalue of the quadratic form ``-dV3`` [1/s]. Positive
@@ -347,8 +339,6 @@ class Theorem2Check(Result):
         Eigenvalues of the nominal error dynamics ``M`` (the designed tracking poles) [1/s].
     error_dynamics_stable : bool
         All eigenvalues in the open left half-plane.
-    explanation : str
-        Plain-language verdict, including what a violation means.
     """
 
     gains: dict
@@ -359,7 +349,6 @@ class Theorem2Check(Result):
     lyapunov_rate: float
     error_eigenvalues: list
     error_dynamics_stable: bool
-    explanation: str
 
 
 @functools.cache
@@ -371,60 +360,171 @@ def _lyapunov_form():
     return sp.lambdify((k1, k2, k3, c1, c2), P, modules="numpy")
 
 
-def theorem2(bsmc: BSMCGains = PAPER_BSMC) -> Theorem2Check:
-    """Evaluate Theorem 2 for ``bsmc``: conditions, alpha0 (eq 44), and what they mean.
+
+def theorem2(gains: BSMCGains) -> Theorem2Check:
+    """Evaluate Theorem 2 for ``gains``: the conditions, alpha0 (eq 44), the Lyapunov rate.
 
     Parameters
     ----------
-    bsmc : BSMCGains
+    gains : BSMCGains
         ``k1, k2, k3, c1, c2`` (all > 0 by construction).
 
     Returns
     -------
     Theorem2Check
     """
-    g = bsmc
-    rows = [
-        ("k1 > c1/2", g.k1, g.c1 / 2,
-         "bounds the e1^2 term of dV3 after Young's inequality |c1 e1 e2| <= c1/2 (e1^2 + e2^2)"),
-        ("k2 > (c1 + 1)/2", g.k2, (g.c1 + 1) / 2,
-         "bounds the e2^2 term of the printed (38) after Young's inequality on |e2 S| and |c1 e1 e2|"),
-        ("k3 > 1/2", g.k3, 0.5,
-         "bounds the S^2 term after Young's inequality |e2 S| <= (e2^2 + S^2)/2"),
-    ]
-    conditions = []
-    for text, lhs, rhs, role in rows:
-        ok = lhs > rhs
-        why = role + ("" if ok else
-                      f"; violated ({lhs:g} <= {rhs:g}), so the printed proof gives no decay rate")
-        conditions.append(Theorem2Condition(text, float(lhs), float(rhs), ok, why))
-    satisfied = all(c.satisfied for c in conditions)
+    g = gains
+    rows = [("k1 > c1/2", g.k1, g.c1 / 2), ("k2 > (c1 + 1)/2", g.k2, (g.c1 + 1) / 2), ("k3 > 1/2", g.k3, 0.5)]
+    conditions = [Theorem2Condition(text, float(lhs), float(rhs), bool(lhs > rhs)) for text, lhs, rhs in rows]
     alpha0 = min(g.k1 - g.c1 / 2, g.k2 - (g.c1 + 1) / 2, g.k3 - 0.5)
     alpha0_derived = 2 * min(g.k1 - g.c1 / 2, g.k2 + g.c2 - (g.c1 + 1) / 2, g.k3 - 0.5)
     P = np.array(_lyapunov_form()(g.k1, g.k2, g.k3, g.c1, g.c2), dtype=float)
     lyapunov_rate = 2 * float(np.linalg.eigvalsh(P).min())
-    eig = np.linalg.eigvals(error_dynamics_matrix(g))
-    eig = sorted((complex(z) for z in eig), key=lambda z: (z.real, z.imag))
-    stable = all(z.real < 0 for z in eig)
-    slowest = max(z.real for z in eig)
-    if satisfied:
-        text = (f"Theorem 2 holds: all three conditions are met, alpha0 = {alpha0:g} 1/s as printed "
-                f"(eq 44); the proof actually gives V3(t) <= V3(0) exp(-{alpha0_derived:g} t) "
-                f"while the estimation error e_c4 vanishes.")
-    else:
-        bad = ", ".join(c.condition for c in conditions if not c.satisfied)
-        text = (f"Theorem 2 does not apply: {bad} violated, so eq (44) gives alpha0 = {alpha0:g} <= 0 "
-                f"and the printed proof guarantees nothing. The conditions are only sufficient: ")
-        if lyapunov_rate > 0:
-            text += (f"V3 is still a strict Lyapunov function (largest rate {lyapunov_rate:g} 1/s), "
-                     "because Young's inequality is loose. ")
-        else:
-            text += "V3 is not a strict Lyapunov function for these gains either. "
-    text = text.rstrip() + (f" Nominal error dynamics (e_c4 = 0): eigenvalues of M "
-             f"{'all in the left half-plane' if stable else 'NOT all in the left half-plane'}, "
-             f"slowest decay rate {-slowest:g} 1/s.")
+    eig = tracking_poles(g)
     return Theorem2Check(
-        gains=g.to_dict(), conditions=conditions, satisfied=satisfied, alpha0=float(alpha0),
-        alpha0_derived=float(alpha0_derived), lyapunov_rate=lyapunov_rate, error_eigenvalues=eig,
-        error_dynamics_stable=stable, explanation=text,
+        gains=g.to_dict(), conditions=conditions, satisfied=all(c.satisfied for c in conditions),
+        alpha0=float(alpha0), alpha0_derived=float(alpha0_derived), lyapunov_rate=lyapunov_rate,
+        error_eigenvalues=eig, error_dynamics_stable=all(z.real < 0 for z in eig),
     )
+
+
+# ----------------------------------------------------------------------------- gains from a bandwidth
+
+#: The free choices of :func:`gains_from_bandwidth` (ratios of the paper's Section 4 gains).
+PLACEMENT_DEFAULTS = {"surface_ratio": 40.0, "reaching_ratio": 4.0, "c1_ratio": 0.4, "c2_ratio": 20.0}
+
+
+@functools.cache
+def _placement_solution():
+    """Solve the derived tracking polynomial = (s + w)(s + a w)(s + b w) for k1, k2, k3, c2 given c1, c2 = r k2."""
+    w, a, b, r = sp.symbols("omega_c surface_ratio reaching_ratio c2_ratio", positive=True)
+    poly = sp.expand(tracking_polynomial())
+    want = sp.expand((_s + w) * (_s + a * w) * (_s + b * w))
+    have = sp.Poly(poly.subs(c2, r * k2), _s).all_coeffs()
+    goal = sp.Poly(want, _s).all_coeffs()
+    solutions = sp.solve([sp.Eq(h, g_) for h, g_ in zip(have[1:], goal[1:])], [k1, k2, k3], dict=True)
+    return (w, a, b, r), solutions
+
+
+def gains_from_bandwidth(bandwidth, *, surface_ratio=40.0, reaching_ratio=4.0, c1_ratio=0.4,
+                         c2_ratio=20.0, field: str = "bsmc.bandwidth") -> BSMCGains:
+    """BSMC gains that place the tracking poles at ``-omega_c``, ``-surface_ratio omega_c``, ``-reaching_ratio omega_c``.
+
+    The characteristic polynomial of the nominal tracking-error dynamics is the
+    derived :func:`tracking_polynomial`. With ``c1 = c1_ratio omega_c`` and
+    ``c2 = c2_ratio k2`` the coefficient equations are solved for ``k1, k2,
+    k3``; of the two solutions the one with ``k1`` near ``omega_c`` is taken, so
+    that ``k1`` (the virtual control of the position error, eq 26) sets the
+    tracking pole and ``k2 + c2`` the fast surface pole.
+
+    Parameters
+    ----------
+    bandwidth : float
+        Tracking bandwidth ``omega_c`` [rad/s].
+    surface_ratio, reaching_ratio, c1_ratio, c2_ratio : float
+        The free choices (see the module docstring).
+
+    Returns
+    -------
+    BSMCGains
+
+    Raises
+    ------
+    InputError
+        When the poles cannot be placed with positive gains (``omega_c`` too
+        small for the chosen ``c1``) or a ratio is out of range.
+    """
+    w = check_range(field, bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
+    table = field.rsplit(".", 1)[0]
+    a = check_range(f"{table}.surface_ratio", surface_ratio, 1.0, 1e4)
+    b = check_range(f"{table}.reaching_ratio", reaching_ratio, 0.0, 1e4)
+    gamma = check_range(f"{table}.c1_ratio", c1_ratio, 0.0, 1e4)
+    r = check_range(f"{table}.c2_ratio", c2_ratio, 0.0, 1e4)
+    (W, A_, B_, R_), solutions = _placement_solution()
+    values = {W: w, A_: a, B_: b, R_: r, c1: gamma * w}
+    found = []
+    for sol in solutions:
+        gains = {name: complex(sp.N(sol[sym].subs(values), 17)) for name, sym in (("k1", k1), ("k2", k2), ("k3", k3))}
+        if all(abs(v.imag) <= 1e-9 * max(1.0, abs(v.real)) and v.real > 0 for v in gains.values()):
+            found.append({k: v.real for k, v in gains.items()})
+    if not found:
+        limit = (gamma + math.sqrt(gamma * gamma + 4 * a)) / (2 * a)
+        raise InputError(field, bandwidth, f"must exceed {limit:.3g} rad/s to place the tracking poles with "
+                                           f"positive gains (c1 = {gamma:g} omega_c)")
+    best = min(found, key=lambda g: abs(g["k1"] - w))
+    return BSMCGains(k1=best["k1"], k2=best["k2"], k3=best["k3"], c1=gamma * w, c2=r * best["k2"])
+
+
+# ----------------------------------------------------------------------------- the design-file table
+
+
+_GAIN_KEYS = tuple(
+    Key(f.name, "number", f.metadata["doc"], f.metadata["unit"], None, 0.0, f.metadata["high"],
+        default_doc="placed from the bandwidth")
+    for f in dataclasses.fields(BSMCGains))
+
+#: ``[bsmc]``: the backstepping sliding mode law of CFO-BSMC and ESO-BSMC.
+TABLE = Table("bsmc", "Gains of the backstepping sliding mode law (eqs 26-37) of CFO-BSMC and ESO-BSMC: all "
+              "five explicitly, or placed from a tracking bandwidth (tracking poles at -omega_c, "
+              "-surface_ratio omega_c, -reaching_ratio omega_c).", _GAIN_KEYS + (
+    Key("bandwidth", "number", "tracking bandwidth omega_c (the slowest tracking pole)", "rad/s", None, 0.0,
+        MAX_BANDWIDTH, default_doc="[observer] bandwidth / 10, unless the five gains are given"),
+    Key("surface_ratio", "number", "sliding-surface pole / omega_c", "", PLACEMENT_DEFAULTS["surface_ratio"], 1.0, 1e4),
+    Key("reaching_ratio", "number", "reaching-law pole k3 / omega_c", "", PLACEMENT_DEFAULTS["reaching_ratio"], 0.0, 1e4),
+    Key("c1_ratio", "number", "c1 / omega_c (free choice)", "", PLACEMENT_DEFAULTS["c1_ratio"], 0.0, 1e4),
+    Key("c2_ratio", "number", "c2 / k2 (free choice)", "", PLACEMENT_DEFAULTS["c2_ratio"], 0.0, 1e4),
+), owner="design.bsmc")
+
+#: Tracking bandwidth of a design that gives neither gains nor a bandwidth: a tenth of the
+#: observer bandwidth, so that the observer is ten times faster than the loop it serves.
+DEFAULT_BANDWIDTH_RATIO = 0.1
+
+
+def design_gains(design) -> tuple:
+    """The law's gains for ``design`` and where they came from: ``(BSMCGains, provenance)``.
+
+    Explicit gains in ``[bsmc]`` are taken as they are; otherwise they are
+    placed by :func:`gains_from_bandwidth` at ``[bsmc] bandwidth`` (default:
+    :data:`DEFAULT_BANDWIDTH_RATIO` times the observer bandwidth).
+    """
+    table = design.table("bsmc")
+    names = [f.name for f in dataclasses.fields(BSMCGains)]
+    given = [n for n in names if table.get(n) is not None]
+    if given:
+        if len(given) < len(names):
+            missing = [n for n in names if n not in given]
+            raise InputError("bsmc", ", ".join(missing), "missing: give all five gains, or none and a bandwidth")
+        if table.get("bandwidth") is not None:
+            raise InputError("bsmc.bandwidth", table["bandwidth"], "give the five gains or a bandwidth, not both")
+        gains = BSMCGains(**{n: table[n] for n in names})
+        return gains, {"method": "explicit", "table": "bsmc"}
+    bandwidth = table.get("bandwidth")
+    derived = bandwidth is None
+    if derived:
+        bandwidth = DEFAULT_BANDWIDTH_RATIO * design.table("observer")["bandwidth"]
+    ratios = {k: table[k] for k in PLACEMENT_DEFAULTS}
+    gains = gains_from_bandwidth(bandwidth, **ratios)
+    return gains, {"method": "tracking poles placed", "bandwidth": bandwidth,
+                   "bandwidth_from": "observer bandwidth x 0.1" if derived else "bsmc.bandwidth",
+                   **ratios, "poles": tracking_poles(gains)}
+
+
+#: The law's gain names in :class:`BSMCGains` order.
+LAW_GAINS = tuple(f.name for f in dataclasses.fields(BSMCGains))
+
+
+def observer_law_gains(design, observer: str) -> tuple:
+    """Gains of an observer-based BSMC controller: ``observer``'s from ``[observer]``, the law's from ``[bsmc]``.
+
+    Returns ``(values, provenance)`` as :attr:`ehss_design.design.registry.Controller.design_gains` does.
+    """
+    from ehss_design.design import observers
+
+    observer_gains, observer_origin = observers.design_observer_gains(design, observer)
+    law, law_origin = design_gains(design)
+    return {**observer_gains.to_dict(), **law.to_dict()}, {"observer": observer_origin, "law": law_origin}
+
+
+def law_checks(gains) -> dict:
+    """Theorem 2 for the law's gains in a controller's :class:`~ehss_design.design.registry.ControllerGains`."""
+    return {"theorem2": theorem2(BSMCGains(**{k: gains.values[k] for k in LAW_GAINS}))}

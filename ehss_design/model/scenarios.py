@@ -1,4 +1,4 @@
-"""Simulation scenarios: the paper's Cases 1 and 2 and user expressions of ``t``.
+"""Simulation scenarios: the paper's Cases 1 and 2, user expressions of ``t``, trajectories, sized defaults.
 
 A :class:`Scenario` is the desired position ``x_d(t)`` [m], the load force
 ``f_d(t)`` [N] and the relative parameter perturbation ``delta(t)`` [-] of
@@ -14,6 +14,11 @@ Cases (Section 4):
 * Case 2: ``x_d = 0.05 sin(pi t)`` m, ``f_d = 1000 + 3500 sin(pi t)`` N;
 
 both with ``delta = 0.1 sin(pi t)``.
+
+A scenario's reference may instead come from the trajectory generator
+(:mod:`ehss_design.model.trajectories`: smooth steps, ramps, jerk-limited
+point-to-point moves). A design without scenarios gets two sized for its
+actuator (:func:`sized_scenarios`).
 """
 
 import dataclasses
@@ -28,7 +33,7 @@ from ehss_design.results import Result
 from ehss_design.model.symbolic import t as T_SYMBOL
 
 __all__ = ["Scenario", "SIGNALS", "CASES", "case", "from_mapping", "from_args",
-           "parse_expression", "resolve"]
+           "parse_expression", "resolve", "sized_scenarios", "SIZING"]
 
 #: Names of the evaluated signals, in the order :meth:`Scenario.signals` returns them.
 SIGNALS = ("xd", "dxd", "ddxd", "dddxd", "ddddxd", "f_d", "df_d", "delta")
@@ -105,6 +110,8 @@ class Scenario(Result):
     x_d: str
     f_d: str
     perturbation: str = PAPER_PERTURBATION
+    trajectory: object = None
+    duration: float = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -113,6 +120,20 @@ class Scenario(Result):
             expr = parse_expression(f"scenario.{field}", getattr(self, field))
             object.__setattr__(self, field, sp.sstr(expr) if not isinstance(getattr(self, field), str)
                                else getattr(self, field))
+        if self.trajectory is not None:
+            from ehss_design.model import trajectories
+
+            traj = self.trajectory
+            if isinstance(traj, dict):
+                traj = trajectories.from_dict(traj)
+            if not isinstance(traj, trajectories.Trajectory):
+                raise InputError(f"scenario {self.name}: trajectory", traj, "must be a trajectory table")
+            object.__setattr__(self, "trajectory", traj)
+        if self.duration is not None:
+            from ehss_design.model.parameters import check_range
+
+            object.__setattr__(self, "duration", check_range(f"scenario {self.name}: duration", self.duration,
+                                                             0.0, 1e6, unit="s"))
 
     # -- symbolic --------------------------------------------------------------------------
     def expressions(self) -> dict:
@@ -140,6 +161,8 @@ class Scenario(Result):
         out = np.empty((len(SIGNALS), times.size))
         for row, value in enumerate(values):
             out[row] = np.broadcast_to(np.asarray(value, dtype=float), times.shape)
+        if self.trajectory is not None:
+            out[:5] += self.trajectory.evaluate(times)
         bad = ~np.isfinite(out)
         if bad.any():
             row, col = np.argwhere(bad)[0]
@@ -149,11 +172,27 @@ class Scenario(Result):
 
     def scalar_functions(self):
         """Scalar functions ``t -> float`` (``math`` module) of every signal, for reference solvers."""
-        return _scalar_functions(self.x_d, self.f_d, self.perturbation)
+        functions = _scalar_functions(self.x_d, self.f_d, self.perturbation)
+        if self.trajectory is None:
+            return functions
+        traj = self.trajectory
+        derived = [(lambda t, k=k, f=f: f(t) + traj.scalar(t)[k]) for k, f in enumerate(functions[:5])]
+        return (*derived, *functions[5:])
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "x_d": self.x_d, "f_d": self.f_d,
-                "perturbation": self.perturbation}
+        out = {"name": self.name, "x_d": self.x_d, "f_d": self.f_d, "perturbation": self.perturbation}
+        if self.trajectory is not None:
+            out["trajectory"] = self.trajectory.to_dict()
+        if self.duration is not None:
+            out["duration"] = self.duration
+        return out
+
+    def __hash__(self):
+        return hash((self.name, self.x_d, self.f_d, self.perturbation, repr(self.to_dict().get("trajectory")),
+                     self.duration))
+
+    def __eq__(self, other):
+        return isinstance(other, Scenario) and self.to_dict() == other.to_dict()
 
 
 @functools.lru_cache(maxsize=64)
@@ -194,30 +233,92 @@ def case(number) -> Scenario:
 
 
 def from_mapping(table: dict, source: str = "scenario") -> Scenario:
-    """A scenario from a TOML ``[scenario]`` table.
+    """A scenario from a TOML ``[scenario.NAME]`` table.
 
-    Keys: ``x_d`` and ``f_d`` (required, expressions of ``t``), ``perturbation``
-    (default ``0.1*sin(pi*t)``), ``name`` (default ``"user"``), or ``case = 1|2``
-    to start from a paper case and override some of its expressions.
+    Keys: ``x_d`` (an expression of ``t``) or ``trajectory`` (a table for
+    :func:`ehss_design.model.trajectories.from_dict`), ``f_d`` (default 0),
+    ``perturbation`` (default ``0.1*sin(pi*t)``), ``duration`` [s], ``name``,
+    or ``case = 1|2`` to start from a paper case and override some of its
+    expressions. With ``case`` alone (and a name) the scenario is the case.
     """
     if not isinstance(table, dict):
         raise InputError(source, table, "must be a TOML table")
-    known = ("name", "case", "x_d", "f_d", "perturbation")
+    known = ("name", "case", "x_d", "f_d", "perturbation", "trajectory", "duration")
     for key in table:
         if key not in known:
             raise InputError(f"{source}.{key}", table[key], f"unknown key (known: {', '.join(known)})")
+    table = {k: v for k, v in table.items() if v is not None}
     base = case(table["case"]) if "case" in table else None
+    if "x_d" in table and "trajectory" in table:
+        raise InputError(f"{source}.trajectory", table["trajectory"], "give x_d or a trajectory, not both")
     values = {}
-    for key in ("x_d", "f_d"):
+    for key, default in (("x_d", "0"), ("f_d", "0")):
         if key in table:
             values[key] = table[key]
-        elif base is not None:
+        elif base is not None and not (key == "x_d" and "trajectory" in table):
             values[key] = getattr(base, key)
+        elif key == "x_d" and "trajectory" not in table:
+            raise InputError(f"{source}.x_d", None, "missing (an expression of t, or a trajectory table)")
         else:
-            raise InputError(f"{source}.{key}", None, "missing (an expression of t)")
+            values[key] = default
     values["perturbation"] = table.get("perturbation", base.perturbation if base else PAPER_PERTURBATION)
     name = table.get("name", base.name if base and set(table) <= {"case", "name"} else "user")
-    return Scenario(name=name, **{k: v if isinstance(v, str) else repr(v) for k, v in values.items()})
+    return Scenario(name=name, **{k: v if isinstance(v, str) else repr(v) for k, v in values.items()},
+                    trajectory=table.get("trajectory"), duration=table.get("duration"))
+
+
+#: The rule of :func:`sized_scenarios` (fractions of the stroke and of the force capacity P_s A,
+#: frequencies as fractions of the tracking bandwidth omega_c).
+SIZING = {
+    "step_amplitude_of_stroke": 0.1,
+    "step_rise_times_bandwidth": 10.0,
+    "step_load_of_capacity": 0.1,
+    "sine_amplitude_of_stroke": 0.25,
+    "sine_frequency_of_bandwidth": 0.1,
+    "sine_mean_load_of_capacity": 0.1,
+    "sine_load_amplitude_of_capacity": 0.3,
+    "sine_periods": 2,
+}
+
+
+def sized_scenarios(plant, bandwidth) -> list:
+    """A step and a sine sized for the actuator (the default scenarios of a design without any).
+
+    * ``step``: a smooth (C^4) step of ``0.1 stroke`` rising over ``10/omega_c``
+      from ``t = 0.1 s``, against a constant load of ``0.1 P_s A``, simulated
+      for the rise time plus five more;
+    * ``sine``: ``x_d = 0.25 stroke sin(omega t)`` at ``omega = omega_c/10`` (a
+      decade below the tracking bandwidth), against ``f_d = P_s A (0.1 + 0.3
+      sin(omega t))``, for two periods.
+
+    Both have the Section 4 perturbation ``delta = 0.1 sin(pi t)``. For the
+    paper's plant (stroke 0.2 m, ``P_s A`` = 9047 N) the sine is Case 2's
+    amplitude with a load of the same size as Case 2's.
+
+    Parameters
+    ----------
+    plant : PlantParameters
+    bandwidth : float
+        The designed tracking bandwidth ``omega_c`` [rad/s].
+    """
+    from ehss_design.model.parameters import check_range
+
+    wc = check_range("tracking bandwidth", bandwidth, 0.0, 1e6, unit="rad/s")
+    rule = SIZING
+    capacity = plant.force_capacity
+    rise = rule["step_rise_times_bandwidth"] / wc
+    step = Scenario(
+        "step", "0", repr(rule["step_load_of_capacity"] * capacity), PAPER_PERTURBATION,
+        trajectory={"kind": "smooth_step", "amplitude": rule["step_amplitude_of_stroke"] * plant.stroke,
+                    "duration": rise, "t0": 0.1},
+        duration=0.1 + 6 * rise)
+    w = rule["sine_frequency_of_bandwidth"] * wc
+    sine = Scenario(
+        "sine", f"{rule['sine_amplitude_of_stroke'] * plant.stroke!r}*sin({w!r}*t)",
+        f"{rule['sine_mean_load_of_capacity'] * capacity!r} + "
+        f"{rule['sine_load_amplitude_of_capacity'] * capacity!r}*sin({w!r}*t)",
+        PAPER_PERTURBATION, duration=rule["sine_periods"] * 2 * np.pi / w)
+    return [step, sine]
 
 
 def from_args(x_d=None, f_d=None, perturbation=None, base=None) -> Scenario:
@@ -241,3 +342,4 @@ def resolve(case_or_scenario) -> Scenario:
     if isinstance(case_or_scenario, dict):
         return from_mapping(case_or_scenario)
     return case(case_or_scenario)
+

@@ -1,12 +1,15 @@
-"""Symbolic derivation (sympy): plant jerk form, observer error dynamics, polynomials, placement.
+"""Symbolic derivation (sympy) of the plant, and the Routh and pole-placement machinery.
 
 Everything here is derived from the model equations by sympy; nothing is typed in
-from the paper's results. The paper's printed forms live in :mod:`ehss_design.studies.paper`
-and are compared with these derivations there.
+from the paper's results. The plant's jerk form (4)-(5) is derived from
+eqs (1)-(3) as :mod:`ehss_design.model.plant` implements them. The Routh array and
+the coefficient-matching placement are generic: the observers and control laws
+of :mod:`ehss_design.design` apply them to their own characteristic polynomials.
+The paper's printed forms live in :mod:`ehss_design.studies.printed` and are
+compared with these derivations in :mod:`ehss_design.studies.audit`.
 
 Symbols (the names ``ehss-design derive`` uses, so ``sympy.sympify`` parses its
-output back): ``s, omega, l1, l2, l3, lam, le1..le4, m, A, B, beta_e, V_t, C_t,
-k_t, P_s, P_L, u, f_d``.
+output back): ``s, omega, t, m, A, B, beta_e, V_t, C_t, k_t, P_s, P_L, u, f_d``.
 """
 
 import dataclasses
@@ -14,40 +17,30 @@ import functools
 
 import sympy as sp
 
-from ehss_design.model import dynamics
+from ehss_design.model import plant as plant_equations
 from ehss_design.results import Result
 
 __all__ = [
     "SYMBOLS",
     "PlantJerkForm",
     "derive_plant",
-    "ObserverErrorSystem",
-    "derive_cfo",
-    "derive_eso",
-    "characteristic_polynomial",
     "epsilon",
     "RouthArray",
     "routh_array",
-    "observer_routh",
-    "stability_conditions",
     "pattern_poles",
     "desired_polynomial",
     "pattern_polynomial",
+    "PATTERNS",
     "PlacementSolution",
-    "place_cfo",
-    "place_eso",
-    "place",
+    "place_coefficients",
 ]
 
 s, omega, t = sp.symbols("s omega t")
-l1, l2, l3, lam = sp.symbols("l1 l2 l3 lam", positive=True)
-le1, le2, le3, le4 = sp.symbols("le1 le2 le3 le4", positive=True)
 m, A, B, beta_e, V_t, C_t, k_t, P_s = sp.symbols("m A B beta_e V_t C_t k_t P_s", positive=True)
 P_L, u, f_d = sp.symbols("P_L u f_d", real=True)
 
 #: Every symbol used in derived expressions, by name.
-SYMBOLS = {str(x): x for x in (s, omega, t, l1, l2, l3, lam, le1, le2, le3, le4,
-                               m, A, B, beta_e, V_t, C_t, k_t, P_s, P_L, u, f_d)}
+SYMBOLS = {str(x): x for x in (s, omega, t, m, A, B, beta_e, V_t, C_t, k_t, P_s, P_L, u, f_d)}
 
 
 # ----------------------------------------------------------------------------- plant
@@ -83,7 +76,7 @@ class PlantJerkForm(Result):
 
         ``R2`` is evaluated at ``P_L = P_L_value`` with ``sign(u) = u_sign``.
         """
-        subs = {SYMBOLS[k]: v for k, v in plant.to_dict().items()}
+        subs = {SYMBOLS[k]: v for k, v in plant.to_dict().items() if k in SYMBOLS}
         r2 = self.R2.subs(sp.sign(u), u_sign).subs(P_L, P_L_value)
         return {
             "R1": float(self.R1.subs(subs)),
@@ -110,7 +103,7 @@ def derive_plant() -> PlantJerkForm:
     # d/dt of eq (1): A dP_L = m dddx_p + B x3 + df_d
     jerk = (A * dP_L - B * x3 - df_d) / m
     # eliminate x3 with eq (1): x3 = (P_L A - B x2 - f_d) / m, keeping P_L as the state
-    jerk = sp.expand(jerk.subs(x3, dynamics.plant_acceleration(x2, P_L, f_d, m, A, B)))
+    jerk = sp.expand(jerk.subs(x3, plant_equations.plant_acceleration(x2, P_L, f_d, m, A, B)))
     R1 = sp.factor(jerk.coeff(x2))
     R2 = sp.factor(jerk.coeff(u))
     rest = sp.expand(jerk - R1 * x2 - R2 * u)
@@ -128,109 +121,6 @@ def derive_plant() -> PlantJerkForm:
         R1=R1, R2=R2, phi=phi, F=F,
         natural_frequency=sp.simplify(wn), damping_ratio=zeta,
     )
-
-
-# ----------------------------------------------------------------------------- observers
-
-@dataclasses.dataclass(frozen=True)
-class ObserverErrorSystem(Result):
-    """Estimation-error dynamics of an observer, derived from its equations.
-
-    ``dE/dt = A E + B df_u`` with ``E = [e1, e2, e3, e4]`` where ``e1..e3`` are
-    the state errors and ``e4 = f_u - fhat_u`` the disturbance-estimation error.
-
-    Attributes
-    ----------
-    name : str
-        ``"cfo"`` or ``"eso"``.
-    gains : tuple of sympy.Symbol
-        The observer's gain symbols.
-    A, B : sympy.Matrix
-        Error-system matrices (4x4 and 4x1).
-    polynomial : sympy.Expr
-        Characteristic polynomial ``det(s I - A)``, expanded and collected in ``s``.
-    """
-
-    name: str
-    gains: tuple
-    A: sp.Matrix
-    B: sp.Matrix
-    polynomial: sp.Expr
-
-    def coefficients(self) -> list:
-        """Coefficients of :attr:`polynomial`, highest power of ``s`` first."""
-        return sp.Poly(self.polynomial, s).all_coeffs()
-
-
-def _error_matrices(state_error_rates, estimate_error_rate, errors, fu_rate):
-    """Jacobian of the error rates with respect to the errors, and of f_u's rate."""
-    rates = sp.Matrix(list(state_error_rates) + [estimate_error_rate])
-    E = sp.Matrix(errors)
-    A_mat = sp.simplify(rates.jacobian(E))
-    B_mat = sp.simplify(rates.jacobian(sp.Matrix([fu_rate])))
-    residual = sp.simplify(rates - A_mat * E - B_mat * fu_rate)
-    if residual != sp.zeros(4, 1):  # the error dynamics must be linear and autonomous
-        raise AssertionError(f"error dynamics not linear in the errors: {residual.T}")
-    return A_mat, B_mat
-
-
-@functools.cache
-def derive_cfo() -> ObserverErrorSystem:
-    """Error dynamics of the CFO (9) against the extended plant (8).
-
-    Plant (8): ``dx1 = x2, dx2 = x3, dx3 = f_k + R2 u + x4, dx4 = df_u`` with
-    ``x4 = f_u`` and the nominal ``f_k = R1 x2``. Observer (9):
-    :func:`ehss_design.model.dynamics.cfo_derivatives` and
-    :func:`~ehss_design.model.dynamics.cfo_estimate` (``fhat_u = L e_c + z4``), called
-    with sympy symbols. The error state is ``[x1 - z1, x2 - z2, x3 - z3, x4 - fhat_u]``.
-    """
-    x = sp.symbols("x1:5", real=True)
-    z = sp.symbols("z1:5", real=True)
-    R1s, R2s, dfu = sp.symbols("R_1 R_2 df_u", real=True)
-    fk = R1s * x[1]
-    dx = [x[1], x[2], fk + R2s * u + x[3], dfu]
-    dz = list(dynamics.cfo_derivatives(*z, x[0], x[1], x[2], u, l1, l2, l3, lam, R1s, R2s))
-    f_hat = dynamics.cfo_estimate(*z, x[0], x[1], x[2], l1, l2, l3)
-    # time derivative of fhat along the trajectories (chain rule through x and z)
-    dfhat = sum(sp.diff(f_hat, xi) * dxi for xi, dxi in zip(x, dx)) + \
-        sum(sp.diff(f_hat, zi) * dzi for zi, dzi in zip(z, dz))
-    e = sp.symbols("e1:5", real=True)
-    # express everything in the errors: z_i = x_i - e_i (i<4), z4 from e4 = x4 - fhat
-    z_of_e = {z[0]: x[0] - e[0], z[1]: x[1] - e[1], z[2]: x[2] - e[2]}
-    z4_of_e = sp.solve(sp.Eq(e[3], x[3] - f_hat.subs(z_of_e)), z[3])[0]
-    z_of_e[z[3]] = z4_of_e
-    state_rates = [sp.expand((dx[i] - dz[i]).subs(z_of_e)) for i in range(3)]
-    estimate_rate = sp.expand((dx[3] - dfhat).subs(z_of_e))
-    A_mat, B_mat = _error_matrices(state_rates, estimate_rate, e, dfu)
-    poly = sp.collect(sp.expand((s * sp.eye(4) - A_mat).det()), s)
-    return ObserverErrorSystem("cfo", (l1, l2, l3, lam), A_mat, B_mat, poly)
-
-
-@functools.cache
-def derive_eso() -> ObserverErrorSystem:
-    """Error dynamics of the fourth-order linear ESO driven by ``x1`` only.
-
-    ``dz1 = z2 + le1 e, dz2 = z3 + le2 e, dz3 = f_k + R2 u + z4 + le3 e,
-    dz4 = le4 e`` with ``e = x1 - z1`` (:func:`ehss_design.model.dynamics.eso_derivatives`,
-    called with sympy symbols, against the plant (8) with the nominal ``f_k = R1 x2``);
-    the estimate is ``z4``.
-    """
-    x = sp.symbols("x1:5", real=True)
-    z = sp.symbols("z1:5", real=True)
-    R1s, R2s, dfu = sp.symbols("R_1 R_2 df_u", real=True)
-    dx = [x[1], x[2], R1s * x[1] + R2s * u + x[3], dfu]
-    dz = list(dynamics.eso_derivatives(*z, x[0], x[1], u, le1, le2, le3, le4, R1s, R2s))
-    e = sp.symbols("e1:5", real=True)
-    z_of_e = {z[i]: x[i] - e[i] for i in range(4)}
-    rates = [sp.expand((dx[i] - dz[i]).subs(z_of_e)) for i in range(4)]
-    A_mat, B_mat = _error_matrices(rates[:3], rates[3], e, dfu)
-    poly = sp.collect(sp.expand((s * sp.eye(4) - A_mat).det()), s)
-    return ObserverErrorSystem("eso", (le1, le2, le3, le4), A_mat, B_mat, poly)
-
-
-def characteristic_polynomial(observer: str) -> sp.Expr:
-    """Characteristic polynomial of ``"cfo"`` (eq 16) or ``"eso"`` in ``s`` and the gains."""
-    return {"cfo": derive_cfo, "eso": derive_eso}[observer]().polynomial
 
 
 # ----------------------------------------------------------------------------- Routh
@@ -440,44 +330,33 @@ def routh_array(poly, var=s) -> RouthArray:
                       tuple(eps_rows), tuple(auxiliary), stable, rhp)
 
 
-@functools.cache
-def observer_routh(observer: str) -> RouthArray:
-    """Routh array of the characteristic polynomial of ``"cfo"`` (eq 16) or ``"eso"``.
-
-    For the CFO (``a1 = l1, a2 = l2 + lam l1, a3 = l3 + lam l2, a4 = lam l3``)
-    the conditions are the Hurwitz ones, ``a1``, ``a1 a2 - a3``,
-    ``(a1 a2 - a3) a3 - a1^2 a4`` and ``a4``; :mod:`ehss_design.studies.paper` compares
-    them with eq (15) and the array printed in the proof of Theorem 1.
-    """
-    return routh_array(characteristic_polynomial(observer), s)
-
-
-def stability_conditions(observer: str) -> list:
-    """The non-trivial Routh conditions (each must be > 0) of ``"cfo"`` or ``"eso"``.
-
-    The leading ``1 > 0`` is left out; the gains are positive symbols, so
-    conditions such as ``l1`` or ``lam*l3`` stay in the list.
-    """
-    return [c for c in observer_routh(observer).conditions if not c.is_number]
-
-
 # ----------------------------------------------------------------------------- placement
 
-def pattern_poles(pattern: str, bandwidth=omega) -> list:
-    """The four desired poles of a named pattern scaled by ``bandwidth``.
+#: Named pole patterns scaled by a bandwidth (see :func:`pattern_poles`).
+PATTERNS = ("paper", "equal", "butterworth")
 
-    ``"paper"``: ``-omega, -omega, -4 omega, -4 omega`` (eq 20); ``"equal"``:
-    ``-omega`` four times; ``"butterworth"``: fourth-order Butterworth with
-    cut-off ``omega``, ``-omega exp(+-j theta)`` for ``theta = pi/8, 3 pi/8``.
+
+def pattern_poles(pattern: str, bandwidth=omega, order: int = 4) -> list:
+    """The ``order`` desired poles of a named pattern scaled by ``bandwidth`` [rad/s].
+
+    ``"paper"``: ``-omega, -omega, -4 omega, -4 omega`` (eq 20, fourth order
+    only); ``"equal"``: ``-omega`` ``order`` times; ``"butterworth"``: the
+    Butterworth poles with cut-off ``omega``, ``-omega exp(+-j theta_k)`` for
+    ``theta_k = (2k + 1) pi / (2 order)`` (``pi/8, 3 pi/8`` for order 4).
     """
     w = sp.sympify(bandwidth)
     if pattern == "paper":
+        if order != 4:
+            raise ValueError("the paper's pattern has four poles")
         return [-w, -w, -4 * w, -4 * w]
     if pattern == "equal":
-        return [-w] * 4
+        return [-w] * order
     if pattern == "butterworth":
-        return [-w * (sp.cos(theta) + sign * sp.I * sp.sin(theta))
-                for theta in (sp.pi / 8, 3 * sp.pi / 8) for sign in (1, -1)]
+        # order-n Butterworth: -w exp(+-j theta_k), theta_k = (2k + 1) pi / (2n), and -w for odd n
+        poles = [-w * (sp.cos(theta) + sign * sp.I * sp.sin(theta))
+                 for theta in (sp.pi * sp.Rational(2 * k + 1, 2 * order) for k in range(order // 2))
+                 for sign in (1, -1)]
+        return poles + ([-w] if order % 2 else [])
     raise ValueError(f"unknown pattern {pattern!r}")
 
 
@@ -498,14 +377,14 @@ def desired_polynomial(poles) -> sp.Expr:
     return sp.expand(sum(c * s ** (len(real) - 1 - i) for i, c in enumerate(real)))
 
 
-def pattern_polynomial(pattern: str, bandwidth=omega) -> sp.Expr:
-    """Desired fourth-order polynomial for a named pole pattern scaled by ``omega``.
+def pattern_polynomial(pattern: str, bandwidth=omega, order: int = 4) -> sp.Expr:
+    """Desired monic polynomial of a named pole pattern scaled by ``bandwidth``.
 
     ``"paper"``: ``(s + omega)^2 (s + 4 omega)^2`` (eq 20); ``"equal"``:
-    ``(s + omega)^4``; ``"butterworth"``: fourth-order Butterworth with
-    cut-off ``omega`` (see :func:`pattern_poles`).
+    ``(s + omega)^order``; ``"butterworth"``: Butterworth with cut-off
+    ``omega`` (see :func:`pattern_poles`).
     """
-    return desired_polynomial(pattern_poles(pattern, bandwidth))
+    return desired_polynomial(pattern_poles(pattern, bandwidth, order))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -600,18 +479,34 @@ def _polynomial_roots(poly_expr, var):
     return [scale * r for r in roots]
 
 
-def _place(system: ObserverErrorSystem, desired: sp.Expr) -> PlacementSolution:
-    """Coefficient matching; the gains are eliminated one at a time.
+def place_coefficients(polynomial, gains, desired) -> PlacementSolution:
+    """Gains that make ``polynomial`` (in ``s``) equal the monic ``desired``, by coefficient matching.
 
-    For the CFO, ``l1, l2, l3`` enter linearly once ``lambda`` is fixed, so they
-    are solved for in terms of ``lambda`` and substituted into the last
-    equation, leaving a polynomial in ``lambda`` whose roots give every solution.
+    Parameters
+    ----------
+    polynomial : sympy.Expr
+        A monic characteristic polynomial in :data:`s` whose coefficients depend
+        on the gain symbols.
+    gains : sequence of sympy.Symbol
+        The unknowns, in the order they are eliminated: all but the last must
+        enter linearly once the last is fixed (true of every observer and law
+        of the toolkit; checked).
+    desired : sympy.Expr
+        Monic polynomial of the same degree, possibly in ``omega``.
+
+    Returns
+    -------
+    PlacementSolution
+        When some equation is nonlinear (the CFO's, in ``lambda``), the first
+        ``n - 1`` equations are solved for the linear gains in terms of the last
+        one, which leaves a polynomial in it whose roots give every solution.
     """
-    have = sp.Poly(system.polynomial, s).all_coeffs()
+    targets = tuple(gains)
+    have = sp.Poly(polynomial, s).all_coeffs()
     want = sp.Poly(sp.expand(desired), s).all_coeffs()
-    if len(want) != 5 or want[0] != 1:
-        raise ValueError("desired polynomial must be monic of degree 4")
-    plain = {g: sp.Symbol(g.name) for g in system.gains}  # drop assumptions to see every root
+    if len(want) != len(have) or want[0] != 1 or have[0] != 1:
+        raise ValueError(f"desired polynomial must be monic of degree {len(have) - 1}")
+    plain = {g: sp.Symbol(g.name) for g in targets}  # drop assumptions to see every root
     back = {v: k for k, v in plain.items()}
     # unevaluated: with positive gain symbols, Eq(l1, -10) would evaluate to False
     equations = [sp.Eq(h, w, evaluate=False) for h, w in zip(have[1:], want[1:])]
@@ -626,45 +521,12 @@ def _place(system: ObserverErrorSystem, desired: sp.Expr) -> PlacementSolution:
     else:
         partial = sp.solve(eqs[:-1], linear, dict=True)[0]
         residual = sp.expand(sp.numer(sp.together((eqs[-1].lhs - eqs[-1].rhs).subs(partial))))
-        eliminant = sp.collect(residual.subs(back), system.gains[-1])
+        eliminant = sp.collect(residual.subs(back), targets[-1])
         roots = _polynomial_roots(residual, last)
         found = [{**{g: v.subs(last, r) for g, v in partial.items()}, last: r} for r in roots]
     inexact = any(v.has(sp.Float) for sol in found for v in sol.values())
     tidy = (lambda v: sp.expand(sp.N(v, 30))) if inexact else sp.simplify
     all_solutions = [{back[k]: tidy(v) for k, v in sol.items()} for sol in found]
     good = [sol for sol in all_solutions
-            if _admissible([sol[g].subs(omega, 1) for g in system.gains])]
+            if _admissible([sol[g].subs(omega, 1) for g in targets])]
     return PlacementSolution(equations, good, all_solutions, len(good) == 1, eliminant)
-
-
-@functools.cache
-def place_cfo(desired: sp.Expr) -> PlacementSolution:
-    """Solve eq (21): CFO gains ``(l1, l2, l3, lambda)`` giving the polynomial ``desired``.
-
-    With ``l1 = a1``, ``l2 = a2 - lambda a1`` and ``l3 = a3 - lambda a2 +
-    lambda^2 a1`` the last equation leaves the cubic
-    ``a1 lambda^3 - a2 lambda^2 + a3 lambda - a4 = 0``, i.e. ``p(-lambda) =
-    lambda^4``: up to three solutions, all real positive ones are returned. For
-    the paper's pattern the cubic is ``(5 lambda - 4 omega)(2 lambda^2 - 5 omega
-    lambda + 4 omega^2)`` and the quadratic's discriminant is ``-7 omega^2 < 0``,
-    so eq (22) is the only real solution.
-    """
-    return _place(derive_cfo(), desired)
-
-
-@functools.cache
-def place_eso(desired: sp.Expr) -> PlacementSolution:
-    """ESO gains ``le1..le4`` by coefficient matching (linear, always unique)."""
-    return _place(derive_eso(), desired)
-
-
-def place(observer: str, poles=None, pattern: str = None, bandwidth=omega) -> PlacementSolution:
-    """Gains of ``"cfo"`` or ``"eso"`` for a list of ``poles`` or a named ``pattern``.
-
-    Exactly one of ``poles`` (four values, complex ones in conjugate pairs) and
-    ``pattern`` (scaled by ``bandwidth``, the symbol ``omega`` by default) is given.
-    """
-    if (poles is None) == (pattern is None):
-        raise ValueError("give either poles or pattern")
-    desired = desired_polynomial(poles) if poles is not None else pattern_polynomial(pattern, bandwidth)
-    return {"cfo": place_cfo, "eso": place_eso}[observer](desired)

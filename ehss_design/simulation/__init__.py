@@ -1,1 +1,10 @@
-"""simulation layer."""
+"""Simulation layer: the compiled engine generated from the controller registry, its scipy reference, metrics.
+
+``simulate(design, controller, scenario)`` and ``simulate_all(design, scenario)``
+are the entry points (:mod:`ehss_design.simulation.simulate`);
+:mod:`~ehss_design.simulation.engine` holds the single-run and batch API.
+"""
+
+from ehss_design.simulation.simulate import SimulationResult, SimulationSet, simulate, simulate_all
+
+__all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all"]

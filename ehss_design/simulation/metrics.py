@@ -1,4 +1,4 @@
-"""Performance indices: eqs (46)-(48) as printed, the standard definitions, and Table 2.
+"""Performance indices: eqs (46)-(48) as printed, the standard definitions, and the comparison table.
 
 The tracking error is ``e1(i) = x1(t_i) - x_d(t_i)`` sampled at ``t_i = i T_s``,
 ``i = 1..N`` (Section 4: ``T_s = 1e-4 s`` over 10 s, ``N = 1e5``).
@@ -36,9 +36,8 @@ __all__ = [
     "estimation_metrics",
     "control_metrics",
     "improvement",
-    "Table2Row",
-    "Table2",
-    "table2",
+    "PerformanceTable",
+    "performance_table",
     "METRIC_KEYS",
 ]
 
@@ -170,18 +169,18 @@ class ControlMetrics(Result):
 
     Attributes
     ----------
-    rms_u : float
+    control_rms : float
         RMS of the applied command over i = 1..N [V].
-    max_abs_u : float
-        Peak ``|u|`` over the samples [V].
+    control_peak : float
+        Largest ``|u|`` over the samples [V].
     energy : float
         ``int u^2 dt`` (trapezoidal) [V^2 s].
     total_variation : float
         ``sum |u(i) - u(i-1)|`` over the samples [V] (smoothness).
     """
 
-    rms_u: float
-    max_abs_u: float
+    control_rms: float
+    control_peak: float
     energy: float
     total_variation: float
 
@@ -191,8 +190,8 @@ def control_metrics(times, u) -> ControlMetrics:
     times, u = _samples(times, u, "u")
     sq = u ** 2
     return ControlMetrics(
-        rms_u=float(np.sqrt(np.mean(sq[1:]))),
-        max_abs_u=float(np.abs(u).max()),
+        control_rms=float(np.sqrt(np.mean(sq[1:]))),
+        control_peak=float(np.abs(u).max()),
         energy=float(np.sum(0.5 * np.diff(times) * (sq[1:] + sq[:-1]))),
         total_variation=float(np.abs(np.diff(u)).sum()),
     )
@@ -205,140 +204,49 @@ def improvement(ours: float, baseline: float) -> float:
     return 100.0 * (1.0 - ours / baseline)
 
 
-# ----------------------------------------------------------------------------- Table 2
-
-_TABLE_METRICS = ("mae", "rmse_eq47", "itae_eq48")
-_CLAIMS = (  # (metric, baseline, paper key of the printed percentage)
-    ("mae", "pid", "Section 4: E_MAE improvement CFO-BSMC vs PID (%)"),
-    ("mae", "eso", "Section 4: E_MAE improvement CFO-BSMC vs ESO-BSMC (%)"),
-    ("rmse_eq47", "pid", "Section 4: E_RMSE improvement CFO-BSMC vs PID (%)"),
-    ("rmse_eq47", "eso", "Section 4: E_RMSE improvement CFO-BSMC vs ESO-BSMC (%)"),
-)
-
+# ----------------------------------------------------------------------------- comparison table
 
 @dataclasses.dataclass(frozen=True)
-class Table2Row(Result):
-    """One controller's row: our indices and, for Case 2, the paper's printed ones.
-
-    ``ours`` has every key of :data:`METRIC_KEYS`; ``printed`` has ``mae``,
-    ``rmse_eq47``, ``itae_eq48`` (Table 2) or is empty (Case 1: not printed).
-    ``ratio`` is ours / printed per printed key.
-    """
-
-    controller: str
-    ours: dict
-    printed: dict
-    ratio: dict
-
-
-@dataclasses.dataclass(frozen=True)
-class Table2(Result):
-    """Table 2 recomputed, with the improvement percentages and the paper's claims.
+class PerformanceTable(Result):
+    """The tracking indices of several controllers on one scenario (Table 2's layout), and improvements.
 
     Attributes
     ----------
-    case : str
-    rows : list of Table2Row
-        PID, ESO-BSMC, CFO-BSMC.
+    scenario : str
+    controllers : tuple of str
+        In the order of the runs.
+    rows : dict
+        Controller -> ``{metric: value}`` for every key of :data:`METRIC_KEYS`.
+    reference : str
+        The controller whose improvements are given (CFO-BSMC when present).
     improvements : dict
-        ``{"mae": {"pid": %, "eso": %}, ...}``: CFO-BSMC over each baseline,
-        from our numbers, for every metric of :data:`METRIC_KEYS`.
-    printed_improvements : dict
-        The same percentages computed from the paper's printed Table 2 (Case 2).
-    comparisons : list of Comparison
-        The paper's 99.93 % / 99.76 % (MAE) and 98.75 % / 97.02 % (eq 47)
-        claims against our percentages, and each printed Table 2 entry against ours.
-    note : str
+        ``{metric: {baseline: percent}}``: ``100 (1 - reference/baseline)`` for
+        every other controller.
     """
 
-    case: str
-    rows: list
+    scenario: str
+    controllers: tuple
+    rows: dict
+    reference: str
     improvements: dict
-    printed_improvements: dict
-    comparisons: list
-    note: str
 
-    def text(self) -> str:
-        """A plain-text rendering (used by the command line)."""
-        lines = [f"Table 2 ({self.case}): ours [printed]",
-                 f"{'controller':<10} " + " ".join(f"{k:>24}" for k in ("E_MAE (46) m", "E_RMSE (47) m",
-                                                                        "E_ITAE (48) m s", "RMS m"))]
-        for row in self.rows:
-            cells = []
-            for key in (*_TABLE_METRICS, "rmse"):
-                printed = row.printed.get(key)
-                cell = f"{row.ours[key]:.4e}" + (f" [{printed:.4e}]" if printed is not None else "")
-                cells.append(f"{cell:>24}")
-            lines.append(f"{row.controller:<10} " + " ".join(cells))
-        for metric in ("mae", "rmse_eq47"):
-            imp = self.improvements[metric]
-            pr = self.printed_improvements.get(metric, {})
-            lines.append(f"CFO-BSMC improvement in {metric}: vs PID {imp['pid']:.2f} %"
-                         + (f" [paper {pr['pid']:.2f} %]" if pr else "")
-                         + f", vs ESO-BSMC {imp['eso']:.2f} %"
-                         + (f" [paper {pr['eso']:.2f} %]" if pr else ""))
-        return "\n".join(lines)
+    def value(self, controller: str, metric: str) -> float:
+        return self.rows[controller][metric]
 
 
-def table2(metrics_by_controller: dict, case: str) -> Table2:
-    """Table 2 from :class:`TrackingMetrics` of ``"pid"``, ``"eso"`` and ``"cfo"``.
+def performance_table(metrics_by_controller: dict, scenario: str, reference: str = None) -> PerformanceTable:
+    """A :class:`PerformanceTable` from ``{controller: TrackingMetrics}``.
 
-    The printed values (:data:`ehss_design.studies.paper.PRINTED`) are the paper's
-    Case 2 table; for Case 1 the paper prints no table, so only our numbers and
-    percentages are given.
+    ``reference`` defaults to ``"cfo"`` when present, else the first controller.
     """
-    from ehss_design.studies.paper import PRINTED, Comparison
-
-    missing = [c for c in ("pid", "eso", "cfo") if c not in metrics_by_controller]
-    if missing:
-        raise InputError("controllers", ", ".join(missing), "Table 2 needs pid, eso and cfo runs")
-    is_case2 = str(case) in ("case2", "2")
-    rows = []
-    for controller in ("pid", "eso", "cfo"):
-        m = metrics_by_controller[controller]
-        ours = {k: getattr(m, k) for k in METRIC_KEYS}
-        printed = dict(PRINTED[f"Table 2: {controller}"]) if is_case2 else {}
-        ratio = {k: ours[k] / v for k, v in printed.items()}
-        rows.append(Table2Row(controller, ours, printed, ratio))
-    by = {r.controller: r for r in rows}
-    improvements = {k: {b: improvement(by["cfo"].ours[k], by[b].ours[k]) for b in ("pid", "eso")}
+    if not metrics_by_controller:
+        raise InputError("controllers", "none", "a table needs at least one run")
+    names = tuple(metrics_by_controller)
+    if reference is None:
+        reference = "cfo" if "cfo" in names else names[0]
+    if reference not in names:
+        raise InputError("reference", reference, f"must be one of {', '.join(names)}")
+    rows = {c: {k: getattr(m, k) for k in METRIC_KEYS} for c, m in metrics_by_controller.items()}
+    improvements = {k: {b: improvement(rows[reference][k], rows[b][k]) for b in names if b != reference}
                     for k in METRIC_KEYS}
-    printed_improvements = {}
-    comparisons = []
-    if is_case2:
-        printed_improvements = {k: {b: improvement(by["cfo"].printed[k], by[b].printed[k])
-                                    for b in ("pid", "eso")} for k in _TABLE_METRICS}
-        for metric, base, key in _CLAIMS:
-            claimed = PRINTED[key]
-            ours = improvements[metric][base]
-            from_table = printed_improvements[metric][base]
-            comparisons.append(Comparison(
-                equation=key, printed=f"{claimed:.2f} %", derived=f"{ours:.2f} %",
-                agrees=abs(ours - claimed) <= 0.05,
-                note=(f"100 (1 - CFO/{base.upper()}) from our {metric}; agreement within 0.05 "
-                      f"percentage points. From the paper's own Table 2 the percentage is "
-                      f"{from_table:.3f} %.")))
-        for row in rows:
-            m = metrics_by_controller[row.controller]
-            duration = getattr(m, "samples", 0) * getattr(m, "sample_period", 0.0)
-            for k, v in row.printed.items():
-                note = "agreement within 10 %"
-                if k == "itae_eq48":
-                    note += ("; eq (48) is sum t_i |e1(i)| in m s (printed unit: m) and grows with the number "
-                             "of samples N")
-                    if duration > 0:
-                        # ITAE_48 / MAE = N * (|e|-weighted mean time); ~ N T / 2 for a spread-out error
-                        ours_ratio = row.ours["itae_eq48"] / row.ours["mae"]
-                        printed_ratio = v / row.printed["mae"]
-                        implied = printed_ratio / ours_ratio * getattr(m, "samples")
-                        note += (f"; ITAE/MAE: printed {printed_ratio:.4g} s, ours {ours_ratio:.4g} s with "
-                                 f"N = {getattr(m, 'samples')}; were the paper's error distributed in time like ours, "
-                                 f"its value would correspond to N = {implied:.3g} samples")
-                comparisons.append(Comparison(
-                    equation=f"Table 2: {row.controller} {k}", printed=f"{v:.6g}",
-                    derived=f"{row.ours[k]:.6g}", agrees=abs(row.ours[k] / v - 1.0) <= 0.1, note=note))
-    note = ("ours: e1 sampled every T_s over the run, eqs (46)-(48) as printed; eq (47) is the standard "
-            "deviation of |e1| (rmse is the true RMS); eq (48) is sum t_i |e1(i)| in m s.")
-    if not is_case2:
-        note += " The paper prints Table 2 for Case 2 only."
-    return Table2(str(case), rows, improvements, printed_improvements, comparisons, note)
+    return PerformanceTable(str(scenario), names, rows, reference, improvements)

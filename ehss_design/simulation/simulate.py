@@ -1,60 +1,46 @@
-"""Closed-loop simulations of Section 4: one controller, or all three with Table 2.
+"""Nonlinear closed-loop simulations of a design: one controller, or several with their comparison table.
 
-:func:`simulate` runs the compiled engine (:mod:`ehss_design.simulation.engine`) for one
-controller and returns a :class:`SimulationResult` with the time histories
-(tracking, error, true lumped disturbance against the estimate, command), the
-metrics of :mod:`ehss_design.simulation.metrics`, the physical-validity record and every
-setting needed to reproduce it. :func:`simulate_all` runs PID, ESO-BSMC and
-CFO-BSMC on one scenario and recomputes Table 2.
+:func:`simulate` runs the compiled engine (:mod:`ehss_design.simulation.engine`)
+for one registered controller of a :class:`~ehss_design.design.Design` on one
+of its scenarios and returns a :class:`SimulationResult`: the time histories
+(tracking, error, true lumped disturbance against the estimate, command, load
+pressure), the metrics of :mod:`ehss_design.simulation.metrics`, the
+physical-validity record and every setting needed to reproduce it.
+:func:`simulate_all` runs several controllers on one scenario and builds the
+comparison table (Table 2's layout). Results convert to
+:class:`control.TimeResponseData` (and so to pandas) and plot themselves.
 
-Modelling choices (also in every result's ``settings``)
--------------------------------------------------------
-* True plant: physical eqs (1)-(3), valve flow ``k_t u sqrt(P_s - P_L sign u)``,
-  perturbed jerk ``dddx_p += delta(t) (R1 x2 + R2(P_L, u) u)`` with
-  ``delta = 0.1 sin(pi t)`` (``Delta R1 = 0.1 R1 sin(pi t)``, ``Delta R2 = 0.1 R2
-  sin(pi t)``, Section 4).
-* Controllers and observers know only ``f_k = R1 x2`` and the constant nominal
-  ``R2`` at ``P_L = 0``; ``x1, x2, x3`` measured.
-* ESO-BSMC: the BSMC law and gains of CFO-BSMC with the ESO's ``z4`` as the
-  estimate; ESO gains from the same pole pattern and bandwidth.
-* Initial state at rest (``x_p = v = 0``, ``P_L = f_d(0)/A``), observer and
-  integrator states zero.
-* Metrics from ``e1 = x1 - x_d`` sampled every ``T_s = 1e-4 s``.
+Modelling choices (see also :mod:`ehss_design.simulation.engine`): the true
+plant is eqs (1)-(3) with the scenario's perturbation ``delta(t)``; the
+controllers know only ``f_k = R1 x2`` and the nominal ``R2`` at ``P_L = 0`` of
+the design's plant; ``x1, x2, x3`` are measured; the run starts at rest; the
+metrics use ``e1 = x1 - x_d`` sampled every output period ``T_s``.
 """
 
 import dataclasses
-import math
 
 import numpy as np
 
-from ehss_design.simulation import engine
-from ehss_design.simulation.metrics import ControlMetrics, EstimationMetrics, Table2, TrackingMetrics, control_metrics, estimation_metrics, table2, tracking_metrics
-from ehss_design.model.parameters import DEFAULT_BANDWIDTH, BSMCGains, PIDGains, PlantParameters
-from ehss_design.model.plant import jerk_coefficients
+from ehss_design.design import Design, registry
+from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.results import Result, jsonable
-from ehss_design.model.scenarios import Scenario, resolve
+from ehss_design.simulation import engine
+from ehss_design.simulation.metrics import (ControlMetrics, EstimationMetrics, PerformanceTable, TrackingMetrics,
+                                            control_metrics, estimation_metrics, performance_table,
+                                            tracking_metrics)
 
-__all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all", "MODELLING_CHOICES",
-           "CONTROLLER_NAMES"]
+__all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all", "engine_options", "ARRAYS"]
 
-#: Display names of the controllers.
-CONTROLLER_NAMES = {"cfo": "CFO-BSMC", "eso": "ESO-BSMC", "pid": "PID"}
+#: The time histories of a :class:`SimulationResult`, with their units.
+ARRAYS = {"time": "s", "reference": "m", "position": "m", "error": "m", "disturbance": "m/s^3",
+          "estimate": "m/s^3", "control": "V", "load_pressure": "Pa"}
 
-#: The modelling choices, stated in every result's settings.
-MODELLING_CHOICES = {
-    "true_plant": ("physical eqs (1)-(3); valve flow k_t u sqrt(P_s - P_L sign u), radicand clipped at 0 "
-                   "(recorded in validity)"),
-    "perturbation": ("dddx_p += delta(t) (R1 x2 + R2(P_L, u) u), i.e. Delta R1 = delta R1, Delta R2 = delta R2 "
-                     "on the true R1, R2 (Section 4: delta = 0.1 sin(pi t))"),
-    "controller_model": "f_k = R1 x2 and constant nominal R2 at P_L = 0 (jerk_coefficients of the nominal plant)",
-    "measurements": "x1, x2, x3 measured (x3 = (A P_L - B x2 - f_d)/m), exact unless noise_std > 0",
-    "eso": "linear 4th-order ESO on x1, measured x2 in f_k; ESO-BSMC = same BSMC law and gains with z4",
-    "cfo": "eq (9): estimate L e_c + z4 with e_c = measured states - z1..z3",
-    "pid": "u = kp e + ki int e + kd (dx_d - x2), e = x_d - x1",
-    "initial_state": "at rest: x_p = v = 0, P_L = f_d(0)/A; observer and integrator states zero",
-    "true_lumped_disturbance": "f_u = dddx_p (from eqs 1-3) - R1_nominal x2 - R2_nominal u, eqs (6)-(7)",
-    "tracking_error": "e1 = x1 - x_d sampled every output period (T_s)",
-}
+
+def engine_options(design: Design, **overrides) -> engine.EngineOptions:
+    """The :class:`~ehss_design.simulation.engine.EngineOptions` of the design's ``[simulation]`` table."""
+    table = design.table("simulation")
+    table.update({k: v for k, v in overrides.items() if v is not None})
+    return engine.EngineOptions(**table)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,37 +50,25 @@ class SimulationResult(Result):
     Attributes
     ----------
     controller : str
-        ``"cfo"``, ``"eso"`` or ``"pid"``.
     scenario : Scenario
-    time : numpy.ndarray
-        ``t_i = i T_s`` [s].
-    reference : numpy.ndarray
-        ``x_d(t_i)`` [m].
-    position : numpy.ndarray
-        ``x1 = x_p`` [m].
-    error : numpy.ndarray
-        ``e1 = x1 - x_d`` [m].
-    disturbance : numpy.ndarray
-        True lumped disturbance ``f_u`` [m/s^3] (eqs 6-7 against the nominal model).
-    estimate : numpy.ndarray
-        Observer estimate ``fhat_u`` [m/s^3] (zeros for PID).
-    control : numpy.ndarray
-        Applied valve command ``u`` [V].
-    load_pressure : numpy.ndarray
-        ``P_L`` [Pa].
+    time, reference, position, error, disturbance, estimate, control, load_pressure : numpy.ndarray
+        Sampled every ``T_s``: ``t_i`` [s], ``x_d`` [m], ``x1`` [m], ``e1 = x1 - x_d``
+        [m], the true lumped disturbance ``f_u`` [m/s^3] (eqs 6-7 against the
+        nominal model), the controller's estimate ``fhat_u`` [m/s^3] (zeros
+        without one), the applied command ``u`` [V], ``P_L`` [Pa].
     settings : dict
-        Solver, step, duration, gains, plant, scenario and the modelling choices.
+        Solver, step, duration, gains (and where they came from), plant,
+        nominal model, scenario.
     metrics : TrackingMetrics
     estimation : EstimationMetrics or None
-        None for PID (no observer).
+        None for a controller without an estimate (PID).
     effort : ControlMetrics
-        Control effort (JSON key ``control``).
     validity : dict
-        Pressure limit (``|P_L| >= P_s``) and saturation record.
+        Pressure limit (``|P_L| >= P_s``), saturation and stroke record.
     """
 
     controller: str
-    scenario: Scenario
+    scenario: object
     time: np.ndarray
     reference: np.ndarray
     position: np.ndarray
@@ -105,50 +79,67 @@ class SimulationResult(Result):
     load_pressure: np.ndarray
     settings: dict
     metrics: TrackingMetrics
-    estimation: EstimationMetrics | None
+    estimation: EstimationMetrics
     effort: ControlMetrics
     validity: dict
 
     @property
-    def name(self) -> str:
-        """Display name (``"CFO-BSMC"``, ...)."""
-        return CONTROLLER_NAMES[self.controller]
+    def label(self) -> str:
+        """The controller's display name (``"CFO-BSMC"``, ...)."""
+        return registry.get(self.controller).label
 
     def to_dict(self, arrays: bool = False) -> dict:
-        """``settings``, ``metrics``, ``estimation``, ``control``, ``validity`` (+ arrays if asked)."""
+        """Settings, metrics, estimation, effort and validity (and the arrays with ``arrays=True``)."""
         out = {
             "controller": self.controller,
-            "name": self.name,
             "scenario": self.scenario.to_dict(),
             "settings": jsonable(self.settings),
             "metrics": self.metrics.to_dict(),
             "metric_units": self.metrics.units(),
             "estimation": self.estimation.to_dict() if self.estimation is not None else None,
-            "control": self.effort.to_dict(),
+            "effort": self.effort.to_dict(),
             "validity": jsonable(self.validity),
         }
         if arrays:
-            for key in ("time", "reference", "position", "error", "disturbance", "estimate",
-                        "control", "load_pressure"):
-                out.setdefault("arrays", {})[key] = jsonable(getattr(self, key))
+            out["arrays"] = {key: jsonable(getattr(self, key)) for key in ARRAYS}
         return out
+
+    def to_timeresponse(self):
+        """The run as a :class:`control.TimeResponseData` (outputs ``x1, e1, u, f_u, f_hat, P_L``; input ``x_d``)."""
+        import control
+
+        outputs = np.vstack([self.position, self.error, self.control, self.disturbance, self.estimate,
+                             self.load_pressure])
+        return control.TimeResponseData(
+            self.time, outputs, inputs=self.reference[np.newaxis, :],
+            output_labels=["x1", "e1", "u", "f_u", "f_hat", "P_L"], input_labels=["x_d"],
+            title=f"{self.label}, {self.scenario.name}", sysname=self.controller,
+            plot_inputs=False)
+
+    def to_pandas(self):
+        """The time histories as a :class:`pandas.DataFrame` (via :meth:`to_timeresponse`)."""
+        return self.to_timeresponse().to_pandas()
+
+    def plot(self, *args, **kwargs):
+        """Plot the run (:func:`ehss_design.presentation.plots.simulation_plot` if available, else python-control's)."""
+        return self.to_timeresponse().plot(*args, **kwargs)
 
 
 @dataclasses.dataclass(frozen=True)
 class SimulationSet(Result):
-    """PID, ESO-BSMC and CFO-BSMC on one scenario, with Table 2.
+    """Several controllers on one scenario, with the comparison table.
 
     Attributes
     ----------
     scenario : Scenario
     results : dict
-        ``{"pid": SimulationResult, "eso": ..., "cfo": ...}``.
-    table : Table2
+        ``{controller: SimulationResult}``.
+    table : PerformanceTable
     """
 
-    scenario: Scenario
+    scenario: object
     results: dict
-    table: Table2
+    table: PerformanceTable
 
     def to_dict(self) -> dict:
         return {"scenario": self.scenario.to_dict(),
@@ -156,45 +147,41 @@ class SimulationSet(Result):
                 "table": self.table.to_dict()}
 
 
-def simulate(case_or_scenario, controller: str, plant: PlantParameters = PlantParameters(), *,
-             bandwidth: float = DEFAULT_BANDWIDTH, pattern: str = "paper", bsmc: BSMCGains = BSMCGains(),
-             pid: PIDGains = PIDGains(), observer_gains=None, nominal: PlantParameters | None = None,
-             duration: float = 10.0, step: float = engine.DEFAULT_STEP,
-             output_period: float = engine.DEFAULT_OUTPUT_PERIOD, u_max: float = math.inf,
-             noise_std=(0.0, 0.0, 0.0), seed: int = 0, sample_period: float = 0.0) -> SimulationResult:
-    """Simulate one controller on a paper case or a user scenario.
+def _scenario(design: Design, scenario):
+    from ehss_design.model.scenarios import Scenario
+
+    if scenario is None:
+        return design.scenarios[0]
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, dict):
+        from ehss_design.model.scenarios import from_mapping
+
+        return from_mapping(scenario)
+    return design.scenario(str(scenario) if not isinstance(scenario, int) else f"case{scenario}")
+
+
+def simulate(design: Design, controller, scenario=None, *, options: engine.EngineOptions = None,
+             plant=None, gains=None) -> SimulationResult:
+    """Simulate one controller of ``design`` on one scenario.
 
     Parameters
     ----------
-    case_or_scenario : int, str, dict or Scenario
-        ``1``, ``2``, ``"case1"``, a ``[scenario]`` mapping or a :class:`Scenario`.
-    controller : {"cfo", "eso", "pid"}
-    plant : PlantParameters
-        True plant (Table 1).
-    bandwidth : float
-        Observer bandwidth ``omega`` [rad/s] (Section 4: 450).
-    pattern : str
-        Observer pole pattern (``"paper"``: ``(s + omega)^2 (s + 4 omega)^2``).
-    bsmc, pid : BSMCGains, PIDGains
-        Section 4 gains by default.
-    observer_gains : CFOGains or ESOGains, optional
-        Overrides ``bandwidth``/``pattern``.
-    nominal : PlantParameters, optional
-        The model the controller knows (default: ``plant``).
-    duration : float
-        [s] (10 s).
-    step : float
-        RK4 step [s].
-    output_period : float
-        Sampling period ``T_s`` of the metrics [s] (1e-4 s).
-    u_max : float
-        Valve command limit [V] (``inf``: none).
-    noise_std : float or 3 floats
-        Measurement-noise standard deviations on ``x1`` [m], ``x2`` [m/s], ``x3`` [m/s^2].
-    seed : int
-        Noise seed.
-    sample_period : float
-        Sampled-data controller with zero-order hold at this period [s]; 0 = continuous.
+    design : Design
+        The plant (the true plant unless ``plant`` is given, and always the model
+        the controller knows), the gains and the ``[simulation]`` options.
+    controller : str or Controller
+        A registered controller.
+    scenario : str, int, Scenario or dict, optional
+        A scenario of the design by name (``"case2"``, ``"step"``...), a paper
+        case number, a :class:`~ehss_design.model.scenarios.Scenario`, or a
+        ``[scenario]`` mapping. Default: the design's first scenario.
+    options : EngineOptions, optional
+        Default: the design's ``[simulation]`` table.
+    plant : PlantParameters, optional
+        A different true plant (robustness); the controller still knows the design's.
+    gains : ControllerGains or mapping, optional
+        Default: ``design.gains(controller)``.
 
     Returns
     -------
@@ -207,17 +194,16 @@ def simulate(case_or_scenario, controller: str, plant: PlantParameters = PlantPa
     InputError
         For invalid inputs.
     """
-    scenario = resolve(case_or_scenario)
-    options = engine.EngineOptions(duration=duration, step=step, output_period=output_period,
-                                   u_max=u_max, noise_std=noise_std, seed=seed, sample_period=sample_period)
-    if observer_gains is None and controller in ("cfo", "eso"):
-        observer_gains = engine._default_observer_gains(controller, bandwidth, pattern)
-    raw = engine.run(scenario, controller, plant, observer_gains=observer_gains, bsmc=bsmc, pid=pid,
-                     nominal=nominal, options=options)
-    return _result(raw, plant, nominal or plant, observer_gains, bsmc, pid, bandwidth, pattern)
+    controller = registry.get(controller)
+    scenario = _scenario(design, scenario)
+    options = options or engine_options(design)
+    gains = gains if gains is not None else design.gains(controller)
+    true_plant = plant or design.plant
+    raw = engine.run(scenario, controller, gains, true_plant, nominal=design.plant, options=options)
+    return _result(raw, true_plant, design.plant)
 
 
-def _result(raw: engine.EngineRun, plant, nominal, observer_gains, bsmc, pid, bandwidth, pattern):
+def _result(raw: engine.EngineRun, plant, nominal) -> SimulationResult:
     t = raw.column("t")
     x1 = raw.column("x1")
     xd = raw.reference[0]
@@ -226,38 +212,39 @@ def _result(raw: engine.EngineRun, plant, nominal, observer_gains, bsmc, pid, ba
     f_u = raw.column("f_u")
     f_hat = raw.column("f_hat")
     coefficients = jerk_coefficients(nominal)
+    controller = registry.get(raw.controller)
     settings = dict(raw.options.settings())
     settings.update({
         "scenario": raw.scenario.to_dict(),
         "controller": raw.controller,
+        "gains": dict(raw.gains.values),
+        "gains_provenance": raw.gains.provenance,
         "plant": plant.to_dict(),
         "nominal_plant": nominal.to_dict(),
         "nominal_R1": coefficients.R1,
         "nominal_R2": coefficients.R2,
-        "bandwidth": bandwidth if observer_gains is not None and raw.controller != "pid" else None,
-        "pattern": pattern if raw.controller != "pid" else None,
-        "observer_gains": observer_gains.to_dict() if raw.controller != "pid" else None,
-        "bsmc": bsmc.to_dict() if raw.controller != "pid" else None,
-        "pid": pid.to_dict() if raw.controller == "pid" else None,
-        "modelling_choices": MODELLING_CHOICES,
-        "dynamics_hash": engine.DYNAMICS_HASH,
     })
     return SimulationResult(
         controller=raw.controller, scenario=raw.scenario, time=t, reference=xd, position=x1,
         error=error, disturbance=f_u, estimate=f_hat, control=u, load_pressure=raw.column("P_L"),
         settings=settings, metrics=tracking_metrics(t, error),
-        estimation=estimation_metrics(t, f_u, f_hat) if raw.controller != "pid" else None,
+        estimation=estimation_metrics(t, f_u, f_hat) if controller.estimates_disturbance else None,
         effort=control_metrics(t, u), validity=raw.validity(),
     )
 
 
-def simulate_all(case_or_scenario, controllers=("pid", "eso", "cfo"), **kwargs) -> SimulationSet:
-    """Run PID, ESO-BSMC and CFO-BSMC (same options) and recompute Table 2.
+def simulate_all(design: Design, scenario=None, controllers=None, *, options: engine.EngineOptions = None,
+                 plant=None) -> SimulationSet:
+    """Run several controllers (default: every registered one) on one scenario, with the comparison table.
 
-    ``kwargs`` are those of :func:`simulate`. Raises
-    :class:`~ehss_design.simulation.engine.SimulationDiverged` if any run diverges.
+    Raises :class:`~ehss_design.simulation.engine.SimulationDiverged` if any run diverges.
     """
-    scenario = resolve(case_or_scenario)
-    results = {c: simulate(scenario, c, **kwargs) for c in controllers}
-    table = table2({c: r.metrics for c, r in results.items()}, scenario.name)
+    from ehss_design.simulation import kernels
+
+    names = [registry.get(c).name for c in (controllers or registry.names())]
+    options = options or engine_options(design)
+    kernels.precompile(names, sampled=bool(options.sample_period))
+    scenario = _scenario(design, scenario)
+    results = {c: simulate(design, c, scenario, options=options, plant=plant) for c in names}
+    table = performance_table({c: r.metrics for c, r in results.items()}, scenario.name)
     return SimulationSet(scenario, results, table)

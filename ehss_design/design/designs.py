@@ -1,0 +1,274 @@
+"""A design: the plant, the controllers' settings, scenarios, options and requirements, as one bundle.
+
+Every function of the toolkit that needs a plant, gains or options takes a
+:class:`Design`. It holds every table of the design file, checked against the
+one schema (:func:`schema`: the fixed tables of :mod:`ehss_design.model.schema`
+and the tables of the registered controllers) and completed with defaults, so
+a design saved with :meth:`Design.save` reproduces every result exactly.
+
+The paper's design is :meth:`Design.paper` (also ``Design()``): Table 1, the
+observers at 450 rad/s on the paper's pattern, the Section 4 BSMC and PID gains
+and the paper's Cases 1 and 2. A design file leaves out what it does not
+change; its controller gains then come from bandwidths (see each controller's
+table) and its scenarios are sized for its actuator
+(:func:`ehss_design.model.scenarios.sized_scenarios`).
+"""
+
+import dataclasses
+import functools
+from pathlib import Path
+
+from ehss_design.design import registry
+from ehss_design.design.bsmc import PAPER_GAINS as PAPER_BSMC, tracking_poles, BSMCGains
+from ehss_design.design.pid import PAPER_GAINS as PAPER_PID
+from ehss_design.errors import InputError
+from ehss_design.model import scenarios as scenario_model
+from ehss_design.model.jerk_form import jerk_coefficients
+from ehss_design.model.parameters import PlantParameters
+from ehss_design.model.schema import FIXED_TABLES, read_toml, write_toml
+
+__all__ = ["Design", "schema", "PAPER_NAME", "DEFAULT_SCENARIO"]
+
+#: Name of the paper's design (and of its report directory, ``reports/paper``).
+PAPER_NAME = "paper"
+#: The scenario a single-scenario command (sweep, bench) runs by default for the paper's design.
+DEFAULT_SCENARIO = "case2"
+
+
+def schema() -> tuple:
+    """Every table a design file may hold: the fixed ones, then the registered controllers' (once each)."""
+    tables = {t.name: t for t in FIXED_TABLES}
+    for controller in registry.controllers():
+        for table in controller.tables:
+            if table.name in tables and tables[table.name] is not table:
+                raise InputError("controller", controller.name,
+                                 f"defines a table [{table.name}] that another part of the toolkit defines")
+            tables.setdefault(table.name, table)
+    return tuple(tables.values())
+
+
+def _tables_by_name() -> dict:
+    return {t.name: t for t in schema()}
+
+
+def _paper_tables() -> dict:
+    return {
+        "design": {"name": PAPER_NAME},
+        "bsmc": PAPER_BSMC.to_dict(),
+        "pid": PAPER_PID.to_dict(),
+        "scenario": {"case1": {"case": 1}, "case2": {"case": 2}},
+    }
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Design:
+    """One complete design, checked against the design-file schema.
+
+    Parameters
+    ----------
+    tables : dict, optional
+        Design-file tables (``{"plant": {...}, "observer": {...}, ...}``);
+        missing tables and keys take their defaults. Default: the paper's design.
+    source : str, optional
+        Where the tables came from (a file name), quoted in error messages.
+
+    Examples
+    --------
+    >>> d = Design.paper()
+    >>> d.name, d.plant.m, d.table("observer")["bandwidth"]
+    ('paper', 30.0, 450.0)
+    >>> d.gains("cfo").values["filter_gain"]
+    360.0
+    """
+
+    tables: dict = None
+    source: str = None
+
+    def __post_init__(self):
+        given = _paper_tables() if self.tables is None else self.tables
+        if not isinstance(given, dict):
+            raise InputError("design", type(given).__name__, "must be a mapping of tables")
+        where = self.source or "design"
+        known = _tables_by_name()
+        complete = {}
+        for name, table in given.items():
+            if name not in known:
+                raise InputError(f"{where}: [{name}]", name, f"unknown table (known: {', '.join(known)})")
+            complete[name] = known[name].parse(table, self.source or "", complete=not known[name].named)
+        for name, table in known.items():
+            if name not in complete:
+                complete[name] = {} if table.named else table.parse({}, complete=True)
+        if complete["design"].get("name") is None:
+            complete["design"]["name"] = _name_from_source(self.source)
+        object.__setattr__(self, "tables", complete)
+        PlantParameters(**{k: v for k, v in complete["plant"].items()})   # the plant's own checks
+        for name in complete["scenario"]:                                  # every scenario parses
+            self.scenario(name)
+
+    # -- construction ---------------------------------------------------------------------
+
+    @classmethod
+    def paper(cls) -> "Design":
+        """The paper's design (Table 1, Section 4 gains, Cases 1 and 2)."""
+        return cls(_paper_tables(), source=None)
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = None) -> "Design":
+        """A design from parsed TOML tables; unknown tables and keys are errors."""
+        return cls(dict(data), source=source)
+
+    @classmethod
+    def load(cls, path) -> "Design":
+        """Read a design file (TOML, UTF-8). Without ``[design] name`` the name is the file's stem."""
+        path = Path(path)
+        return cls(read_toml(path), source=str(path))
+
+    def save(self, path) -> None:
+        """Write the complete design as TOML (atomically); loading it gives an equal design."""
+        write_toml(path, self.to_dict())
+
+    def to_dict(self) -> dict:
+        """Every table with every value used (derived defaults left out as ``None``)."""
+        out = {}
+        for name, table in self.tables.items():
+            if table:
+                out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in table.items()}
+        return out
+
+    def with_values(self, values: dict) -> "Design":
+        """A copy with ``{"table.key": value}`` changed (checked like the file), e.g. ``{"observer.bandwidth": 300}``.
+
+        Setting one gain of a controller table that takes all gains or a bandwidth
+        clears the bandwidth; setting a bandwidth clears explicit gains of that
+        table, so that sweeps over either work from any base design.
+        """
+        tables = {k: dict(v) for k, v in self.tables.items()}
+        for dotted, value in values.items():
+            if "." not in dotted:
+                raise InputError("design value", dotted, "must be table.key, e.g. observer.bandwidth")
+            table, key = dotted.split(".", 1)
+            if table not in tables:
+                raise InputError(dotted, value, f"unknown table (known: {', '.join(tables)})")
+            if table == "scenario":
+                raise InputError(dotted, value, "scenarios are changed as whole tables")
+            tables[table][key] = value
+            spec = _tables_by_name()[table]
+            names = spec.key_names()
+            if key == "bandwidth" and table != "observer":
+                for gain in names:
+                    if spec.key(gain).default is None and gain not in ("bandwidth", "observer_bandwidth") \
+                            and spec.key(gain).kind == "number":
+                        tables[table][gain] = None
+            elif "bandwidth" in names and table != "observer" and spec.key(key).default is None:
+                tables[table]["bandwidth"] = None
+        return Design({k: {kk: vv for kk, vv in v.items() if vv is not None} if not _tables_by_name()[k].named
+                       else v for k, v in tables.items()}, source=self.source)
+
+    # -- views ------------------------------------------------------------------------------
+
+    @property
+    def name(self) -> str:
+        return self.tables["design"]["name"]
+
+    def table(self, name: str) -> dict:
+        """A copy of table ``name`` (complete: every key with its value or ``None`` when derived)."""
+        if name not in self.tables:
+            raise InputError("table", name, f"unknown table (known: {', '.join(self.tables)})")
+        return dict(self.tables[name])
+
+    @functools.cached_property
+    def plant(self) -> PlantParameters:
+        """The plant parameters [SI]."""
+        return PlantParameters(**self.tables["plant"])
+
+    @property
+    def observer_bandwidth(self) -> float:
+        """``[observer] bandwidth`` [rad/s]."""
+        return self.tables["observer"]["bandwidth"]
+
+    @property
+    def pattern(self) -> str:
+        """``[observer] pattern``."""
+        return self.tables["observer"]["pattern"]
+
+    def nominal_model(self) -> "registry.NominalModel":
+        """The model the controllers know: ``R1`` and ``R2`` at ``P_L = 0`` of the design's plant."""
+        jc = jerk_coefficients(self.plant)
+        return registry.NominalModel(jc.R1, jc.R2)
+
+    def gains(self, controller) -> "registry.ControllerGains":
+        """The gains of ``controller`` (a name or a Controller) for this design."""
+        controller = registry.get(controller)
+        return _gains(self, controller.name, controller)
+
+    @property
+    def tracking_bandwidth(self) -> float:
+        """The slowest designed tracking pole of the BSMC law, ``|p|`` [rad/s] (sizes the default scenarios)."""
+        from ehss_design.design import bsmc
+
+        gains, _ = bsmc.design_gains(self)
+        return min(abs(p) for p in tracking_poles(BSMCGains(**gains.to_dict())))
+
+    # -- scenarios ------------------------------------------------------------------------
+
+    def scenario_names(self) -> tuple:
+        """The design's scenarios: its ``[scenario.NAME]`` tables, or the sized defaults."""
+        if self.tables["scenario"]:
+            return tuple(self.tables["scenario"])
+        return tuple(s.name for s in self.scenarios)
+
+    def scenario(self, name: str) -> "scenario_model.Scenario":
+        """Scenario ``name`` of the design (also ``case1``/``case2``, the paper's, for any design)."""
+        table = self.tables["scenario"].get(name)
+        if table is None:
+            if name in ("case1", "case2", "1", "2"):
+                return scenario_model.case(name)
+            for s in self.scenarios:
+                if s.name == name:
+                    return s
+            raise InputError("scenario", name, f"unknown scenario (known: {', '.join(self.scenario_names())})")
+        return scenario_model.from_mapping(dict(table, name=name),
+                                           source=f"{self.source + ': ' if self.source else ''}scenario.{name}")
+
+    @functools.cached_property
+    def scenarios(self) -> tuple:
+        """Every scenario the report simulates, as :class:`~ehss_design.model.scenarios.Scenario` objects."""
+        if self.tables["scenario"]:
+            return tuple(self.scenario(n) for n in self.tables["scenario"])
+        return tuple(scenario_model.sized_scenarios(self.plant, self.tracking_bandwidth))
+
+    @property
+    def is_paper(self) -> bool:
+        """True for the paper's design (its name and every table equal :meth:`paper`'s)."""
+        return self == Design.paper()
+
+    def __eq__(self, other):
+        return isinstance(other, Design) and self.to_dict() == other.to_dict()
+
+    def __hash__(self):
+        return hash(repr(sorted(self.to_dict().items(), key=lambda kv: kv[0])))
+
+    def __repr__(self):
+        return f"Design(name={self.name!r}, source={self.source!r})"
+
+
+def _name_from_source(source) -> str:
+    if not source:
+        return "design"
+    stem = Path(source).stem
+    cleaned = "".join(c if c.isalnum() or c in "-_" else "_" for c in stem).strip("_") or "design"
+    return cleaned[:64]
+
+
+@functools.lru_cache(maxsize=1024)
+def _gains_cached(key, name):
+    design, controller = key
+    return controller.gains(design)
+
+
+def _gains(design, name, controller):
+    try:
+        return _gains_cached((design, controller), name)
+    except TypeError:  # an unhashable user definition
+        return controller.gains(design)
+

@@ -1,0 +1,169 @@
+"""LADRC: linear active disturbance rejection control with Gao's bandwidth parameterisation.
+
+The industrial baseline an engineer would pick instead of CFO-BSMC. The plant is
+taken as ``dddx1 = f + b0 u`` with ``b0`` the nominal ``R2`` (eq 5 at ``P_L =
+0``) and everything else -- ``R1 x2`` included -- in the total disturbance
+``f``. A fourth-order linear ESO driven by the position ``x1`` alone estimates
+``[x1, x2, x3, f]``:
+
+    e = x1 - z1,  dz1 = z2 + beta1 e,  dz2 = z3 + beta2 e,
+    dz3 = z4 + b0 u + beta3 e,  dz4 = beta4 e,
+
+with every pole at ``-omega_o``; the law cancels ``z4`` and places the tracking
+poles at ``-omega_c``:
+
+    u = (kp (xd - z1) + kv (dxd - z2) + ka (ddxd - z3) + dddxd - z4) / b0.
+
+Both gain sets are derived by matching the derived characteristic polynomials
+(:func:`observer_polynomial`, :func:`tracking_polynomial`) with ``(s +
+omega)^n`` (Gao 2003: ``beta = 4 w_o, 6 w_o^2, 4 w_o^3, w_o^4``; ``kp, kv, ka =
+w_c^3, 3 w_c^2, 3 w_c``).
+
+Defaults (``[ladrc]``): ``observer_bandwidth`` = the ``[observer]`` bandwidth
+(450 rad/s, the paper's, so the three observers are compared at one
+bandwidth); ``bandwidth`` = a tenth of it (45 rad/s for the paper's design,
+next to CFO-BSMC's slowest tracking pole of 50 rad/s and within the usual
+``omega_o / omega_c = 3..10`` of the literature), which the linearised
+verification of the paper's plant finds stable with margins (see the report).
+"""
+
+import functools
+
+import sympy as sp
+
+from ehss_design.design.registry import Controller, register
+from ehss_design.errors import InputError
+from ehss_design.model import symbolic
+from ehss_design.model.parameters import MAX_BANDWIDTH, check_range
+from ehss_design.model.schema import OBSERVER, Key, Table
+
+__all__ = ["eso_derivatives", "control_law", "observer_polynomial", "tracking_polynomial", "gains",
+           "TABLE", "design_gains", "CONTROLLER", "output", "rates", "DEFAULT_BANDWIDTH_RATIO"]
+
+OBSERVER_GAINS = ("beta1", "beta2", "beta3", "beta4")
+LAW_GAINS = ("kp", "kv", "ka")
+
+
+def eso_derivatives(z1, z2, z3, z4, x1, u, beta1, beta2, beta3, beta4, b0):
+    """Right-hand side of LADRC's fourth-order linear ESO on ``x1`` (total disturbance ``z4``)."""
+    e = x1 - z1
+    return z2 + beta1 * e, z3 + beta2 * e, z4 + b0 * u + beta3 * e, beta4 * e
+
+
+def control_law(z1, z2, z3, z4, xd, dxd, ddxd, dddxd, kp, kv, ka, b0):
+    """LADRC's law with reference feed-forward [V]: cancel ``z4``, then a linear tracking law."""
+    return (kp * (xd - z1) + kv * (dxd - z2) + ka * (ddxd - z3) + dddxd - z4) / b0
+
+
+def output(z, y, r, g, m):
+    """``(u, z4)``: the law with ``b0 = R2``; the estimate is the ESO's total disturbance ``z4``.
+
+    The toolkit's lumped disturbance ``f_u`` excludes the nominal ``R1 x2``, so
+    the comparable estimate is ``z4 - R1 z2``.
+    """
+    u = control_law(z[0], z[1], z[2], z[3], r.xd, r.dxd, r.ddxd, r.dddxd, g.kp, g.kv, g.ka, m.R2)
+    return u, z[3] - m.R1 * z[1]
+
+
+def rates(z, y, r, u, g, m):
+    """``dz`` of the ESO with the applied command ``u``."""
+    return eso_derivatives(z[0], z[1], z[2], z[3], y.x1, u, g.beta1, g.beta2, g.beta3, g.beta4, m.R2)
+
+
+@functools.cache
+def observer_polynomial() -> sp.Expr:
+    """``det(sI - A_e)`` of the ESO's error dynamics against ``dddx1 = f + b0 u``, ``df = 0``, derived."""
+    x = sp.symbols("x1:5", real=True)
+    z = sp.symbols("z1:5", real=True)
+    b, u = sp.symbols("b0 u", real=True)
+    betas = sp.symbols(" ".join(OBSERVER_GAINS), positive=True)
+    dx = [x[1], x[2], x[3] + b * u, 0]
+    dz = eso_derivatives(*z, x[0], u, *betas, b)
+    e = sp.symbols("e1:5", real=True)
+    rates = sp.Matrix([sp.expand((dx[i] - dz[i]).subs({z[j]: x[j] - e[j] for j in range(4)})) for i in range(4)])
+    A = rates.jacobian(sp.Matrix(e))
+    if sp.simplify(rates - A * sp.Matrix(e)) != sp.zeros(4, 1):
+        raise AssertionError("LADRC ESO error dynamics are not linear")
+    return sp.expand((symbolic.s * sp.eye(4) - A).det())
+
+
+@functools.cache
+def tracking_polynomial() -> sp.Expr:
+    """Characteristic polynomial of ``e1 = x1 - xd`` under the law with exact estimates, derived."""
+    e = sp.symbols("e0:3", real=True)  # e, de, dde
+    xd = sp.symbols("xd dxd ddxd dddxd", real=True)
+    gains = sp.symbols(" ".join(LAW_GAINS), positive=True)
+    b, f = sp.symbols("b0 f", real=True)
+    states = [xd[0] + e[0], xd[1] + e[1], xd[2] + e[2], f]            # z = x exactly
+    u = control_law(*states, *xd, *gains, b)
+    ddde = sp.expand(f + b * u - xd[3])                                 # dddx1 = f + b0 u
+    A = sp.Matrix([[0, 1, 0], [0, 0, 1], [sp.diff(ddde, e[0]), sp.diff(ddde, e[1]), sp.diff(ddde, e[2])]])
+    if sp.simplify(ddde - sum(A[2, i] * e[i] for i in range(3))) != 0:
+        raise AssertionError("LADRC tracking error dynamics are not linear and autonomous")
+    return sp.expand((symbolic.s * sp.eye(3) - A).det())
+
+
+@functools.cache
+def _placement():
+    w = symbolic.omega
+    obs = symbolic.place_coefficients(observer_polynomial(), sp.symbols(" ".join(OBSERVER_GAINS), positive=True),
+                                      symbolic.pattern_polynomial("equal", w, 4))
+    law = symbolic.place_coefficients(tracking_polynomial(), sp.symbols(" ".join(LAW_GAINS), positive=True),
+                                      symbolic.pattern_polynomial("equal", w, 3))
+    return ([sp.lambdify(w, [sol[k] for k in sorted(sol, key=lambda g: OBSERVER_GAINS.index(g.name))])
+             for sol in obs.solutions][0],
+            [sp.lambdify(w, [sol[k] for k in sorted(sol, key=lambda g: LAW_GAINS.index(g.name))])
+             for sol in law.solutions][0])
+
+
+def gains(observer_bandwidth, bandwidth) -> dict:
+    """The seven gains for the two bandwidths [rad/s]: ``beta1..beta4`` and ``kp, kv, ka``."""
+    wo = check_range("ladrc.observer_bandwidth", observer_bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
+    wc = check_range("ladrc.bandwidth", bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
+    obs, law = _placement()
+    return {**dict(zip(OBSERVER_GAINS, map(float, obs(wo)))), **dict(zip(LAW_GAINS, map(float, law(wc))))}
+
+
+TABLE = Table("ladrc", "Linear ADRC (Gao's bandwidth parameterisation): ESO poles at -observer_bandwidth, "
+              "tracking poles at -bandwidth, b0 = nominal R2.", (
+    Key("observer_bandwidth", "number", "ESO bandwidth omega_o", "rad/s", None, 0.0, MAX_BANDWIDTH,
+        default_doc="[observer] bandwidth"),
+    Key("bandwidth", "number", "tracking bandwidth omega_c", "rad/s", None, 0.0, MAX_BANDWIDTH,
+        default_doc="observer_bandwidth / 10"),
+), owner="design.ladrc")
+
+#: Tracking bandwidth / observer bandwidth when ``[ladrc] bandwidth`` is not given.
+DEFAULT_BANDWIDTH_RATIO = 0.1
+
+
+def design_gains(design):
+    """Gains from ``[ladrc]``'s two bandwidths (defaults: the ``[observer]`` bandwidth and a tenth of it)."""
+    table = design.table("ladrc")
+    wo = table.get("observer_bandwidth")
+    wo_from = "ladrc.observer_bandwidth"
+    if wo is None:
+        wo, wo_from = design.table("observer")["bandwidth"], "observer.bandwidth"
+    wc = table.get("bandwidth")
+    wc_from = "ladrc.bandwidth"
+    if wc is None:
+        wc, wc_from = DEFAULT_BANDWIDTH_RATIO * wo, "observer bandwidth x 0.1"
+    if wc >= wo:
+        raise InputError("ladrc.bandwidth", wc, f"must be below the observer bandwidth {wo:g} rad/s")
+    return gains(wo, wc), {
+        "observer": {"method": "pole placement", "bandwidth": wo, "pattern": "equal", "bandwidth_from": wo_from},
+        "law": {"method": "pole placement", "bandwidth": wc, "pattern": "equal", "bandwidth_from": wc_from}}
+
+
+CONTROLLER = register(Controller(
+    name="ladrc",
+    label="LADRC",
+    description="linear ADRC: fourth-order ESO on x1 (poles at omega_o) + tracking law (poles at omega_c), b0 = R2",
+    states=("z1", "z2", "z3", "z4"),
+    gain_names=OBSERVER_GAINS + LAW_GAINS,
+    output=output,
+    rates=rates,
+    design_gains=design_gains,
+    tables=(OBSERVER, TABLE),
+    style={"color": "#2ca02c", "linestyle": "-."},
+    order=40,
+))

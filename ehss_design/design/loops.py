@@ -1,0 +1,260 @@
+"""The plant and any registered controller as python-control I/O systems, interconnected by name.
+
+The plant block calls the plain functions of :mod:`ehss_design.model.plant`;
+a controller block calls the registered definition's ``output`` and ``rates``
+(:mod:`ehss_design.design.registry`). Nothing is re-typed here. Systems are
+joined with :func:`control.interconnect` by signal name.
+
+Signals
+-------
+plant: states ``x_p, v, P_L``; inputs ``u, f_d``; outputs ``x1, x2, x3, P_L``
+    (``x1 = x_p``, ``x2 = v``, ``x3`` = the acceleration of eq (1)).
+controller: inputs ``x1, x2, x3, xd, dxd, ddxd, dddxd``; outputs ``u`` (clipped to
+    ``+-u_max``) and ``f_hat``; states the controller's (prefixed by its name in
+    the closed loop). The controller's state equations receive its own
+    (saturated) command, as an implementation would.
+closed loops: inputs ``xd, dxd, ddxd, dddxd, f_d``; outputs ``x1, x2, x3, u, f_hat, P_L``.
+
+Modelling choices: the controller knows only the nominal ``f_k = R1 x2`` and the
+constant nominal ``R2`` at ``P_L = 0`` of the design's plant; ``x1, x2, x3``
+are measured exactly; the true plant is eqs (1)-(3) with a relative
+perturbation ``delta(t)`` (a function of time; none by default).
+"""
+
+import math
+
+import numpy as np
+
+from ehss_design.design import registry
+from ehss_design.errors import InputError
+from ehss_design.model import plant as plant_equations
+from ehss_design.model.jerk_form import jerk_coefficients
+from ehss_design.model.parameters import PlantParameters, check_range
+
+__all__ = [
+    "PLANT_STATES", "PLANT_OUTPUTS", "CONTROLLER_INPUTS", "REFERENCE_INPUTS", "CLOSED_LOOP_INPUTS",
+    "CLOSED_LOOP_OUTPUTS", "plant_system", "nominal_plant_system", "controller_system", "closed_loop",
+    "open_loop_at_input", "scenario_response",
+]
+
+PLANT_STATES = ["x_p", "v", "P_L"]
+PLANT_OUTPUTS = ["x1", "x2", "x3", "P_L"]
+REFERENCE_INPUTS = list(registry.REFERENCES)
+CONTROLLER_INPUTS = list(registry.MEASUREMENTS) + REFERENCE_INPUTS
+CLOSED_LOOP_INPUTS = REFERENCE_INPUTS + ["f_d"]
+CLOSED_LOOP_OUTPUTS = ["x1", "x2", "x3", "u", "f_hat", "P_L"]
+
+
+def plant_system(plant: PlantParameters = PlantParameters(), *, perturbation=None, u_name: str = "u",
+                 name: str = "plant"):
+    """The physical plant, eqs (1)-(3), as a :class:`control.NonlinearIOSystem`.
+
+    Parameters
+    ----------
+    plant : PlantParameters
+        [SI].
+    perturbation : callable, optional
+        ``delta(t)``, the relative perturbation of Section 4 (``Delta R1 = delta
+        R1``, ``Delta R2 = delta R2``); none by default.
+    u_name : str
+        Name of the valve-command input.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States ``x_p`` [m], ``v`` [m/s], ``P_L`` [Pa]; inputs ``u`` [V], ``f_d`` [N];
+        outputs ``x1, x2, x3`` [m/s^2] (eq 1), ``P_L``.
+    """
+    import control
+
+    if perturbation is not None and not callable(perturbation):
+        raise InputError("perturbation", perturbation, "must be a function of time t [s]")
+    R1 = jerk_coefficients(plant).R1
+    p = plant
+    eq = plant_equations
+
+    def updfcn(t, x, w, params):
+        delta = perturbation(t) if perturbation is not None else 0.0
+        return np.array(eq.plant_derivatives(float(x[0]), float(x[1]), float(x[2]), float(w[0]), float(w[1]),
+                                             delta, p.m, p.A, p.B, p.beta_e, p.V_t, p.C_t, p.k_t, p.P_s, R1))
+
+    def outfcn(t, x, w, params):
+        x3 = eq.plant_acceleration(float(x[1]), float(x[2]), float(w[1]), p.m, p.A, p.B)
+        return np.array([x[0], x[1], x3, x[2]], dtype=float)
+
+    return control.nlsys(updfcn, outfcn, inputs=[u_name, "f_d"], outputs=PLANT_OUTPUTS, states=PLANT_STATES,
+                         name=name)
+
+
+def nominal_plant_system(plant: PlantParameters = PlantParameters()):
+    """The nominal jerk model (7) with ``f_u = 0``: ``dx1 = x2, dx2 = x3, dx3 = R1 x2 + R2 u``.
+
+    ``R1`` and ``R2`` (at ``P_L = 0``) from the derived jerk form. Inputs ``u,
+    f_d`` (``f_d`` has no effect: it belongs to ``f_u``); outputs ``x1, x2, x3``.
+    The loop around it gives the designed closed-loop poles.
+    """
+    import control
+
+    jc = jerk_coefficients(plant)
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, jc.R1, 0.0]])
+    B = np.array([[0.0, 0.0], [0.0, 0.0], [jc.R2, 0.0]])
+    return control.ss(A, B, np.eye(3), np.zeros((3, 2)), inputs=["u", "f_d"], outputs=["x1", "x2", "x3"],
+                      states=["x1", "x2", "x3"], name="nominal_plant")
+
+
+def _u_max(u_max):
+    return check_range("u_max", u_max, 0.0, math.inf, unit="V")
+
+
+def controller_system(controller, gains, model, *, u_max=math.inf, name: str = None):
+    """A registered controller as a :class:`control.NonlinearIOSystem` (continuous time).
+
+    Parameters
+    ----------
+    controller : str or Controller
+    gains : ControllerGains or mapping
+    model : NominalModel or (R1, R2)
+        What the controller knows of the plant.
+    u_max : float
+        Valve command limit [V] (``inf``: none).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``x1, x2, x3, xd, dxd, ddxd, dddxd``; outputs ``u``, ``f_hat``;
+        states the controller's.
+    """
+    import control
+
+    c = registry.get(controller)
+    if not isinstance(gains, registry.ControllerGains):
+        gains = registry.ControllerGains.build(c, gains)
+    g = gains.as_tuple(c)
+    m = registry.NominalModel(*model)
+    limit = _u_max(u_max)
+    limit = limit if math.isfinite(limit) else 0.0
+    from ehss_design.design.discrete import windup_signs
+
+    try:
+        signs = windup_signs(c, registry.linear_part(c.name, gains.values, m))
+    except registry.NotLinear:
+        signs = windup_signs(c, None)
+    integrators = [c.states.index(s) for s in c.integrators]
+
+    def signals(w):
+        return registry.Measurement(*map(float, w[:3])), registry.Reference(*map(float, w[3:7]))
+
+    def updfcn(t, z, w, params):
+        y, r = signals(w)
+        z = tuple(map(float, z))
+        u_raw, _ = c.output(z, y, r, g, m)
+        u = plant_equations.saturate(u_raw, limit)
+        dz = list(c.rates(z, y, r, u, g, m))
+        for i in integrators:
+            if u != u_raw and signs[i] * (u_raw - u) * dz[i] > 0:
+                dz[i] = 0.0
+        return np.array(dz, dtype=float)
+
+    def outfcn(t, z, w, params):
+        y, r = signals(w)
+        u_raw, f_hat = c.output(tuple(map(float, z)), y, r, g, m)
+        return np.array([plant_equations.saturate(u_raw, limit), f_hat], dtype=float)
+
+    return control.nlsys(updfcn if c.states else None, outfcn, inputs=CONTROLLER_INPUTS, outputs=["u", "f_hat"],
+                         states=list(c.states) or 0, name=name or c.name)
+
+
+def _blocks(design, controller, u_max):
+    c = registry.get(controller)
+    return c, controller_system(c, design.gains(c), design.nominal_model(), u_max=u_max)
+
+
+def closed_loop(design, controller, *, plant_model: str = "physical", perturbation=None, u_max=math.inf):
+    """The closed loop of one registered controller of ``design``, joined by signal name.
+
+    Parameters
+    ----------
+    design : Design
+    controller : str or Controller
+    plant_model : {"physical", "nominal"}
+        The true plant (1)-(3), or the nominal jerk model (7) with ``f_u = 0``
+        (:func:`nominal_plant_system`; then the output ``P_L`` is absent).
+    perturbation : callable, optional
+        ``delta(t)`` of the true plant.
+    u_max : float
+        Valve command limit [V] (``inf``: none).
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        Inputs ``xd, dxd, ddxd, dddxd`` (the reference [m] and its first three
+        derivatives) and ``f_d`` [N]; outputs ``x1, x2, x3, u, f_hat, P_L``.
+        States: the plant's, then the controller's.
+    """
+    import control
+
+    c, block = _blocks(design, controller, u_max)
+    if plant_model == "physical":
+        plant_block = plant_system(design.plant, perturbation=perturbation)
+        outputs = CLOSED_LOOP_OUTPUTS
+    elif plant_model == "nominal":
+        plant_block = nominal_plant_system(design.plant)
+        outputs = CLOSED_LOOP_OUTPUTS[:-1]
+    else:
+        raise InputError("plant_model", plant_model, "must be physical or nominal")
+    return control.interconnect([plant_block, block], inplist=CLOSED_LOOP_INPUTS, outlist=outputs,
+                                inputs=CLOSED_LOOP_INPUTS, outputs=outputs, name=f"{c.name}_closed_loop")
+
+
+def open_loop_at_input(design, controller, *, u_max=math.inf):
+    """The loop of :func:`closed_loop` broken at the plant input.
+
+    The plant is driven by the external input ``u_p`` instead of the
+    controller's ``u``; the controller still uses its own ``u`` internally (as
+    an implementation would). Inputs ``u_p, xd, dxd, ddxd, dddxd, f_d``;
+    outputs ``u, x1, x2, x3, f_hat, P_L``. Linearised, the loop transfer function
+    is ``L = -du/du_p`` (negative-feedback convention).
+    """
+    import control
+
+    c, block = _blocks(design, controller, u_max)
+    plant_block = plant_system(design.plant, u_name="u_p")
+    outputs = ["u", "x1", "x2", "x3", "f_hat", "P_L"]
+    inputs = ["u_p"] + CLOSED_LOOP_INPUTS
+    return control.interconnect([plant_block, block], inplist=inputs, outlist=outputs, inputs=inputs,
+                                outputs=outputs, name=f"{c.name}_open_loop")
+
+
+def scenario_response(design, controller, scenario, times, *, method: str = "LSODA", rtol: float = 1e-8,
+                      u_max=math.inf):
+    """python-control :func:`~control.input_output_response` of :func:`closed_loop` on a scenario.
+
+    The closed loop gets the scenario's perturbation ``delta(t)`` and its
+    reference, derivatives and load force as inputs on ``times`` [s], and starts
+    at rest (``P_L(0) = f_d(0)/A``, the controller's initial state), as the engine does.
+
+    Returns
+    -------
+    (loop, response) : (control.InterconnectedSystem, control.TimeResponseData)
+    """
+    import control
+
+    from ehss_design.model.scenarios import SIGNALS, resolve
+
+    scenario = resolve(scenario)
+    delta = scenario.scalar_functions()[SIGNALS.index("delta")]
+    loop = closed_loop(design, controller, perturbation=delta, u_max=u_max)
+    times = np.asarray(times, dtype=float)
+    signals = scenario.signals(times)
+    inputs = signals[[SIGNALS.index(name) for name in CLOSED_LOOP_INPUTS]]
+    c = registry.get(controller)
+    x0 = np.zeros(loop.nstates)
+    f_d0 = signals[SIGNALS.index("f_d"), 0]
+    x0[2] = plant_equations.load_pressure_at_rest(f_d0, design.plant.A)
+    meas0 = registry.Measurement(0.0, 0.0, plant_equations.plant_acceleration(0.0, x0[2], f_d0, design.plant.m,
+                                                                              design.plant.A, design.plant.B))
+    ref0 = registry.Reference(*signals[:4, 0])
+    x0[3:] = c.initial_values(meas0, ref0, design.gains(c).as_tuple(c), design.nominal_model())
+    response = control.input_output_response(loop, times, inputs, x0, solve_ivp_method=method,
+                                             solve_ivp_kwargs={"rtol": rtol})
+    return loop, response

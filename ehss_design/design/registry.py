@@ -1,0 +1,479 @@
+"""The controller registry: each controller defined once, read by every layer above.
+
+A :class:`Controller` is one complete definition: its states and their initial
+values, its gains (names, validation, and how a :class:`~ehss_design.design.Design`
+sets them), its two equations, its label and plot style, and the design-file
+tables it reads. Everything else is produced from that one definition:
+
+* the compiled engine kernel (:mod:`ehss_design.simulation.kernels` generates it
+  from :attr:`Controller.output` and :attr:`Controller.rates`);
+* the tight-tolerance scipy reference (:mod:`ehss_design.simulation.reference`);
+* the python-control blocks and interconnections (:mod:`ehss_design.design.loops`);
+* the symbolic and linear parts (:func:`symbolic_equations`, :func:`linear_part`)
+  used by the discrete-time controller and the C and Python code generators.
+
+The equations
+-------------
+``output(z, y, r, g, m) -> (u, f_hat)`` and ``rates(z, y, r, u, g, m) -> dz``
+take the controller state ``z`` (a tuple, in :attr:`Controller.states` order),
+the measurements ``y`` (:class:`Measurement`: ``x1`` [m], ``x2`` [m/s], ``x3``
+[m/s^2]), the reference ``r`` (:class:`Reference`: ``xd`` [m] and its first three
+derivatives), the gains ``g`` (a namedtuple of :attr:`Controller.gain_names`), the
+nominal model ``m`` (:class:`NominalModel`: ``R1`` [1/s^2], ``R2`` [m/(s^3 V)] of
+eq 5 at ``P_L = 0``) and, for ``rates``, the applied (saturated) command ``u``
+[V]. ``output`` returns the unsaturated command and the controller's estimate of
+the lumped disturbance ``f_u`` [m/s^3] (0.0 if it has none). Both are written
+with arithmetic and ``math`` functions only, without branches on their
+arguments: then numba compiles them, sympy traces them, and C is generated from
+them.
+
+Registering
+-----------
+``register(Controller(...))`` adds a definition; the built-in ones are
+registered when :mod:`ehss_design.design` is imported. Registering twice under
+one name is an error unless ``replace=True``. Nothing depends on the order of
+registration: listings are sorted by :attr:`Controller.order`, then name.
+"""
+
+import collections
+import dataclasses
+import functools
+import hashlib
+import inspect
+import math
+import types
+from typing import Callable
+
+from ehss_design.errors import InputError
+from ehss_design.results import Result
+
+__all__ = [
+    "Measurement",
+    "Reference",
+    "NominalModel",
+    "MEASUREMENTS",
+    "REFERENCES",
+    "Controller",
+    "ControllerGains",
+    "NotLinear",
+    "register",
+    "unregister",
+    "get",
+    "names",
+    "controllers",
+    "symbolic_equations",
+    "linear_part",
+    "LinearPart",
+    "source_digest",
+]
+
+#: Measured plant signals a controller receives: position [m], velocity [m/s], acceleration [m/s^2].
+Measurement = collections.namedtuple("Measurement", ["x1", "x2", "x3"])
+#: Reference position [m] and its first three time derivatives [m/s, m/s^2, m/s^3].
+Reference = collections.namedtuple("Reference", ["xd", "dxd", "ddxd", "dddxd"])
+#: The nominal model a controller knows: ``R1`` [1/s^2] and ``R2`` at ``P_L = 0`` [m/(s^3 V)] (eq 5).
+NominalModel = collections.namedtuple("NominalModel", ["R1", "R2"])
+
+MEASUREMENTS = Measurement._fields
+REFERENCES = Reference._fields
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Controller:
+    """One controller: observer and law, states, gains, label, style, design-file tables.
+
+    Parameters
+    ----------
+    name : str
+        Registry key, used in the CLI, the design file and every result
+        (lower case letters, digits and ``_``).
+    label : str
+        Display name, e.g. ``"CFO-BSMC"``.
+    description : str
+        One line for listings and the design-file reference.
+    states : tuple of str
+        Names of the controller states ``z`` (may be empty).
+    gain_names : tuple of str
+        Names of the gains the equations read from ``g``, in order.
+    output, rates : callable
+        The equations (see the module docstring).
+    design_gains : callable
+        ``design_gains(design) -> (values, provenance)``: the gains for a
+        :class:`~ehss_design.design.Design` as a ``{name: float}`` mapping (every
+        name of :attr:`gain_names`, validated) and a JSON-safe mapping saying where
+        they came from (e.g. ``{"observer": {"method": "pole placement",
+        "bandwidth": 450.0, "pattern": "paper"}}``).
+    tables : tuple of ehss_design.model.schema.Table
+        The design-file tables the controller reads (shared tables, such as
+        ``[observer]``, are named by the ones that define them).
+    initial_state : callable, optional
+        ``initial_state(y, r, g, m) -> tuple``; default all zeros.
+    estimates_disturbance : bool
+        Whether ``f_hat`` is a meaningful estimate of ``f_u`` (False for PID).
+    observer : str, optional
+        The observer of :mod:`ehss_design.design.observers` the controller
+        uses (``"cfo"``, ``"eso"``), for the error-tracking analyses.
+    integrators : tuple of str
+        States that integrate the tracking error; their rate is frozen while
+        the valve command is saturated in the direction they push it
+        (conditional integration, the anti-windup of every layer).
+    style : dict
+        matplotlib line properties (``color``, ``linestyle``, ...).
+    order : int
+        Position in listings (ties broken by name).
+    checks : callable, optional
+        ``checks(gains: ControllerGains) -> {name: result}``, design conditions
+        with ``.conditions`` and ``.satisfied`` (e.g. Theorem 2).
+    """
+
+    name: str
+    label: str
+    description: str
+    states: tuple
+    gain_names: tuple
+    output: Callable
+    rates: Callable
+    design_gains: Callable
+    tables: tuple = ()
+    initial_state: Callable = None
+    estimates_disturbance: bool = True
+    observer: str = None
+    integrators: tuple = ()
+    style: dict = dataclasses.field(default_factory=dict)
+    order: int = 100
+    checks: Callable = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.isidentifier() or self.name != self.name.lower():
+            raise InputError("controller.name", self.name, "must be a lower-case identifier")
+        for attr in ("states", "gain_names", "integrators"):
+            object.__setattr__(self, attr, tuple(getattr(self, attr)))
+            if not all(isinstance(v, str) and v.isidentifier() for v in getattr(self, attr)):
+                raise InputError(f"controller.{attr}", getattr(self, attr), "must be identifiers")
+        if len(set(self.gain_names)) != len(self.gain_names):
+            raise InputError("controller.gain_names", self.gain_names, "must be distinct")
+        unknown = set(self.integrators) - set(self.states)
+        if unknown:
+            raise InputError("controller.integrators", sorted(unknown), "must be states")
+        for attr in ("output", "rates", "design_gains"):
+            if not callable(getattr(self, attr)):
+                raise InputError(f"controller.{attr}", getattr(self, attr), "must be callable")
+        object.__setattr__(self, "tables", tuple(self.tables))
+
+    @functools.cached_property
+    def gains_type(self):
+        """The namedtuple of :attr:`gain_names` the equations receive as ``g``."""
+        return collections.namedtuple(f"{self.name.title().replace('_', '')}Gains", self.gain_names)
+
+    def gains(self, design) -> "ControllerGains":
+        """The gains of this controller for ``design`` (see :attr:`design_gains`)."""
+        values, provenance = self.design_gains(design)
+        return ControllerGains.build(self, values, provenance)
+
+    def initial_values(self, y, r, g, m) -> tuple:
+        """The initial controller state for the first measurement and reference (zeros by default)."""
+        if self.initial_state is None:
+            return (0.0,) * len(self.states)
+        return tuple(self.initial_state(y, r, g, m))
+
+    def table_names(self) -> tuple:
+        """Names of :attr:`tables`."""
+        return tuple(t.name for t in self.tables)
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerGains(Result):
+    """The gains of one controller and where they came from.
+
+    Attributes
+    ----------
+    controller : str
+    values : dict
+        Gain name -> value, in the controller's :attr:`~Controller.gain_names` order.
+    provenance : dict
+        Per component, how the gains were obtained (method, bandwidth, table, ...).
+    """
+
+    controller: str
+    values: dict
+    provenance: dict = dataclasses.field(default_factory=dict)
+
+    @classmethod
+    def build(cls, controller: Controller, values, provenance=None) -> "ControllerGains":
+        """Validate ``values`` against ``controller``'s gain names (finite numbers, all present)."""
+        values = dict(values)
+        missing = [n for n in controller.gain_names if n not in values]
+        extra = [n for n in values if n not in controller.gain_names]
+        if missing or extra:
+            raise InputError(f"{controller.name} gains", ", ".join(missing or extra),
+                             "missing" if missing else f"unknown (known: {', '.join(controller.gain_names)})")
+        out = {}
+        for name in controller.gain_names:
+            value = values[name]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputError(f"{controller.name}.{name}", value, "must be a finite number")
+            out[name] = float(value)
+        return cls(controller.name, out, dict(provenance or {}))
+
+    def as_tuple(self, controller: Controller = None):
+        """The namedtuple the equations receive (see :attr:`Controller.gains_type`)."""
+        controller = controller or get(self.controller)
+        return controller.gains_type(*(self.values[n] for n in controller.gain_names))
+
+    def vector(self) -> list:
+        """The values in order, as floats."""
+        return list(self.values.values())
+
+
+class NotLinear(ValueError):
+    """A controller's equations are not linear in its states, measurements, reference and command."""
+
+
+# ----------------------------------------------------------------------------- the registry
+
+_REGISTRY: dict = {}
+
+
+def register(controller: Controller, *, replace: bool = False) -> Controller:
+    """Add ``controller`` to the registry (and return it).
+
+    Raises
+    ------
+    InputError
+        When the name is taken (unless ``replace``) or the definition's
+        equations do not have the documented form (checked by tracing them
+        with sympy once).
+    """
+    if not isinstance(controller, Controller):
+        raise InputError("controller", controller, "must be a Controller")
+    if controller.name in _REGISTRY and not replace:
+        raise InputError("controller", controller.name, "is already registered (replace=True to redefine it)")
+    _check_shapes(controller)
+    _REGISTRY[controller.name] = controller
+    symbolic_equations.cache_clear()
+    return controller
+
+
+def unregister(name: str) -> None:
+    """Remove a controller (for tests and interactive redefinition)."""
+    _REGISTRY.pop(name, None)
+    symbolic_equations.cache_clear()
+
+
+def get(name) -> Controller:
+    """The registered controller ``name``; an :class:`InputError` lists the known ones."""
+    if isinstance(name, Controller):
+        return name
+    try:
+        return _REGISTRY[name]
+    except (KeyError, TypeError):
+        raise InputError("controller", name, f"must be one of {', '.join(names())}") from None
+
+
+def controllers() -> tuple:
+    """Every registered controller, sorted by (order, name)."""
+    return tuple(sorted(_REGISTRY.values(), key=lambda c: (c.order, c.name)))
+
+
+def names() -> tuple:
+    """Names of :func:`controllers`."""
+    return tuple(c.name for c in controllers())
+
+
+# ----------------------------------------------------------------------------- tracing with sympy
+
+def _sympy_math():
+    """A stand-in for :mod:`math` whose functions accept sympy expressions."""
+    import sympy as sp
+
+    shim = types.ModuleType("math_for_sympy")
+    for name in ("sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "sinh", "cosh", "atan", "asin", "acos"):
+        setattr(shim, name, getattr(sp, name))
+    shim.atan2 = sp.atan2
+    shim.fabs = sp.Abs
+    shim.pi, shim.e, shim.inf = sp.pi, sp.E, sp.oo
+    return shim
+
+
+def traced(fn, replacements: dict, _done=None):
+    """A copy of ``fn`` whose globals (and those of the functions it calls) are replaced.
+
+    Module globals listed in ``replacements`` (by module name, e.g. ``"math"``)
+    are swapped for the given objects; Python functions it calls are copied the
+    same way, recursively (through module attributes too), so helpers in other
+    modules see the replacements as well.
+    """
+    done = {} if _done is None else _done
+    if fn in done:
+        return done[fn]
+    namespace = dict(fn.__globals__)
+    copy = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+    done[fn] = copy
+    for name in fn.__code__.co_names:
+        value = namespace.get(name)
+        if isinstance(value, types.ModuleType):
+            if value.__name__ in replacements:
+                namespace[name] = replacements[value.__name__]
+            elif not value.__name__.startswith(("numpy", "numba", "builtins")):
+                namespace[name] = _traced_module(value, replacements, done)
+        elif isinstance(value, types.FunctionType):
+            namespace[name] = traced(value, replacements, done)
+    return copy
+
+
+def _traced_module(module, replacements, done):
+    shim = types.ModuleType(module.__name__)
+    for key, value in vars(module).items():
+        if isinstance(value, types.FunctionType):
+            setattr(shim, key, traced(value, replacements, done))
+        else:
+            setattr(shim, key, value)
+    return shim
+
+
+@dataclasses.dataclass(frozen=True)
+class SymbolicEquations:
+    """A controller's equations as sympy expressions (:func:`symbolic_equations`)."""
+
+    states: tuple
+    measurements: tuple
+    references: tuple
+    command: object
+    gains: tuple
+    model: tuple
+    output: object          # unsaturated command u
+    estimate: object        # f_hat
+    rates: tuple            # dz, with the applied command as the symbol `command`
+
+
+@functools.lru_cache(maxsize=64)
+def symbolic_equations(name: str) -> SymbolicEquations:
+    """Trace controller ``name``'s equations with sympy symbols for every argument.
+
+    The state symbols are the state names, the measurements ``x1, x2, x3``, the
+    reference ``xd, dxd, ddxd, dddxd``, the applied command ``u``, the gains their
+    names and the model ``R1, R2``.
+    """
+    import sympy as sp
+
+    controller = get(name)
+    real = {"real": True}
+    z = tuple(sp.Symbol(n, **real) for n in controller.states)
+    y = Measurement(*(sp.Symbol(n, **real) for n in MEASUREMENTS))
+    r = Reference(*(sp.Symbol(n, **real) for n in REFERENCES))
+    u = sp.Symbol("u", real=True)
+    g = controller.gains_type(*(sp.Symbol(n, real=True) for n in controller.gain_names))
+    m = NominalModel(*(sp.Symbol(n, real=True) for n in NominalModel._fields))
+    shim = {"math": _sympy_math()}
+    command, estimate = traced(controller.output, shim)(z, y, r, g, m)
+    rates = tuple(traced(controller.rates, shim)(z, y, r, u, g, m))
+    return SymbolicEquations(z, tuple(y), tuple(r), u, tuple(g), tuple(m), sp.sympify(command),
+                             sp.sympify(estimate), tuple(sp.sympify(e) for e in rates))
+
+
+def _check_shapes(controller: Controller) -> None:
+    """Call the equations once with numbers to check their shapes (a bad definition fails here)."""
+    z = (0.0,) * len(controller.states)
+    y, r, m = Measurement(0.0, 0.0, 0.0), Reference(0.0, 0.0, 0.0, 0.0), NominalModel(-1.0, 1.0)
+    g = controller.gains_type(*(1.0,) * len(controller.gain_names))
+    try:
+        out = controller.output(z, y, r, g, m)
+        rates = controller.rates(z, y, r, 0.0, g, m)
+        initial = controller.initial_values(y, r, g, m)
+    except Exception as exc:  # a user's definition: say which one and why
+        raise InputError(f"controller {controller.name}", type(exc).__name__,
+                         f"its equations fail on zero states and unit gains ({exc})") from None
+    if not (isinstance(out, tuple) and len(out) == 2):
+        raise InputError(f"controller {controller.name}.output", type(out).__name__, "must return (u, f_hat)")
+    for what, value in (("rates", rates), ("initial_state", initial)):
+        if not isinstance(value, tuple) or len(value) != len(controller.states):
+            raise InputError(f"controller {controller.name}.{what}", value,
+                             f"must return a tuple of {len(controller.states)} values (one per state)")
+
+
+@dataclasses.dataclass(frozen=True)
+class LinearPart(Result):
+    """The controller's equations as matrices (they are linear for every built-in controller).
+
+    ``dz = A z + B w`` and ``[u, f_hat] = C z + D v`` with ``w = [x1, x2, x3, xd,
+    dxd, ddxd, dddxd, u]`` (the applied command last) and ``v = [x1, x2, x3, xd,
+    dxd, ddxd, dddxd]``; ``u`` in the output is the unsaturated command.
+    """
+
+    controller: str
+    A: object
+    B: object
+    C: object
+    D: object
+    states: tuple
+    inputs: tuple
+
+
+def linear_part(name: str, gains, model) -> LinearPart:
+    """The exact matrices of controller ``name``'s equations for numeric gains and model.
+
+    Raises
+    ------
+    NotLinear
+        When an equation is not linear (affine terms are not allowed either).
+    """
+    import numpy as np
+    import sympy as sp
+
+    controller = get(name)
+    eq = symbolic_equations(controller.name)
+    values = gains.values if isinstance(gains, ControllerGains) else dict(gains)
+    subs = {sym: values[str(sym)] for sym in eq.gains}
+    subs.update(dict(zip(eq.model, model)))
+    w = list(eq.measurements) + list(eq.references) + [eq.command]
+    v = w[:-1]
+    rates = sp.Matrix([sp.expand(e.subs(subs)) for e in eq.rates]) if eq.rates else sp.zeros(0, 1)
+    outputs = sp.Matrix([sp.expand(eq.output.subs(subs)), sp.expand(sp.sympify(eq.estimate).subs(subs))])
+    z = sp.Matrix(eq.states) if eq.states else sp.zeros(0, 1)
+
+    def jac(expr, args):
+        if not args or expr.shape[0] == 0:
+            return sp.zeros(expr.shape[0], len(args))
+        return expr.jacobian(sp.Matrix(args))
+
+    A, B = jac(rates, list(eq.states)), jac(rates, w)
+    C, D = jac(outputs, list(eq.states)), jac(outputs, v)
+    residual = list(rates - A * z - B * sp.Matrix(w)) + list(outputs - C * z - D * sp.Matrix(v))
+    if any(sp.simplify(e) != 0 for e in residual):
+        raise NotLinear(f"the equations of controller {controller.name!r} are not linear")
+    as_array = (lambda M: np.array(M.tolist(), dtype=float).reshape(M.shape))
+    return LinearPart(controller.name, as_array(A), as_array(B), as_array(C), as_array(D), controller.states,
+                      tuple(str(x) for x in w))
+
+
+def source_digest(controller: Controller) -> str:
+    """A hash of the source of the controller's equations and every function they call.
+
+    Part of the name of the generated engine kernel, so that a changed
+    definition never reuses a stale compiled kernel.
+    """
+    digest = hashlib.sha256()
+    seen = set()
+
+    def visit(fn):
+        if not isinstance(fn, types.FunctionType) or fn in seen:
+            return
+        seen.add(fn)
+        try:
+            digest.update(inspect.getsource(fn).encode())
+        except (OSError, TypeError):
+            digest.update(fn.__code__.co_code)
+        for name in fn.__code__.co_names:
+            value = fn.__globals__.get(name)
+            if isinstance(value, types.FunctionType):
+                visit(value)
+            elif isinstance(value, types.ModuleType) and not value.__name__.startswith(("math", "numpy")):
+                for attr in vars(value).values():
+                    if isinstance(attr, types.FunctionType) and attr.__code__.co_name in fn.__code__.co_names:
+                        visit(attr)
+
+    for fn in (controller.output, controller.rates, controller.initial_state):
+        if fn is not None:
+            visit(fn)
+    digest.update(repr((controller.states, controller.gain_names, controller.integrators)).encode())
+    return digest.hexdigest()[:16]

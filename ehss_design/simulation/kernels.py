@@ -1,0 +1,584 @@
+"""Engine kernels generated from the controller registry: one compiled RK4 loop per controller.
+
+For a registered :class:`~ehss_design.design.registry.Controller` this module
+writes the Python source of a fixed-step loop that integrates the plant of
+eqs (1)-(3) (:mod:`ehss_design.model.plant`) together with the controller's
+states, with the controller's own ``output`` and ``rates`` functions called at
+every Runge-Kutta stage. The states are plain local variables (the loop is
+unrolled over them), so numba keeps the whole closed loop in registers. The
+source goes to a cache directory under a name that includes a hash of the
+template and of every function it calls, and is compiled with numba's on-disk
+cache: a second process loads the machine code instead of compiling, and a
+changed definition never reuses a stale kernel.
+
+Every option is a runtime argument -- recording, metrics, noise, valve limit,
+sampled-data control -- so one compilation per controller serves every run
+(single runs and batches, which call the same kernel from threads: it releases
+the GIL). A *minimal* kernel of the same closed loop (no recording, metrics or
+options) is generated on request for the benchmark's ``engine_vs_minimal``.
+
+Kernel arguments
+----------------
+``S``   signals at every RK stage time ``j h/2`` (rows of :data:`~ehss_design.model.scenarios.SIGNALS`);
+``P``   plant: ``m, A, B, beta_e, V_t, C_t, k_t, P_s, R1 (true), position limit, stroke/2``;
+``G``   the controller's gains in :attr:`~ehss_design.design.registry.Controller.gain_names` order;
+``M``   the nominal model ``R1, R2``;
+``Ad, Bd``  the discrete controller ``z+ = Ad z + Bd [x1, x2, x3, xd, dxd, ddxd, dddxd, u]`` (sampled mode 1);
+``W``   per state: the sign of ``du/dz`` for integrator states (anti-windup), else 0;
+``opts`` ``u_max`` (0: none), the three noise standard deviations, the sampled mode
+        (0 continuous, 1 linear discrete, 2 forward Euler);
+``hold`` steps per controller sample (0: continuous controller).
+"""
+
+import hashlib
+import importlib.util
+import math
+import os
+import sys
+import threading
+import types
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from ehss_design.design import registry
+from ehss_design.model import plant as plant_equations
+
+__all__ = ["kernel", "compile_kernel", "precompile", "is_cached", "forget", "cache_directory", "OUTPUT_COLUMNS", "N_ACC", "ACCUMULATORS", "JIT_OPTIONS", "TEMPLATE_VERSION"]
+
+#: Columns of the recorded outputs.
+OUTPUT_COLUMNS = ("t", "x1", "x2", "x3", "P_L", "u", "u_raw", "f_hat", "f_u")
+
+#: In-loop accumulators, in the order of the kernel's ``acc`` array.
+ACCUMULATORS = ("n", "sum_abs", "mean_abs", "m2_abs", "sum_sq", "sum_itae48", "itae", "max_abs", "est_sq",
+                "est_max", "u_sq", "u_max", "p_first", "p_count", "p_max", "sat_first", "sat_count", "status",
+                "fail_t", "prev_te", "est_n", "steps", "x_first", "x_count", "x_max")
+N_ACC = len(ACCUMULATORS)
+
+#: numba options of every generated kernel: numpy error model (no zero-division checks) and the
+#: fast-math flags that keep IEEE infinities and NaNs (so the divergence checks stay valid):
+#: FMA contraction, reciprocal, reassociation, no signed zeros, approximate functions.
+JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "reassoc", "afn"}}
+
+#: Bumped whenever the template changes meaning (part of every kernel's hash).
+TEMPLATE_VERSION = "3"
+
+_LOCK = threading.RLock()
+_MODULES: dict = {}
+
+
+def cache_directory() -> Path:
+    """Where generated kernels and numba's cache go.
+
+    ``$EHSS_DESIGN_CACHE`` if set, else ``$XDG_CACHE_HOME/ehss-design`` or
+    ``~/.cache/ehss-design``, with a ``kernels`` subdirectory.
+    """
+    root = os.environ.get("EHSS_DESIGN_CACHE")
+    if not root:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        root = os.path.join(base, "ehss-design")
+    return Path(root) / "kernels"
+
+
+# ----------------------------------------------------------------------------- random numbers
+
+@numba.njit(cache=True, **JIT_OPTIONS)
+def splitmix(x):
+    """SplitMix64 step (a counter-based generator's mixing function)."""
+    x = x + np.uint64(0x9E3779B97F4A7C15)
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@numba.njit(cache=True, **JIT_OPTIONS)
+def normal(seed, run, index, channel):
+    """Standard normal number, a pure function of (seed, run, index, channel) (Box-Muller)."""
+    key = splitmix(splitmix(splitmix(np.uint64(seed)) ^ np.uint64(run)) ^ np.uint64(4 * index + channel))
+    u1 = (float(key >> np.uint64(11)) + 0.5) * 1.1102230246251565e-16
+    u2 = (float(splitmix(key) >> np.uint64(11)) + 0.5) * 1.1102230246251565e-16
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+# ----------------------------------------------------------------------------- jitted copies
+
+#: Jitted copies by original function, shared by every kernel of the process (a helper such as
+#: the BSMC law or the plant is compiled once for all controllers that call it).
+_COPIES: dict = {}
+
+
+def _jitted(fn, done=None):
+    """An ``njit`` copy of ``fn`` whose Python-function globals are ``njit`` copies too (recursively)."""
+    done = _COPIES if done is None else done
+    if fn in done:
+        return done[fn]
+    namespace = dict(fn.__globals__)
+    copy = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__module__ = fn.__module__
+    copy.__qualname__ = fn.__qualname__
+    jitted = numba.njit(**JIT_OPTIONS)(copy)
+    done[fn] = jitted
+    for name in fn.__code__.co_names:
+        value = namespace.get(name)
+        if isinstance(value, types.FunctionType):
+            namespace[name] = _jitted(value, done)
+        elif isinstance(value, types.ModuleType) and not value.__name__.startswith(("math", "numpy", "numba")):
+            shim = types.ModuleType(value.__name__)
+            for key, attr in vars(value).items():
+                setattr(shim, key, _jitted(attr, done) if isinstance(attr, types.FunctionType)
+                        and attr.__module__ == value.__name__ else attr)
+            namespace[name] = shim
+    return jitted
+
+
+# ----------------------------------------------------------------------------- shared loop parts
+
+_acceleration = numba.njit(**JIT_OPTIONS)(plant_equations.plant_acceleration)
+
+(I_N, I_SUM_ABS, I_MEAN_ABS, I_M2_ABS, I_SUM_SQ, I_ITAE48, I_ITAE, I_MAX_ABS, I_EST_SQ, I_EST_MAX, I_U_SQ,
+ I_U_MAX, I_P_FIRST, I_P_COUNT, I_P_MAX, I_SAT_FIRST, I_SAT_COUNT, I_STATUS, I_FAIL_T, I_PREV_TE, I_EST_N,
+ I_STEPS, I_X_FIRST, I_X_COUNT, I_X_MAX) = range(N_ACC)
+
+
+@numba.njit(cache=True, **JIT_OPTIONS)
+def start(acc):
+    """Reset the accumulators (first-event times to -1)."""
+    acc[:] = 0.0
+    acc[I_P_FIRST] = -1.0
+    acc[I_SAT_FIRST] = -1.0
+    acc[I_FAIL_T] = -1.0
+    acc[I_X_FIRST] = -1.0
+
+
+@numba.njit(cache=True, **JIT_OPTIONS)
+def record(acc, out, store, i, t, ts, xp, v, pl, u, u_raw, fhat, xd, fd, dfd, k1v, k1pl, P, M, estimates):
+    """Metrics and stored outputs of output sample ``i`` (shared by every controller's kernel)."""
+    x3 = _acceleration(v, pl, fd, P[0], P[1], P[2])
+    # the true lumped disturbance, eqs (6)-(7): jerk - R1n x2 - R2n u; the jerk is eq (1)
+    # differentiated, i.e. the acceleration formula applied to (dv, dP_L, df_d)
+    fu = _acceleration(k1v, k1pl, dfd, P[0], P[1], P[2]) - M[0] * v - M[1] * u
+    e = xp - xd
+    ae = abs(e)
+    te = t * ae
+    if i >= 1:
+        acc[I_N] += 1.0
+        acc[I_SUM_ABS] += ae
+        delta = ae - acc[I_MEAN_ABS]
+        acc[I_MEAN_ABS] += delta / acc[I_N]
+        acc[I_M2_ABS] += delta * (ae - acc[I_MEAN_ABS])
+        acc[I_SUM_SQ] += e * e
+        acc[I_ITAE48] += te
+        acc[I_ITAE] += 0.5 * ts * (te + acc[I_PREV_TE])
+        if ae > acc[I_MAX_ABS]:
+            acc[I_MAX_ABS] = ae
+        if estimates:
+            de = fu - fhat
+            acc[I_EST_SQ] += de * de
+            acc[I_EST_N] += 1.0
+            if abs(de) > acc[I_EST_MAX]:
+                acc[I_EST_MAX] = abs(de)
+        acc[I_U_SQ] += u * u
+    if abs(u) > acc[I_U_MAX]:
+        acc[I_U_MAX] = abs(u)
+    acc[I_PREV_TE] = te
+    if store:
+        out[i, 0] = t
+        out[i, 1] = xp
+        out[i, 2] = v
+        out[i, 3] = x3
+        out[i, 4] = pl
+        out[i, 5] = u
+        out[i, 6] = u_raw
+        out[i, 7] = fhat
+        out[i, 8] = fu
+
+
+@numba.njit(cache=True, **JIT_OPTIONS)
+def check(acc, n, h, t, finite, xp, v, pl, u, u_raw, P):
+    """Saturation, divergence and validity after step ``n``; 1 when the run must stop."""
+    if u != u_raw:
+        if acc[I_SAT_FIRST] < 0.0:
+            acc[I_SAT_FIRST] = t
+        acc[I_SAT_COUNT] += 1.0
+    acc[I_STEPS] = n + 1
+    ratio = abs(pl) / P[7]
+    if not finite or abs(xp) > P[9] or abs(v) > 100.0 or ratio > 100.0:
+        acc[I_STATUS] = 1.0
+        acc[I_FAIL_T] = (n + 1) * h
+        return 1
+    if ratio >= 1.0:
+        if acc[I_P_FIRST] < 0.0:
+            acc[I_P_FIRST] = (n + 1) * h
+        acc[I_P_COUNT] += 1.0
+    if ratio > acc[I_P_MAX]:
+        acc[I_P_MAX] = ratio
+    travel = abs(xp) / P[10]
+    if travel > 1.0:
+        if acc[I_X_FIRST] < 0.0:
+            acc[I_X_FIRST] = (n + 1) * h
+        acc[I_X_COUNT] += 1.0
+    if travel > acc[I_X_MAX]:
+        acc[I_X_MAX] = travel
+    return 0
+
+
+# ----------------------------------------------------------------------------- source generation
+
+def _tuple(items):
+    items = list(items)
+    if not items:
+        return "()"
+    return "(" + ", ".join(items) + ("," if len(items) == 1 else "") + ")"
+
+
+def _targets(items):
+    items = list(items)
+    if not items:
+        return "_unused"
+    return ", ".join(items) + ("," if len(items) == 1 else "")
+
+
+def _indent(lines, n):
+    return "\n".join(" " * n + line if line else "" for line in lines)
+
+
+_HEADER = '''"""Engine kernel of controller {name!r}, generated by ehss_design.simulation.kernels.
+
+Template version {version}; source digest {digest}. Do not edit: regenerated when anything changes.
+"""
+import collections
+import math
+
+import numba
+import numpy as np
+
+Gains = collections.namedtuple("Gains", {gains!r})
+JIT = dict(error_model="numpy", fastmath=set({fastmath!r}))
+'''
+
+_STAGES = (("k1", None, None, "j"), ("k2", "k1", "0.5 * h", "j + 1"), ("k3", "k2", "0.5 * h", "j + 1"),
+           ("k4", "k3", "h", "j + 2"))
+
+
+def _frozen(parts_of, nz, integrators, condition):
+    """``(a0, a1, ...)`` with integrator entries replaced by ``frozen`` under ``condition``."""
+    parts = []
+    for i in range(nz):
+        value, frozen = parts_of(i)
+        parts.append(f"{frozen} if ({condition.format(i=i)}) else {value}" if i in integrators else value)
+    return _tuple(parts)
+
+
+def _helpers(nz, integrators) -> str:
+    """The stage function (one RK stage of the whole loop) and the sampled controller's update."""
+    stage = [
+        "x3 = plant_acceleration(v, pl, fd, P[0], P[1], P[2])",
+        "y = Measurement(xp + n1, v + n2, x3 + n3)",
+        "u_raw, fh = output(z, y, r, g, m)",
+        "u = saturate(u_raw, u_max)",
+        "kz = rates(z, y, r, u, g, m)",
+    ]
+    if integrators:
+        stage.append("kz = " + _frozen(lambda i: (f"kz[{i}]", "0.0"), nz, integrators,
+                                       "u != u_raw and W[{i}] * (u_raw - u) * kz[{i}] > 0.0"))
+    stage += ["kxp, kv, kpl = plant_derivatives(xp, v, pl, u, fd, delta, P[0], P[1], P[2], P[3], P[4], P[5], "
+              "P[6], P[7], P[8])", "return kxp, kv, kpl, kz, u_raw, u, fh"]
+    rows = [" + ".join([f"Ad[{i}, {j}] * z[{j}]" for j in range(nz)] + [f"Bd[{i}, {k}] * w[{k}]" for k in range(8)])
+            for i in range(nz)]
+    update = ["w = (y.x1, y.x2, y.x3, r.xd, r.dxd, r.ddxd, r.dddxd, u)", "if mode == 1:",
+              f"    zn = {_tuple(rows)}", "else:", "    dz = rates(z, y, r, u, g, m)",
+              f"    zn = {_tuple(f'z[{i}] + period * dz[{i}]' for i in range(nz))}"]
+    if integrators:
+        update.append("zn = " + _frozen(lambda i: (f"zn[{i}]", f"z[{i}]"), nz, integrators,
+                                        "u != u_raw and W[{i}] * (u_raw - u) * (zn[{i}] - z[{i}]) > 0.0"))
+    update.append("return zn")
+    return f"""
+
+@numba.njit(**JIT)
+def stage(xp, v, pl, z, fd, delta, r, P, g, m, n1, n2, n3, u_max, W):
+{_indent(stage, 4)}
+
+
+@numba.njit(**JIT)
+def discrete_update(z, y, r, u, u_raw, g, m, Ad, Bd, W, period, mode):
+{_indent(update, 4)}
+"""
+
+
+def _at(prev, c, nz):
+    """The state arguments of a stage: the state, or ``state + c * previous stage``."""
+    if prev is None:
+        return "xp", "v", "pl", _tuple(f"z{i}" for i in range(nz))
+    return (f"xp + {c} * {prev}xp", f"v + {c} * {prev}v", f"pl + {c} * {prev}pl",
+            _tuple(f"z{i} + {c} * {prev}z[{i}]" for i in range(nz)))
+
+
+def _reference(jj):
+    return f"Reference(S[0, {jj}], S[1, {jj}], S[2, {jj}], S[3, {jj}])"
+
+
+def _rk_stages(noise, nz):
+    out = []
+    for k, prev, c, jj in _STAGES:
+        xp, v, pl, z = _at(prev, c, nz)
+        out.append(f"{k}xp, {k}v, {k}pl, {k}z, {k}u_raw, {k}u, {k}fh = stage({xp}, {v}, {pl}, {z}, S[5, {jj}], "
+                   f"S[7, {jj}], {_reference(jj)}, P, g, m, {noise}, u_max, W)")
+    return out
+
+
+def _plant_stages(nz):
+    out = []
+    for k, prev, c, jj in _STAGES:
+        xp, v, pl, _ = _at(prev, c, nz)
+        out.append(f"{k}xp, {k}v, {k}pl = plant_derivatives({xp}, {v}, {pl}, uh, S[5, {jj}], S[7, {jj}], "
+                   "P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8])")
+    return out
+
+
+def _combine(nz, with_z=True):
+    lines = [f"{q} += h / 6.0 * (k1{q} + 2.0 * k2{q} + 2.0 * k3{q} + k4{q})" for q in ("xp", "v", "pl")]
+    if with_z:
+        lines += [f"z{i} += h / 6.0 * (k1z[{i}] + 2.0 * k2z[{i}] + 2.0 * k3z[{i}] + k4z[{i}])" for i in range(nz)]
+    return lines
+
+
+def _source(controller, digest, *, minimal: bool) -> str:
+    nz = len(controller.states)
+    integrators = [controller.states.index(s) for s in controller.integrators]
+    zs = [f"z{i}" for i in range(nz)]
+    header = _HEADER.format(name=controller.name, version=TEMPLATE_VERSION, digest=digest,
+                            gains=list(controller.gain_names), fastmath=sorted(JIT_OPTIONS["fastmath"]))
+    init = ["g = Gains(" + ", ".join(f"G[{i}]" for i in range(len(controller.gain_names))) + ")",
+            "m = NominalModel(M[0], M[1])",
+            "xp = 0.0", "v = 0.0", "pl = load_pressure_at_rest(S[5, 0], P[1])"]
+    if controller.initial_state is not None:
+        init += ["y0 = Measurement(xp, v, plant_acceleration(v, pl, S[5, 0], P[0], P[1], P[2]))",
+                 f"r0 = {_reference(0)}", f"{_targets(zs)} = initial_state(y0, r0, g, m)"]
+    else:
+        init += [f"z{i} = 0.0" for i in range(nz)]
+    helpers = _helpers(nz, integrators)
+    if minimal:
+        body = (["u_max = 0.0", "W = np.zeros(1)", "for n in range(n_steps):", "    j = 2 * n"]
+                + ["    " + line for line in _rk_stages("0.0, 0.0, 0.0", nz) + _combine(nz)] + ["return xp"])
+        return header + helpers + f"""
+
+@numba.njit(cache=True, nogil=True, **JIT)
+def minimal(S, h, n_steps, P, G, M):
+{_indent(init + body, 4)}
+"""
+    noise = lambda index, pad: [  # noqa: E731
+        pad + "if noisy:",
+        pad + f"    n1 = sd1 * normal(seed, run_index, {index}, 0)",
+        pad + f"    n2 = sd2 * normal(seed, run_index, {index}, 1)",
+        pad + f"    n3 = sd3 * normal(seed, run_index, {index}, 2)"]
+    record = ["    if n % out_every == 0:",
+              "        record(acc, out, store, n // out_every, t, ts, xp, v, pl, u, u_raw, fhat, S[0, j], S[5, j], "
+              "S[6, j], k1v, k1pl, P, M, estimates)",
+              "    if n == n_steps:", "        break"]
+    finish = ["    finite = " + " and ".join(f"math.isfinite({q})" for q in ["xp", "v", "pl"] + zs),
+              "    if check(acc, n, h, t, finite, xp, v, pl, u, u_raw, P):",
+              "        return 1"]
+    stages = _rk_stages("n1, n2, n3", nz)
+    continuous = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h"] + noise("n", "    ")
+                  + ["    " + stages[0], "    u_raw = k1u_raw", "    u = k1u", "    fhat = k1fh"] + record
+                  + ["    " + line for line in stages[1:] + _combine(nz)] + finish)
+    plant_stages = _plant_stages(nz)
+    sampled = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if n % hold == 0:"]
+               + noise("n // hold", "        ")
+               + ["        ys = Measurement(xp + n1, v + n2, plant_acceleration(v, pl, S[5, j], P[0], P[1], P[2]) + n3)",
+                  f"        rs = {_reference('j')}",
+                  f"        zt = {_tuple(zs)}",
+                  "        urh, fh = output(zt, ys, rs, g, m)",
+                  "        uh = saturate(urh, u_max)",
+                  f"        {_targets(zs)} = discrete_update(zt, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)",
+                  "    u_raw = urh", "    u = uh", "    fhat = fh", "    " + plant_stages[0]] + record
+               + ["    " + line for line in plant_stages[1:] + _combine(nz, with_z=False)] + finish)
+    state_init = init + [
+        "u_max = opts[0]", "sd1 = opts[1]", "sd2 = opts[2]", "sd3 = opts[3]", "mode = int(opts[4])",
+        "estimates = opts[5] > 0.0", "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0",
+        "ts = out_every * h", "period = hold * h",
+        "n1 = 0.0", "n2 = 0.0", "n3 = 0.0",
+        "u_raw = 0.0", "u = 0.0", "fhat = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0",
+        "start(acc)",
+    ]
+    signature = "S, h, n_steps, out_every, hold, P, G, M, Ad, Bd, W, opts, seed, run_index, store, out, acc"
+    return header + helpers + f"""
+
+@numba.njit(cache=True, nogil=True, **JIT)
+def run(S, h, n_steps, out_every, hold, P, G, M, Ad, Bd, W, opts, seed, run_index, store, out, acc):
+    \"\"\"The closed loop with the continuous controller (``hold`` is ignored).\"\"\"
+{_indent(state_init + continuous + ["return 0"], 4)}
+
+
+@numba.njit(cache=True, nogil=True, **JIT)
+def run_sampled({signature}):
+    \"\"\"The closed loop with the sampled controller, a new command every ``hold`` steps.\"\"\"
+{_indent(state_init + sampled + ["return 0"], 4)}
+"""
+
+
+def _digest(controller, minimal) -> str:
+    h = hashlib.sha256()
+    h.update(TEMPLATE_VERSION.encode())
+    h.update(numba.__version__.encode())
+    h.update(registry.source_digest(controller).encode())
+    h.update(Path(plant_equations.__file__).read_bytes())
+    h.update(Path(__file__).read_bytes())
+    h.update(b"minimal" if minimal else b"full")
+    return h.hexdigest()[:20]
+
+
+def _importable(fn) -> bool:
+    module = sys.modules.get(getattr(fn, "__module__", None) or "")
+    return module is not None and module.__name__ != "__main__" and getattr(module, fn.__name__, None) is fn
+
+
+def _module(controller, minimal: bool):
+    """The generated module of ``controller`` (written to the cache directory when cacheable)."""
+    key = (controller.name, id(controller), minimal)
+    found = _MODULES.get(key)
+    if found is not None:
+        return found
+    digest = _digest(controller, minimal)
+    source = _source(controller, digest, minimal=minimal)
+    module_name = f"ehss_design_kernel_{controller.name}_{'min_' if minimal else ''}{digest}"
+    path = _kernel_path(controller, minimal, digest) if _cacheable(controller) else None
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if not path.exists() or path.read_text() != source:
+                tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+                tmp.write_text(source)
+                os.replace(tmp, path)
+        except OSError:   # a read-only home: compile in memory
+            path = None
+    if path is None:
+        module = types.ModuleType(module_name)
+        sys.modules[module_name] = module
+        _inject(module, controller)
+        exec(compile(source.replace("cache=True", "cache=False"), f"<kernel {controller.name}>", "exec"),
+             module.__dict__)
+    else:
+        spec = importlib.util.spec_from_file_location(module_name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[module_name] = module
+        _inject(module, controller)
+        spec.loader.exec_module(module)
+    _MODULES[key] = module
+    return module
+
+
+def _cacheable(controller) -> bool:
+    return all(_importable(f) for f in (controller.output, controller.rates, controller.initial_state)
+               if f is not None)
+
+
+def _kernel_path(controller, minimal, digest=None) -> Path:
+    digest = digest or _digest(controller, minimal)
+    return cache_directory() / f"ehss_design_kernel_{controller.name}_{'min_' if minimal else ''}{digest}.py"
+
+
+def kernel(controller, *, sampled: bool = False, minimal: bool = False):
+    """The compiled kernel of ``controller`` (a name or a Controller), generating it if needed.
+
+    Returns the numba dispatcher ``run`` (continuous controller), ``run_sampled``
+    (sampled-data controller) or ``minimal`` (the benchmark's bare loop); each is
+    compiled on its first call. The numba cache is used when every function the
+    controller calls can be imported by name (the built-in controllers, and a
+    user's controller defined in a module); a controller defined in ``__main__``
+    or a notebook is compiled in each process.
+    """
+    controller = registry.get(controller)
+    with _LOCK:
+        module = _module(controller, minimal)
+        return module.minimal if minimal else (module.run_sampled if sampled else module.run)
+
+
+def is_cached(controller, *, sampled: bool = False) -> bool:
+    """True when the compiled kernel is in numba's on-disk cache (a new process loads it in milliseconds)."""
+    controller = registry.get(controller)
+    if not _cacheable(controller):
+        return False
+    path = _kernel_path(controller, False)
+    name = "run_sampled" if sampled else "run"
+    return path.exists() and any(path.parent.glob(f"__pycache__/{path.stem}.{name}-*.nbi"))
+
+
+def _dummy_arguments(controller):
+    nz = max(len(controller.states), 1)
+    S = np.zeros((8, 3))
+    S.setflags(write=False)
+    return (S, 1e-4, 1, 1, 1, np.ones(11), np.ones(max(len(controller.gain_names), 1)), np.ones(2),
+            np.zeros((nz, nz)), np.zeros((nz, 8)), np.zeros(nz), np.zeros(6), 0, 0, False, np.zeros((1, 9)),
+            np.zeros(N_ACC))
+
+
+def compile_kernel(controller, *, sampled: bool = False) -> None:
+    """Compile (or load) the kernel of ``controller`` for the engine's argument types, without running a case."""
+    controller = registry.get(controller)
+    kernel(controller, sampled=sampled)(*_dummy_arguments(controller))
+
+
+def precompile(controllers, *, sampled: bool = False) -> float:
+    """Compile the kernels of ``controllers`` that are not cached, two at a time; returns the seconds taken.
+
+    Built-in controllers missing from the cache are compiled half in this
+    process and half in one helper process (``python -c``; it imports only the
+    toolkit, never the caller's script), so a fresh install compiles what a
+    report needs in about half the time. Others are compiled here.
+    """
+    import subprocess
+    import time
+
+    start_time = time.perf_counter()
+    names = [registry.get(c).name for c in controllers]
+    missing = [n for n in names if not is_cached(n, sampled=sampled)]
+    builtin = [n for n in missing if registry.get(n).output.__module__.startswith("ehss_design.")]
+    child_names = builtin[len(builtin) // 2:] if len(builtin) > 1 and (os.cpu_count() or 1) > 1 else []
+    child = None
+    if child_names:
+        code = ("from ehss_design.simulation import kernels; "
+                f"[kernels.compile_kernel(n, sampled={sampled}) for n in {child_names!r}]")
+        try:
+            child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL)
+        except OSError:
+            child, child_names = None, []
+    for name in names:
+        if name not in child_names:
+            compile_kernel(name, sampled=sampled)
+    if child is not None:
+        child.wait()
+    for name in child_names:   # loaded from the cache the helper wrote (or compiled here if it failed)
+        compile_kernel(name, sampled=sampled)
+    return time.perf_counter() - start_time
+
+
+def _inject(module, controller) -> None:
+    done = _COPIES
+    namespace = module.__dict__
+    namespace.update({
+        "output": _jitted(controller.output, done),
+        "rates": _jitted(controller.rates, done),
+        "plant_acceleration": _jitted(plant_equations.plant_acceleration, done),
+        "plant_derivatives": _jitted(plant_equations.plant_derivatives, done),
+        "load_pressure_at_rest": _jitted(plant_equations.load_pressure_at_rest, done),
+        "saturate": _jitted(plant_equations.saturate, done),
+        "Measurement": registry.Measurement,
+        "Reference": registry.Reference,
+        "NominalModel": registry.NominalModel,
+        "normal": normal,
+        "record": record,
+        "check": check,
+        "start": start,
+    })
+    if controller.initial_state is not None:
+        namespace["initial_state"] = _jitted(controller.initial_state, done)
+
+
+def forget() -> None:
+    """Drop the kernels of this process (after a controller was redefined)."""
+    with _LOCK:
+        _MODULES.clear()
+        _COPIES.clear()

@@ -1,0 +1,102 @@
+"""The tight-tolerance scipy reference of the closed loop, built from the same controller definition.
+
+:func:`reference_rhs` is the closed loop's right-hand side in plain Python: the
+plant functions of :mod:`ehss_design.model.plant` and the registered
+controller's own ``output`` and ``rates`` (not the compiled kernel), with the
+scenario's signals from ``math``-lambdified sympy expressions evaluated at the
+solver's times. :func:`reference_solution` integrates it with an adaptive
+scipy solver at ``rtol = 1e-10``; the tests hold the engine to it.
+"""
+
+import math
+
+import numpy as np
+
+from ehss_design.design import registry
+from ehss_design.model import plant as plant_equations
+from ehss_design.model.jerk_form import jerk_coefficients
+from ehss_design.model.parameters import PlantParameters
+
+__all__ = ["reference_rhs", "reference_solution"]
+
+
+def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantParameters(), *,
+                  nominal: PlantParameters = None, u_max: float = math.inf):
+    """Pure-Python closed-loop right-hand side ``f(t, y)`` and the initial state.
+
+    Continuous controller, no noise. The state is ``y = [x_p, v, P_L, z...]``
+    (the controller's states after the plant's).
+
+    Returns
+    -------
+    (rhs, y0) : (callable, numpy.ndarray)
+    """
+    from ehss_design.model.scenarios import resolve
+
+    scenario = resolve(scenario)
+    controller = registry.get(controller)
+    if not isinstance(gains, registry.ControllerGains):
+        gains = registry.ControllerGains.build(controller, gains)
+    g = gains.as_tuple(controller)
+    jc = jerk_coefficients(nominal or plant)
+    m = registry.NominalModel(jc.R1, jc.R2)
+    true_r1 = jerk_coefficients(plant).R1
+    xd_f, dxd_f, ddxd_f, dddxd_f, _, fd_f, _, delta_f = scenario.scalar_functions()
+    limit = u_max if math.isfinite(u_max) else 0.0
+    p = plant
+    integrators = [controller.states.index(s) for s in controller.integrators]
+    from ehss_design.design.discrete import windup_signs
+
+    try:
+        signs = windup_signs(controller, registry.linear_part(controller.name, gains.values, m))
+    except registry.NotLinear:
+        signs = windup_signs(controller, None)
+    eq = plant_equations
+
+    def rhs(t, y):
+        x_p, v, P_L = float(y[0]), float(y[1]), float(y[2])
+        z = tuple(float(q) for q in y[3:])
+        f_d = fd_f(t)
+        meas = registry.Measurement(x_p, v, eq.plant_acceleration(v, P_L, f_d, p.m, p.A, p.B))
+        ref = registry.Reference(xd_f(t), dxd_f(t), ddxd_f(t), dddxd_f(t))
+        u_raw, _ = controller.output(z, meas, ref, g, m)
+        u = eq.saturate(u_raw, limit)
+        dz = list(controller.rates(z, meas, ref, u, g, m))
+        for i in integrators:
+            if u != u_raw and signs[i] * (u_raw - u) * dz[i] > 0:
+                dz[i] = 0.0
+        dplant = eq.plant_derivatives(x_p, v, P_L, u, f_d, delta_f(t), p.m, p.A, p.B, p.beta_e, p.V_t, p.C_t,
+                                      p.k_t, p.P_s, true_r1)
+        return [*dplant, *dz]
+
+    pl0 = eq.load_pressure_at_rest(fd_f(0.0), p.A)
+    meas0 = registry.Measurement(0.0, 0.0, eq.plant_acceleration(0.0, pl0, fd_f(0.0), p.m, p.A, p.B))
+    ref0 = registry.Reference(xd_f(0.0), dxd_f(0.0), ddxd_f(0.0), dddxd_f(0.0))
+    y0 = np.array([0.0, 0.0, pl0, *controller.initial_values(meas0, ref0, g, m)], dtype=float)
+    return rhs, y0
+
+
+def reference_solution(scenario, controller, gains, times, plant: PlantParameters = PlantParameters(), *,
+                       method: str = "LSODA", rtol: float = 1e-10, atol=None, **kwargs):
+    """Tight-tolerance :func:`scipy.integrate.solve_ivp` solution of :func:`reference_rhs` at ``times`` [s].
+
+    ``atol`` defaults to ``1e-12`` of each state's largest magnitude in a first,
+    coarser solve (``rtol = 1e-7``), floored at 1e-18, so every state -- metres
+    to pascals, and whatever units a user's controller uses -- is held to about
+    twelve significant digits. Returns the scipy solution object (``.y`` of
+    shape (n_states, len(times))).
+    """
+    from scipy.integrate import solve_ivp
+
+    rhs, y0 = reference_rhs(scenario, controller, gains, plant, **kwargs)
+    times = np.asarray(times, dtype=float)
+    span = (float(times[0]), float(times[-1]))
+    if atol is None:
+        coarse = solve_ivp(rhs, span, y0, method=method, rtol=1e-7, atol=1e-12 * (1.0 + np.abs(y0)),
+                           dense_output=False)
+        scale = np.max(np.abs(coarse.y), axis=1) if coarse.success else np.abs(y0) + 1.0
+        atol = np.maximum(1e-12 * scale, 1e-18)
+    solution = solve_ivp(rhs, span, y0, method=method, t_eval=times, rtol=rtol, atol=atol)
+    if not solution.success:
+        raise RuntimeError(f"reference solver failed: {solution.message}")
+    return solution
