@@ -1,0 +1,1 @@
+"""Export layer: the designed controller as Python and C code for hardware."""
