@@ -21,9 +21,9 @@ import functools
 
 import numpy as np
 import sympy as sp
-from sympy.parsing.sympy_parser import parse_expr, standard_transformations
 
 from ehss_design.errors import InputError
+from ehss_design.model import expressions
 from ehss_design.results import Result
 from ehss_design.model.symbolic import t as T_SYMBOL
 
@@ -36,14 +36,16 @@ SIGNALS = ("xd", "dxd", "ddxd", "dddxd", "ddddxd", "f_d", "df_d", "delta")
 #: The paper's perturbation of Section 4.
 PAPER_PERTURBATION = "0.1*sin(pi*t)"
 
-_ALLOWED = {name: getattr(sp, name) for name in (
-    "sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "sinh", "cosh", "atan", "asin", "acos",
-    "Abs", "Piecewise", "Heaviside", "Min", "Max", "sign", "pi", "E", "Integer", "Float",
-    "Rational", "Symbol")}
+#: Derivatives each field must have: the control law and the engine use x_d up to d4x_d, and df_d.
+_DERIVATIVES = {"x_d": 4, "f_d": 1}
 
 
 def parse_expression(field: str, text) -> sp.Expr:
-    """Parse ``text`` as a real expression of ``t`` alone.
+    """Parse ``text`` as a real, smooth expression of ``t`` alone.
+
+    Delegates to :func:`ehss_design.model.expressions.parse_expression` (explicit
+    grammar, bounded size, smooth functions only, ``smooth_step``/``smooth_ramp``),
+    asking for four derivatives when ``field`` ends in ``x_d`` and one for ``f_d``.
 
     Parameters
     ----------
@@ -56,29 +58,10 @@ def parse_expression(field: str, text) -> sp.Expr:
     ------
     InputError
         When the text does not parse, uses names other than ``t`` and the
-        elementary functions, or is not finite at ``t = 0``.
+        elementary functions, is not smooth, or is not finite at ``t = 0``.
     """
-    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
-        raise InputError(field, text, "must be an expression of t (string or number)")
-    source = str(text).strip()
-    if not source or "__" in source or any(c in source for c in ";\n\\'\"`"):
-        raise InputError(field, text, "is not a valid expression of t")
-    local = dict(_ALLOWED, t=T_SYMBOL)
-    try:
-        expr = parse_expr(source.replace("^", "**"), local_dict=local, global_dict={"__builtins__": {}},
-                          transformations=standard_transformations)
-    except Exception as exc:  # sympy raises many types for bad syntax
-        raise InputError(field, text, f"is not a valid expression of t ({type(exc).__name__})") from None
-    if not isinstance(expr, sp.Expr):
-        raise InputError(field, text, "is not a scalar expression of t")
-    extra = expr.free_symbols - {T_SYMBOL}
-    if extra:
-        names = ", ".join(sorted(str(s) for s in extra))
-        raise InputError(field, text, f"uses unknown name(s) {names}; only t is allowed")
-    value = complex(sp.N(expr.subs(T_SYMBOL, 0)))
-    if not (np.isfinite(value.real) and abs(value.imag) < 1e-12 * max(1.0, abs(value.real))):
-        raise InputError(field, text, "is not real and finite at t = 0")
-    return expr
+    derivatives = _DERIVATIVES.get(str(field).rsplit(".", 1)[-1], 0)
+    return expressions.parse_expression(field, text, derivatives=derivatives)
 
 
 @dataclasses.dataclass(frozen=True)
