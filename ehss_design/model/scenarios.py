@@ -108,7 +108,7 @@ class Scenario(Result):
 
             traj = self.trajectory
             if isinstance(traj, dict):
-                traj = trajectories.from_dict(traj)
+                traj = trajectories.from_table(traj, f"scenario {self.name}: trajectory")
             if not isinstance(traj, trajectories.Trajectory):
                 raise InputError(f"scenario {self.name}: trajectory", traj, "must be a trajectory table")
             object.__setattr__(self, "trajectory", traj)

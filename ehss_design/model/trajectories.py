@@ -46,7 +46,7 @@ import numpy as np
 
 from ehss_design.errors import InputError
 
-__all__ = [
+__all__ = ["from_table", 
     "Trajectory",
     "Limits",
     "point_to_point",
@@ -889,3 +889,42 @@ _SIGNATURES = {
     "points": (("positions", "max_velocity", "max_acceleration", "max_jerk"), ("dwell", "t0")),
     "sequence": (("moves",), ("dwell",)),
 }
+
+
+#: Constructors a design file's ``trajectory = {kind = ..., ...}`` table may name, with their keywords.
+_CONSTRUCTORS = {
+    "point_to_point": (point_to_point, ("start", "end"), ("max_velocity", "max_acceleration", "max_jerk", "t0")),
+    "smooth_step": (smooth_step, ("amplitude",), ("duration", "t0", "start")),
+    "ramp": (ramp, ("slope",), ("blend", "t0", "start")),
+    "points": (points, ("positions",), ("max_velocity", "max_acceleration", "max_jerk", "dwell", "t0")),
+}
+
+
+def from_table(table, field: str = "trajectory") -> Trajectory:
+    """A trajectory from a design-file table ``{kind = "smooth_step", amplitude = 0.01, duration = 0.2}``.
+
+    ``kind`` names a constructor (``point_to_point``, ``smooth_step``, ``ramp``,
+    ``points``) and the other keys are its arguments; a table written by
+    :meth:`Trajectory.to_dict` (with ``breakpoints``) is read back exactly.
+    """
+    if isinstance(table, Trajectory):
+        return table
+    if not isinstance(table, dict):
+        raise InputError(field, table, "must be a table with a kind")
+    if "breakpoints" in table:
+        return Trajectory.from_dict(table)
+    kind = table.get("kind")
+    if kind not in _CONSTRUCTORS:
+        raise InputError(f"{field}.kind", kind, f"must be one of {', '.join(_CONSTRUCTORS)}")
+    make, positional, keywords = _CONSTRUCTORS[kind]
+    known = ("kind",) + positional + keywords
+    for key in table:
+        if key not in known:
+            raise InputError(f"{field}.{key}", table[key], f"unknown key for {kind} (known: {', '.join(known[1:])})")
+    missing = [k for k in positional if k not in table]
+    if missing:
+        raise InputError(f"{field}.{missing[0]}", None, f"missing (a {kind} needs {', '.join(positional)})")
+    try:
+        return make(*(table[k] for k in positional), **{k: table[k] for k in keywords if k in table})
+    except TypeError as exc:
+        raise InputError(field, table, f"bad arguments for {kind} ({exc})") from None
