@@ -1,51 +1,67 @@
 """The command line, thin: parse, call the API, print.
 
 Each command lives in a module of :mod:`ehss_design.cli.commands` that defines
-``COMMAND`` (a tuple such as ``("gains",)`` or ``("analyze", "observers")``),
-``HELP``, ``add_arguments(parser)`` and ``run(args) -> Output``. This module builds
-the parser from them and turns :class:`~ehss_design.errors.InputError` into one
-line on stderr and exit status 2.
+``COMMANDS``: classes with ``COMMAND`` (a tuple such as ``("gains",)`` or
+``("analyze", "observers")``), ``HELP``, ``add_arguments(parser)`` and
+``run(args) -> Output``. The command modules import only :mod:`argparse` and the
+small helpers of :mod:`ehss_design.cli.commands` at import time, and the
+computing layers inside ``run``, so ``--help`` and ``--version`` load none of
+python-control, scipy, sympy or numba.
+
+Exit statuses
+-------------
+``0``   success;
+``1``   a failed verdict or computation: an unstable design, a failed requirement
+        or gate, a diverged simulation, an internal error (one line; ``--debug``
+        shows the traceback);
+``2``   bad input (one line naming the field and the value; nothing is written);
+``130`` interrupted (Ctrl-C).
+
+With ``--json`` the output is one JSON object on stdout, errors included:
+``{"error": {"message", "field", "value", "exit_status"}}`` (the line also goes to stderr).
 """
 
 import argparse
 import importlib
 import json
+import os
 import sys
 
-from ehss_design.errors import InputError
+__all__ = ["main", "build_parser", "COMMAND_MODULES", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
+           "EXIT_INTERRUPTED"]
 
-__all__ = ["main", "build_parser"]
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 #: Command modules, in the order ``--help`` lists them.
-COMMAND_MODULES = (
-    "design",
-    "analyze_observers",
-    "analyze_closed_loop",
-    "sweep",
-    "report",
-    "simulate",
-    "bench",
-)
+COMMAND_MODULES = ("design", "simulate", "schema")
+
+
+class UsageError(Exception):
+    """argparse rejected the command line (exit status 2)."""
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports usage errors as one line with exit status 2."""
+    """argparse that reports usage errors as an exception (turned into one line, exit status 2)."""
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        raise UsageError(f"{self.prog}: {message}")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The full ``ehss-design`` parser."""
-    parser = _Parser(prog="ehss-design",
-                     description="Design and verify observer-based EHSS controllers (CFO/ESO + BSMC).")
+    """The full ``ehss-design`` parser (imports the command modules, which are light)."""
     from ehss_design import __version__
+
+    parser = _Parser(prog="ehss-design",
+                     description="Design and verify observer-based controllers for electro-hydraulic servo "
+                                 "systems (CFO/ESO-BSMC, PID, LADRC and your own).",
+                     epilog="Exit status: 0 ok, 1 failed verdict or computation, 2 bad input, 130 interrupted.")
     parser.add_argument("--version", action="version", version=f"ehss-design {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     top = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     groups = {}
     for name in COMMAND_MODULES:
-        module = importlib.import_module(f".commands.{name}", __package__)
-        for command in getattr(module, "COMMANDS", [module]):
+        module = importlib.import_module(f"ehss_design.cli.commands.{name}")
+        for command in module.COMMANDS:
             path = command.COMMAND
             if len(path) == 1:
                 sub = top.add_parser(path[0], help=command.HELP, description=command.HELP)
@@ -55,32 +71,99 @@ def build_parser() -> argparse.ArgumentParser:
                     groups[path[0]] = group.add_subparsers(dest="subcommand", metavar="WHAT",
                                                            parser_class=_Parser, required=True)
                 sub = groups[path[0]].add_parser(path[1], help=command.HELP, description=command.HELP)
+            sub.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                             help="show the Python traceback of an error")
             command.add_arguments(sub)
-            sub.set_defaults(_run=command.run)
+            sub.set_defaults(_run=command.run, _command=" ".join(path))
     return parser
 
 
+def _emit_json(data) -> None:
+    sys.stdout.write(json.dumps(data, indent=2, allow_nan=False) + "\n")
+    sys.stdout.flush()
+
+
+def _fail(message: str, status: int, as_json: bool, field=None, value=None) -> int:
+    print(f"ehss-design: error: {message}", file=sys.stderr)
+    if as_json:
+        from ehss_design.results import jsonable
+
+        try:
+            shown = jsonable(value)
+        except TypeError:
+            shown = repr(value)
+        _emit_json({"error": {"message": message, "field": field, "value": shown, "exit_status": status}})
+    return status
+
+
+def _quiet_broken_pipe() -> int:
+    """stdout was closed by the reader (e.g. ``| head``): stop quietly, as Unix tools do."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except OSError:
+        pass
+    return EXIT_OK
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``ehss-design`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Entry point of the ``ehss-design`` console script; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    as_json = "--json" in argv
+    debug = "--debug" in argv
+    try:
+        return _main(argv, as_json, debug)
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
+
+
+def _main(argv, as_json, debug) -> int:
+    from ehss_design.errors import ComputationError, InputError
+
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        return _fail(str(exc), EXIT_BAD_INPUT, as_json, field="arguments", value=" ".join(argv))
+    except KeyboardInterrupt:
+        return _fail("interrupted", EXIT_INTERRUPTED, as_json)
     if not getattr(args, "_run", None):
         parser.print_help()
-        return 2
+        return EXIT_BAD_INPUT
+    command = args._command
     try:
         output = args._run(args)
     except InputError as exc:
-        print(f"ehss-design: error: {exc}", file=sys.stderr)
-        return 2
+        if debug:
+            raise
+        return _fail(str(exc), EXIT_BAD_INPUT, as_json, field=exc.field, value=exc.value)
+    except ComputationError as exc:
+        if debug:
+            raise
+        return _fail(f"{command}: {exc}", EXIT_FAILED, as_json)
     except KeyboardInterrupt:
-        print("ehss-design: interrupted", file=sys.stderr)
-        return 130
+        if debug:
+            raise
+        return _fail(f"{command}: interrupted", EXIT_INTERRUPTED, as_json)
+    except BrokenPipeError:
+        raise
+    except MemoryError:
+        if debug:
+            raise
+        return _fail(f"{command}: out of memory (reduce the duration, the grid or the number of draws)",
+                     EXIT_FAILED, as_json)
+    except Exception as exc:  # noqa: BLE001 - the last resort: one line, never a traceback
+        if debug:
+            raise
+        return _fail(f"{command}: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+                     EXIT_FAILED, as_json)
     if output is None:
-        return 0
-    if getattr(args, "json", False):
-        print(json.dumps(output.data, indent=2, allow_nan=False))
+        return EXIT_OK
+    if as_json:
+        _emit_json(output.data)
     elif output.text:
-        print(output.text)
+        sys.stdout.write(output.text + "\n")
+        sys.stdout.flush()
     return output.status
 
 

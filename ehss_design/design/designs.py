@@ -89,6 +89,12 @@ class Design:
         if not isinstance(given, dict):
             raise InputError("design", type(given).__name__, "must be a mapping of tables")
         where = self.source or "design"
+        plugins = given.get("design", {}).get("plugins") if isinstance(given.get("design"), dict) else None
+        if plugins:
+            from ehss_design.design.plugins import load_plugins
+
+            names = FIXED_TABLES[0].key("plugins").check(f"{where}: design.plugins", plugins)
+            load_plugins(names, Path(self.source).parent if self.source else None)
         known = _tables_by_name()
         complete = {}
         for name, table in given.items():
@@ -100,6 +106,9 @@ class Design:
                 complete[name] = {} if table.named else table.parse({}, complete=True)
         if complete["design"].get("name") is None:
             complete["design"]["name"] = _name_from_source(self.source)
+        if complete["design"]["controller"] not in registry.names():
+            raise InputError(f"{where}: design.controller", complete["design"]["controller"],
+                             f"must be a registered controller ({', '.join(registry.names())})")
         object.__setattr__(self, "tables", complete)
         PlantParameters(**{k: v for k, v in complete["plant"].items()})   # the plant's own checks
         for name in complete["scenario"]:                                  # every scenario parses
@@ -180,6 +189,11 @@ class Design:
     def plant(self) -> PlantParameters:
         """The plant parameters [SI]."""
         return PlantParameters(**self.tables["plant"])
+
+    @property
+    def controller(self) -> str:
+        """The controller being designed (``[design] controller``, CFO-BSMC by default)."""
+        return self.tables["design"]["controller"]
 
     @property
     def observer_bandwidth(self) -> float:

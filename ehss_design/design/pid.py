@@ -18,7 +18,7 @@ from ehss_design.model.parameters import MAX_BANDWIDTH, Validated, check_range, 
 from ehss_design.model.schema import OBSERVER, Key, Table
 
 __all__ = ["PIDGains", "PAPER_GAINS", "pid_control", "TABLE", "gains_from_bandwidth", "plant_velocity_model",
-           "design_gains", "CONTROLLER", "output", "rates"]
+           "design_gains", "CONTROLLER", "output", "rates", "loop_poles"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,3 +152,18 @@ CONTROLLER = register(Controller(
     style={"color": "#7f7f7f", "linestyle": ":"},
     order=10,
 ))
+
+
+def loop_poles(gains: PIDGains, plant) -> list:
+    """Closed-loop poles of the PID around the linearised actuator at rest [1/s], sorted by real part.
+
+    With ``x1/u = K_v / (s (s^2/w_h^2 + 2 zeta_h s/w_h + 1))`` (:func:`plant_velocity_model`)
+    and ``C = kp + ki/s + kd s``, the characteristic polynomial is
+    ``s^2 (s^2/w_h^2 + 2 zeta_h s/w_h + 1) + K_v (kd s^2 + kp s + ki)``.
+    """
+    import numpy as np
+
+    model = plant_velocity_model(plant)
+    w, z, k = model["natural_frequency"], model["damping_ratio"], model["velocity_gain"]
+    poly = np.array([1 / w ** 2, 2 * z / w, 1.0 + k * gains.kd, k * gains.kp, k * gains.ki])
+    return sorted((complex(r) for r in np.roots(poly)), key=lambda p: (p.real, p.imag))

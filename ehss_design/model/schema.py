@@ -40,6 +40,7 @@ __all__ = [
     "toml_text",
     "atomic_write_text",
     "atomic_write_bytes",
+    "check_output",
 ]
 
 #: Marks a key without a default.
@@ -113,6 +114,10 @@ class Key:
             if where and not exc.field.startswith(where):
                 raise InputError(where + exc.field, exc.value, exc.reason) from None
             raise
+
+    def check(self, field: str, value):
+        """``value`` checked and converted, with errors naming ``field`` (e.g. a CLI option)."""
+        return self._parse(field, value)
 
     def _parse(self, field, value):
         kind = self.kind
@@ -358,10 +363,15 @@ def _plant_keys():
 _BANDWIDTH = dict(unit="rad/s", low=0.0, high=MAX_BANDWIDTH)
 _PATTERNS = ("paper", "equal", "butterworth")
 
-DESIGN = Table("design", "The design's name and where its report goes.", (
+DESIGN = Table("design", "The design's name, its controller, and Python files that register controllers.", (
     Key("name", "string", "short name of the design (letters, digits, '-', '_'); the report goes to "
         "reports/NAME", default=None, default_doc="the design file's name without .toml; 'paper' for the "
         "paper's design"),
+    Key("controller", "string", "the controller being designed: the one the requirements, the export and "
+        "the summary are about (a registered name)", default="cfo"),
+    Key("plugins", "names", "Python files (relative to the design file) that register controllers with "
+        "ehss_design.design.registry.register; they are run before the rest of the file is checked",
+        default=None, default_doc="none"),
 ), owner="design")
 
 PLANT = Table("plant", "Physical parameters of the actuator (the paper's Table 1 by default), SI units.",
@@ -550,3 +560,29 @@ def atomic_write_bytes(path, data: bytes) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def check_output(path, field: str, kind: str = "directory") -> Path:
+    """Check, before any work, that ``path`` can be written as a ``kind`` (``"directory"`` or ``"file"``).
+
+    Refuses (with an :class:`InputError` naming ``field``): a directory path
+    that is an existing file, a file path that is an existing directory, a path
+    below an existing file, and a location whose nearest existing directory is
+    not writable. Nothing is created.
+    """
+    path = Path(path)
+    if kind == "directory" and path.exists() and not path.is_dir():
+        raise InputError(field, str(path), "is a file, not a directory")
+    if kind == "file" and path.is_dir():
+        raise InputError(field, str(path), "is a directory, not a file")
+    parent = path if kind == "directory" else path.parent
+    probe = parent
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise InputError(field, str(path), f"is below {probe}, which is a file")
+    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(field, str(path), f"cannot be written ({probe} is not writable)")
+    return path

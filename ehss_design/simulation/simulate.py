@@ -29,7 +29,7 @@ from ehss_design.simulation.metrics import (ControlMetrics, EstimationMetrics, P
                                             control_metrics, estimation_metrics, performance_table,
                                             tracking_metrics)
 
-__all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all", "engine_options", "ARRAYS"]
+__all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all", "engine_options", "check_load", "ARRAYS"]
 
 #: The time histories of a :class:`SimulationResult`, with their units.
 ARRAYS = {"time": "s", "reference": "m", "position": "m", "error": "m", "disturbance": "m/s^3",
@@ -199,8 +199,27 @@ def simulate(design: Design, controller, scenario=None, *, options: engine.Engin
     options = options or engine_options(design)
     gains = gains if gains is not None else design.gains(controller)
     true_plant = plant or design.plant
+    check_load(scenario, true_plant, options)
     raw = engine.run(scenario, controller, gains, true_plant, nominal=design.plant, options=options)
     return _result(raw, true_plant, design.plant)
+
+
+def check_load(scenario, plant, options) -> None:
+    """Refuse a scenario whose load force reaches the actuator's force capacity ``P_s A`` [N].
+
+    No valve command can hold such a force (``|P_L| >= P_s``, where eq (3) no
+    longer holds); the linearised analyses refuse the same load.
+    """
+    from ehss_design.errors import InputError
+    from ehss_design.model.scenarios import SIGNALS
+
+    grid = engine.signal_grid(scenario, options if scenario.duration is None
+                              else options.replace(duration=scenario.duration))
+    peak = float(np.max(np.abs(grid[SIGNALS.index("f_d")])))
+    capacity = plant.force_capacity
+    if peak >= capacity:
+        raise InputError(f"scenario {scenario.name}: f_d", scenario.f_d,
+                         f"peaks at {peak:.6g} N, at or beyond the force capacity P_s A = {capacity:.6g} N")
 
 
 def _result(raw: engine.EngineRun, plant, nominal) -> SimulationResult:

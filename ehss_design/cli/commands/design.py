@@ -1,30 +1,22 @@
-"""``ehss-design gains``, ``check`` and ``derive``: observer design and the symbolic derivation."""
+"""``ehss-design gains``, ``check`` and ``derive``: gains from bandwidths, stability checks, the derivation."""
 
-import math
-import re
+from ehss_design.cli.commands import NEGATIVE_VALUE, Output, add_design, add_json, parse_assignments
 
-from ehss_design.errors import InputError
-from ehss_design.design.observers import OBSERVERS, design, check_stability, check_poles
-from ehss_design.model.parameters import PATTERNS, CFOGains, ESOGains, from_mapping
-from ehss_design.cli.commands import Output, add_json, add_params, plant_from_args, parse_assignments
+__all__ = ["Gains", "Check", "Derive", "COMMANDS", "parse_poles"]
 
-__all__ = ["Gains", "Check", "Derive", "COMMANDS", "GAIN_NAMES", "parse_poles"]
-
-# let option values that start with "-digit" (``--poles -450,-450,...``) through as values
-_NEGATIVE_VALUE = re.compile(r"^-\.?\d")
-
-
-def _add_observer(parser) -> None:
-    """Add ``--observer`` (cfo or eso) and let option values such as ``-450`` through as values."""
-    parser._negative_number_matcher = _NEGATIVE_VALUE
-    parser.add_argument("--observer", choices=OBSERVERS, default="cfo")
+_OBSERVERS = ("cfo", "eso")
+_LAWS = ("bsmc", "pid", "ladrc")
+_PATTERNS = ("paper", "equal", "butterworth")
 
 
 def parse_poles(text: str) -> list:
     """``"-450,-450,-300+400j,-300-400j"`` -> list of complex (``i`` is accepted for ``j``)."""
-    items = [p.strip() for p in (text or "").split(",") if p.strip()]
+    from ehss_design.errors import InputError
+
     poles = []
-    for item in items:
+    for item in (p.strip() for p in (text or "").split(",")):
+        if not item:
+            continue
         try:
             poles.append(complex(item.replace(" ", "").replace("i", "j")))
         except ValueError:
@@ -32,136 +24,229 @@ def parse_poles(text: str) -> list:
     return poles
 
 
-def _format_complex(value: complex) -> str:
+def _c(value: complex) -> str:
+    value = complex(value)
     return f"{value.real:.6g}" if value.imag == 0 else f"{value.real:.6g}{value.imag:+.6g}j"
 
 
 class Gains:
     COMMAND = ("gains",)
-    HELP = "observer gains by pole placement (a named pattern scaled by a bandwidth, or given poles)"
+    HELP = ("gains from a bandwidth: an observer's (--observer cfo|eso, pole placement, eq 21) or a law's "
+            "(--controller bsmc|pid|ladrc), with the resulting poles")
 
     @staticmethod
     def add_arguments(parser):
-        _add_observer(parser)
+        parser._negative_number_matcher = NEGATIVE_VALUE
+        which = parser.add_mutually_exclusive_group()
+        which.add_argument("--observer", choices=_OBSERVERS, default=None,
+                           help="observer gains (default cfo when --controller is not given)")
+        which.add_argument("--controller", choices=_LAWS, default=None,
+                           help="control-law gains: bsmc (tracking poles), pid (velocity-gain rule), "
+                                "ladrc (Gao's two bandwidths)")
         parser.add_argument("--bandwidth", default=None, metavar="OMEGA",
-                            help="observer bandwidth omega [rad/s] (default 450)")
-        parser.add_argument("--pattern", choices=PATTERNS, default=None,
-                            help="pole pattern scaled by omega (default paper: (s+w)^2 (s+4w)^2)")
+                            help="bandwidth [rad/s]: the observer's (default 450) or the law's tracking "
+                                 "bandwidth (default: a tenth of the design's observer bandwidth)")
+        parser.add_argument("--observer-bandwidth", default=None, metavar="OMEGA",
+                            help="LADRC's observer bandwidth [rad/s] (default: the design's)")
+        parser.add_argument("--pattern", choices=_PATTERNS, default=None,
+                            help="observer pole pattern (default paper: (s+w)^2 (s+4w)^2)")
         parser.add_argument("--poles", default=None, metavar="P1,P2,P3,P4",
-                            help="four desired poles [rad/s] instead of a pattern, "
+                            help="four desired observer poles [rad/s] instead of a pattern, "
                                  "e.g. -450,-450,-1800,-1800 or -300+400j,-300-400j,-900,-1200")
         parser.add_argument("--solution", type=int, default=0, metavar="K",
-                            help="which real positive solution to report when there are several")
-        add_params(parser)
+                            help="which real positive observer solution to report when there are several")
+        add_design(parser, "design file: the plant (PID's rule) and the observer bandwidth (default tracking "
+                           "bandwidths); default: the paper's design")
         add_json(parser)
 
     @staticmethod
     def run(args):
-        plant_from_args(args)  # validates --params; the error dynamics do not depend on the plant
-        if args.poles is not None:
-            if args.bandwidth is not None or args.pattern is not None:
-                raise InputError("--poles", args.poles, "give either --poles or --bandwidth/--pattern")
-            poles = parse_poles(args.poles)
-            check_poles(poles, field="--poles", shown=args.poles)  # so errors name the option
-            try:
-                result = design(args.observer, poles=poles, solution=args.solution)
-            except InputError as exc:
-                if exc.field != "poles":
-                    raise
-                raise InputError("--poles", args.poles, exc.reason) from None
-        else:
-            bandwidth = "450" if args.bandwidth is None else args.bandwidth
-            result = design(args.observer, bandwidth=bandwidth, pattern=args.pattern or "paper",
-                            solution=args.solution)
-        data = result.to_dict()
-        lines = [f"{args.observer.upper()} gains"
-                 + (f", pattern {result.pattern}, omega = {result.bandwidth:g} rad/s" if result.pattern else "")]
-        lines += [f"  {k:>7} = {v:.6g}" for k, v in data["gains"].items()]
-        lines.append("  poles: " + ", ".join(_format_complex(p) for p in result.poles))
-        lines.append("  characteristic polynomial: " + ", ".join(f"{c:.6g}" for c in data["polynomial"]))
-        lines.append(f"  stable: {'yes' if result.stability.stable else 'NO'}"
-                     + ("" if result.unique else f"  ({len(result.solutions)} real positive solutions)"))
-        return Output(data, "\n".join(lines))
+        from ehss_design.cli.commands import design_from_args
+        from ehss_design.errors import InputError
+
+        if args.controller is None:
+            if args.observer_bandwidth is not None:
+                raise InputError("--observer-bandwidth", args.observer_bandwidth, "applies to --controller ladrc")
+            return _observer_gains(args, design_from_args(args) if args.design else None)
+        for option in ("pattern", "poles"):
+            if getattr(args, option) is not None:
+                raise InputError(f"--{option}", getattr(args, option), "applies to observer gains (--observer)")
+        return _law_gains(args, design_from_args(args))
 
 
-#: The gain names ``check --gains`` takes (the CFO's ``lambda`` may also be given as ``lam``).
-GAIN_NAMES = {"cfo": ("l1", "l2", "l3", "lambda"), "eso": ("le1", "le2", "le3", "le4")}
+def _observer_gains(args, design):
+    from ehss_design.design.observers import check_poles, design as place
+    from ehss_design.errors import InputError
+
+    observer = args.observer or "cfo"
+    if args.poles is not None:
+        if args.bandwidth is not None or args.pattern is not None:
+            raise InputError("--poles", args.poles, "give either --poles or --bandwidth/--pattern")
+        poles = parse_poles(args.poles)
+        check_poles(poles, field="--poles", shown=args.poles)
+        try:
+            result = place(observer, poles=poles, solution=args.solution)
+        except InputError as exc:
+            if exc.field != "poles":
+                raise
+            raise InputError("--poles", args.poles, exc.reason) from None
+    else:
+        table = design.table("observer") if design is not None else {"bandwidth": 450.0, "pattern": "paper"}
+        bandwidth = table["bandwidth"] if args.bandwidth is None else args.bandwidth
+        try:
+            result = place(observer, bandwidth=bandwidth, pattern=args.pattern or table["pattern"],
+                           solution=args.solution)
+        except InputError as exc:
+            if exc.field == "bandwidth":
+                raise InputError("--bandwidth", exc.value, exc.reason) from None
+            raise
+    data = result.to_dict()
+    lines = [f"{observer.upper()} gains"
+             + (f", pattern {result.pattern}, omega = {result.bandwidth:g} rad/s" if result.pattern else "")]
+    lines += [f"  {k:>11} = {v:.6g}" for k, v in data["gains"].items()]
+    lines.append("  poles: " + ", ".join(_c(p) for p in result.poles))
+    lines.append("  characteristic polynomial: " + ", ".join(f"{c:.6g}" for c in data["polynomial"]))
+    lines.append(f"  stable: {'yes' if result.stability.stable else 'NO'}"
+                 + ("" if result.unique else f"  ({len(result.solutions)} real positive solutions)"))
+    return Output(data, "\n".join(lines))
+
+
+def _law_gains(args, design):
+    from ehss_design.design import bsmc, ladrc, pid
+    from ehss_design.errors import InputError
+    from ehss_design.model.parameters import check_range
+
+    default = 0.1 * design.table("observer")["bandwidth"]
+    bandwidth = default if args.bandwidth is None else check_range("--bandwidth", args.bandwidth, 0.0, 1e6,
+                                                                   unit="rad/s")
+    if args.observer_bandwidth is not None and args.controller != "ladrc":
+        raise InputError("--observer-bandwidth", args.observer_bandwidth, "applies to --controller ladrc")
+    if args.controller == "bsmc":
+        table = design.table("bsmc")
+        ratios = {k: table[k] for k in bsmc.PLACEMENT_DEFAULTS}
+        try:
+            gains = bsmc.gains_from_bandwidth(bandwidth, field="--bandwidth", **ratios)
+        except InputError as exc:
+            raise InputError("--bandwidth" if exc.field.endswith("bandwidth") else exc.field, exc.value,
+                             exc.reason) from None
+        poles = bsmc.tracking_poles(gains)
+        check = bsmc.theorem2(gains)
+        data = {"controller": "bsmc", "bandwidth": bandwidth, "ratios": ratios, "gains": gains.to_dict(),
+                "poles": poles, "theorem2": check.to_dict()}
+        extra = [f"  Theorem 2 conditions: {'all hold' if check.satisfied else 'NOT all hold'} "
+                 f"(alpha0 = {check.alpha0:.6g} 1/s as eq 44 prints it)"]
+        title = (f"BSMC gains, tracking poles at -{bandwidth:g}, -{ratios['surface_ratio'] * bandwidth:g} and "
+                 f"-{ratios['reaching_ratio'] * bandwidth:g} rad/s")
+    elif args.controller == "pid":
+        gains, rule = pid.gains_from_bandwidth(bandwidth, design.plant, field_name="--bandwidth",
+                                               integral_ratio=design.table("pid")["integral_ratio"])
+        poles = pid.loop_poles(gains, design.plant)
+        data = {"controller": "pid", "bandwidth": bandwidth, "rule": rule, "gains": gains.to_dict(), "poles": poles}
+        extra = [f"  loop gain K = {rule['loop_gain']:.6g} 1/s" + (" (capped at zeta_h w_h for a 6 dB gain margin)"
+                                                                   if rule["capped"] else ""),
+                 f"  actuator: K_v = {rule['velocity_gain']:.6g} m/(s V), w_h = {rule['natural_frequency']:.6g} rad/s, "
+                 f"zeta_h = {rule['damping_ratio']:.4g}"]
+        title = f"PID gains, velocity-gain rule at {bandwidth:g} rad/s (poles on the linearised actuator at rest)"
+    else:
+        observer_bandwidth = design.table("observer")["bandwidth"] if args.observer_bandwidth is None else \
+            check_range("--observer-bandwidth", args.observer_bandwidth, 0.0, 1e6, unit="rad/s")
+        if args.bandwidth is None:
+            bandwidth = ladrc.DEFAULT_BANDWIDTH_RATIO * observer_bandwidth
+        values = ladrc.gains(observer_bandwidth, bandwidth)
+        poles = [complex(-observer_bandwidth)] * 4 + [complex(-bandwidth)] * 3
+        data = {"controller": "ladrc", "bandwidth": bandwidth, "observer_bandwidth": observer_bandwidth,
+                "gains": values, "poles": poles}
+        extra = []
+        title = f"LADRC gains, ESO poles at -{observer_bandwidth:g}, tracking poles at -{bandwidth:g} rad/s"
+    lines = [title] + [f"  {k:>11} = {v:.6g}" for k, v in data["gains"].items()]
+    lines.append("  poles: " + ", ".join(_c(p) for p in poles))
+    return Output(data, "\n".join(lines + extra))
 
 
 class Check:
     COMMAND = ("check",)
-    HELP = "stability of the observer error dynamics for given gains (Routh and roots)"
+    HELP = "stability of an observer's error dynamics for given gains (Routh conditions and roots)"
 
     @staticmethod
     def add_arguments(parser):
-        _add_observer(parser)
+        parser.add_argument("--observer", choices=_OBSERVERS, default="cfo")
         parser.add_argument("--gains", required=True, metavar="NAME=VALUE,...",
-                            help="CFO: l1=..,l2=..,l3=..,lambda=..; ESO: le1=..,le2=..,le3=..,le4=..")
+                            help="CFO: l1=..,l2=..,l3=..,filter_gain=.. (or lambda=..); ESO: le1=..,le2=..,le3=..,le4=..")
         add_json(parser)
 
     @staticmethod
     def run(args):
+        from ehss_design.design.observers import CFOGains, ESOGains, check_stability
+        from ehss_design.errors import InputError
+
         values = parse_assignments(args.gains, "--gains")
         cls = CFOGains if args.observer == "cfo" else ESOGains
-        names = GAIN_NAMES[args.observer]
+        if args.observer == "cfo":
+            for alias in ("lambda", "lam"):
+                if alias in values:
+                    if "filter_gain" in values:
+                        raise InputError("--gains", alias, "give filter_gain or lambda, not both")
+                    values["filter_gain"] = values.pop(alias)
+        names = [n for n in cls.__dataclass_fields__]
         for key in values:
-            if key not in names and not (args.observer == "cfo" and key == "lam"):
-                raise InputError("--gains", key, f"unknown {args.observer.upper()} gain "
-                                                 f"(known: {', '.join(names)})")
-        missing = [n for n in names if n not in values and not (n == "lambda" and "lam" in values)]
+            if key not in names:
+                raise InputError("--gains", key, f"unknown {args.observer.upper()} gain (known: {', '.join(names)})")
+        missing = [n for n in names if n not in values]
         if missing:
             raise InputError("--gains", args.gains, f"missing {', '.join(missing)}")
-        for key, value in values.items():
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"--gains {key}", value, "must be finite and > 0")
-        result = check_stability(from_mapping(cls, values, source="--gains"))
+        gains = cls(**{k: values[k] for k in names})
+        result = check_stability(gains)
         data = result.to_dict()
         lines = [f"{args.observer.upper()} {'stable' if result.stable else 'NOT stable'}"
                  + ("" if result.agree else " (Routh and roots DISAGREE)")]
         for c in result.conditions:
             lines.append(f"  {'ok ' if c['satisfied'] else 'NO '} {c['expression']} = {c['value']:.6g}")
-        lines.append("  roots: " + ", ".join(_format_complex(r) for r in result.roots))
-        return Output(data, "\n".join(lines))
+        lines.append("  roots: " + ", ".join(_c(r) for r in result.roots))
+        return Output(data, "\n".join(lines), status=0 if result.stable else 1)
 
 
 class Derive:
     COMMAND = ("derive",)
-    HELP = "the symbolic derivation: plant terms, characteristic polynomials, Routh conditions, errata"
+    HELP = "the symbolic derivation: jerk form, characteristic polynomials, Routh conditions, the paper audit"
 
     @staticmethod
     def add_arguments(parser):
-        add_params(parser)
+        add_design(parser, "design file (its plant for the numeric jerk coefficients); default: the paper's")
         add_json(parser)
 
     @staticmethod
     def run(args):
-        from ehss_design.studies import paper
+        from ehss_design.cli.commands import design_from_args
+        from ehss_design.design import observers
         from ehss_design.model import symbolic
 
-        plant = plant_from_args(args)
+        design = design_from_args(args)
         form = symbolic.derive_plant()
-        comparisons = paper.compare_all(include_slow=False)
         data = {
             "plant": {name: getattr(form, name) for name in
                       ("R1", "R2", "phi", "F", "jerk", "natural_frequency", "damping_ratio")},
-            "plant_numeric": form.numeric(plant),
-            "characteristic_polynomials": {o: symbolic.characteristic_polynomial(o) for o in OBSERVERS},
-            "routh_conditions": {o: symbolic.stability_conditions(o) for o in OBSERVERS},
-            "errata": [c.to_dict() for c in comparisons if not c.agrees],
-            "comparisons": [c.to_dict() for c in comparisons],
-            "unchecked": paper.unchecked(),
+            "plant_numeric": form.numeric(design.plant),
+            "characteristic_polynomials": {o: observers.characteristic_polynomial(o) for o in _OBSERVERS},
+            "routh_conditions": {o: observers.stability_conditions(o) for o in _OBSERVERS},
         }
         lines = ["Plant (eq 5, derived):"]
         lines += [f"  {k} = {v}" for k, v in data["plant"].items() if k != "jerk"]
         lines.append("Characteristic polynomials:")
         lines += [f"  {o}: {p}" for o, p in data["characteristic_polynomials"].items()]
         lines.append("Routh conditions (each > 0):")
-        for o, conds in data["routh_conditions"].items():
-            lines += [f"  {o}: {c}" for c in conds]
-        lines.append(f"Errata ({len(data['errata'])} of {len(comparisons)} compared items differ):")
-        for c in comparisons:
-            if not c.agrees:
-                lines.append(f"  {c.equation}: printed {c.printed}; derived {c.derived}")
+        for o, conditions in data["routh_conditions"].items():
+            lines += [f"  {o}: {c}" for c in conditions]
+        try:
+            from ehss_design.studies import audit
+        except ImportError:  # the audit module is optional in a partial install
+            audit = None
+        if audit is not None:
+            result = audit.audit()
+            summary = audit.summary(result)
+            data["audit"] = result.to_dict()
+            data["audit_summary"] = summary.to_dict() if hasattr(summary, "to_dict") else summary
+            counts = data["audit_summary"].get("counts", {}) if isinstance(data["audit_summary"], dict) else {}
+            lines.append("Paper audit: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
         return Output(data, "\n".join(lines))
 
 

@@ -1,149 +1,142 @@
-"""``ehss-design simulate``: the closed-loop simulations of Section 4 and Table 2."""
+"""``ehss-design simulate``: the nonlinear closed loop of a design's controllers on one scenario."""
 
-import math
-import sys
+from ehss_design.cli.commands import (NEGATIVE_VALUE, Output, add_controller, add_design, add_json, add_plot,
+                                      check_output, controllers_from_args, design_from_args, parse_assignments)
 
-from ehss_design.simulation.engine import SimulationDiverged
-from ehss_design.errors import InputError
-from ehss_design.model.parameters import Design, check_keys, parse_number, read_toml
-from ehss_design.model import scenarios
-from ehss_design.simulation.simulate import CONTROLLER_NAMES, simulate
-from ehss_design.simulation.metrics import table2
-from ehss_design.cli.commands import Output, add_design_file, add_json, add_plot, design_from_args, parse_assignments
+__all__ = ["Simulate", "COMMANDS"]
 
-_SIMULATION_KEYS = ("duration", "step", "output_period", "u_max", "noise_std", "seed", "sample_period")
-
-
-def _design(args) -> Design:
-    return design_from_args(args, "params")
+_OPTIONS = ("duration", "step", "output_period", "u_max", "seed", "sample_period", "discretization")
 
 
 def _scenario(args, design):
-    table = None
-    if args.scenario:
-        data = read_toml(args.scenario)
-        table = data.get("scenario", data)
-        if args.case is not None:
-            table = dict(table, case=args.case)
-    elif "scenario" in design.extra and args.case is None:
-        table = design.extra["scenario"]
-    if table is not None:
-        base = scenarios.from_mapping(table, source=args.scenario or "[scenario]")
-    else:
-        base = scenarios.case(args.case if args.case is not None else 2)
+    from ehss_design.model import scenarios
+
+    base = design.scenario(args.scenario) if args.scenario else design.scenarios[0]
     if args.x_d is None and args.f_d is None and args.perturbation is None:
         return base
     return scenarios.from_args(args.x_d, args.f_d, args.perturbation, base=base)
 
 
-def _options(args, design) -> dict:
-    table = dict(design.extra.get("simulation", {}))
-    check_keys(table, _SIMULATION_KEYS, "simulation", str(args.params))
-    for key in ("duration", "step", "output_period", "u_max", "sample_period", "seed"):
+def _options(args, design):
+    from ehss_design.errors import InputError
+    from ehss_design.model.schema import SIMULATION
+    from ehss_design.simulation.simulate import engine_options
+
+    overrides = {}
+    for key in _OPTIONS:
         value = getattr(args, key)
         if value is not None:
-            table[key] = value
+            overrides[key] = SIMULATION.key(key).check("--" + key.replace("_", "-"), value)
     if args.noise is not None:
         noise = parse_assignments(args.noise, "--noise")
         unknown = set(noise) - {"x1", "x2", "x3"}
         if unknown:
             raise InputError("--noise", ", ".join(sorted(unknown)), "keys must be x1, x2, x3")
-        table["noise_std"] = tuple(noise.get(k, 0.0) for k in ("x1", "x2", "x3"))
-    out = {}
-    for key, value in table.items():
-        if key == "seed":
-            number = parse_number("seed", value)
-            if number != int(number):
-                raise InputError("seed", value, "must be an integer")
-            out[key] = int(number)
-        elif key == "noise_std":
-            out[key] = value
-        else:
-            out[key] = parse_number(key, value)
-    return out
+        overrides["noise_std"] = tuple(noise.get(k, 0.0) for k in ("x1", "x2", "x3"))
+    return engine_options(design, **overrides)
 
 
 def _text(results, failures, table) -> str:
+    from ehss_design.design import registry
+
     lines = []
     for controller, r in results.items():
         m = r.metrics
-        lines.append(f"{CONTROLLER_NAMES[controller]:>9}: MAE(46) {m.mae:.4e} m, RMSE(47) {m.rmse_eq47:.4e} m, "
+        v = r.validity
+        lines.append(f"{registry.get(controller).label:>9}: MAE(46) {m.mae:.4e} m, RMSE(47) {m.rmse_eq47:.4e} m, "
                      f"RMS {m.rmse:.4e} m, ITAE(48) {m.itae_eq48:.4e} m s, max|e| {m.max_abs_error:.4e} m, "
-                     f"max|u| {r.effort.max_abs_u:.3g} V"
-                     + (", |P_L| reached P_s" if r.validity["pressure_limit_reached"] else "")
-                     + (", saturated" if r.validity["saturated"] else ""))
+                     f"max|u| {r.effort.control_peak:.3g} V"
+                     + (", INVALID: |P_L| reached P_s" if v["pressure_limit_reached"] else "")
+                     + (", saturated" if v["saturated"] else "")
+                     + (", beyond the stroke" if v["stroke_exceeded"] else ""))
     for controller, exc in failures.items():
-        lines.append(f"{CONTROLLER_NAMES[controller]:>9}: diverged at t = {exc.time:.6g} s")
-    if table is not None:
-        lines += ["", table.text()]
+        lines.append(f"{registry.get(controller).label:>9}: diverged at t = {exc.time:.6g} s")
+    if table is not None and len(table.controllers) > 1:
+        lines.append("")
+        ref = registry.get(table.reference).label
+        for metric in ("mae", "rmse_eq47"):
+            parts = [f"vs {registry.get(b).label} {p:.2f} %" for b, p in table.improvements[metric].items()]
+            lines.append(f"{ref} improvement in {metric}: " + ", ".join(parts))
     return "\n".join(lines)
 
 
 class Simulate:
     COMMAND = ("simulate",)
-    HELP = "simulate the nonlinear closed loop (Cases 1, 2 or a user scenario); Table 2"
+    HELP = "simulate the nonlinear closed loop of a design's controllers on one scenario"
 
     @staticmethod
     def add_arguments(parser):
-        parser.add_argument("--case", choices=("1", "2"), default=None,
-                            help="the paper's Case 1 or Case 2 (default 2, or the --scenario file)")
-        parser.add_argument("--controller", choices=("cfo", "eso", "pid", "all"), default="all")
-        parser.add_argument("--duration", default=None, metavar="SECONDS", help="simulated time [s] (default 10)")
-        parser.add_argument("--step", default=None, metavar="SECONDS", help="RK4 step [s] (default 1e-4)")
-        parser.add_argument("--output-period", dest="output_period", default=None, metavar="SECONDS",
-                            help="sampling period T_s of the metrics [s] (default 1e-4)")
-        parser.add_argument("--u-max", dest="u_max", default=None, metavar="VOLTS",
-                            help="valve command limit |u| <= u_max [V] (default none)")
-        parser.add_argument("--noise", default=None, metavar="x1=STD,x2=STD,x3=STD",
-                            help="measurement-noise standard deviations [m, m/s, m/s^2]")
-        parser.add_argument("--seed", default=None, help="noise seed (default 0)")
-        parser.add_argument("--sample-period", dest="sample_period", default=None, metavar="SECONDS",
-                            help="sampled-data controller with zero-order hold [s] (default continuous)")
-        parser.add_argument("--bandwidth", default=None, metavar="OMEGA",
-                            help="observer bandwidth [rad/s] (default 450 or the --params file)")
-        add_design_file(parser, "design TOML: [plant], [observer], [bsmc], [pid], [simulation], [scenario]",
-                        option="--params")
-        parser.add_argument("--scenario", metavar="FILE", default=None,
-                            help="TOML with a [scenario] table: x_d, f_d, perturbation (expressions of t)")
+        parser._negative_number_matcher = NEGATIVE_VALUE
+        add_design(parser)
+        parser.add_argument("--scenario", default=None, metavar="NAME",
+                            help="a scenario of the design ([scenario.NAME]; case1 and case2 are the paper's); "
+                                 "default: the design's first")
+        add_controller(parser)
         parser.add_argument("--x-d", dest="x_d", default=None, metavar="EXPR", help="reference x_d(t) [m]")
         parser.add_argument("--f-d", dest="f_d", default=None, metavar="EXPR", help="load force f_d(t) [N]")
         parser.add_argument("--perturbation", default=None, metavar="EXPR",
-                            help="relative perturbation delta(t) of R1, R2 (default 0.1*sin(pi*t))")
-        add_plot(parser, "write the figures to DIR")
+                            help="relative perturbation delta(t) of R1, R2")
+        parser.add_argument("--duration", default=None, metavar="S", help="simulated time [s]")
+        parser.add_argument("--step", default=None, metavar="S", help="RK4 step [s]")
+        parser.add_argument("--output-period", dest="output_period", default=None, metavar="S",
+                            help="sampling period T_s of the stored signals and metrics [s]")
+        parser.add_argument("--u-max", dest="u_max", default=None, metavar="V", help="valve command limit [V]")
+        parser.add_argument("--noise", default=None, metavar="x1=SD,x2=SD,x3=SD",
+                            help="measurement-noise standard deviations [m, m/s, m/s^2]")
+        parser.add_argument("--seed", default=None, help="noise seed")
+        parser.add_argument("--sample-period", dest="sample_period", default=None, metavar="S",
+                            help="sampled-data controller at this period [s] (default continuous)")
+        parser.add_argument("--discretization", default=None, choices=("zoh", "tustin", "euler"),
+                            help="how the sampled controller advances its state (default zoh)")
+        add_plot(parser)
         add_json(parser)
 
     @staticmethod
     def run(args):
-        design = _design(args)
+        from ehss_design.design import registry
+        from ehss_design.simulation import kernels
+        from ehss_design.simulation.engine import SimulationDiverged
+        from ehss_design.simulation.metrics import performance_table
+        from ehss_design.simulation.simulate import simulate
+
+        check_output(args.plot, "--plot")
+        design = design_from_args(args)
         scenario = _scenario(args, design)
         options = _options(args, design)
-        bandwidth = design.bandwidth if args.bandwidth is None else parse_number("--bandwidth", args.bandwidth)
-        controllers = ("pid", "eso", "cfo") if args.controller == "all" else (args.controller,)
+        controllers = controllers_from_args(args)
+        kernels.precompile(controllers, sampled=bool(options.sample_period))
         results, failures = {}, {}
         for controller in controllers:
             try:
-                results[controller] = simulate(scenario, controller, design.plant, bandwidth=bandwidth,
-                                               pattern=design.pattern, bsmc=design.bsmc, pid=design.pid,
-                                               **options)
+                results[controller] = simulate(design, controller, scenario, options=options)
             except SimulationDiverged as exc:
                 failures[controller] = exc
-                print(f"ehss-design: error: {exc}", file=sys.stderr)
-        table = table2({c: r.metrics for c, r in results.items()}, scenario.name) \
-            if args.controller == "all" and not failures else None
-        data = {"scenario": scenario.to_dict(), "controllers": {}}
+        table = performance_table({c: r.metrics for c, r in results.items()}, scenario.name) if results else None
+        data = {"design": design.name, "scenario": scenario.to_dict(), "controllers": {}}
+        invalid = []
         for controller in controllers:
             if controller in results:
-                data["controllers"][controller] = dict(results[controller].to_dict(), status="ok")
+                r = results[controller]
+                valid = not r.validity["pressure_limit_reached"]
+                if not valid:
+                    invalid.append(controller)
+                data["controllers"][controller] = dict(r.to_dict(), status="ok" if valid else "invalid")
             else:
                 exc = failures[controller]
-                data["controllers"][controller] = {"status": "diverged", "error": str(exc),
-                                                   "time_s": exc.time if math.isfinite(exc.time) else None}
+                data["controllers"][controller] = {"status": "diverged", "error": str(exc), "time_s": exc.time}
         if table is not None:
             data["table"] = table.to_dict()
         if args.plot and results:
             from ehss_design.presentation.plots import save_simulation_figures
+
             data["figures"] = [str(p) for p in save_simulation_figures(results, args.plot)]
-        return Output(data, _text(results, failures, table), status=1 if failures else 0)
+        status = 1 if failures or invalid else 0
+        data["exit_status"] = status
+        text = _text(results, failures, table)
+        if invalid:
+            text += ("\nINVALID: " + ", ".join(registry.get(c).label for c in invalid)
+                     + ": |P_L| reached the supply pressure, where the valve formula eq (3) no longer holds")
+        return Output(data, text, status=status)
 
 
 COMMANDS = [Simulate]

@@ -1,0 +1,33 @@
+"""``ehss-design schema``: the design-file reference (every table and key), from the loader's own schema."""
+
+from ehss_design.cli.commands import Output, add_json, check_output
+
+__all__ = ["Schema", "COMMANDS"]
+
+
+class Schema:
+    COMMAND = ("schema",)
+    HELP = "the design-file reference: every table and key with type, unit, default, range and meaning"
+
+    @staticmethod
+    def add_arguments(parser):
+        parser.add_argument("-o", "--output", metavar="FILE", default=None,
+                            help="write the Markdown reference to FILE instead of printing it")
+        add_json(parser)
+
+    @staticmethod
+    def run(args):
+        from ehss_design.design import schema
+        from ehss_design.model.schema import atomic_write_text
+        from ehss_design.presentation.reference import design_file_reference
+
+        check_output(args.output, "--output", kind="file")
+        text = design_file_reference()
+        data = {"tables": [t.describe() for t in schema()]}
+        if args.output:
+            atomic_write_text(args.output, text)
+            return Output(dict(data, written=args.output), f"wrote {args.output}")
+        return Output(data, text.rstrip("\n"))
+
+
+COMMANDS = [Schema]
