@@ -251,6 +251,7 @@ def register(controller: Controller, *, replace: bool = False) -> Controller:
     _check_shapes(controller)
     _REGISTRY[controller.name] = controller
     symbolic_equations.cache_clear()
+    _linear_functions.cache_clear()
     return controller
 
 
@@ -258,6 +259,7 @@ def unregister(name: str) -> None:
     """Remove a controller (for tests and interactive redefinition)."""
     _REGISTRY.pop(name, None)
     symbolic_equations.cache_clear()
+    _linear_functions.cache_clear()
 
 
 def get(name) -> Controller:
@@ -409,26 +411,20 @@ class LinearPart(Result):
     inputs: tuple
 
 
-def linear_part(name: str, gains, model) -> LinearPart:
-    """The exact matrices of controller ``name``'s equations for numeric gains and model.
+@functools.lru_cache(maxsize=64)
+def _linear_functions(name: str):
+    """The controller's Jacobians, derived once with symbolic gains and model, as numeric functions.
 
-    Raises
-    ------
-    NotLinear
-        When an equation is not linear (affine terms are not allowed either).
+    Raises :class:`NotLinear` when the traced equations are not exactly ``A z +
+    B w`` and ``C z + D v`` (checked with the gains and the model symbolic).
     """
-    import numpy as np
     import sympy as sp
 
-    controller = get(name)
-    eq = symbolic_equations(controller.name)
-    values = gains.values if isinstance(gains, ControllerGains) else dict(gains)
-    subs = {sym: values[str(sym)] for sym in eq.gains}
-    subs.update(dict(zip(eq.model, model)))
+    eq = symbolic_equations(name)
     w = list(eq.measurements) + list(eq.references) + [eq.command]
     v = w[:-1]
-    rates = sp.Matrix([sp.expand(e.subs(subs)) for e in eq.rates]) if eq.rates else sp.zeros(0, 1)
-    outputs = sp.Matrix([sp.expand(eq.output.subs(subs)), sp.expand(sp.sympify(eq.estimate).subs(subs))])
+    rates = sp.Matrix([sp.expand(e) for e in eq.rates]) if eq.rates else sp.zeros(0, 1)
+    outputs = sp.Matrix([sp.expand(eq.output), sp.expand(sp.sympify(eq.estimate))])
     z = sp.Matrix(eq.states) if eq.states else sp.zeros(0, 1)
 
     def jac(expr, args):
@@ -438,12 +434,35 @@ def linear_part(name: str, gains, model) -> LinearPart:
 
     A, B = jac(rates, list(eq.states)), jac(rates, w)
     C, D = jac(outputs, list(eq.states)), jac(outputs, v)
+    variables = set(eq.states) | set(w)
     residual = list(rates - A * z - B * sp.Matrix(w)) + list(outputs - C * z - D * sp.Matrix(v))
-    if any(sp.simplify(e) != 0 for e in residual):
-        raise NotLinear(f"the equations of controller {controller.name!r} are not linear")
-    as_array = (lambda M: np.array(M.tolist(), dtype=float).reshape(M.shape))
-    return LinearPart(controller.name, as_array(A), as_array(B), as_array(C), as_array(D), controller.states,
-                      tuple(str(x) for x in w))
+    constant = all(not (m.free_symbols & variables) for m in (A, B, C, D))
+    if not constant or any(sp.simplify(e) != 0 for e in residual):
+        raise NotLinear(f"the equations of controller {name!r} are not linear")
+    params = list(eq.gains) + list(eq.model)
+    return tuple(sp.lambdify(params, M, modules="numpy") for M in (A, B, C, D)), [str(g) for g in eq.gains], \
+        tuple(M.shape for M in (A, B, C, D)), tuple(str(x) for x in w)
+
+
+def linear_part(name: str, gains, model) -> LinearPart:
+    """The exact matrices of controller ``name``'s equations for numeric gains and model.
+
+    Derived once per controller with sympy (gains symbolic), then evaluated.
+
+    Raises
+    ------
+    NotLinear
+        When an equation is not linear in the states, measurements, reference
+        and command (affine terms are not allowed either).
+    """
+    import numpy as np
+
+    controller = get(name)
+    functions, gain_names, shapes, inputs = _linear_functions(controller.name)
+    values = gains.values if isinstance(gains, ControllerGains) else dict(gains)
+    args = [float(values[n]) for n in gain_names] + [float(x) for x in model]
+    matrices = [np.array(f(*args), dtype=float).reshape(shape) for f, shape in zip(functions, shapes)]
+    return LinearPart(controller.name, *matrices, controller.states, inputs)
 
 
 def source_digest(controller: Controller) -> str:

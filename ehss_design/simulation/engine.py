@@ -395,11 +395,12 @@ def run(scenario, controller, gains, plant: PlantParameters = PlantParameters(),
     controller, gains, G, M, Ad, Bd, W, opts = _prepare(controller, gains, nominal or plant, options)
     S = signal_grid(scenario, options)
     n_out = options.n_steps // options.out_every + 1
-    out = np.full((n_out, len(OUTPUT_COLUMNS)), np.nan)
+    out = np.empty((n_out, len(OUTPUT_COLUMNS)))
     acc = np.zeros(kernels.N_ACC)
     status = kernels.kernel(controller, sampled=bool(options.hold_steps))(S, options.step, options.n_steps, options.out_every, options.hold_steps,
                                         _plant_vector(plant), G, M, Ad, Bd, W, opts, options.seed, 0, True, out, acc)
     if status != 0:
+        out[int(acc[_A["steps"]]) // options.out_every + 1:] = np.nan   # the samples never reached
         raise SimulationDiverged(controller.name, acc[_A["fail_t"]], scenario.name)
     reference = S[:, ::2 * options.out_every]
     return EngineRun(controller.name, scenario, options, gains, out, reference, acc)

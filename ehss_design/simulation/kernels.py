@@ -62,7 +62,7 @@ N_ACC = len(ACCUMULATORS)
 JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "reassoc", "afn"}}
 
 #: Bumped whenever the template changes meaning (part of every kernel's hash).
-TEMPLATE_VERSION = "3"
+TEMPLATE_VERSION = "4"
 
 _LOCK = threading.RLock()
 _MODULES: dict = {}
@@ -151,7 +151,6 @@ def start(acc):
     acc[I_X_FIRST] = -1.0
 
 
-@numba.njit(cache=True, **JIT_OPTIONS)
 def record(acc, out, store, i, t, ts, xp, v, pl, u, u_raw, fhat, xd, fd, dfd, k1v, k1pl, P, M, estimates):
     """Metrics and stored outputs of output sample ``i`` (shared by every controller's kernel)."""
     x3 = _acceleration(v, pl, fd, P[0], P[1], P[2])
@@ -194,7 +193,6 @@ def record(acc, out, store, i, t, ts, xp, v, pl, u, u_raw, fhat, xd, fd, dfd, k1
         out[i, 8] = fu
 
 
-@numba.njit(cache=True, **JIT_OPTIONS)
 def check(acc, n, h, t, finite, xp, v, pl, u, u_raw, P):
     """Saturation, divergence and validity after step ``n``; 1 when the run must stop."""
     if u != u_raw:
@@ -221,6 +219,12 @@ def check(acc, n, h, t, finite, xp, v, pl, u, u_raw, P):
     if travel > acc[I_X_MAX]:
         acc[I_X_MAX] = travel
     return 0
+
+
+# inlined into every kernel at numba-IR level: that compiles faster than a separate function and
+# lets LLVM keep the accumulators' loads and stores next to the integration
+record = numba.njit(inline="always", **JIT_OPTIONS)(record)
+check = numba.njit(inline="always", **JIT_OPTIONS)(check)
 
 
 # ----------------------------------------------------------------------------- source generation
@@ -372,17 +376,22 @@ def minimal(S, h, n_steps, P, G, M):
         pad + f"    n1 = sd1 * normal(seed, run_index, {index}, 0)",
         pad + f"    n2 = sd2 * normal(seed, run_index, {index}, 1)",
         pad + f"    n3 = sd3 * normal(seed, run_index, {index}, 2)"]
-    record = ["    if n % out_every == 0:",
+    record = ["    if n == next_out:",
               "        record(acc, out, store, n // out_every, t, ts, xp, v, pl, u, u_raw, fhat, S[0, j], S[5, j], "
               "S[6, j], k1v, k1pl, P, M, estimates)",
+              "        next_out += out_every",
               "    if n == n_steps:", "        break"]
     finish = ["    finite = " + " and ".join(f"math.isfinite({q})" for q in ["xp", "v", "pl"] + zs),
               "    if check(acc, n, h, t, finite, xp, v, pl, u, u_raw, P):",
               "        return 1"]
     stages = _rk_stages("n1, n2, n3", nz)
-    continuous = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h"] + noise("n", "    ")
-                  + ["    " + stages[0], "    u_raw = k1u_raw", "    u = k1u", "    fhat = k1fh"] + record
-                  + ["    " + line for line in stages[1:] + _combine(nz)] + finish)
+    exact = _rk_stages("0.0, 0.0, 0.0", nz)   # exact measurements: the additions of zero fold away
+    continuous = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if noisy:"]
+                  + noise("n", "    ")[1:] + ["        " + stages[0], "    else:", "        " + exact[0]]
+                  + ["    u_raw = k1u_raw", "    u = k1u", "    fhat = k1fh"] + record
+                  + ["    if noisy:"] + ["        " + line for line in stages[1:]]
+                  + ["    else:"] + ["        " + line for line in exact[1:]]
+                  + ["    " + line for line in _combine(nz)] + finish)
     plant_stages = _plant_stages(nz)
     sampled = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if n % hold == 0:"]
                + noise("n // hold", "        ")
@@ -400,7 +409,7 @@ def minimal(S, h, n_steps, P, G, M):
         "ts = out_every * h", "period = hold * h",
         "n1 = 0.0", "n2 = 0.0", "n3 = 0.0",
         "u_raw = 0.0", "u = 0.0", "fhat = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0",
-        "start(acc)",
+        "start(acc)", "next_out = 0",
     ]
     signature = "S, h, n_steps, out_every, hold, P, G, M, Ad, Bd, W, opts, seed, run_index, store, out, acc"
     return header + helpers + f"""
