@@ -110,9 +110,9 @@ def _placement():
                                       symbolic.pattern_polynomial("equal", w, 4))
     law = symbolic.place_coefficients(tracking_polynomial(), sp.symbols(" ".join(LAW_GAINS), positive=True),
                                       symbolic.pattern_polynomial("equal", w, 3))
-    return ([sp.lambdify(w, [sol[k] for k in sorted(sol, key=lambda g: OBSERVER_GAINS.index(g.name))])
+    return ([sp.lambdify(w, [sol[k] for k in sorted(sol, key=lambda g: OBSERVER_GAINS.index(g.name))], modules="math")
              for sol in obs.solutions][0],
-            [sp.lambdify(w, [sol[k] for k in sorted(sol, key=lambda g: LAW_GAINS.index(g.name))])
+            [sp.lambdify(w, [sol[k] for k in sorted(sol, key=lambda g: LAW_GAINS.index(g.name))], modules="math")
              for sol in law.solutions][0])
 
 

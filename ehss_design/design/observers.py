@@ -289,7 +289,8 @@ def check_bandwidth(bandwidth, field: str = "bandwidth") -> float:
 def _placement(observer: str, pattern: str):
     solution = place(observer, pattern=pattern)
     system = derive_cfo() if observer == "cfo" else derive_eso()
-    fns = [sp.lambdify(omega, [sp.re(sp.N(sol[g], 20)) for g in system.gains])
+    w = sp.Symbol("omega", positive=True)   # so that re() of a gain formula is a formula in omega
+    fns = [sp.lambdify(w, [sp.re(sp.N(sol[g].subs(omega, w), 20)) for g in system.gains], modules="math")
            for sol in solution.solutions]
     return solution, fns
 

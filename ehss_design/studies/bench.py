@@ -1,39 +1,31 @@
-"""Benchmarks, measured in one run: a registry of benchmark functions.
+"""Benchmarks measured in one run, with python-control as the yardstick, and their targets as data.
 
-``ehss-design bench`` calls every registered benchmark in order and prints one
-object of keys. This module registers
+:func:`run_benchmarks` measures, in this order (each group can be run alone):
 
-* ``engine``: ``compile_s`` (numba compilation in a fresh process with an empty
-  cache), ``cache_load_s`` and ``cache_reused`` (a second process loading the
-  cached machine code), and ``engine_ms``, the median wall time of a 10-s
-  Case 2 CFO-BSMC :func:`ehss_design.simulation.engine.run` after compilation;
-* ``python_control``: ``python_control_ms``, one python-control
-  ``input_output_response`` (LSODA, ``rtol = 1e-8``) of the same closed loop
-  (:func:`ehss_design.design.iosys.closed_loop`), ``speedup`` = python_control_ms /
-  engine_ms, and the accuracy of both against a tight reference (scipy LSODA,
-  ``rtol = 1e-10``, :func:`ehss_design.simulation.engine.reference_solution`):
-  ``max_abs_difference_m`` (engine) and ``python_control_max_abs_difference_m``.
+``cli``            ``cli_help_s``, ``cli_gains_s``: fresh ``python -m ehss_design`` processes, median of five;
+``compile``        ``compile_s``: :func:`ehss_design.simulation.engine.warm_up` in a fresh process with empty
+                   kernel and numba caches (every registered controller, what a report needs), and
+                   ``cache_load_s``: the same in a second process that loads the cache;
+``engine``         ``engine_ms``: median of 10-s Case 2 CFO-BSMC runs (RK4, h = 1e-4 s, every sample
+                   recorded, metrics in the loop); ``engine_minimal_ms``: the same closed loop in the bare
+                   kernel (no recording, metrics or options), in the same process; ``engine_vs_minimal``;
+                   ``max_abs_difference_m``: the engine's x1 against scipy LSODA at ``rtol = 1e-10``;
+``python_control`` ``python_control_ms``: :func:`control.input_output_response` of the same closed loop
+                   (LSODA, ``rtol = 1e-8``), ``speedup`` = python_control_ms / engine_ms, and its own error
+                   against the same reference;
+``monte_carlo``    ``monte_carlo_1000_s``: 1000 Case 2 CFO-BSMC runs of 10 s on plants drawn from four
+                   parameter distributions, on every core;
+``report``         ``report_cold_s`` (fresh caches) and ``report_warm_s``: ``ehss-design report`` in fresh
+                   processes.
 
-Adding a benchmark
-------------------
-Other modules add keys by registering a function that takes the shared
-``context`` dict (results of the benchmarks run so far, e.g. ``engine_ms``) and
-returns a dict of new keys::
-
-    from ehss_design.studies.bench import benchmark
-
-    @benchmark("monte_carlo", order=50)
-    def _monte_carlo(context):
-        ...
-        return {"monte_carlo_1000_s": seconds, "monte_carlo_speedup": ratio}
-
-and by listing their module in :data:`BENCHMARK_MODULES` so that
-:func:`run_benchmarks` imports it (registration happens on import).
+Every measurement records the load average and the CPU count around it, and
+:data:`TARGETS` says what each key must reach; the result says met or missed.
+Timings move with the machine's load: compare them on an otherwise idle machine.
 """
 
 import dataclasses
-import importlib
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -44,223 +36,261 @@ import time
 from ehss_design.errors import InputError
 from ehss_design.results import Result
 
-__all__ = ["BENCHMARKS", "BENCHMARK_MODULES", "benchmark", "run_benchmarks", "BenchReport",
-           "engine_benchmark", "python_control_benchmark"]
+__all__ = ["GROUPS", "TARGETS", "BenchReport", "run_benchmarks", "MONTE_CARLO_UNCERTAINTY"]
 
-#: name -> (order, function); filled by :func:`benchmark`.
-BENCHMARKS: dict = {}
+#: Key -> (comparison, limit, unit): "<=" keys must not exceed the limit, ">=" keys must reach it.
+TARGETS = {
+    "cli_help_s": ("<=", 0.3, "s"),
+    "cli_gains_s": ("<=", 1.0, "s"),
+    "compile_s": ("<=", 5.0, "s"),
+    "engine_ms": ("<=", 10.0, "ms"),
+    "engine_vs_minimal": ("<=", 1.3, ""),
+    "max_abs_difference_m": ("<=", 1e-9, "m"),
+    "speedup": (">=", 100.0, ""),
+    "monte_carlo_1000_s": ("<=", 15.0, "s"),
+    "report_cold_s": ("<=", 20.0, "s"),
+    "report_warm_s": ("<=", 10.0, "s"),
+}
 
-#: Modules imported by :func:`run_benchmarks` so that their benchmarks register.
-#: A listed module that does not exist (yet) is skipped.
-BENCHMARK_MODULES = ("ehss_design.studies.bench", "ehss_design.studies.sweep", "ehss_design.presentation.report")
+#: The Monte Carlo benchmark's plant distributions (seed 0).
+MONTE_CARLO_UNCERTAINTY = {"seed": 0, "draws": 1000, "m": "uniform:20%", "beta_e": "normal:10%",
+                           "C_t": "uniform:50%", "B": "uniform:30%"}
 
 
-def benchmark(name: str, *, order: int = 100):
-    """Register ``fn(context) -> dict`` as benchmark ``name``; lower ``order`` runs first."""
-    def register(fn):
-        if name in BENCHMARKS and BENCHMARKS[name][1] is not fn:
-            raise ValueError(f"benchmark {name!r} is already registered")
-        BENCHMARKS[name] = (order, fn)
-        return fn
-    return register
+def _load() -> float:
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+
+
+class _Conditions:
+    """Load average and CPU count before and after a measurement."""
+
+    def __enter__(self):
+        self.before = _load()
+        return self
+
+    def __exit__(self, *exc):
+        self.after = _load()
+        return False
+
+    def data(self) -> dict:
+        return {"load_average": [self.before, self.after], "cpu_count": os.cpu_count()}
+
+
+def _fresh_environment(cache: str) -> dict:
+    return dict(os.environ, EHSS_DESIGN_CACHE=cache, NUMBA_CACHE_DIR=os.path.join(cache, "numba"),
+                MPLBACKEND="Agg")
+
+
+def _timed(command, env=None, timeout=900) -> float:
+    start = time.perf_counter()
+    done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=timeout, check=False)
+    elapsed = time.perf_counter() - start
+    if done.returncode != 0:
+        tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise RuntimeError(f"{' '.join(command[:4])} failed: {tail[0]}")
+    return elapsed
+
+
+def _cli(repeat) -> dict:
+    python = [sys.executable, "-m", "ehss_design"]
+    with _Conditions() as c:
+        help_s = statistics.median(_timed(python + ["--help"]) for _ in range(max(repeat, 1)))
+        gains_s = statistics.median(_timed(python + ["gains", "--observer", "cfo", "--bandwidth", "450"])
+                                    for _ in range(max(repeat, 1)))
+    return {"cli_help_s": help_s, "cli_gains_s": gains_s, "cli": c.data()}
+
+
+_WARM_UP = ("import json, time; t = time.perf_counter(); from ehss_design.simulation import engine; "
+            "i = time.perf_counter() - t; w = engine.warm_up(); print(json.dumps({'import_s': i, 'warm_up_s': w}))")
+
+
+def _warm_up_process(env) -> dict:
+    done = subprocess.run([sys.executable, "-c", _WARM_UP], env=env, capture_output=True, text=True, timeout=900,
+                          check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"warm-up process failed: {done.stderr.strip().splitlines()[-1:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _compile() -> dict:
+    with tempfile.TemporaryDirectory(prefix="ehss-bench-cache-") as cache:
+        env = _fresh_environment(cache)
+        with _Conditions() as c:
+            cold = _warm_up_process(env)
+            warm = _warm_up_process(env)
+    return {"compile_s": cold["warm_up_s"], "cache_load_s": warm["warm_up_s"], "import_s": warm["import_s"],
+            "cache_reused": warm["warm_up_s"] < 0.5 * cold["warm_up_s"], "compile": c.data()}
+
+
+def _case2():
+    from ehss_design.design import Design
+    from ehss_design.model.scenarios import case
+
+    return Design.paper(), case(2)
+
+
+def _engine(repeat, context) -> dict:
+    import numpy as np
+
+    from ehss_design.simulation import engine, kernels, reference
+
+    design, scenario = _case2()
+    gains = design.gains("cfo")
+    options = engine.EngineOptions()
+    engine.run(scenario, "cfo", gains, design.plant, options=options)      # compile or load; signals cached
+    minimal = kernels.kernel("cfo", minimal=True)
+    _, _, G, M, *_ = engine._prepare("cfo", gains, design.plant, options)
+    S, P = engine.signal_grid(scenario, options), engine._plant_vector(design.plant)
+    minimal(S, options.step, options.n_steps, P, G, M)
+    full, bare = [], []
+    with _Conditions() as c:
+        for _ in range(max(repeat, 3)):
+            start = time.perf_counter()
+            result = engine.run(scenario, "cfo", gains, design.plant, options=options)
+            full.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            minimal(S, options.step, options.n_steps, P, G, M)
+            bare.append(time.perf_counter() - start)
+    engine_ms, minimal_ms = 1e3 * statistics.median(full), 1e3 * statistics.median(bare)
+    times = np.arange(result.outputs.shape[0]) * options.output_period
+    start = time.perf_counter()
+    tight = reference.reference_solution(scenario, "cfo", gains, times, design.plant)
+    context["_run"], context["_reference"] = result, tight
+    return {"engine_ms": engine_ms, "engine_min_ms": 1e3 * min(full), "engine_minimal_ms": minimal_ms,
+            "engine_vs_minimal": engine_ms / minimal_ms,
+            "max_abs_difference_m": float(np.max(np.abs(result.column("x1") - tight.y[0]))),
+            "reference_s": time.perf_counter() - start, "engine_step_s": options.step, "engine": c.data()}
+
+
+def _python_control(context) -> dict:
+    import numpy as np
+
+    from ehss_design.design import loops
+
+    design, scenario = _case2()
+    result, tight = context.get("_run"), context.get("_reference")
+    if result is None:
+        _engine(3, context)
+        result, tight = context["_run"], context["_reference"]
+    times = result.column("t")
+    with _Conditions() as c:
+        start = time.perf_counter()
+        loop, response = loops.scenario_response(design, "cfo", scenario, times)
+        pc_ms = 1e3 * (time.perf_counter() - start)
+    x1 = np.asarray(response.outputs)[list(loop.output_labels).index("x1")]
+    engine_ms = context.get("engine_ms")
+    return {"python_control_ms": pc_ms, "speedup": pc_ms / engine_ms if engine_ms else None,
+            "python_control_max_abs_difference_m": float(np.max(np.abs(x1 - tight.y[0]))),
+            "python_control": c.data()}
+
+
+def _monte_carlo(context) -> dict:
+    from ehss_design.model.uncertainty import Uncertainty
+    from ehss_design.simulation import engine
+
+    design, scenario = _case2()
+    uncertainty = Uncertainty.from_table(MONTE_CARLO_UNCERTAINTY)
+    gains = design.gains("cfo")
+    runs = [engine.BatchRun("cfo", gains, design.plant.replace(**uncertainty.draw(j, design.plant)), design.plant)
+            for j in range(uncertainty.draws)]
+    engine.simulate_batch(scenario, runs[:2])        # compiled and signals cached before timing
+    with _Conditions() as c:
+        start = time.perf_counter()
+        batch = engine.simulate_batch(scenario, runs)
+        seconds = time.perf_counter() - start
+        cpu = time.process_time()
+    single = context.get("python_control_ms")
+    return {"monte_carlo_1000_s": seconds, "monte_carlo_runs": len(runs), "monte_carlo_failed": int(batch.failed.sum()),
+            "monte_carlo_threads": batch.settings["threads"],
+            "monte_carlo_speedup_estimate": (single / 1e3 * len(runs) / seconds) if single else None,
+            "monte_carlo_speedup_note_key": "extrapolated from one python-control run" if single else None,
+            "monte_carlo": dict(c.data(), process_cpu_s=cpu)}
+
+
+def _report() -> dict:
+    with tempfile.TemporaryDirectory(prefix="ehss-bench-report-") as root:
+        cache = os.path.join(root, "cache")
+        env = _fresh_environment(cache)
+        command = [sys.executable, "-m", "ehss_design", "report", "--quiet", "-o", os.path.join(root, "paper")]
+        with _Conditions() as c:
+            cold = _timed(command, env=env)
+            warm = _timed(command, env=env)
+    return {"report_cold_s": cold, "report_warm_s": warm, "report": c.data()}
+
+
+#: Benchmark groups in the order they run.
+GROUPS = ("cli", "compile", "engine", "python_control", "monte_carlo", "report")
 
 
 @dataclasses.dataclass(frozen=True)
 class BenchReport(Result):
-    """Keys of every benchmark run, plus the seconds each benchmark took.
+    """The measured keys, the targets with met or missed, what was skipped, and the machine.
 
     Attributes
     ----------
     results : dict
-        The merged keys (``engine_ms``, ``python_control_ms``, ``speedup``, ...).
-    timings_s : dict
-        Wall time of each benchmark [s].
+        Every measured key (plus per-group ``load_average`` and ``cpu_count``).
+    targets : dict
+        Key -> ``{"target": "<= 10 ms", "value": ..., "met": bool}`` for the measured keys of :data:`TARGETS`.
     skipped : dict
-        Benchmarks not run and why.
+        Group -> why it did not run.
+    machine : dict
+        CPU count, Python, numba and python-control versions.
     """
 
     results: dict
-    timings_s: dict
+    targets: dict
     skipped: dict
+    machine: dict
 
     def to_dict(self) -> dict:
         from ehss_design.results import jsonable
-        return {**jsonable(self.results), "benchmark_timings_s": jsonable(self.timings_s),
-                "skipped": jsonable(self.skipped)}
 
-    def text(self) -> str:
-        r = self.results
-        lines = []
-        if "engine_ms" in r:
-            lines.append(f"engine: 10-s Case 2 CFO-BSMC run, median {r['engine_ms']:.2f} ms "
-                         f"(target <= 15 ms; {r.get('engine_target_met')})")
-        if "compile_s" in r:
-            lines.append(f"numba: compile {r['compile_s']:.2f} s in a fresh process, second process loads the cache "
-                         f"in {r.get('cache_load_s', float('nan')):.2f} s (reused: {r.get('cache_reused')})")
-        if "python_control_ms" in r:
-            lines.append(f"python-control input_output_response (LSODA, rtol 1e-8): {r['python_control_ms']:.0f} ms; "
-                         f"speedup {r['speedup']:.0f}x (target >= 100x)")
-            lines.append(f"accuracy vs LSODA rtol 1e-10: engine {r['max_abs_difference_m']:.2e} m, "
-                         f"python-control {r['python_control_max_abs_difference_m']:.2e} m "
-                         f"(engine at least as accurate: {r['engine_at_least_as_accurate']})")
-        known = {"engine_ms", "compile_s", "cache_load_s", "cache_reused", "python_control_ms", "speedup",
-                 "max_abs_difference_m", "python_control_max_abs_difference_m", "engine_target_met",
-                 "engine_at_least_as_accurate"}
-        for key, value in r.items():
-            if key not in known and not isinstance(value, (dict, list)):
-                lines.append(f"{key}: {value}")
-        for name, why in self.skipped.items():
-            lines.append(f"skipped {name}: {why}")
-        return "\n".join(lines)
+        flat = {k: v for k, v in self.results.items() if not k.startswith("_")}
+        return {**jsonable(flat), "targets": jsonable(self.targets), "skipped": self.skipped,
+                "machine": jsonable(self.machine)}
 
 
-def _discover():
-    for module in BENCHMARK_MODULES:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name != module:
-                raise
-
-
-def run_benchmarks(names=None, *, repeat: int = 9) -> BenchReport:
-    """Run the registered benchmarks (all, or ``names``) in order, in this process.
-
-    Parameters
-    ----------
-    names : iterable of str, optional
-        Benchmark names (default: all registered).
-    repeat : int
-        Repetitions for medians (passed in the context as ``repeat``).
-    """
-    _discover()
-    if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
-        raise InputError("repeat", repeat, "must be an integer >= 1")
-    chosen = sorted(BENCHMARKS.items(), key=lambda item: (item[1][0], item[0]))
-    if names is not None:
-        names = list(names)
-        unknown = [n for n in names if n not in BENCHMARKS]
-        if unknown:
-            raise InputError("benchmark", ", ".join(unknown), f"unknown (known: {', '.join(sorted(BENCHMARKS))})")
-        chosen = [item for item in chosen if item[0] in names]
-    context = {"repeat": repeat}
-    timings, skipped = {}, {}
-    for name, (_, fn) in chosen:
-        start = time.perf_counter()
-        try:
-            keys = fn(context)
-        except ImportError as exc:  # a benchmark whose subject is not installed
-            skipped[name] = f"{type(exc).__name__}: {exc}"
+def run_benchmarks(groups=None, *, repeat: int = 9) -> BenchReport:
+    """Run the benchmark ``groups`` (default all of :data:`GROUPS`) in this process and its children."""
+    groups = list(GROUPS if groups is None else groups)
+    unknown = [g for g in groups if g not in GROUPS]
+    if unknown:
+        raise InputError("--only", ", ".join(unknown), f"must be among {', '.join(GROUPS)}")
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or not 1 <= repeat <= 1000:
+        raise InputError("--repeat", repeat, "must be an integer in 1..1000")
+    results, skipped = {}, {}
+    for group in GROUPS:
+        if group not in groups:
             continue
-        timings[name] = time.perf_counter() - start
-        context.update(keys or {})
-    results = {k: v for k, v in context.items() if k != "repeat" and not k.startswith("_")}
-    return BenchReport(results, timings, skipped)
+        try:
+            if group == "cli":
+                found = _cli(min(repeat, 5))
+            elif group == "compile":
+                found = _compile()
+            elif group == "engine":
+                found = _engine(repeat, results)
+            elif group == "python_control":
+                found = _python_control(results)
+            elif group == "monte_carlo":
+                found = _monte_carlo(results)
+            else:
+                found = _report()
+        except (RuntimeError, subprocess.TimeoutExpired) as exc:
+            skipped[group] = str(exc)
+            continue
+        results.update(found)
+    targets = {}
+    for key, (op, limit, unit) in TARGETS.items():
+        value = results.get(key)
+        if value is None:
+            continue
+        met = value <= limit if op == "<=" else value >= limit
+        targets[key] = {"target": f"{op} {limit:g} {unit}".strip(), "value": value, "met": bool(met)}
+    import numba
 
+    import control
 
-# ----------------------------------------------------------------------------- engine
-
-_COLD = r"""
-import json, time
-start = time.perf_counter()
-from ehss_design.simulation import engine, observers, plant
-imported = time.perf_counter()
-plant.jerk_coefficients()                      # sympy work, not numba: done before timing
-observers.design_gains("cfo", 450.0, "paper")
-observers.design_gains("eso", 450.0, "paper")
-symbolic = time.perf_counter()
-engine.warm_up()
-done = time.perf_counter()
-print(json.dumps({"import_s": imported - start, "symbolic_s": symbolic - imported,
-                  "warm_up_s": done - symbolic}))
-"""
-
-
-def _cold_process(cache_dir) -> dict:
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
-    out = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True, text=True,
-                         timeout=900, check=False)
-    if out.returncode != 0:
-        raise RuntimeError(f"cold-start process failed: {out.stderr.strip().splitlines()[-1:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
-def _engine_case2_cfo():
-    from ehss_design.simulation import engine
-    from ehss_design.model.scenarios import case
-    return lambda: engine.run(case(2), "cfo")
-
-
-@benchmark("engine", order=10)
-def engine_benchmark(context) -> dict:
-    """Compile time (fresh process), cache reuse (second process), median 10-s run time."""
-    from ehss_design.simulation import engine
-    with tempfile.TemporaryDirectory(prefix="ehss-numba-cache-") as cache_dir:
-        first = _cold_process(cache_dir)
-        cached_files = sum(1 for _, _, files in os.walk(cache_dir) for f in files if f.endswith(".nbi"))
-        second = _cold_process(cache_dir)
-    engine.warm_up()
-    run_once = _engine_case2_cfo()
-    run_once()  # reference signals computed once per scenario and grid (cached), as in sweeps
-    times = []
-    for _ in range(context.get("repeat", 9)):
-        start = time.perf_counter()
-        result = run_once()
-        times.append(time.perf_counter() - start)
-    engine_ms = 1e3 * statistics.median(times)
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    context["_engine_run"] = result
-    return {
-        "engine_ms": engine_ms,
-        "engine_min_ms": 1e3 * min(times),
-        "engine_target_met": engine_ms <= 15.0,
-        "engine_step_s": result.options.step,
-        "compile_s": first["warm_up_s"],
-        "cache_load_s": second["warm_up_s"],
-        "cache_index_files": cached_files,
-        "cache_reused": bool(cached_files > 0 and second["warm_up_s"] < 0.5 * first["warm_up_s"]),
-        "import_s": second["import_s"],
-        "engine_load_average": load,
-        "engine_cpu_count": os.cpu_count(),
-    }
-
-
-# ----------------------------------------------------------------------------- python-control
-
-
-@benchmark("python_control", order=20)
-def python_control_benchmark(context) -> dict:
-    """python-control ``input_output_response`` of the same closed loop, and accuracy of both.
-
-    The timed part is :func:`ehss_design.design.iosys.scenario_response` (building the
-    interconnection, a few ms, and the LSODA solve).
-    """
-    import numpy as np
-
-    from ehss_design.simulation import engine
-    from ehss_design.design import iosys  # ImportError -> skipped
-    from ehss_design.model.scenarios import case
-
-    scenario = case(2)
-    result = context.get("_engine_run") or _engine_case2_cfo()()
-    times = result.column("t")
-    start = time.perf_counter()
-    loop, response = iosys.scenario_response(scenario, "cfo", times)
-    pc_ms = 1e3 * (time.perf_counter() - start)
-    pc_x1 = np.asarray(response.outputs)[list(loop.output_labels).index("x1")]
-    start = time.perf_counter()
-    reference = engine.reference_solution(scenario, "cfo", times)
-    ref_s = time.perf_counter() - start
-    engine_diff = float(np.max(np.abs(result.column("x1") - reference.y[0])))
-    pc_diff = float(np.max(np.abs(pc_x1 - reference.y[0])))
-    engine_ms = context.get("engine_ms")
-    return {
-        "python_control_ms": pc_ms,
-        "speedup": pc_ms / engine_ms if engine_ms else None,
-        "speedup_target_met": bool(engine_ms and pc_ms / engine_ms >= 100),
-        "max_abs_difference_m": engine_diff,
-        "python_control_max_abs_difference_m": pc_diff,
-        "engine_at_least_as_accurate": engine_diff <= pc_diff,
-        "reference": "scipy solve_ivp LSODA rtol 1e-10 on engine.reference_rhs (dynamics.py functions)",
-        "reference_s": ref_s,
-    }
+    machine = {"cpu_count": os.cpu_count(), "python": sys.version.split()[0], "numba": numba.__version__,
+               "python_control": control.__version__}
+    return BenchReport(results, targets, skipped, machine)

@@ -1,26 +1,49 @@
-"""``ehss-design bench``: the benchmarks of :mod:`ehss_design.studies.bench`, measured in one run."""
+"""``ehss-design bench``: speed against python-control, compile and cache times, the report; with targets."""
 
-from ehss_design.studies.bench import run_benchmarks
 from ehss_design.cli.commands import Output, add_json, parse_list
+
+__all__ = ["Bench", "COMMANDS"]
+
+
+def _text(report) -> str:
+    lines = []
+    units = {"_s": "s", "_ms": "ms", "_m": "m"}
+    for key, value in report.results.items():
+        if key.startswith("_") or isinstance(value, (dict, list)) or value is None:
+            continue
+        unit = next((u for suffix, u in units.items() if key.endswith(suffix)), "")
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        mark = ""
+        if key in report.targets:
+            t = report.targets[key]
+            mark = f"   target {t['target']}: {'met' if t['met'] else 'MISSED'}"
+        lines.append(f"{key:<36} {shown} {unit}{mark}")
+    for group, why in report.skipped.items():
+        lines.append(f"skipped {group}: {why}")
+    loads = {k: v["load_average"] for k, v in report.results.items() if isinstance(v, dict) and "load_average" in v}
+    lines.append("load average (before, after): " + ", ".join(f"{k} {v[0]:.2f}/{v[1]:.2f}" for k, v in loads.items())
+                 + f"; {report.machine['cpu_count']} CPUs")
+    return "\n".join(lines)
 
 
 class Bench:
     COMMAND = ("bench",)
-    HELP = "benchmark the engine against python-control (and other registered benchmarks)"
+    HELP = "benchmarks with targets: CLI start, compile and cache, engine vs minimal and python-control, Monte Carlo, report"
 
     @staticmethod
     def add_arguments(parser):
-        parser.add_argument("--only", metavar="NAMES", default=None,
-                            help="comma-separated benchmark names (default: all registered)")
-        parser.add_argument("--repeat", type=int, default=9, metavar="N",
-                            help="repetitions for the median engine time (default 9)")
+        parser.add_argument("--only", metavar="GROUPS", default=None,
+                            help="comma list of cli, compile, engine, python_control, monte_carlo, report (default all)")
+        parser.add_argument("--repeat", type=int, default=9, metavar="N", help="repetitions of timed runs (default 9)")
         add_json(parser)
 
     @staticmethod
     def run(args):
-        names = parse_list(args.only) if args.only else None
-        report = run_benchmarks(names, repeat=args.repeat)
-        return Output(report.to_dict(), report.text())
+        from ehss_design.studies.bench import run_benchmarks
+
+        report = run_benchmarks(parse_list(args.only) if args.only else None, repeat=args.repeat)
+        missed = [k for k, t in report.targets.items() if not t["met"]]
+        return Output(report.to_dict(), _text(report), status=0)
 
 
 COMMANDS = [Bench]
