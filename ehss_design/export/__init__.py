@@ -1,1 +1,163 @@
-"""Export layer: the designed controller as Python and C code for hardware."""
+"""Export layer: the designed controller as Python and C code for hardware.
+
+:func:`export_controller` writes (or returns) the discrete controller of
+:func:`ehss_design.design.discrete.discretize` as a dependency-free Python
+module (:mod:`ehss_design.export.python_code`) or as a C99 header and source
+(:mod:`ehss_design.export.c_code`), for every registered controller::
+
+    from ehss_design.design import Design
+    from ehss_design.export import export_controller
+
+    result = export_controller(Design.paper(), "cfo", 1e-4, language="c", directory="build")
+    result.paths          # (build/cfo_controller.h, build/cfo_controller.c)
+    result.operations     # per step: the discrete controller's and the generated code's counts
+
+The generated code runs exactly the controller that the engine's sampled
+option runs (``EngineOptions(sample_period=Ts, discretization=method)``);
+:mod:`ehss_design.export.closed_loop` has a python-control discrete plant and a
+plain closed-loop driver to check it.
+"""
+
+import dataclasses
+import math
+from pathlib import Path
+
+from ehss_design.design import registry
+from ehss_design.errors import InputError
+from ehss_design.export import c_code, program as program_module, python_code
+from ehss_design.model.parameters import check_choice
+from ehss_design.model.schema import atomic_write_text
+from ehss_design.results import Result
+
+__all__ = ["export_controller", "ExportResult", "LANGUAGES", "PRECISIONS"]
+
+LANGUAGES = ("c", "python")
+PRECISIONS = c_code.PRECISIONS
+
+
+@dataclasses.dataclass(frozen=True)
+class ExportResult(Result):
+    """What :func:`export_controller` generated.
+
+    Attributes
+    ----------
+    controller : str
+    language : {"c", "python"}
+    precision : {"double", "float"}
+        The C arithmetic type (the Python module is always double).
+    sources : dict
+        File name -> generated text.
+    paths : tuple of str
+        The files written (empty when no directory was given).
+    operations : dict
+        Per step: ``discrete`` (:attr:`DiscreteController.operations`, from the
+        matrices' non-zero entries) and ``generated`` (the printed code:
+        ``output`` -- ``u_raw`` and ``f_hat``, shared subexpressions once --,
+        ``command`` -- ``u_raw`` alone --, ``state_update``, ``comparisons``,
+        ``total``), each with multiplications, divisions, additions (incl.
+        subtractions), negations and function calls.
+    continuous_poles, discrete_poles, exact_poles : list of complex
+        Of the controller's own dynamics (empty when it is not linear).
+    pole_error : float
+        Largest ``|discrete - exp(p Ts)|`` (0 for zoh; NaN when not linear).
+    settings : dict
+        Everything that determined the output: design, controller, sample
+        period, method, valve limit, language, precision, toolkit version,
+        gains and their provenance.
+    """
+
+    controller: str
+    language: str
+    precision: str
+    sources: dict
+    paths: tuple
+    operations: dict
+    continuous_poles: list
+    discrete_poles: list
+    exact_poles: list
+    pole_error: float
+    settings: dict
+
+    @property
+    def files(self) -> dict:
+        """File name -> path written, or -> source text when nothing was written."""
+        if self.paths:
+            return {Path(p).name: Path(p) for p in self.paths}
+        return dict(self.sources)
+
+
+def export_controller(design, controller, sample_period: float, method: str = "zoh", language: str = "c",
+                      precision: str = "double", u_max: float = None, directory=None) -> ExportResult:
+    """Generate the discrete controller of ``design`` as C or Python code.
+
+    Parameters
+    ----------
+    design : Design
+        The plant, the gains and their provenance.
+    controller : str or Controller
+        Any registered controller.
+    sample_period : float
+        ``Ts`` [s].
+    method : {"zoh", "tustin", "euler"}
+        Discretisation (only ``"euler"`` for a controller whose equations are not linear).
+    language : {"c", "python"}
+    precision : {"double", "float"}
+        The C arithmetic type; must be ``"double"`` for Python.
+    u_max : float, optional
+        Valve command limit [V]; ``None`` (or ``inf``): no saturation.
+    directory : str or Path, optional
+        Where to write the files (atomically); ``None``: return the text only.
+
+    Returns
+    -------
+    ExportResult
+
+    Raises
+    ------
+    InputError
+        For a bad argument, an unknown controller, or a method that does not
+        apply to the controller.
+    """
+    check_choice("language", language, LANGUAGES)
+    check_choice("precision", precision, PRECISIONS)
+    if language == "python" and precision != "double":
+        raise InputError("precision", precision, "the Python module computes in double precision")
+    limit = math.inf if u_max is None else u_max
+    c = registry.get(controller)
+    prog = program_module.build(design, c, sample_period, method, limit)
+    if language == "python":
+        sources = {f"{python_code.module_name(prog)}.py": python_code.python_module(prog)}
+    else:
+        sources = c_code.c_sources(prog, precision)
+    paths = ()
+    if directory is not None:
+        folder = Path(directory)
+        if folder.exists() and not folder.is_dir():
+            raise InputError("directory", str(directory), "is not a directory")
+        paths = []
+        for name, source in sources.items():
+            atomic_write_text(folder / name, source)
+            paths.append(str(folder / name))
+        paths = tuple(paths)
+    d = prog.discrete
+    settings = {
+        "design": getattr(design, "name", None),
+        "controller": c.name,
+        "sample_period_s": d.sample_period,
+        "method": d.method,
+        "u_max_V": d.u_max,
+        "language": language,
+        "precision": precision,
+        "linear": d.linear,
+        "toolkit_version": prog.record["version"],
+        "source_digest": prog.record["source_digest"],
+        "gains": dict(prog.gains.values),
+        "provenance": dict(prog.gains.provenance),
+        "measurements_used": list(prog.measurements_used),
+        "references_used": list(prog.references_used),
+    }
+    return ExportResult(
+        controller=c.name, language=language, precision=precision, sources=sources, paths=paths,
+        operations={"discrete": d.operations, "generated": prog.operations()},
+        continuous_poles=list(d.continuous_poles), discrete_poles=list(d.discrete_poles),
+        exact_poles=list(d.exact_poles), pole_error=d.pole_error, settings=settings)
