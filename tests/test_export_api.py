@@ -99,8 +99,8 @@ def test_operation_counts(design, name):
     assert generated["command"]["additions"] == discrete["output"]["additions"]
     assert generated["state_update"]["additions"] == discrete["state_update"]["additions"]
     assert generated["state_update"]["multiplications"] <= discrete["state_update"]["multiplications"]
-    assert generated["total"] == sum(v for part in ("output", "state_update") for v in generated[part].values()) \
-        + generated["comparisons"]
+    parts = ("output", "state_update", "anti_windup")
+    assert generated["total"] == sum(v for part in parts for v in generated[part].values()) + generated["comparisons"]
 
 
 def test_operation_counts_of_the_paper_controllers(design):
@@ -110,7 +110,8 @@ def test_operation_counts_of_the_paper_controllers(design):
     assert cfo["command"] == {"multiplications": 11, "divisions": 0, "additions": 10, "negations": 0, "functions": 0}
     assert cfo["state_update"] == {"multiplications": 32, "additions": 28}
     assert counts["pid"]["state_update"] == {"multiplications": 2, "additions": 2}   # integral += Ts (xd - x1)
-    assert counts["pid"]["comparisons"] > 0 and cfo["comparisons"] == 0
+    assert counts["pid"]["comparisons"] == 2 + 2 and cfo["comparisons"] == 0     # saturation + anti-windup
+    assert counts["pid"]["anti_windup"] == {"multiplications": 1, "additions": 2}
 
 
 def test_arguments_are_checked(design):

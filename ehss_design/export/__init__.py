@@ -51,11 +51,14 @@ class ExportResult(Result):
         The files written (empty when no directory was given).
     operations : dict
         Per step: ``discrete`` (:attr:`DiscreteController.operations`, from the
-        matrices' non-zero entries) and ``generated`` (the printed code:
+        matrices' non-zero entries) and ``generated`` (the printed code, see
+        :meth:`~ehss_design.export.program.ControllerProgram.operations`:
         ``output`` -- ``u_raw`` and ``f_hat``, shared subexpressions once --,
-        ``command`` -- ``u_raw`` alone --, ``state_update``, ``comparisons``,
-        ``total``), each with multiplications, divisions, additions (incl.
-        subtractions), negations and function calls.
+        ``command`` -- ``u_raw`` alone, the C output expression's count --,
+        ``state_update``, ``anti_windup``, ``comparisons``, ``total``), with
+        multiplications, divisions, additions (incl. subtractions), negations
+        and function calls. Unit coefficients of the update print without a
+        product, so the generated update may count fewer multiplications.
     continuous_poles, discrete_poles, exact_poles : list of complex
         Of the controller's own dynamics (empty when it is not linear).
     pole_error : float

@@ -120,7 +120,14 @@ class ControllerProgram:
         return math.isfinite(self.u_max) and self.u_max > 0
 
     def operations(self) -> dict:
-        """Operations per step of the generated code (output, estimate, update, saturation, anti-windup)."""
+        """Operations per step of the generated code.
+
+        ``output`` (``u_raw`` and ``f_hat``, shared subexpressions once),
+        ``command`` (``u_raw`` alone), ``state_update``, ``anti_windup`` (when
+        the command is saturated: ``u_raw - u`` once, then per integrator a
+        difference and a product), ``comparisons`` (saturation: 2; anti-windup:
+        1 plus 1 per integrator) and ``total``.
+        """
         out_all = count_operations([e for _, e in self.output_temps] + [self.u_raw, self.f_hat])
         command = count_operations(_needed(self.output_temps, [self.u_raw]) + [self.u_raw])
         if self.linear:
@@ -131,10 +138,11 @@ class ControllerProgram:
             update = count_operations([e for _, e in self.rate_temps] + list(self.rates))
             update["multiplications"] += len(self.rates)          # Ts * rate
             update["additions"] += len(self.rates)                # z + ...
-        comparisons = (2 if self.saturates else 0) + (1 + 2 * len(self.windup) if self.saturates and self.windup
-                                                      else 0)
-        total = sum(v for part in (out_all, update) for k, v in part.items()) + comparisons
-        return {"output": out_all, "command": command, "state_update": update,
+        windup = self.windup if self.saturates else ()
+        anti_windup = {"multiplications": len(windup), "additions": (1 + len(windup)) if windup else 0}
+        comparisons = (2 if self.saturates else 0) + ((1 + len(windup)) if windup else 0)
+        total = sum(v for part in (out_all, update, anti_windup) for v in part.values()) + comparisons
+        return {"output": out_all, "command": command, "state_update": update, "anti_windup": anti_windup,
                 "comparisons": comparisons, "total": total}
 
 

@@ -1,7 +1,5 @@
 """Shared pieces of the generators: the design record as text, names, numbers, unrolled sums."""
 
-import math
-
 __all__ = ["describe", "class_name", "linear_combination", "ascii_text", "format_pole", "operation_summary"]
 
 
@@ -36,10 +34,11 @@ def _value(v) -> str:
 
 def operation_summary(ops: dict) -> list:
     out = []
-    for part in ("output", "state_update"):
+    for part in ("output", "state_update", "anti_windup"):
         counts = ops[part]
         shown = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
-        out.append(f"  {part.replace('_', ' ')}: {shown or 'none'}")
+        if shown or part != "anti_windup":
+            out.append(f"  {part.replace('_', ' ')}: {shown or 'none'}")
     out.append(f"  comparisons (saturation, anti-windup): {ops['comparisons']}")
     out.append(f"  total: {ops['total']}")
     return out
@@ -112,6 +111,3 @@ def linear_combination(row, number, zero: str) -> str:
             out += f" + {term}" if c > 0 else f" - {term}"
     return out or zero
 
-
-def is_finite(x) -> bool:
-    return math.isfinite(x)
