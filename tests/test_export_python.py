@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import ehss_design
-from ehss_design.design import Design, registry
+from ehss_design.design import Design
 from ehss_design.design.discrete import discretize
 from ehss_design.export import export_controller
 from ehss_design.export.closed_loop import run_controller

@@ -204,7 +204,8 @@ void {name}_gains({real_t} g[{max(len(gain_names), 1)}]);
         windup = program.windup if program.saturates else ()
         frozen = {i for i, _ in windup}
         if program.linear:
-            step.append(f"    /* state update z+ = Ad z + Bd [x1, x2, x3, xd, dxd, ddxd, dddxd, u] ({program.method}) */")
+            step.append("    /* state update z+ = Ad z + Bd [x1, x2, x3, xd, dxd, ddxd, dddxd, u] "
+                        f"({program.method}) */")
             for i, row in enumerate(program.update_rows):
                 qualifier = "" if i in frozen else "const "
                 step.append(f"    {qualifier}{real_t} zn{i} = {text.linear_combination(row, num, zero)};")
