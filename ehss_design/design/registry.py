@@ -64,6 +64,7 @@ __all__ = [
     "symbolic_equations",
     "linear_part",
     "LinearPart",
+    "symbolic_initial_state",
     "source_digest",
 ]
 
@@ -437,11 +438,55 @@ def _linear_functions(name: str):
     variables = set(eq.states) | set(w)
     residual = list(rates - A * z - B * sp.Matrix(w)) + list(outputs - C * z - D * sp.Matrix(v))
     constant = all(not (m.free_symbols & variables) for m in (A, B, C, D))
-    if not constant or any(sp.simplify(e) != 0 for e in residual):
+    if not constant or not _vanish_numerically(residual) or any(sp.simplify(e) != 0 for e in residual):
         raise NotLinear(f"the equations of controller {name!r} are not linear")
     params = list(eq.gains) + list(eq.model)
     return tuple(sp.lambdify(params, M, modules="numpy") for M in (A, B, C, D)), [str(g) for g in eq.gains], \
         tuple(M.shape for M in (A, B, C, D)), tuple(str(x) for x in w)
+
+
+def _vanish_numerically(expressions, trials: int = 3) -> bool:
+    """A cheap screen before :func:`sympy.simplify`: every expression is ~0 at a few random points.
+
+    A non-linear law (``tanh``, products of states) fails here in milliseconds
+    instead of a long symbolic simplification; passing it is then confirmed
+    exactly by ``simplify``.
+    """
+    import random
+
+    import sympy as sp
+
+    rng = random.Random(0)
+    symbols = sorted(set().union(*(sp.sympify(e).free_symbols for e in expressions)), key=str)
+    for _ in range(trials):
+        point = {s: rng.uniform(0.5, 1.5) for s in symbols}
+        for expr in expressions:
+            try:
+                value = complex(sp.sympify(expr).evalf(subs=point))
+            except (TypeError, ValueError, ZeroDivisionError):
+                return True   # undecided numerically: leave it to simplify
+            scale = 1.0 + max((abs(complex(sp.sympify(t).evalf(subs=point))) for t in sp.Add.make_args(expr)),
+                              default=0.0)
+            if abs(value) > 1e-9 * scale:
+                return False
+    return True
+
+
+def symbolic_initial_state(name: str) -> tuple:
+    """The controller's initial state traced with sympy (zeros when it has no ``initial_state``).
+
+    In the symbols of :func:`symbolic_equations`: measurements, reference, gains and model.
+    """
+    import sympy as sp
+
+    controller = get(name)
+    eq = symbolic_equations(controller.name)
+    if controller.initial_state is None:
+        return (sp.S.Zero,) * len(controller.states)
+    g = controller.gains_type(*eq.gains)
+    values = traced(controller.initial_state, {"math": _sympy_math()})(
+        Measurement(*eq.measurements), Reference(*eq.references), g, NominalModel(*eq.model))
+    return tuple(sp.sympify(v) for v in values)
 
 
 def linear_part(name: str, gains, model) -> LinearPart:

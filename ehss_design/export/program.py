@@ -325,11 +325,7 @@ def _initial(controller, eq, numbers, prepare, internal):
     n = len(eq.states)
     if controller.initial_state is None:
         return tuple(sp.Float(0.0) for _ in range(n)), False
-    shim = {"math": registry._sympy_math()}
-    g = controller.gains_type(*eq.gains)
-    values = registry.traced(controller.initial_state, shim)(
-        registry.Measurement(*eq.measurements), registry.Reference(*eq.references), g,
-        registry.NominalModel(*eq.model))
+    values = registry.symbolic_initial_state(controller.name)
     allowed = {_real(name) for name in MEASUREMENT_NAMES + REFERENCE_NAMES}
     exprs = tuple(prepare(v, allowed) for v in values)
     return exprs, any(e.free_symbols for e in exprs)
