@@ -43,6 +43,7 @@ import numpy as np
 import sympy as sp
 
 from ehss_design.errors import InputError
+from ehss_design.model.cache import disk_cached
 from ehss_design.model.parameters import MAX_BANDWIDTH, Validated, check_range, field
 from ehss_design.model.schema import Key, Table
 from ehss_design.results import Result
@@ -192,7 +193,7 @@ class BSMCDerivation(Result):
     dV3_before_law: sp.Expr
 
 
-@functools.cache
+@disk_cached
 def derive_bsmc() -> BSMCDerivation:
     """Derive eqs (26)-(38) with sympy from the jerk form (8).
 
@@ -394,7 +395,7 @@ def theorem2(gains: BSMCGains) -> Theorem2Check:
 PLACEMENT_DEFAULTS = {"surface_ratio": 40.0, "reaching_ratio": 4.0, "c1_ratio": 0.4, "c2_ratio": 20.0}
 
 
-@functools.cache
+@disk_cached
 def _placement_solution():
     """Solve the derived tracking polynomial = (s + w)(s + a w)(s + b w) for k1, k2, k3, c2 given c1, c2 = r k2."""
     w, a, b, r = sp.symbols("omega_c surface_ratio reaching_ratio c2_ratio", positive=True)

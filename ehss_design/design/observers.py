@@ -19,6 +19,7 @@ import sympy as sp
 
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
+from ehss_design.model.cache import disk_cached
 from ehss_design.model.parameters import MAX_BANDWIDTH, Validated, check_choice, check_range, field
 from ehss_design.model.symbolic import PATTERNS, omega, s, u
 from ehss_design.results import Result
@@ -159,7 +160,7 @@ def _error_matrices(state_error_rates, estimate_error_rate, errors, fu_rate):
     return A_mat, B_mat
 
 
-@functools.cache
+@disk_cached
 def derive_cfo() -> ObserverErrorSystem:
     """Error dynamics of the CFO (9) against the extended plant (8).
 
@@ -191,7 +192,7 @@ def derive_cfo() -> ObserverErrorSystem:
     return ObserverErrorSystem("cfo", (l1, l2, l3, lam), A_mat, B_mat, poly)
 
 
-@functools.cache
+@disk_cached
 def derive_eso() -> ObserverErrorSystem:
     """Error dynamics of the fourth-order linear ESO driven by ``x1`` only.
 
@@ -218,7 +219,7 @@ def characteristic_polynomial(observer: str) -> sp.Expr:
     return {"cfo": derive_cfo, "eso": derive_eso}[observer]().polynomial
 
 
-@functools.cache
+@disk_cached
 def observer_routh(observer: str) -> symbolic.RouthArray:
     """Routh array of the characteristic polynomial of ``"cfo"`` (eq 16) or ``"eso"``.
 
@@ -242,7 +243,7 @@ def stability_conditions(observer: str) -> list:
 
 # ----------------------------------------------------------------------------- placement
 
-@functools.cache
+@disk_cached
 def place_cfo(desired: sp.Expr) -> symbolic.PlacementSolution:
     """Solve eq (21): CFO gains ``(l1, l2, l3, lambda)`` giving the polynomial ``desired``.
 
@@ -258,7 +259,7 @@ def place_cfo(desired: sp.Expr) -> symbolic.PlacementSolution:
     return symbolic.place_coefficients(system.polynomial, system.gains, desired)
 
 
-@functools.cache
+@disk_cached
 def place_eso(desired: sp.Expr) -> symbolic.PlacementSolution:
     """ESO gains ``le1..le4`` by coefficient matching (linear, always unique)."""
     system = derive_eso()

@@ -45,6 +45,7 @@ import types
 from typing import Callable
 
 from ehss_design.errors import InputError
+from ehss_design.model.cache import disk_cached
 from ehss_design.results import Result
 
 __all__ = [
@@ -355,8 +356,14 @@ def symbolic_equations(name: str) -> SymbolicEquations:
 
     The state symbols are the state names, the measurements ``x1, x2, x3``, the
     reference ``xd, dxd, ddxd, dddxd``, the applied command ``u``, the gains their
-    names and the model ``R1, R2``.
+    names and the model ``R1, R2``. Cached on disk by the definition's
+    :func:`source_digest`.
     """
+    return _traced(get(name).name, source_digest(get(name)))
+
+
+@disk_cached
+def _traced(name: str, digest: str) -> SymbolicEquations:
     import sympy as sp
 
     controller = get(name)
@@ -421,6 +428,19 @@ def _linear_functions(name: str):
     """
     import sympy as sp
 
+    found = _jacobians(name, source_digest(get(name)))
+    if found is None:
+        raise NotLinear(f"the equations of controller {name!r} are not linear")
+    matrices, params, inputs = found
+    functions = tuple(sp.lambdify(params, M, modules="numpy") for M in matrices)
+    return functions, [str(g) for g in params[:len(params) - 2]], tuple(M.shape for M in matrices), inputs
+
+
+@disk_cached
+def _jacobians(name: str, digest: str):
+    """``(matrices, parameters, inputs)`` of the linear part, or None when the equations are not linear."""
+    import sympy as sp
+
     eq = symbolic_equations(name)
     w = list(eq.measurements) + list(eq.references) + [eq.command]
     v = w[:-1]
@@ -439,10 +459,8 @@ def _linear_functions(name: str):
     residual = list(rates - A * z - B * sp.Matrix(w)) + list(outputs - C * z - D * sp.Matrix(v))
     constant = all(not (m.free_symbols & variables) for m in (A, B, C, D))
     if not constant or not _vanish_numerically(residual) or any(sp.simplify(e) != 0 for e in residual):
-        raise NotLinear(f"the equations of controller {name!r} are not linear")
-    params = list(eq.gains) + list(eq.model)
-    return tuple(sp.lambdify(params, M, modules="numpy") for M in (A, B, C, D)), [str(g) for g in eq.gains], \
-        tuple(M.shape for M in (A, B, C, D)), tuple(str(x) for x in w)
+        return None
+    return (A, B, C, D), list(eq.gains) + list(eq.model), tuple(str(x) for x in w)
 
 
 def _vanish_numerically(expressions, trials: int = 3) -> bool:

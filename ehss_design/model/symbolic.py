@@ -13,11 +13,11 @@ output back): ``s, omega, t, m, A, B, beta_e, V_t, C_t, k_t, P_s, P_L, u, f_d``.
 """
 
 import dataclasses
-import functools
 
 import sympy as sp
 
 from ehss_design.model import plant as plant_equations
+from ehss_design.model.cache import disk_cached
 from ehss_design.results import Result
 
 __all__ = [
@@ -87,7 +87,7 @@ class PlantJerkForm(Result):
         }
 
 
-@functools.cache
+@disk_cached
 def derive_plant() -> PlantJerkForm:
     """Derive the jerk form (4)-(5) from eqs (1)-(3).
 

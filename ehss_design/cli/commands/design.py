@@ -212,6 +212,8 @@ class Derive:
     @staticmethod
     def add_arguments(parser):
         add_design(parser, "design file (its plant for the numeric jerk coefficients); default: the paper's")
+        parser.add_argument("--audit", action="store_true",
+                            help="also check the paper's printed equations and numbers (studies.audit; a few seconds)")
         add_json(parser)
 
     @staticmethod
@@ -236,17 +238,19 @@ class Derive:
         lines.append("Routh conditions (each > 0):")
         for o, conditions in data["routh_conditions"].items():
             lines += [f"  {o}: {c}" for c in conditions]
-        try:
+        if args.audit:
             from ehss_design.studies import audit
-        except ImportError:  # the audit module is optional in a partial install
-            audit = None
-        if audit is not None:
+
             result = audit.audit()
             summary = audit.summary(result)
-            data["audit"] = result.to_dict()
-            data["audit_summary"] = summary.to_dict() if hasattr(summary, "to_dict") else summary
-            counts = data["audit_summary"].get("counts", {}) if isinstance(data["audit_summary"], dict) else {}
-            lines.append("Paper audit: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+            data["audit"] = {"summary": summary.to_dict(), "comparisons": [c.to_dict() for c in result.comparisons],
+                             "coverage": audit.coverage(result).to_dict()}
+            lines.append(f"Paper audit: {summary.total} items, {summary.errors} errors; "
+                         + ", ".join(f"{v} {k}" for k, v in summary.others.items())
+                         + f" ({summary.needs_run} need the report's Case 2 run)")
+            for c in result.comparisons:
+                if c.kind == "error":
+                    lines.append(f"  error {c.item}: printed {c.printed}; derived {c.derived}")
         return Output(data, "\n".join(lines))
 
 
