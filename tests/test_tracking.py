@@ -3,8 +3,8 @@
 References used here, none taken from tracking's own output:
 * closed forms derived by hand from eq (9) and the ESO equations (the CFO is the
   loop ``G = (l1 s^2 + l2 s + l3)(s + lam)/s^4`` around ``e4``);
-* python-control evaluation of :func:`ehss_design.observers.error_statespace`;
-* numpy evaluation of the observer equations of :mod:`ehss_design.dynamics`
+* python-control evaluation of :func:`ehss_design.design.observers.error_statespace`;
+* numpy evaluation of the observer equations of :mod:`ehss_design.design.observers`
   (linear maps read off by evaluating them at unit vectors);
 * scipy ``solve_ivp`` of the observer equations driving a jerk-form plant.
 """
@@ -17,10 +17,12 @@ import sympy as sp
 from hypothesis import assume, given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
-from ehss_design.model import dynamics, symbolic
-from ehss_design.analysis import tracking
-from ehss_design.design.observers import design_gains, error_statespace
-from ehss_design.model.parameters import CFOGains, ESOGains, PATTERNS
+from ehss_design.analysis import estimation, tracking
+from ehss_design.design import observers
+from ehss_design.design.observers import CFOGains, ESOGains, design_gains, error_statespace
+from ehss_design.errors import InputError
+from ehss_design.model import symbolic
+from ehss_design.model.symbolic import PATTERNS
 
 s = symbolic.s
 
@@ -72,8 +74,8 @@ def _A_C(gains):
 # ----------------------------------------------------------------------------- symbolic
 
 def test_error_transfer_functions_match_hand_derived_closed_forms():
-    l1, l2, l3, lam = symbolic.l1, symbolic.l2, symbolic.l3, symbolic.lam
-    le1, le2, le3, le4 = symbolic.le1, symbolic.le2, symbolic.le3, symbolic.le4
+    l1, l2, l3, lam = observers.l1, observers.l2, observers.l3, observers.lam
+    le1, le2, le3, le4 = observers.le1, observers.le2, observers.le3, observers.le4
     loop = (l1 * s ** 2 + l2 * s + l3) * (s + lam) / s ** 4  # fhat = G e4 around the CFO
     cfo = tracking.derive_tracking("cfo")
     assert sp.cancel(cfo.error - 1 / (1 + loop)) == 0
@@ -185,9 +187,9 @@ def test_simulated_steady_state_errors_agree(gains):
 
 
 def test_unstable_gains_are_rejected():
-    with pytest.raises(tracking.InputError, match="gains"):
+    with pytest.raises(InputError, match="gains"):
         tracking.steady_state_errors(ESOGains(1.0, 1.0, 10.0, 1.0))  # Routh: 1*1 - 10 < 0
-    with pytest.raises(tracking.InputError, match="gains"):
+    with pytest.raises(InputError, match="gains"):
         tracking.error_tf("not gains")
 
 
@@ -197,13 +199,13 @@ def _observer_rhs(gains, R1, R2):
     """dz/dt and fhat from dynamics for measured y = (x1, x2, x3) and input u."""
     if isinstance(gains, CFOGains):
         def rhs(z, y, u):
-            return dynamics.cfo_derivatives(*z, *y, u, gains.l1, gains.l2, gains.l3, gains.filter_gain, R1, R2)
+            return observers.cfo_derivatives(*z, *y, u, gains.l1, gains.l2, gains.l3, gains.filter_gain, R1, R2)
 
         def fhat(z, y):
-            return dynamics.cfo_estimate(*z, *y, gains.l1, gains.l2, gains.l3)
+            return observers.cfo_estimate(*z, *y, gains.l1, gains.l2, gains.l3)
     else:
         def rhs(z, y, u):
-            return dynamics.eso_derivatives(*z, y[0], y[1], u, gains.le1, gains.le2, gains.le3, gains.le4, R1, R2)
+            return observers.eso_derivatives(*z, y[0], y[1], u, gains.le1, gains.le2, gains.le3, gains.le4, R1, R2)
 
         def fhat(z, y):
             return z[3]
@@ -256,7 +258,7 @@ def _linear_maps(gains, R1):
 @given(gains=any_gains, x=st.floats(-2, 2), y=st.floats(0.01, 2))
 def test_noise_tfs_equal_numeric_observer_response(gains, x, y):
     """Fhat/N_i(s) = Cz (sI - Mz)^-1 My_i + Cy_i with the maps of the observer equations."""
-    from ehss_design.model.plant import jerk_coefficients
+    from ehss_design.model.jerk_form import jerk_coefficients
 
     R1 = jerk_coefficients().R1
     Mz, My, Cz, Cy = _linear_maps(gains, R1)
@@ -311,11 +313,13 @@ def test_case_profiles_follow_eq5_at_rest():
     assert prof.constant == pytest.approx(a * 1000.0, rel=1e-12)
     assert prof.sine == pytest.approx(a * 3500.0, rel=1e-12)
     assert prof.cosine == pytest.approx(-3500.0 * math.pi / p.m, rel=1e-12)
-    with pytest.raises(tracking.InputError, match="case"):
+    with pytest.raises(InputError, match="case"):
         tracking.lumped_profile("case3")
 
 
-def test_docstring_examples_run():
+@pytest.mark.parametrize("module", [tracking, estimation])
+def test_docstring_examples_run(module):
     import doctest
 
-    assert doctest.testmod(tracking).failed == 0
+    result = doctest.testmod(module)
+    assert result.attempted > 0 and result.failed == 0

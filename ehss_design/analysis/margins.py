@@ -1,0 +1,355 @@
+"""Stability margins of a SISO loop ``L`` (negative feedback): python-control's, on the loop's transfer function.
+
+Which function computes what, and why:
+
+* the loop is handed to python-control as a :class:`control.TransferFunction`
+  (:func:`as_transfer_function`). The loops of :mod:`ehss_design.design.loops`
+  broken at the valve input have up to five poles at the origin (the piston
+  and the CFO's integrator chain) and entries from 1e-3 to 1e14. There
+  python-control's state-space frequency response, ``(jw I - A)^-1 B``, loses
+  every digit below ~1 rad/s (condition ~ ``(|A|/w)^5``), and so does
+  :func:`control.nyquist_response` on the state space (it counts -4
+  encirclements for the paper's CFO-BSMC, whose closed loop is stable with no
+  open-loop right-half-plane pole); the transfer function keeps the poles at
+  the origin exactly and agrees with a 50-digit evaluation of the state space
+  to 1e-9 (``tests/test_analysis_margins.py``);
+* gain and phase margins and every crossover: :func:`control.stability_margins`
+  (``returnall=True``), python-control's choice among several crossovers (the
+  gain margin closest to 1 in log, the smallest ``|PM|``);
+* delay margin: computed here from those crossovers (python-control has none);
+* modulus margin ``min |1 + L(jw)|``: computed here. :func:`control.stability_margins`
+  returns the smallest *stationary* minimum of ``|1 + L|`` and misses an
+  infimum approached as ``w -> inf`` (the paper's CFO-BSMC: it reports 5.11 at
+  982 rad/s, the infimum is 1); here its stationary points, a dense grid
+  refined around its minimum and the limits at ``w -> 0`` and ``w -> inf`` are
+  all candidates;
+* balanced disk margin (skew 0): :func:`control.disk_margins` on the dense grid, and again on a
+  fine grid around its minimum;
+* Nyquist encirclements: :func:`control.nyquist_response` (on the transfer function).
+
+Gains are ratios (not dB) unless named ``_db``; frequencies in rad/s; phases in deg.
+"""
+
+import dataclasses
+import math
+import warnings
+
+import control
+import numpy as np
+import scipy.optimize
+
+from ehss_design.analysis.transfer import evaluate, feedthrough
+from ehss_design.errors import InputError
+from ehss_design.results import Result, jsonable
+
+__all__ = [
+    "FREQUENCY_RANGE", "FREQUENCY_POINTS", "frequency_grid", "as_transfer_function",
+    "LoopMargins", "loop_margins", "axis_poles", "delay_margin", "modulus_margin", "sampled_phase_margin",
+]
+
+#: Dense loop sweep [rad/s] and its number of (log-spaced) points.
+FREQUENCY_RANGE = (1e-2, 1e6)
+FREQUENCY_POINTS = 3000
+#: Relative distance from the imaginary axis below which a pole counts as on it.
+AXIS_TOLERANCE = 1e-6
+
+
+def frequency_grid(low=FREQUENCY_RANGE[0], high=FREQUENCY_RANGE[1], points=FREQUENCY_POINTS) -> np.ndarray:
+    """The dense log-spaced grid [rad/s] of the margins and the curves."""
+    return np.logspace(math.log10(low), math.log10(high), points)
+
+
+def as_transfer_function(loop) -> control.TransferFunction:
+    """``loop`` as a SISO :class:`control.TransferFunction` (:func:`control.ss2tf` for a state space)."""
+    if isinstance(loop, control.TransferFunction):
+        tf = loop
+    elif isinstance(loop, control.StateSpace):
+        tf = _trim_roundoff(_quiet(lambda: control.ss2tf(loop)), loop)
+    else:
+        raise InputError("loop", type(loop).__name__, "must be a control.StateSpace or control.TransferFunction")
+    if not tf.issiso():
+        raise InputError("loop", f"{tf.ninputs} inputs, {tf.noutputs} outputs", "must be SISO")
+    return tf
+
+
+def axis_poles(poles) -> list:
+    """The poles on the imaginary axis (within a relative :data:`AXIS_TOLERANCE`), sorted by imaginary part."""
+    return sorted((complex(p) for p in poles if abs(p.real) <= AXIS_TOLERANCE * max(1.0, abs(p))),
+                  key=lambda p: (p.imag, p.real))
+
+
+def delay_margin(gain_crossovers, phase_margins) -> float:
+    """Smallest ``(PM_i mod 360 deg) / w_i`` over the gain crossovers [s]: the delay that first puts a crossing point on -1.
+
+    A delay ``tau`` rotates the point ``L(j w_i)`` of the unit circle clockwise by
+    ``w_i tau``; it reaches -1 after ``PM_i mod 360`` degrees.
+    """
+    delays = [math.radians(pm % 360.0) / w for w, pm in zip(gain_crossovers, phase_margins) if w > 0]
+    return min(delays) if delays else math.inf
+
+
+def _trim_roundoff(tf, ss):
+    """Drop leading numerator coefficients that are round-off of :func:`control.ss2tf`.
+
+    ``ss2tf`` forms the numerator as ``det(sI - A + BC) - det(sI - A)`` (plus ``D``),
+    whose leading coefficients vanish exactly for a loop of relative degree
+    > 1 but come out at round-off level. A leading term whose contribution at
+    the system's fastest eigenvalue is below 1e-12 of the numerator's largest is dropped.
+    """
+    num, den = np.asarray(tf.num[0][0], dtype=float), np.asarray(tf.den[0][0], dtype=float)
+    eig = np.abs(np.linalg.eigvals(np.asarray(ss.A))) if ss.nstates else np.zeros(0)
+    top = max(1.0, float(eig.max()) if eig.size else 1.0)
+    powers = np.arange(num.size - 1, -1, -1)
+    size = np.abs(num) * top ** powers
+    keep = np.nonzero(size > 1e-12 * size.max())[0] if size.max() > 0 else np.array([num.size - 1])
+    num = num[keep[0]:]
+    return control.tf(num, den, inputs=ss.input_labels, outputs=ss.output_labels, name=ss.name)
+
+
+def modulus_margin(tf: control.TransferFunction, omega, stationary=()) -> tuple:
+    """``inf_w |1 + L(jw)|`` and where: ``(value, frequency)``; frequency ``inf`` for the high-frequency limit.
+
+    Candidates: ``stationary`` points (python-control's), the dense grid ``omega``
+    refined by bounded minimisation around its minimum, and the limits at
+    ``w -> 0`` (when ``L`` has no pole there) and ``w -> inf``.
+    """
+    omega = np.asarray(omega, dtype=float)
+    rd = np.abs(1.0 + evaluate(tf, 1j * omega))
+    k = int(np.nanargmin(rd))
+    best, where = float(rd[k]), float(omega[k])
+    lw = np.log(omega)
+    lo, hi = lw[max(k - 1, 0)], lw[min(k + 1, lw.size - 1)]
+    if hi > lo:
+        res = scipy.optimize.minimize_scalar(lambda t: abs(1.0 + evaluate(tf, 1j * math.exp(t))), bounds=(lo, hi),
+                                             method="bounded", options={"xatol": 1e-10})
+        if res.fun < best:
+            best, where = float(res.fun), math.exp(res.x)
+    for w in stationary:
+        if math.isfinite(w) and w > 0:
+            value = abs(1.0 + evaluate(tf, 1j * w))
+            if value < best:
+                best, where = float(value), float(w)
+    top = abs(1.0 + feedthrough(tf))
+    if top <= best:
+        best, where = float(top), math.inf
+    if not any(abs(p) == 0 for p in tf.poles()):
+        bottom = abs(1.0 + evaluate(tf, 0.0))
+        if bottom < best:
+            best, where = float(bottom), 0.0
+    return best, where
+
+
+def _disk_margins(tf, w):
+    """:func:`control.disk_margins` on the grid ``w``, then again on 2001 points between the
+    neighbours of its minimum (a lightly damped loop's dip is narrower than the grid):
+    ``(frequency, alpha, gain margin [dB], phase margin [deg])`` at the smallest ``alpha``."""
+    best = None
+    for grid in (w, None):
+        if grid is None:
+            k = int(np.searchsorted(w, best[0]))
+            lo, hi = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
+            if not hi > lo:
+                break
+            grid = np.geomspace(lo, hi, 2001)
+        dm, dgm_db, dpm = (np.asarray(v, dtype=float) for v in
+                           _quiet(lambda: control.disk_margins(tf, grid, returnall=True)))
+        j = int(np.argmin(dm))
+        if best is None or dm[j] < best[1]:
+            best = (float(grid[j]), float(dm[j]), float(dgm_db[j]), float(dpm[j]))
+    return best
+
+
+def _db(x):
+    if x == math.inf:
+        return math.inf
+    return 20.0 * math.log10(x) if x > 0 else -math.inf
+
+
+def _quiet(call):
+    """Run a python-control function, keeping its warnings (e.g. about the contour) out of the user's output."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return call()
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopMargins(Result):
+    """Stability margins of the loop broken at the plant input ``u``.
+
+    Attributes
+    ----------
+    gain_margin, gain_margin_db : float
+        At the phase crossover whose ``|log gm|`` is smallest (python-control's
+        convention); < 1: a gain *reduction* by that factor destabilises.
+    phase_margin_deg : float
+        Smallest ``|PM|`` over the gain crossovers.
+    delay_margin_s : float
+        :func:`delay_margin` [s].
+    sensitivity_peak : float
+        ``Ms = 1 / modulus_margin``.
+    modulus_margin : float
+        ``inf_w |1 + L(jw)|`` (:func:`modulus_margin`).
+    sensitivity_peak_frequency : float
+        Where it is reached; ``inf`` for the high-frequency limit.
+    stationary_modulus_margin : float
+        The smallest stationary minimum of ``|1 + L|`` (python-control's ``sm``;
+        ``inf`` when there is none); larger than :attr:`modulus_margin` when the
+        infimum is a limit.
+    disk_margin : float
+        Balanced disk margin ``alpha = min 2|1 + L| / |1 - L|`` over the grid,
+        refined around its minimum.
+    disk_margin_frequency : float
+    disk_gain_margin, disk_gain_margin_db, disk_phase_margin_deg : float
+        Gain and phase variations the disk tolerates simultaneously.
+    gain_crossover_frequency, phase_crossover_frequency : float
+        Of the reported phase and gain margins (nan when there is none).
+    gain_crossover_frequencies, phase_margins_deg : list of float
+        Every gain crossover (``|L| = 1``) and its phase margin.
+    phase_crossover_frequencies, gain_margins : list of float
+        Every phase crossover (``L`` real negative, ``w > 0``) and its gain margin.
+    open_loop_rhp_poles : int
+        Poles of ``L`` in the open right half-plane.
+    axis_poles : list of complex
+        Poles of ``L`` on the imaginary axis (:func:`axis_poles`).
+    open_loop_axis_poles : int
+        ``len(axis_poles)``.
+    nyquist_encirclements : int
+        Clockwise encirclements of -1 (:func:`control.nyquist_response`, indented
+        around the axis poles).
+    nyquist_stable : bool
+        ``encirclements + open_loop_rhp_poles == 0``.
+    frequency_grid : dict
+        ``min``, ``max``, ``points`` of the dense grid.
+    """
+
+    gain_margin: float
+    gain_margin_db: float
+    phase_margin_deg: float
+    delay_margin_s: float
+    sensitivity_peak: float
+    modulus_margin: float
+    sensitivity_peak_frequency: float
+    stationary_modulus_margin: float
+    disk_margin: float
+    disk_margin_frequency: float
+    disk_gain_margin: float
+    disk_gain_margin_db: float
+    disk_phase_margin_deg: float
+    gain_crossover_frequency: float
+    phase_crossover_frequency: float
+    gain_crossover_frequencies: list
+    phase_margins_deg: list
+    phase_crossover_frequencies: list
+    gain_margins: list
+    open_loop_rhp_poles: int
+    axis_poles: list
+    open_loop_axis_poles: int
+    nyquist_encirclements: int
+    nyquist_stable: bool
+    frequency_grid: dict
+    loop: object = dataclasses.field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict:
+        """JSON-safe dictionary (without the ``loop``)."""
+        return {f.name: jsonable(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name != "loop"}
+
+
+def loop_margins(loop, omega=None) -> LoopMargins:
+    """Margins of a continuous SISO loop transfer function ``L`` (negative feedback; see the module docstring).
+
+    Parameters
+    ----------
+    loop : control.StateSpace or control.TransferFunction
+        ``L(s)``; the closed loop is ``1 / (1 + L)``.
+    omega : array_like, optional
+        Dense grid [rad/s] of the modulus and disk margins (default :func:`frequency_grid`).
+
+    Returns
+    -------
+    LoopMargins
+        Its ``loop`` is the transfer function the figures were computed on.
+    """
+    tf = as_transfer_function(loop)
+    if not tf.isctime():
+        raise InputError("loop", "discrete time", "must be continuous (see sampled_phase_margin)")
+    w = frequency_grid() if omega is None else np.asarray(omega, dtype=float)
+    gms, pms, sms, wpcs, wgcs, wmss = (np.atleast_1d(np.asarray(v, dtype=float)) for v in
+                                       _quiet(lambda: control.stability_margins(tf, returnall=True)))
+    keep = np.isfinite(wpcs) & (wpcs > 0) & np.isfinite(gms)
+    gms, wpcs = gms[keep], wpcs[keep]
+    order = np.argsort(wpcs)
+    gms, wpcs = gms[order], wpcs[order]
+    order = np.argsort(wgcs)
+    pms, wgcs = pms[order], wgcs[order]
+    with np.errstate(divide="ignore"):
+        i_gm = int(np.argmin(np.abs(np.log(gms)))) if gms.size else None
+    i_pm = int(np.argmin(np.abs(pms))) if pms.size else None
+    mm, w_mm = modulus_margin(tf, w, wmss)
+    dm_w, dm, dgm_db, dpm = _disk_margins(tf, w)
+    poles = tf.poles()
+    rhp = int(sum(1 for p in poles if p.real > AXIS_TOLERANCE * max(1.0, abs(p))))
+    on_axis = axis_poles(poles)
+    count = int(_quiet(lambda: control.nyquist_response(tf, warn_encirclements=False, warn_nyquist=False)).count)
+    gm = float(gms[i_gm]) if i_gm is not None else math.inf
+    return LoopMargins(
+        gain_margin=gm, gain_margin_db=_db(gm),
+        phase_margin_deg=float(pms[i_pm]) if i_pm is not None else math.inf,
+        delay_margin_s=delay_margin(wgcs, pms),
+        sensitivity_peak=1.0 / mm if mm > 0 else math.inf, modulus_margin=mm, sensitivity_peak_frequency=w_mm,
+        stationary_modulus_margin=float(np.min(sms)) if sms.size else math.inf,
+        disk_margin=dm, disk_margin_frequency=dm_w,
+        disk_gain_margin=10 ** (dgm_db / 20) if math.isfinite(dgm_db) else math.inf,
+        disk_gain_margin_db=dgm_db, disk_phase_margin_deg=dpm,
+        gain_crossover_frequency=float(wgcs[i_pm]) if i_pm is not None else math.nan,
+        phase_crossover_frequency=float(wpcs[i_gm]) if i_gm is not None else math.nan,
+        gain_crossover_frequencies=[float(v) for v in wgcs], phase_margins_deg=[float(v) for v in pms],
+        phase_crossover_frequencies=[float(v) for v in wpcs], gain_margins=[float(v) for v in gms],
+        open_loop_rhp_poles=rhp, axis_poles=on_axis, open_loop_axis_poles=len(on_axis),
+        nyquist_encirclements=count, nyquist_stable=(count + rhp == 0),
+        frequency_grid={"min": float(w[0]), "max": float(w[-1]), "points": int(w.size)},
+        loop=tf,
+    )
+
+
+# ----------------------------------------------------------------------------- discrete loops
+
+def _refine(fun, a, b):
+    """Root of ``fun`` between grid points ``a`` and ``b``; the end with the smaller ``|fun|`` when the ends no longer bracket."""
+    fa, fb = fun(a), fun(b)
+    if fa == 0.0 or fb == 0.0 or np.sign(fa) == np.sign(fb):
+        return a if abs(fa) <= abs(fb) else b
+    return scipy.optimize.brentq(fun, a, b, xtol=1e-13, rtol=1e-13)
+
+
+def sampled_phase_margin(loop: control.StateSpace, points: int = 400) -> float:
+    """Phase margin [deg] of a discrete SISO loop ``L(z)`` (``dt > 0``), smallest ``|PM|`` over its gain crossovers.
+
+    Computed here on the unit circle from the state space, ``|L(e^{jw dt})| = 1``
+    located on a log grid from ``FREQUENCY_RANGE[0]`` to just below Nyquist
+    ``pi/dt`` and refined by root finding. :func:`control.stability_margins`
+    works on the polynomials of ``L(z)``, whose poles crowd at ``z = 1`` for a
+    short period: for the paper's sampled CFO-BSMC loop at ``Ts = 1e-5`` s it
+    finds no gain crossover (``tests/test_analysis_sampled.py``). ``inf`` when
+    ``|L|`` never crosses 1.
+    """
+    dt = float(loop.dt)
+    if not dt > 0:
+        raise InputError("loop", loop.dt, "must be a discrete-time system (dt > 0)")
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (loop.A, loop.B, loop.C, loop.D))
+    n = A.shape[0]
+
+    def L(w):
+        z = np.exp(1j * np.atleast_1d(w) * dt)
+        M = z[:, None, None] * np.eye(n)[None] - A[None]
+        X = np.linalg.solve(M, np.broadcast_to(B.reshape(1, n, 1), (z.size, n, 1)).astype(complex))[:, :, 0]
+        return X @ C.reshape(n) + D[0, 0]
+
+    lw = np.linspace(math.log(FREQUENCY_RANGE[0]), math.log(math.pi / dt * (1 - 1e-9)), points)
+    values = L(np.exp(lw))
+    logmag = np.log(np.abs(values))
+    pms = []
+    for i in np.nonzero(np.diff(np.sign(logmag)))[0]:
+        t = _refine(lambda x: math.log(abs(L(math.exp(x))[0])), lw[i], lw[i + 1])
+        angle = math.degrees(np.angle(L(math.exp(t))[0]))
+        pms.append((angle + 360.0) % 360.0 - 180.0)
+    return min(pms, key=abs) if pms else math.inf
