@@ -20,7 +20,8 @@ CONTROLLERS = ("cfo", "eso", "pid", "ladrc")
 
 @pytest.fixture(scope="module")
 def analyses():
-    return {c: closed_loop.analyze_closed_loop(PAPER, c) for c in CONTROLLERS}
+    """The four analyses at the paper's design (~6 s: the tests that use it are marked slow)."""
+    return {c: closed_loop.analyze_closed_loop(PAPER, c, sampling=("zoh",)) for c in CONTROLLERS}
 
 
 @pytest.fixture(scope="module")
@@ -76,6 +77,7 @@ def test_linearize_scaled_keeps_small_exact_entries():
     assert np.all(np.linalg.eigvals(A).real < -40.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_analysis_eigenvalues_are_those_of_the_jacobian(analyses, controller):
     r = analyses[controller]
@@ -86,6 +88,7 @@ def test_analysis_eigenvalues_are_those_of_the_jacobian(analyses, controller):
     assert r.stable == bool(np.all(np.linalg.eigvals(J).real < 0))
 
 
+@pytest.mark.slow
 def test_operating_point_under_load(loaded):
     op = loaded.operating_point
     assert op.converged and op.residual <= 1e-9
@@ -115,6 +118,7 @@ def test_defaults_come_from_the_analysis_table():
 
 # ----------------------------------------------------------------------------- margins
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_loop_closes_to_the_linearised_closed_loop(analyses, controller):
     """Closing L (u_p = u) gives back the closed-loop eigenvalues: L is the loop of that closed loop."""
@@ -124,6 +128,7 @@ def test_loop_closes_to_the_linearised_closed_loop(analyses, controller):
                     np.sort_complex(np.array(analyses[controller].eigenvalues)), rtol=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_margins_against_frequency_sweep(analyses, controller):
     """Modulus, phase, gain and delay margins against python-control's frequency response of L's
@@ -168,6 +173,7 @@ def test_margins_against_frequency_sweep(analyses, controller):
     assert m.disk_gain_margin == pytest.approx((1 + alpha / 2) / (1 - alpha / 2), rel=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_nyquist_consistent_with_eigenvalues(analyses, controller):
     m = analyses[controller].margins
@@ -176,6 +182,7 @@ def test_nyquist_consistent_with_eigenvalues(analyses, controller):
     assert m.open_loop_axis_poles == len(m.axis_poles) >= 2   # the piston's integrator and the controller's
 
 
+@pytest.mark.slow
 def test_nyquist_under_load(loaded):
     """Under load the CFO's integrator chain must stay a 4-fold pole at 0 (no spurious RHP poles)."""
     m = loaded.margins
@@ -246,6 +253,7 @@ def test_sampled_loop_limits(analyses, controller):
 
 # ----------------------------------------------------------------------------- results
 
+@pytest.mark.slow
 def test_to_dict_keys(analyses):
     d = analyses["cfo"].to_dict()
     json.dumps(d, allow_nan=False)
@@ -263,12 +271,13 @@ def test_to_dict_keys(analyses):
     assert t2["satisfied"] and t2["alpha0"] == 40.0 and [c["satisfied"] for c in t2["conditions"]] == [True] * 3
     assert analyses["cfo"].theorem2.satisfied
     assert analyses["pid"].to_dict()["checks"] == {} and analyses["pid"].theorem2 is None
-    assert set(d["sampling"]) == {"zoh", "tustin", "euler"}
+    assert set(d["sampling"]) == {"zoh"} and d["sampling"]["zoh"]["method"] == "zoh"
     assert d["settings"]["gains"]["filter_gain"] == 360.0 and d["settings"]["controller_linear"] is True
     json.dumps(analyses["eso"].to_dict(curves=True), allow_nan=False)
     assert "modelling_choices" not in d["settings"] and isinstance(d["settings"]["linearisation"], dict)
 
 
+@pytest.mark.slow
 def test_lumped_disturbance_numbers(analyses, loaded):
     """f_u in the measured states at rest: dfu_dx3 = phi m / A, dfu_dx2 = phi B / A; R2 unchanged at P_L = 0."""
     ld = analyses["cfo"].lumped_disturbance
@@ -278,18 +287,20 @@ def test_lumped_disturbance_numbers(analyses, loaded):
     assert loaded.lumped_disturbance.R2_at_operating_point < ld.R2_nominal     # P_L0 > 0 lowers the valve gain
 
 
+@pytest.mark.slow
 def test_frequency_data_for_python_control(analyses):
     r = analyses["eso"]
     frd = r.frequency_data("loop")
     assert isinstance(frd, control.FrequencyResponseData)
     assert_allclose(np.squeeze(frd.complex), r.curves.loop)
-    gm, pm, *_ = control.stability_margins(frd)
+    _, pm, *_ = control.stability_margins(frd)
     assert pm == pytest.approx(r.margins.phase_margin_deg, abs=0.1)
     assert_allclose(r.curves.sensitivity, 1 / (1 + r.curves.loop))
     with pytest.raises(InputError):
         r.frequency_data("bode")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_curves_against_the_closed_loop(analyses, controller):
     """x1/x_d (with the derivative inputs) and x1/f_d against a direct solve of the linearised closed loop."""
@@ -306,6 +317,7 @@ def test_curves_against_the_closed_loop(analyses, controller):
     assert abs(c.reference_to_position[0] - 1) < 1e-2          # type >= 1 tracking: x1/x_d -> 1 as w -> 0
 
 
+@pytest.mark.slow
 def test_designed_eigenvalues(analyses):
     """CFO/ESO: observer poles (paper pattern at 450 rad/s) and the BSMC error-dynamics poles."""
     d = np.sort_complex(np.array(analyses["cfo"].designed_eigenvalues))
@@ -324,3 +336,17 @@ def test_heavy_plant_margins_do_not_crash_and_match_the_loop():
     pm = (math.degrees(np.angle(L)) + 360.0) % 360.0 - 180.0
     assert margins_["phase_margin_deg"] == pytest.approx(pm, abs=1e-6)
     assert result.margins.nyquist_stable == result.stable is True
+
+
+@pytest.mark.slow
+def test_results_plot_with_python_control(analyses):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cp = analyses["pid"].plot()
+    assert isinstance(cp, control.ControlPlot) and len(cp.lines.flat) > 0
+    cp = control.nyquist_plot(analyses["pid"].margins.loop)     # the loop's transfer function
+    assert isinstance(cp, control.ControlPlot)
+    plt.close("all")

@@ -14,12 +14,19 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from ehss_design.analysis import estimation, tracking
+from ehss_design.analysis.transfer import evaluate
 from ehss_design.design import observers
-from ehss_design.design.observers import CFOGains, ESOGains, design_gains, error_statespace
+from ehss_design.design.observers import (
+    CFOGains,
+    ESOGains,
+    design_gains,
+    error_statespace,
+)
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
 from ehss_design.model.symbolic import PATTERNS
@@ -137,8 +144,8 @@ def test_error_tf_equals_statespace_evaluation(gains, x, y):
     point = complex(x, y) * scale
     sys = error_statespace(gains)
     reference = point * complex(np.squeeze(sys(point)))
-    assert tracking.error_tf(gains)(point) == pytest.approx(reference, rel=1e-7, abs=1e-12)
-    assert tracking.estimate_tf(gains)(point) == pytest.approx(1 - reference, rel=1e-7, abs=1e-9)
+    assert evaluate(tracking.error_tf(gains), point) == pytest.approx(reference, rel=1e-7, abs=1e-12)
+    assert evaluate(tracking.estimate_tf(gains), point) == pytest.approx(1 - reference, rel=1e-7, abs=1e-9)
 
 
 @settings(max_examples=30, deadline=None)
@@ -238,8 +245,8 @@ def test_observer_equations_reproduce_the_sinusoidal_error(observer):
     assert sol.success
     e = np.array([f_u(t) - fhat(sol.y[3:, i], sol.y[:3, i]) for i, t in enumerate(sol.t)])
     G = tracking.error_tf(gains)
-    expected = (G(0.0).real * c + np.real(G(1j * w) * (b - 1j * a) * np.exp(1j * w * sol.t)))
-    amplitude = abs(G(1j * w)) * math.hypot(a, b)
+    expected = (evaluate(G, 0.0).real * c + np.real(evaluate(G, 1j * w) * (b - 1j * a) * np.exp(1j * w * sol.t)))
+    amplitude = abs(evaluate(G, 1j * w)) * math.hypot(a, b)
     np.testing.assert_allclose(e, expected, atol=1e-6 * amplitude + 1e-12 * abs(c))
 
 
@@ -267,7 +274,7 @@ def test_noise_tfs_equal_numeric_observer_response(gains, x, y):
     tfs = tracking.noise_tfs(gains)
     for i, sensor in enumerate(tracking.SENSORS):
         if sensor in tfs:
-            assert tfs[sensor](point) == pytest.approx(response[i], rel=1e-7, abs=1e-9 * abs(response).max())
+            assert evaluate(tfs[sensor], point) == pytest.approx(response[i], rel=1e-7, abs=1e-9 * abs(response).max())
         else:
             assert response[i] == 0
 
@@ -323,3 +330,63 @@ def test_docstring_examples_run(module):
 
     result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0
+
+
+# ----------------------------------------------------------------------------- the comparison
+
+def test_analyze_observers_reads_the_design():
+    """Bandwidth and pattern from [observer], frequency from [analysis]; the paper's numbers unchanged."""
+    from ehss_design.design import Design
+
+    paper = tracking.analyze_observers(Design.paper(), sweep=False, simulate=False)
+    assert paper.settings["bandwidth"] == 450.0 and paper.settings["pattern"] == "paper"
+    assert paper.settings["frequency"] == pytest.approx(math.pi)
+    assert (paper.cfo.system_type, paper.eso.system_type) == (4, 1)
+    assert paper.cfo.steady_state_error[:4] == (0.0, 0.0, 0.0, 0.0)
+    assert paper.cfo.steady_state_error[4] == pytest.approx(1.5241579027587257e-12, rel=1e-9)
+    assert paper.eso.steady_state_error[:2] == pytest.approx((0.0, 1 / 180.0))
+    assert math.isinf(paper.eso.steady_state_error[2])
+    assert paper.eso.phase_lag_deg_at_frequency == pytest.approx(0.9999868002922421, rel=1e-9)
+    assert paper.eso.error_gain_at_frequency == pytest.approx(0.017452465566905228, rel=1e-9)
+    assert paper.cfo.noise["x1"].peak_gain == pytest.approx(1822500000.0, rel=1e-9)
+    assert paper.eso.noise["x1"].h2_norm == pytest.approx(7448653596.456213, rel=1e-9)
+    assert paper.largest_gain_ratio == pytest.approx(360.0)
+    assert paper.peak_gain_ratio["x1"] == pytest.approx(paper.eso.noise["x1"].peak_gain / paper.cfo.noise["x1"].peak_gain)
+    assert paper.doubling["cfo"]["noise_peak_ratio"] == pytest.approx(8.0) and paper.doubling["eso"]["error_gain_ratio"] < 1
+    assert paper.sweep is None
+    d = paper.to_dict()
+    assert "claims" not in d and set(d["cfo"]["error_tf"]) == {"num", "den"} and d["cfo"]["type"] == 4
+    design = Design.paper().with_values({"observer.bandwidth": 300.0, "observer.pattern": "equal",
+                                         "analysis.frequency": 2.0})
+    other = tracking.analyze_observers(design, sweep=[100.0, 200.0], simulate=False)
+    assert other.settings["bandwidth"] == 300.0 and other.settings["frequency"] == 2.0
+    assert other.cfo.gains == design_gains("cfo", 300.0, "equal")
+    assert list(other.sweep.bandwidth) == [100.0, 200.0] and other.sweep.pattern == "equal"
+    assert tracking.analyze_observers(design, frequency=5.0, sweep=False, simulate=False).cfo.frequency == 5.0
+
+
+def test_transfer_functions_are_python_control_objects():
+    import control
+
+    gains = design_gains("eso", 450.0)
+    err, est = tracking.error_tf(gains), tracking.estimate_tf(gains)
+    assert isinstance(err, control.TransferFunction) and err.input_labels == ["f_u"] and err.output_labels == ["e"]
+    # Fhat/F = 1 - E/F, python-control arithmetic
+    diff = control.minreal(est - (1 - err), verbose=False)
+    assert np.max(np.abs(diff.num[0][0])) <= 1e-6 * np.max(np.abs(est.num[0][0]))
+    r = tracking.frequency_response(gains)
+    frd = r.data("estimate")
+    assert isinstance(frd, control.FrequencyResponseData)
+    np.testing.assert_allclose(np.squeeze(frd.complex), r.estimate)
+
+
+def test_frequency_response_plot():
+    import control
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cp = tracking.frequency_response(design_gains("cfo", 450.0)).plot("estimate")
+    assert isinstance(cp, control.ControlPlot)
+    plt.close("all")

@@ -10,7 +10,8 @@ import math
 import control
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import quad
 
 from ehss_design.analysis import noise, tracking

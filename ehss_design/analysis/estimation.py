@@ -36,7 +36,7 @@ import sympy as sp
 
 from ehss_design.analysis.transfer import evaluate, make_tf, numerator
 from ehss_design.design import observers
-from ehss_design.design.observers import CFOGains, ESOGains, OBSERVERS, gain_values
+from ehss_design.design.observers import OBSERVERS, CFOGains, ESOGains, gain_values
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
 from ehss_design.model.jerk_form import jerk_coefficients

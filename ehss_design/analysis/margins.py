@@ -6,13 +6,14 @@ Which function computes what, and why:
   (:func:`as_transfer_function`). The loops of :mod:`ehss_design.design.loops`
   broken at the valve input have up to five poles at the origin (the piston
   and the CFO's integrator chain) and entries from 1e-3 to 1e14. There
-  python-control's state-space frequency response, ``(jw I - A)^-1 B``, loses
-  every digit below ~1 rad/s (condition ~ ``(|A|/w)^5``), and so does
-  :func:`control.nyquist_response` on the state space (it counts -4
-  encirclements for the paper's CFO-BSMC, whose closed loop is stable with no
-  open-loop right-half-plane pole); the transfer function keeps the poles at
-  the origin exactly and agrees with a 50-digit evaluation of the state space
-  to 1e-9 (``tests/test_analysis_margins.py``);
+  python-control's state-space frequency response, a solve with ``jw I - A``
+  (condition ~ ``(|A|/w)^5``), is off by 30 % at 0.01 rad/s for the paper's
+  CFO-BSMC and has the wrong sign of ``Im L`` for a 3000 kg piston, and
+  :func:`control.nyquist_response` on the state space counts -4 encirclements
+  for the paper's CFO-BSMC, whose closed loop is stable with no open-loop
+  right-half-plane pole. The transfer function keeps the poles at the origin
+  exactly and agrees with a 40-digit evaluation of the state space to 1e-8
+  from 1e-2 to 1e6 rad/s (``tests/test_analysis_margins.py``);
 * gain and phase margins and every crossover: :func:`control.stability_margins`
   (``returnall=True``), python-control's choice among several crossovers (the
   gain margin closest to 1 in log, the smallest ``|PM|``);
@@ -61,14 +62,14 @@ def frequency_grid(low=FREQUENCY_RANGE[0], high=FREQUENCY_RANGE[1], points=FREQU
 
 def as_transfer_function(loop) -> control.TransferFunction:
     """``loop`` as a SISO :class:`control.TransferFunction` (:func:`control.ss2tf` for a state space)."""
+    if isinstance(loop, (control.TransferFunction, control.StateSpace)) and not loop.issiso():
+        raise InputError("loop", f"{loop.ninputs} inputs, {loop.noutputs} outputs", "must be SISO")
     if isinstance(loop, control.TransferFunction):
         tf = loop
     elif isinstance(loop, control.StateSpace):
         tf = _trim_roundoff(_quiet(lambda: control.ss2tf(loop)), loop)
     else:
         raise InputError("loop", type(loop).__name__, "must be a control.StateSpace or control.TransferFunction")
-    if not tf.issiso():
-        raise InputError("loop", f"{tf.ninputs} inputs, {tf.noutputs} outputs", "must be SISO")
     return tf
 
 
@@ -152,7 +153,7 @@ def _disk_margins(tf, w):
                 break
             grid = np.geomspace(lo, hi, 2001)
         dm, dgm_db, dpm = (np.asarray(v, dtype=float) for v in
-                           _quiet(lambda: control.disk_margins(tf, grid, returnall=True)))
+                           _quiet(lambda g=grid: control.disk_margins(tf, g, returnall=True)))
         j = int(np.argmin(dm))
         if best is None or dm[j] < best[1]:
             best = (float(grid[j]), float(dm[j]), float(dgm_db[j]), float(dpm[j]))

@@ -16,7 +16,14 @@ import numpy as np
 import scipy.optimize
 
 from ehss_design.analysis import estimation
-from ehss_design.analysis.transfer import denominator, evaluate, feedthrough, make_tf, numerator, tf_dict
+from ehss_design.analysis.transfer import (
+    denominator,
+    evaluate,
+    feedthrough,
+    make_tf,
+    numerator,
+    tf_dict,
+)
 from ehss_design.design.observers import check_bandwidth
 from ehss_design.errors import InputError
 from ehss_design.model.parameters import PlantParameters, parse_number

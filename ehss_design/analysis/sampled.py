@@ -23,10 +23,10 @@ import control
 import numpy as np
 import scipy.linalg
 
+from ehss_design.analysis.linearize import linearize_scaled
 from ehss_design.analysis.margins import sampled_phase_margin
 from ehss_design.design import discrete, registry
 from ehss_design.design.loops import plant_system
-from ehss_design.analysis.linearize import linearize_scaled
 from ehss_design.errors import InputError
 from ehss_design.results import Result
 

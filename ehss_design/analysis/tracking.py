@@ -22,15 +22,40 @@ import math
 import numpy as np
 import sympy as sp
 
-from ehss_design.analysis.estimation import (  # noqa: F401  (re-exported)
-    ORDERS, R_1, R_2, SENSORS, FrequencyResponse, SymbolicTracking, derive_tracking, error_gain, error_poles,
-    error_tf, estimate_tf, frequency_response, noise_tfs, phase_lag_deg, static_error_constants,
-    steady_state_errors, system_type,
-)
 from ehss_design.analysis import estimation
-from ehss_design.analysis.noise import SENSOR_BANDWIDTH, NoiseChannel, h2_norm, noise_analysis, peak_gain  # noqa: F401
-from ehss_design.analysis.time_domain import (  # noqa: F401
-    CASES, DisturbanceProfile, TimeDomainCheck, lumped_profile, polynomial_profile, time_domain_checks,
+from ehss_design.analysis.estimation import (
+    ORDERS,
+    R_1,
+    R_2,
+    SENSORS,
+    FrequencyResponse,
+    SymbolicTracking,
+    derive_tracking,
+    error_gain,
+    error_poles,
+    error_tf,
+    estimate_tf,
+    frequency_response,
+    noise_tfs,
+    phase_lag_deg,
+    static_error_constants,
+    steady_state_errors,
+    system_type,
+)
+from ehss_design.analysis.noise import (
+    SENSOR_BANDWIDTH,
+    NoiseChannel,
+    h2_norm,
+    noise_analysis,
+    peak_gain,
+)
+from ehss_design.analysis.time_domain import (
+    CASES,
+    DisturbanceProfile,
+    TimeDomainCheck,
+    lumped_profile,
+    polynomial_profile,
+    time_domain_checks,
 )
 from ehss_design.analysis.transfer import tf_dict
 from ehss_design.design import observers

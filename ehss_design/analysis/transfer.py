@@ -25,10 +25,14 @@ def denominator(tf) -> np.ndarray:
 
 
 def evaluate(tf, s) -> np.ndarray:
-    """``G(s)`` at complex points ``s`` (scalar or array; the result has the shape of ``s``)."""
+    """``G(s)`` at complex points ``s`` (scalar or array; the result has the shape of ``s``).
+
+    python-control's evaluation (Horner's rule); division by zero at a pole gives
+    ``inf`` and underflow of tiny terms is ignored.
+    """
     s = np.asarray(s, dtype=complex)
     flat = np.atleast_1d(s)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", under="ignore"):
         values = np.asarray(tf(flat, warn_infinite=False), dtype=complex).reshape(flat.shape)
     return values.reshape(s.shape)
 

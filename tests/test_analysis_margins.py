@@ -1,0 +1,142 @@
+"""Why the margins are computed on the loop's transfer function, and where python-control is not used.
+
+References: a 40-digit mpmath evaluation of the loop's state space (independent of
+python-control and of double-precision conditioning), closed forms, the Nyquist
+criterion with the closed-loop eigenvalues.
+"""
+
+import math
+import warnings
+
+import control
+import mpmath
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from ehss_design.analysis import closed_loop, margins
+from ehss_design.analysis.transfer import evaluate, numerator
+from ehss_design.design import Design
+
+PAPER = Design.paper()
+CASES = {
+    "cfo": (PAPER, "cfo", 0.0), "eso": (PAPER, "eso", 0.0), "pid": (PAPER, "pid", 0.0),
+    "ladrc": (PAPER, "ladrc", 0.0), "cfo_loaded": (PAPER, "cfo", 1000.0),
+    "cfo_heavy": (PAPER.with_values({"plant.m": 3000.0}), "cfo", 0.0),
+}
+
+
+@pytest.fixture(scope="module")
+def results():
+    return {k: closed_loop.analyze_closed_loop(d, c, load=load, sampling=False) for k, (d, c, load) in CASES.items()}
+
+
+def _reference(loop, w, digits=40):
+    """C (jw I - A)^-1 B + D in mpmath with ``digits`` significant digits."""
+    with mpmath.workdps(digits):
+        A = mpmath.matrix(np.asarray(loop.A).tolist())
+        B = mpmath.matrix(np.asarray(loop.B).tolist())
+        C = mpmath.matrix(np.asarray(loop.C).tolist())
+        out = []
+        for wi in w:
+            x = mpmath.lu_solve(mpmath.eye(A.rows) * mpmath.mpc(0, wi) - A, B)
+            out.append(complex((C * x)[0]) + float(loop.D[0, 0]))
+    return np.array(out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(CASES))
+def test_transfer_function_evaluation_matches_40_digit_state_space(results, case):
+    r = results[case]
+    w = np.logspace(-2, 6, 33)
+    reference = _reference(r.loop, w)
+    assert_allclose(evaluate(r.margins.loop, 1j * w), reference, rtol=1e-8)
+    assert_allclose(np.sort_complex(np.asarray(r.margins.loop.poles())), np.sort_complex(np.linalg.eigvals(r.loop.A)),
+                    rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_state_space_frequency_response_fails_below_one_rad_s_for_the_cfo_loop(results):
+    """python-control's (jw I - A)^-1 B at 0.01 rad/s is off by 30 % (5 poles at the origin); for m = 3000 kg
+    even the sign of Im L is lost there."""
+    r = results["cfo"]
+    w = np.array([1e-2, 1e-1])
+    reference = _reference(r.loop, w)
+    ss = np.squeeze(control.frequency_response(r.loop, w).complex)
+    assert np.abs(ss[0] / reference[0] - 1) > 0.1
+    assert_allclose(evaluate(r.margins.loop, 1j * w), reference, rtol=1e-8)
+    heavy = results["cfo_heavy"]
+    reference = _reference(heavy.loop, w[:1])
+    ss = np.squeeze(control.frequency_response(heavy.loop, w[:1]).complex)
+    assert np.sign(ss.imag) != np.sign(reference[0].imag)
+
+
+@pytest.mark.slow
+def test_nyquist_count_on_the_transfer_function_not_the_state_space(results):
+    """Nyquist: N + P = Z = 0 for every stable loop here; the state-space evaluation miscounts the CFO's."""
+    for case, r in results.items():
+        assert r.stable and r.margins.open_loop_rhp_poles == 0
+        assert r.margins.nyquist_encirclements == 0, case
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        on_ss = control.nyquist_response(results["cfo"].loop, warn_encirclements=False, warn_nyquist=False).count
+    assert on_ss != 0
+
+
+@pytest.mark.slow
+def test_stability_margins_misses_the_infimum_at_high_frequency(results):
+    """CFO: |1 + L| falls towards 1 as w -> inf; python-control's sm is its stationary minimum (5.11 at 982 rad/s)."""
+    m = results["cfo"].margins
+    assert m.stationary_modulus_margin == pytest.approx(5.1115, rel=1e-4)
+    assert m.modulus_margin == 1.0 and math.isinf(m.sensitivity_peak_frequency)
+    w = np.logspace(-2, 7, 20001)
+    rd = np.abs(1 + evaluate(m.loop, 1j * w))
+    assert rd.min() >= 1.0 and rd[-1] == pytest.approx(1.0, abs=1e-3)
+    for case in ("eso", "pid", "ladrc", "cfo_loaded"):
+        m = results[case].margins
+        if math.isfinite(m.sensitivity_peak_frequency):
+            assert m.modulus_margin == pytest.approx(m.stationary_modulus_margin, rel=1e-6), case
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(CASES))
+def test_stability_margins_crossovers_are_crossings(results, case):
+    """Every crossover python-control returns is one: |L(j wgc)| = 1, L(j wpc) real and negative."""
+    m = results[case].margins
+    for w, pm in zip(m.gain_crossover_frequencies, m.phase_margins_deg):
+        L = complex(evaluate(m.loop, 1j * w))
+        assert abs(L) == pytest.approx(1.0, rel=1e-8)
+        assert (math.degrees(np.angle(L)) + 360.0) % 360.0 - 180.0 == pytest.approx(pm, abs=1e-6)
+    for w, gm in zip(m.phase_crossover_frequencies, m.gain_margins):
+        L = complex(evaluate(m.loop, 1j * w))
+        assert L.real < 0 and abs(L.imag) <= 1e-8 * abs(L)
+        assert 1 / abs(L) == pytest.approx(gm, rel=1e-8)
+
+
+@pytest.mark.slow
+def test_heavy_plant_has_no_spurious_low_frequency_crossings(results):
+    """The former own sweep found 18 phase crossovers near 0.012 rad/s for m = 3000 kg (round-off)."""
+    m = results["cfo_heavy"].margins
+    assert all(w > 1.0 for w in m.phase_crossover_frequencies)
+    assert len(m.phase_crossover_frequencies) == 1
+
+
+def test_transfer_function_of_a_state_space_drops_round_off_leading_terms():
+    L = control.ss(control.tf([4.0], [1.0, 3.0, 3.0, 1.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tf = margins.as_transfer_function(L)
+        poles = tf.poles()
+    assert_allclose(numerator(tf), [4.0])
+    assert_allclose(np.sort_complex(poles), [-1, -1, -1], atol=1e-4)
+
+
+def test_loop_margins_input_checks():
+    from ehss_design.errors import InputError
+
+    with pytest.raises(InputError, match="SISO"):
+        margins.loop_margins(control.ss(np.zeros((1, 1)), np.ones((1, 2)), np.ones((1, 1)), np.zeros((1, 2))))
+    with pytest.raises(InputError, match="continuous"):
+        margins.loop_margins(control.tf([1.0], [1.0, -0.5], 0.1))
+    with pytest.raises(InputError, match="StateSpace"):
+        margins.loop_margins([1.0, 2.0])
