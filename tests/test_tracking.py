@@ -3,8 +3,8 @@
 References used here, none taken from tracking's own output:
 * closed forms derived by hand from eq (9) and the ESO equations (the CFO is the
   loop ``G = (l1 s^2 + l2 s + l3)(s + lam)/s^4`` around ``e4``);
-* python-control evaluation of :func:`ehss_design.observers.error_statespace`;
-* numpy evaluation of the observer equations of :mod:`ehss_design.dynamics`
+* python-control evaluation of :func:`ehss_design.design.observers.error_statespace`;
+* numpy evaluation of the observer equations of :mod:`ehss_design.design.observers`
   (linear maps read off by evaluating them at unit vectors);
 * scipy ``solve_ivp`` of the observer equations driving a jerk-form plant.
 """
@@ -14,13 +14,22 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from ehss_design.model import dynamics, symbolic
-from ehss_design.analysis import tracking
-from ehss_design.design.observers import design_gains, error_statespace
-from ehss_design.model.parameters import CFOGains, ESOGains, PATTERNS
+from ehss_design.analysis import estimation, tracking
+from ehss_design.analysis.transfer import evaluate
+from ehss_design.design import observers
+from ehss_design.design.observers import (
+    CFOGains,
+    ESOGains,
+    design_gains,
+    error_statespace,
+)
+from ehss_design.errors import InputError
+from ehss_design.model import symbolic
+from ehss_design.model.symbolic import PATTERNS
 
 s = symbolic.s
 
@@ -72,8 +81,8 @@ def _A_C(gains):
 # ----------------------------------------------------------------------------- symbolic
 
 def test_error_transfer_functions_match_hand_derived_closed_forms():
-    l1, l2, l3, lam = symbolic.l1, symbolic.l2, symbolic.l3, symbolic.lam
-    le1, le2, le3, le4 = symbolic.le1, symbolic.le2, symbolic.le3, symbolic.le4
+    l1, l2, l3, lam = observers.l1, observers.l2, observers.l3, observers.lam
+    le1, le2, le3, le4 = observers.le1, observers.le2, observers.le3, observers.le4
     loop = (l1 * s ** 2 + l2 * s + l3) * (s + lam) / s ** 4  # fhat = G e4 around the CFO
     cfo = tracking.derive_tracking("cfo")
     assert sp.cancel(cfo.error - 1 / (1 + loop)) == 0
@@ -135,8 +144,8 @@ def test_error_tf_equals_statespace_evaluation(gains, x, y):
     point = complex(x, y) * scale
     sys = error_statespace(gains)
     reference = point * complex(np.squeeze(sys(point)))
-    assert tracking.error_tf(gains)(point) == pytest.approx(reference, rel=1e-7, abs=1e-12)
-    assert tracking.estimate_tf(gains)(point) == pytest.approx(1 - reference, rel=1e-7, abs=1e-9)
+    assert evaluate(tracking.error_tf(gains), point) == pytest.approx(reference, rel=1e-7, abs=1e-12)
+    assert evaluate(tracking.estimate_tf(gains), point) == pytest.approx(1 - reference, rel=1e-7, abs=1e-9)
 
 
 @settings(max_examples=30, deadline=None)
@@ -185,9 +194,9 @@ def test_simulated_steady_state_errors_agree(gains):
 
 
 def test_unstable_gains_are_rejected():
-    with pytest.raises(tracking.InputError, match="gains"):
+    with pytest.raises(InputError, match="gains"):
         tracking.steady_state_errors(ESOGains(1.0, 1.0, 10.0, 1.0))  # Routh: 1*1 - 10 < 0
-    with pytest.raises(tracking.InputError, match="gains"):
+    with pytest.raises(InputError, match="gains"):
         tracking.error_tf("not gains")
 
 
@@ -197,13 +206,13 @@ def _observer_rhs(gains, R1, R2):
     """dz/dt and fhat from dynamics for measured y = (x1, x2, x3) and input u."""
     if isinstance(gains, CFOGains):
         def rhs(z, y, u):
-            return dynamics.cfo_derivatives(*z, *y, u, gains.l1, gains.l2, gains.l3, gains.filter_gain, R1, R2)
+            return observers.cfo_derivatives(*z, *y, u, gains.l1, gains.l2, gains.l3, gains.filter_gain, R1, R2)
 
         def fhat(z, y):
-            return dynamics.cfo_estimate(*z, *y, gains.l1, gains.l2, gains.l3)
+            return observers.cfo_estimate(*z, *y, gains.l1, gains.l2, gains.l3)
     else:
         def rhs(z, y, u):
-            return dynamics.eso_derivatives(*z, y[0], y[1], u, gains.le1, gains.le2, gains.le3, gains.le4, R1, R2)
+            return observers.eso_derivatives(*z, y[0], y[1], u, gains.le1, gains.le2, gains.le3, gains.le4, R1, R2)
 
         def fhat(z, y):
             return z[3]
@@ -236,8 +245,8 @@ def test_observer_equations_reproduce_the_sinusoidal_error(observer):
     assert sol.success
     e = np.array([f_u(t) - fhat(sol.y[3:, i], sol.y[:3, i]) for i, t in enumerate(sol.t)])
     G = tracking.error_tf(gains)
-    expected = (G(0.0).real * c + np.real(G(1j * w) * (b - 1j * a) * np.exp(1j * w * sol.t)))
-    amplitude = abs(G(1j * w)) * math.hypot(a, b)
+    expected = (evaluate(G, 0.0).real * c + np.real(evaluate(G, 1j * w) * (b - 1j * a) * np.exp(1j * w * sol.t)))
+    amplitude = abs(evaluate(G, 1j * w)) * math.hypot(a, b)
     np.testing.assert_allclose(e, expected, atol=1e-6 * amplitude + 1e-12 * abs(c))
 
 
@@ -256,7 +265,7 @@ def _linear_maps(gains, R1):
 @given(gains=any_gains, x=st.floats(-2, 2), y=st.floats(0.01, 2))
 def test_noise_tfs_equal_numeric_observer_response(gains, x, y):
     """Fhat/N_i(s) = Cz (sI - Mz)^-1 My_i + Cy_i with the maps of the observer equations."""
-    from ehss_design.model.plant import jerk_coefficients
+    from ehss_design.model.jerk_form import jerk_coefficients
 
     R1 = jerk_coefficients().R1
     Mz, My, Cz, Cy = _linear_maps(gains, R1)
@@ -265,7 +274,7 @@ def test_noise_tfs_equal_numeric_observer_response(gains, x, y):
     tfs = tracking.noise_tfs(gains)
     for i, sensor in enumerate(tracking.SENSORS):
         if sensor in tfs:
-            assert tfs[sensor](point) == pytest.approx(response[i], rel=1e-7, abs=1e-9 * abs(response).max())
+            assert evaluate(tfs[sensor], point) == pytest.approx(response[i], rel=1e-7, abs=1e-9 * abs(response).max())
         else:
             assert response[i] == 0
 
@@ -311,11 +320,73 @@ def test_case_profiles_follow_eq5_at_rest():
     assert prof.constant == pytest.approx(a * 1000.0, rel=1e-12)
     assert prof.sine == pytest.approx(a * 3500.0, rel=1e-12)
     assert prof.cosine == pytest.approx(-3500.0 * math.pi / p.m, rel=1e-12)
-    with pytest.raises(tracking.InputError, match="case"):
+    with pytest.raises(InputError, match="case"):
         tracking.lumped_profile("case3")
 
 
-def test_docstring_examples_run():
+@pytest.mark.parametrize("module", [tracking, estimation])
+def test_docstring_examples_run(module):
     import doctest
 
-    assert doctest.testmod(tracking).failed == 0
+    result = doctest.testmod(module)
+    assert result.attempted > 0 and result.failed == 0
+
+
+# ----------------------------------------------------------------------------- the comparison
+
+def test_analyze_observers_reads_the_design():
+    """Bandwidth and pattern from [observer], frequency from [analysis]; the paper's numbers unchanged."""
+    from ehss_design.design import Design
+
+    paper = tracking.analyze_observers(Design.paper(), sweep=False, simulate=False)
+    assert paper.settings["bandwidth"] == 450.0 and paper.settings["pattern"] == "paper"
+    assert paper.settings["frequency"] == pytest.approx(math.pi)
+    assert (paper.cfo.system_type, paper.eso.system_type) == (4, 1)
+    assert paper.cfo.steady_state_error[:4] == (0.0, 0.0, 0.0, 0.0)
+    assert paper.cfo.steady_state_error[4] == pytest.approx(1.5241579027587257e-12, rel=1e-9)
+    assert paper.eso.steady_state_error[:2] == pytest.approx((0.0, 1 / 180.0))
+    assert math.isinf(paper.eso.steady_state_error[2])
+    assert paper.eso.phase_lag_deg_at_frequency == pytest.approx(0.9999868002922421, rel=1e-9)
+    assert paper.eso.error_gain_at_frequency == pytest.approx(0.017452465566905228, rel=1e-9)
+    assert paper.cfo.noise["x1"].peak_gain == pytest.approx(1822500000.0, rel=1e-9)
+    assert paper.eso.noise["x1"].h2_norm == pytest.approx(7448653596.456213, rel=1e-9)
+    assert paper.largest_gain_ratio == pytest.approx(360.0)
+    assert paper.peak_gain_ratio["x1"] == pytest.approx(paper.eso.noise["x1"].peak_gain / paper.cfo.noise["x1"].peak_gain)
+    assert paper.doubling["cfo"]["noise_peak_ratio"] == pytest.approx(8.0) and paper.doubling["eso"]["error_gain_ratio"] < 1
+    assert paper.sweep is None
+    d = paper.to_dict()
+    assert "claims" not in d and set(d["cfo"]["error_tf"]) == {"num", "den"} and d["cfo"]["type"] == 4
+    design = Design.paper().with_values({"observer.bandwidth": 300.0, "observer.pattern": "equal",
+                                         "analysis.frequency": 2.0})
+    other = tracking.analyze_observers(design, sweep=[100.0, 200.0], simulate=False)
+    assert other.settings["bandwidth"] == 300.0 and other.settings["frequency"] == 2.0
+    assert other.cfo.gains == design_gains("cfo", 300.0, "equal")
+    assert list(other.sweep.bandwidth) == [100.0, 200.0] and other.sweep.pattern == "equal"
+    assert tracking.analyze_observers(design, frequency=5.0, sweep=False, simulate=False).cfo.frequency == 5.0
+
+
+def test_transfer_functions_are_python_control_objects():
+    import control
+
+    gains = design_gains("eso", 450.0)
+    err, est = tracking.error_tf(gains), tracking.estimate_tf(gains)
+    assert isinstance(err, control.TransferFunction) and err.input_labels == ["f_u"] and err.output_labels == ["e"]
+    # Fhat/F = 1 - E/F, python-control arithmetic
+    diff = control.minreal(est - (1 - err), verbose=False)
+    assert np.max(np.abs(diff.num[0][0])) <= 1e-6 * np.max(np.abs(est.num[0][0]))
+    r = tracking.frequency_response(gains)
+    frd = r.data("estimate")
+    assert isinstance(frd, control.FrequencyResponseData)
+    np.testing.assert_allclose(np.squeeze(frd.complex), r.estimate)
+
+
+def test_frequency_response_plot():
+    import control
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cp = tracking.frequency_response(design_gains("cfo", 450.0)).plot("estimate")
+    assert isinstance(cp, control.ControlPlot)
+    plt.close("all")
