@@ -7,18 +7,20 @@ import pytest
 import sympy as sp
 from hypothesis import given, settings, strategies as st
 
-from ehss_design import CFOGains, ESOGains, InputError
-from ehss_design.model import symbolic
-from ehss_design.design.observers import check_stability, design, make_gains
-from ehss_design.studies.paper import PRINTED
+from ehss_design import InputError
+from ehss_design.design import observers
+from ehss_design.design.observers import CFOGains, ESOGains, check_stability, design, make_gains
+
+#: The gains Section 4 prints for omega = 450 rad/s (the paper's lambda is ``filter_gain``).
+SECTION4_CFO = {"l1": 4.5e3, "l2": 5.0625e6, "l3": 1.8225e9, "filter_gain": 360.0}
+SECTION4_ESO = {"le1": 4.5e3, "le2": 6.6825e6, "le3": 3.645e9, "le4": 6.561e11}
 
 
 def test_paper_design_is_section_4():
-    printed = PRINTED["Section 4: CFO gains"]
-    result = design("cfo", bandwidth=printed["omega"], pattern="paper")
-    for key in ("l1", "l2", "l3", "lambda"):
-        assert result.gains.to_dict()[key] == pytest.approx(printed[key], rel=1e-12)
-    printed = PRINTED["Section 4: ESO gains"]["values"]
+    result = design("cfo", bandwidth=450, pattern="paper")
+    for key in ("l1", "l2", "l3", "filter_gain"):
+        assert result.gains.to_dict()[key] == pytest.approx(SECTION4_CFO[key], rel=1e-12)
+    printed = SECTION4_ESO
     result = design("eso", bandwidth=450, pattern="paper")
     for key, value in printed.items():
         assert result.gains.to_dict()[key] == pytest.approx(value, rel=1e-12)
@@ -102,8 +104,8 @@ def test_routh_verdict_agrees_with_roots(observer, data):
 @functools.cache
 def _float_conditions(observer):
     """The Routh conditions as float functions (to steer the bisection only)."""
-    system = symbolic.derive_cfo() if observer == "cfo" else symbolic.derive_eso()
-    return [sp.lambdify(list(system.gains), c) for c in symbolic.stability_conditions(observer)]
+    system = observers.derive_cfo() if observer == "cfo" else observers.derive_eso()
+    return [sp.lambdify(list(system.gains), c) for c in observers.stability_conditions(observer)]
 
 
 @pytest.mark.parametrize("observer", ["cfo", "eso"])

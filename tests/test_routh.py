@@ -5,8 +5,8 @@ import pytest
 import sympy as sp
 from hypothesis import given, settings, strategies as st
 
-from ehss_design.model import symbolic
-from ehss_design.model.symbolic import routh_array, epsilon, s
+from ehss_design.design import observers
+from ehss_design.model.symbolic import epsilon, routh_array, s
 
 
 def hurwitz_minors(coeffs):
@@ -99,9 +99,9 @@ def test_first_column_is_ratio_of_hurwitz_minors(degree):
 def test_cfo_and_eso_conditions_are_hurwitz():
     """Both observers: the s^1 condition equals Delta_3 = a1 a2 a3 - a3^2 - a1^2 a4."""
     for observer in ("cfo", "eso"):
-        coeffs = symbolic.derive_cfo().coefficients() if observer == "cfo" else symbolic.derive_eso().coefficients()
+        coeffs = observers.derive_cfo().coefficients() if observer == "cfo" else observers.derive_eso().coefficients()
         minors = hurwitz_minors(coeffs)
-        conditions = symbolic.stability_conditions(observer)
+        conditions = observers.stability_conditions(observer)
         assert len(conditions) == 4
         assert sp.expand(conditions[0] - minors[0]) == 0
         assert sp.expand(conditions[1] - minors[1]) == 0

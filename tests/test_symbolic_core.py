@@ -6,9 +6,9 @@ import sympy as sp
 from hypothesis import given, settings, strategies as st
 
 from ehss_design import PlantParameters
-from ehss_design.model import dynamics, symbolic
+from ehss_design.model import plant as plant_equations, symbolic
 from ehss_design.design.observers import design_gains, error_statespace
-from ehss_design.model.plant import jerk_coefficients
+from ehss_design.model.jerk_form import jerk_coefficients
 
 positive = st.floats(0.5, 2.0)
 
@@ -21,9 +21,9 @@ def test_jerk_form_matches_finite_difference_of_physical_model(scale, v, P_L, u,
     base = PlantParameters()
     p = PlantParameters(**{k: val * s for (k, val), s in zip(base.to_dict().items(), scale)})
     form = symbolic.derive_plant()
-    subs = {symbolic.SYMBOLS[k]: val for k, val in p.to_dict().items()}
+    subs = {symbolic.SYMBOLS[k]: val for k, val in p.to_dict().items() if k in symbolic.SYMBOLS}
     # the physical model: x3 = (A P_L - B v - f_d)/m, differentiate with the chain rule
-    dxp, dv, dP = dynamics.plant_derivatives(0.0, v, P_L, u, f_d, 0.0, m=p.m, A=p.A, B=p.B, beta_e=p.beta_e,
+    dxp, dv, dP = plant_equations.plant_derivatives(0.0, v, P_L, u, f_d, 0.0, m=p.m, A=p.A, B=p.B, beta_e=p.beta_e,
                                                V_t=p.V_t, C_t=p.C_t, k_t=p.k_t, P_s=p.P_s, R1=0.0)
     df_d = 123.0
     jerk_physical = (p.A * dP - p.B * dv - df_d) / p.m

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from ehss_design.design import observers
+from ehss_design.design.observers import design, error_statespace, lam, place
 from ehss_design.model import symbolic
-from ehss_design.design.observers import design, error_statespace
-from ehss_design.model.symbolic import s, omega, lam
+from ehss_design.model.symbolic import omega, s
 
 
 def test_pattern_polynomials_match_their_closed_forms():
@@ -34,14 +35,14 @@ def test_desired_polynomial_rejects_unpaired_complex_poles():
 
 def test_paper_pattern_has_exactly_one_real_solution():
     """The cubic in lambda is omega (5 lam - 4 omega)(2 lam^2 - 5 omega lam + 4 omega^2)."""
-    placed = symbolic.place("cfo", pattern="paper")
+    placed = place("cfo", pattern="paper")
     assert placed.unique and len(placed.real_solutions()) == 1
     cubic = sp.expand(omega * (5 * lam - 4 * omega) * (2 * lam ** 2 - 5 * omega * lam + 4 * omega ** 2))
     assert sp.expand(placed.eliminant - cubic) == 0
     assert sp.discriminant(2 * lam ** 2 - 5 * omega * lam + 4 * omega ** 2, lam) == -7 * omega ** 2
     sol = placed.solutions[0]
-    assert sol == {symbolic.l1: 10 * omega, symbolic.l2: 25 * omega ** 2,
-                   symbolic.l3: 20 * omega ** 3, lam: sp.Rational(4, 5) * omega}
+    assert sol == {observers.l1: 10 * omega, observers.l2: 25 * omega ** 2,
+                   observers.l3: 20 * omega ** 3, lam: sp.Rational(4, 5) * omega}
 
 
 @pytest.mark.parametrize("poles", [
@@ -54,7 +55,7 @@ def test_eliminant_is_p_of_minus_lambda_equals_lambda_to_the_fourth(poles):
     """Closed form: the CFO polynomial at s = -lambda is lambda^4, so p(-lambda) = lambda^4."""
     exact = [sp.nsimplify(complex(p).real) + sp.I * sp.nsimplify(complex(p).imag) for p in poles]
     desired = symbolic.desired_polynomial(exact)
-    placed = symbolic.place("cfo", poles=exact)
+    placed = place("cfo", poles=exact)
     closed = sp.expand(lam ** 4 - desired.subs(s, -lam))
     assert sp.cancel(placed.eliminant / closed).is_number
     # every real positive root of the closed-form cubic gives one solution, and only those
@@ -95,21 +96,21 @@ def test_pole_list_and_pattern_give_the_same_gains():
 
 
 def test_eso_placement_is_linear():
-    placed = symbolic.place("eso", pattern="equal")
+    placed = place("eso", pattern="equal")
     assert placed.eliminant is None and placed.unique
-    assert placed.solutions[0] == {symbolic.le1: 4 * omega, symbolic.le2: 6 * omega ** 2,
-                                   symbolic.le3: 4 * omega ** 3, symbolic.le4: omega ** 4}
+    assert placed.solutions[0] == {observers.le1: 4 * omega, observers.le2: 6 * omega ** 2,
+                                   observers.le3: 4 * omega ** 3, observers.le4: omega ** 4}
 
 
 def test_negative_coefficients_give_no_admissible_gains():
     """Right-half-plane poles: coefficient matching works, no gain set is positive."""
-    placed = symbolic.place("eso", poles=[1, 2, 3, 4])
+    placed = place("eso", poles=[1, 2, 3, 4])
     assert placed.solutions == [] and len(placed.all_solutions) == 1
-    assert symbolic.place("cfo", poles=[1, 2, 3, 4]).solutions == []
+    assert place("cfo", poles=[1, 2, 3, 4]).solutions == []
 
 
 def test_place_needs_exactly_one_target():
     with pytest.raises(ValueError):
-        symbolic.place("cfo")
+        place("cfo")
     with pytest.raises(ValueError):
-        symbolic.place("cfo", poles=[-1, -1, -1, -1], pattern="paper")
+        place("cfo", poles=[-1, -1, -1, -1], pattern="paper")
