@@ -127,8 +127,7 @@ def controller_system(controller, gains, model, *, u_max=math.inf, name: str = N
     import control
 
     c = registry.get(controller)
-    if not isinstance(gains, registry.ControllerGains):
-        gains = registry.ControllerGains.build(c, gains)
+    gains = registry.ControllerGains.build(c, gains)   # another controller's gains are refused
     g = gains.as_tuple(c)
     m = registry.NominalModel(*model)
     limit = _u_max(u_max)

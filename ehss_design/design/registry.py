@@ -200,7 +200,16 @@ class ControllerGains(Result):
 
     @classmethod
     def build(cls, controller: Controller, values, provenance=None) -> "ControllerGains":
-        """Validate ``values`` against ``controller``'s gain names (finite numbers, all present)."""
+        """Validate ``values`` against ``controller``'s gain names (finite numbers, all present).
+
+        ``values`` may be a mapping or a :class:`ControllerGains`, which must be ``controller``'s own.
+        """
+        if isinstance(values, ControllerGains):
+            if values.controller != controller.name:
+                raise InputError(f"{controller.name} gains", values.controller,
+                                 f"are the gains of controller {values.controller!r}, not of {controller.name!r}")
+            provenance = values.provenance if provenance is None else provenance
+            values = values.values
         values = dict(values)
         missing = [n for n in controller.gain_names if n not in values]
         extra = [n for n in values if n not in controller.gain_names]

@@ -271,8 +271,7 @@ def _plant_vector(plant: PlantParameters) -> np.ndarray:
 def _prepare(controller, gains, nominal, options):
     """Kernel arrays for one controller: gains, model, discrete matrices, windup signs, options."""
     controller = registry.get(controller)
-    if not isinstance(gains, registry.ControllerGains):
-        gains = registry.ControllerGains.build(controller, gains)
+    gains = registry.ControllerGains.build(controller, gains)   # another controller's gains are refused
     jc = jerk_coefficients(nominal)
     model = registry.NominalModel(jc.R1, jc.R2)
     nz = len(controller.states)

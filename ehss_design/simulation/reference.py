@@ -35,8 +35,7 @@ def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantPar
 
     scenario = resolve(scenario)
     controller = registry.get(controller)
-    if not isinstance(gains, registry.ControllerGains):
-        gains = registry.ControllerGains.build(controller, gains)
+    gains = registry.ControllerGains.build(controller, gains)   # another controller's gains are refused
     g = gains.as_tuple(controller)
     jc = jerk_coefficients(nominal or plant)
     m = registry.NominalModel(jc.R1, jc.R2)
