@@ -1,5 +1,5 @@
-"""The python-control I/O systems: wiring against a hand-wired right-hand side, signal names,
-separation on the nominal model, and the loop broken at the plant input."""
+"""The python-control I/O systems (design.loops): wiring against a hand-wired right-hand side, signal
+names, separation on the nominal model, and the loop broken at the plant input."""
 
 import math
 
@@ -8,18 +8,18 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ehss_design.model import dynamics
-from ehss_design.design import iosys
-from ehss_design.design.bsmc import error_dynamics_matrix
+from ehss_design.design import Design, bsmc, ladrc, loops, observers, pid, registry
+from ehss_design.design.bsmc import PAPER_GAINS as BSMC, error_dynamics_matrix
+from ehss_design.design.observers import CFOGains, ESOGains, error_statespace
+from ehss_design.design.pid import PAPER_GAINS as PID
 from ehss_design.errors import InputError
-from ehss_design.design.observers import design_gains, error_statespace
-from ehss_design.model.parameters import BSMCGains, PIDGains, PlantParameters
-from ehss_design.model.plant import jerk_coefficients
+from ehss_design.model import plant as plant_equations
+from ehss_design.model.jerk_form import jerk_coefficients
+from ehss_design.model.scenarios import SIGNALS, Scenario, case
 
-PLANT = PlantParameters()
+DESIGN = Design.paper()
+PLANT = DESIGN.plant
 JC = jerk_coefficients(PLANT)
-BSMC = BSMCGains()
-PID = PIDGains()
 
 
 def plant_args(plant=PLANT):
@@ -27,35 +27,47 @@ def plant_args(plant=PLANT):
             jerk_coefficients(plant).R1)
 
 
-def hand_rhs(controller, x, w, t=0.0, amplitude=0.0, frequency=math.pi, plant=PLANT):
-    """Closed-loop right-hand side wired by hand from the dynamics functions (no python-control).
+def observer_gains(controller):
+    """The observer part of the paper design's gains, as CFOGains / ESOGains."""
+    values = DESIGN.gains(controller).values
+    cls = CFOGains if controller == "cfo" else ESOGains
+    return cls(**{k: values[k] for k in cls.__dataclass_fields__})
 
-    ``x`` = [x_p, v, P_L, z1..z4] (or [x_p, v, P_L, integral]); ``w`` = [xd, dxd, ddxd, dddxd, f_d].
+
+def hand_rhs(controller, x, w, t=0.0, delta=None, plant=PLANT):
+    """Closed-loop right-hand side wired by hand from the equation functions (no python-control, no registry).
+
+    ``x`` = [x_p, v, P_L, z...]; ``w`` = [xd, dxd, ddxd, dddxd, f_d].
     """
     jc = jerk_coefficients(plant)
     x_p, v, P_L = x[:3]
     xd, dxd, ddxd, dddxd, f_d = w
-    x3 = dynamics.plant_acceleration(v, P_L, f_d, plant.m, plant.A, plant.B)
+    x3 = plant_equations.plant_acceleration(v, P_L, f_d, plant.m, plant.A, plant.B)
     if controller == "pid":
-        u = dynamics.pid_control(x_p, v, xd, dxd, x[3], PID.kp, PID.ki, PID.kd)
+        u = pid.pid_control(x_p, v, xd, dxd, x[3], PID.kp, PID.ki, PID.kd)
         ctrl_rates = [xd - x_p]
+    elif controller == "ladrc":
+        g = DESIGN.gains("ladrc").values
+        z = x[3:7]
+        u = ladrc.control_law(*z, xd, dxd, ddxd, dddxd, g["kp"], g["kv"], g["ka"], jc.R2)
+        ctrl_rates = ladrc.eso_derivatives(*z, x_p, u, g["beta1"], g["beta2"], g["beta3"], g["beta4"], jc.R2)
     else:
-        gains = design_gains(controller, 450.0, "paper")
+        gains = observer_gains(controller)
         z = x[3:7]
         if controller == "cfo":
-            f_hat = dynamics.cfo_estimate(*z, x_p, v, x3, gains.l1, gains.l2, gains.l3)
+            f_hat = observers.cfo_estimate(*z, x_p, v, x3, gains.l1, gains.l2, gains.l3)
         else:
             f_hat = z[3]
-        u = dynamics.bsmc_control(x_p, v, x3, xd, dxd, ddxd, dddxd, f_hat, BSMC.k1, BSMC.k2, BSMC.k3,
-                                  BSMC.c1, BSMC.c2, jc.R1, jc.R2)
+        u = bsmc.bsmc_control(x_p, v, x3, xd, dxd, ddxd, dddxd, f_hat, BSMC.k1, BSMC.k2, BSMC.k3,
+                              BSMC.c1, BSMC.c2, jc.R1, jc.R2)
         if controller == "cfo":
-            ctrl_rates = dynamics.cfo_derivatives(*z, x_p, v, x3, u, gains.l1, gains.l2, gains.l3,
-                                                  gains.filter_gain, jc.R1, jc.R2)
+            ctrl_rates = observers.cfo_derivatives(*z, x_p, v, x3, u, gains.l1, gains.l2, gains.l3,
+                                                   gains.filter_gain, jc.R1, jc.R2)
         else:
-            ctrl_rates = dynamics.eso_derivatives(*z, x_p, v, u, gains.le1, gains.le2, gains.le3, gains.le4,
-                                                  jc.R1, jc.R2)
-    delta = amplitude * math.sin(frequency * t)
-    plant_rates = dynamics.plant_derivatives(x_p, v, P_L, u, f_d, delta, *plant_args(plant))
+            ctrl_rates = observers.eso_derivatives(*z, x_p, v, u, gains.le1, gains.le2, gains.le3, gains.le4,
+                                                   jc.R1, jc.R2)
+    plant_rates = plant_equations.plant_derivatives(x_p, v, P_L, u, f_d, 0.0 if delta is None else delta(t),
+                                                    *plant_args(plant))
     return np.array([*plant_rates, *ctrl_rates]), u
 
 
@@ -65,9 +77,13 @@ def random_state(rng, controller):
     return rng.normal(size=n) * scale[:n]
 
 
-@pytest.fixture(scope="module", params=["cfo", "eso", "pid"])
+@pytest.fixture(scope="module", params=["cfo", "eso", "pid", "ladrc"])
 def loop(request):
-    return request.param, iosys.closed_loop(request.param)
+    return request.param, loops.closed_loop(DESIGN, request.param)
+
+
+def test_every_registered_controller_is_covered():
+    assert set(registry.names()) == {"cfo", "eso", "pid", "ladrc"}
 
 
 def test_signal_names(loop):
@@ -91,39 +107,52 @@ def test_closed_loop_rhs_matches_hand_wiring(loop):
         assert out["P_L"] == x[2]
         if controller == "pid":
             assert out["f_hat"] == 0.0
+        if controller == "ladrc":
+            assert out["f_hat"] == pytest.approx(x[6] - JC.R1 * x[4], rel=1e-12)
 
 
 def test_perturbed_plant_rhs():
-    sys = iosys.plant_system(PLANT, perturbation_amplitude=0.1, perturbation_frequency=math.pi)
+    delta = lambda t: 0.1 * math.sin(math.pi * t)  # noqa: E731
+    sys = loops.plant_system(PLANT, perturbation=delta)
     rng = np.random.default_rng(2)
     for t in (0.0, 0.3, 1.7):
         x = rng.normal(size=3) * [1e-3, 1e-2, 1e5]
         w = rng.normal(size=2) * [1.0, 300.0]
-        expected = dynamics.plant_derivatives(*x, *w, 0.1 * math.sin(math.pi * t), *plant_args())
+        expected = plant_equations.plant_derivatives(*x, *w, 0.1 * math.sin(math.pi * t), *plant_args())
         assert_allclose(sys.dynamics(t, x, w), expected, rtol=1e-13)
         y = sys.output(t, x, w)
         assert y[2] == pytest.approx((PLANT.A * x[2] - PLANT.B * x[1] - w[1]) / PLANT.m, rel=1e-12)
+    with pytest.raises(InputError, match="perturbation"):
+        loops.plant_system(PLANT, perturbation=0.1)
 
 
 @pytest.mark.parametrize("controller", ["cfo", "eso"])
 def test_separation_on_nominal_model(controller):
     """On the nominal jerk model (f_u = 0) the closed-loop eigenvalues are exactly the observer poles
     together with the poles of the derived BSMC error dynamics M (separation principle)."""
-    cl = iosys.closed_loop(controller, plant_model="nominal")
+    cl = loops.closed_loop(DESIGN, controller, plant_model="nominal")
     lin = control.linearize(cl, np.zeros(cl.nstates), np.zeros(cl.ninputs))
-    gains = design_gains(controller, 450.0, "paper")
-    designed = np.concatenate([error_statespace(gains).poles(), np.linalg.eigvals(error_dynamics_matrix(BSMC))])
+    designed = np.concatenate([error_statespace(observer_gains(controller)).poles(),
+                               np.linalg.eigvals(error_dynamics_matrix(BSMC))])
     # compare characteristic polynomials (the repeated observer poles are ill-conditioned as roots)
     got = np.poly(np.linalg.eigvals(lin.A))
     want = np.poly(designed)
     assert_allclose(got.real, want.real, rtol=1e-6)
 
 
+@pytest.mark.parametrize("controller", ["pid", "eso", "cfo", "ladrc"])
+def test_linearised_physical_loop_at_rest_is_stable(controller):
+    """Every registered controller of the paper's design: the loop on eqs (1)-(3), linearised at rest, is Hurwitz."""
+    cl = loops.closed_loop(DESIGN, controller)
+    lin = control.linearize(cl, np.zeros(cl.nstates), np.zeros(cl.ninputs))
+    assert np.linalg.eigvals(lin.A).real.max() < 0
+
+
 def test_open_loop_at_input_closes_to_closed_loop():
     rng = np.random.default_rng(4)
-    for controller in ("cfo", "pid"):
-        cl = iosys.closed_loop(controller)
-        ol = iosys.open_loop_at_input(controller)
+    for controller in registry.names():
+        cl = loops.closed_loop(DESIGN, controller)
+        ol = loops.open_loop_at_input(DESIGN, controller)
         assert list(ol.input_labels)[0] == "u_p"
         x = random_state(rng, controller) * 0.0
         w = np.zeros(5)
@@ -135,7 +164,7 @@ def test_open_loop_at_input_closes_to_closed_loop():
 
 
 def test_saturation_limits_u():
-    cl = iosys.closed_loop("pid", u_max=0.5)
+    cl = loops.closed_loop(DESIGN, "pid", u_max=0.5)
     x = np.array([0.0, 0.0, 0.0, 0.0])
     w = np.array([1.0, 0.0, 0.0, 0.0, 0.0])      # 1 m step: kp e = 550 V, clipped
     out = dict(zip(cl.output_labels, cl.output(0.0, x, w)))
@@ -144,22 +173,29 @@ def test_saturation_limits_u():
 
 def test_bad_input():
     with pytest.raises(InputError, match="controller"):
-        iosys.closed_loop("lqr")
+        loops.closed_loop(DESIGN, "lqr")
     with pytest.raises(InputError, match="pattern"):
-        iosys.closed_loop("cfo", pattern="bessel")
+        Design.from_dict({"observer": {"pattern": "bessel"}})
     with pytest.raises(InputError, match="u_max"):
-        iosys.bsmc_system(u_max=-1.0)
+        loops.controller_system("cfo", DESIGN.gains("cfo"), DESIGN.nominal_model(), u_max=-1.0)
     with pytest.raises(InputError, match="gains"):
-        iosys.cfo_system(design_gains("eso", 450.0))
+        loops.controller_system("cfo", DESIGN.gains("eso"), DESIGN.nominal_model())
+    with pytest.raises(InputError, match="plant_model"):
+        loops.closed_loop(DESIGN, "cfo", plant_model="linear")
 
 
-def test_sinusoidal_perturbation_read_from_the_scenario():
-    """Section 4's delta = 0.1 sin(pi t) for both cases; other forms are refused."""
-    from ehss_design.model.scenarios import Scenario, case
-    for number in (1, 2):
-        amplitude, frequency = iosys.sinusoidal_perturbation(case(number))
-        assert amplitude == pytest.approx(0.1) and frequency == pytest.approx(math.pi)
-    assert iosys.sinusoidal_perturbation(Scenario("z", "0", "0", "0")) == (0.0, math.pi)
-    assert iosys.sinusoidal_perturbation(Scenario("s", "0", "0", "0.3*sin(2*t)")) == pytest.approx((0.3, 2.0))
-    with pytest.raises(InputError, match="perturbation"):
-        iosys.sinusoidal_perturbation(Scenario("c", "0", "0", "0.1*cos(t)"))
+@pytest.mark.parametrize("scenario", [case(1), case(2), Scenario("c", "0", "0", "0.1*cos(t)"),
+                                      Scenario("s", "0", "0", "0.3*sin(2*t)")])
+def test_perturbation_read_from_the_scenario(scenario):
+    """scenario_response gives the loop the scenario's own delta(t) (Section 4's 0.1 sin(pi t) for both
+    cases); any smooth delta(t) is accepted, not only a sine."""
+    loop, response = loops.scenario_response(DESIGN, "cfo", scenario, [0.0, 1e-3])
+    delta = scenario.scalar_functions()[SIGNALS.index("delta")]
+    rng = np.random.default_rng(7)
+    for t in (0.0, 0.4, 1.3):
+        x = random_state(rng, "cfo")
+        w = rng.normal(size=5) * np.array([1e-3, 1e-2, 1.0, 10.0, 500.0])
+        expected, _ = hand_rhs("cfo", x, w, t=t, delta=delta)
+        assert_allclose(loop.dynamics(t, x, w), expected, rtol=1e-12, atol=0)
+    if scenario in (case(1), case(2)):
+        assert delta(0.5) == pytest.approx(0.1)
