@@ -1,19 +1,34 @@
 """Engine: accuracy against scipy and python-control, batch = single, options, validity, failures."""
 
-import hashlib
+import dataclasses
 import math
-from pathlib import Path
+import shutil
 
 import numpy as np
 import pytest
 
-from ehss_design.simulation import engine
-from ehss_design.simulation.engine import EngineOptions, SimulationDiverged, reference_solution, simulate_batch
+from ehss_design.design import Design, loops, registry
 from ehss_design.errors import InputError
-from ehss_design.simulation.metrics import control_metrics, estimation_metrics, tracking_metrics
-from ehss_design.model.parameters import PIDGains, PlantParameters
-from ehss_design.model.plant import jerk_coefficients
+from ehss_design.model import plant as plant_equations
+from ehss_design.model.jerk_form import jerk_coefficients
+from ehss_design.model.parameters import PlantParameters
 from ehss_design.model.scenarios import Scenario, case
+from ehss_design.simulation import engine, kernels
+from ehss_design.simulation.engine import BatchRun, EngineOptions, SimulationDiverged, simulate_batch
+from ehss_design.simulation.metrics import control_metrics, estimation_metrics, tracking_metrics
+from ehss_design.simulation.reference import reference_solution
+
+DESIGN = Design.paper()
+PLANT = DESIGN.plant
+CONTROLLERS = registry.names()
+
+
+def gains(controller):
+    return DESIGN.gains(controller)
+
+
+def run(scenario, controller, plant=PLANT, **kwargs):
+    return engine.run(scenario, controller, gains(controller), plant, **kwargs)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -21,45 +36,45 @@ def compiled():
     engine.warm_up()
 
 
-def test_case2_cfo_matches_tight_scipy_reference():
-    """10-s Case 2 CFO-BSMC: position within 1e-9 m of LSODA at rtol 1e-10 (independent python rhs)."""
-    run = engine.run(case(2), "cfo")
-    ref = reference_solution(case(2), "cfo", run.column("t"), rtol=1e-10)
-    assert np.max(np.abs(run.column("x1") - ref.y[0])) <= 1e-9
-    assert np.max(np.abs(run.column("P_L") - ref.y[2])) <= 1e-3 * PlantParameters().P_s * 1e-3
+def test_every_registered_controller_is_tested():
+    assert set(CONTROLLERS) >= {"pid", "eso", "cfo", "ladrc"}
 
 
-@pytest.mark.parametrize("controller", ["eso", "pid"])
-def test_other_controllers_match_reference_short_horizon(controller):
-    opts = EngineOptions(duration=2.0)
-    run = engine.run(case(2), controller, options=opts)
-    ref = reference_solution(case(2), controller, run.column("t"), method="LSODA")
-    assert np.max(np.abs(run.column("x1") - ref.y[0])) <= 1e-9
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_case2_matches_tight_scipy_reference(controller):
+    """10-s Case 2: position within 1e-9 m of LSODA at rtol 1e-10 (the pure-Python rhs of the same
+    definition), for every registered controller."""
+    result = run(case(2), controller)
+    assert result.column("t")[-1] == pytest.approx(10.0)
+    ref = reference_solution(case(2), controller, gains(controller), result.column("t"), PLANT, rtol=1e-10)
+    assert np.max(np.abs(result.column("x1") - ref.y[0])) <= 1e-9
+    if controller == "cfo":   # the others' first-step transients in P_L are of ~10 Pa at h = 1e-4 s
+        assert np.max(np.abs(result.column("P_L") - ref.y[2])) <= 1e-3 * PlantParameters().P_s * 1e-3
 
 
-@pytest.mark.parametrize("controller", ["cfo", "eso", "pid"])
+@pytest.mark.parametrize("controller", CONTROLLERS)
 def test_python_control_input_output_response_agrees(controller):
-    from ehss_design.design import iosys
     opts = EngineOptions(duration=0.25)
-    run = engine.run(case(2), controller, options=opts)
-    t = run.column("t")
-    loop, resp = iosys.scenario_response(case(2), controller, t)
+    result = run(case(2), controller, options=opts)
+    t = result.column("t")
+    loop, resp = loops.scenario_response(DESIGN, controller, case(2), t)
     out = dict(zip(loop.output_labels, np.asarray(resp.outputs)))
     # x1 is up to 0.04 m here; python-control's own error at rtol 1e-8 is ~1e-9 m
-    assert np.max(np.abs(out["x1"] - run.column("x1"))) <= 1e-7
-    u_scale = np.max(np.abs(run.column("u")))
-    assert np.max(np.abs(out["u"][10:] - run.column("u")[10:])) <= 1e-3 * u_scale
+    assert np.max(np.abs(out["x1"] - result.column("x1"))) <= 1e-7
+    u_scale = np.max(np.abs(result.column("u")))
+    assert np.max(np.abs(out["u"][10:] - result.column("u")[10:])) <= 1e-3 * u_scale
 
 
 def test_initial_state_and_true_lumped_disturbance():
     """P_L(0) = f_d(0)/A; stored f_u equals d(x3)/dt - R1 x2 - R2 u by finite differences."""
     opts = EngineOptions(duration=0.2, step=1e-5, output_period=1e-5)
-    run = engine.run(case(2), "eso", options=opts)
+    result = run(case(2), "eso", options=opts)
     plant = PlantParameters()
-    assert run.column("P_L")[0] == pytest.approx(1000.0 / plant.A)
-    assert run.column("x3")[0] == pytest.approx(0.0, abs=1e-9)
+    assert result.column("P_L")[0] == pytest.approx(1000.0 / plant.A)
+    assert result.column("x3")[0] == pytest.approx(0.0, abs=1e-9)
     coeff = jerk_coefficients(plant)
-    t, x2, x3, u, fu = (run.column(k) for k in ("t", "x2", "x3", "u", "f_u"))
+    t, x2, x3, u, fu = (result.column(k) for k in ("t", "x2", "x3", "u", "f_u"))
     jerk = np.gradient(x3, t)
     independent = jerk - coeff.R1 * x2 - coeff.R2 * u
     inner = slice(2000, -2)
@@ -69,48 +84,50 @@ def test_initial_state_and_true_lumped_disturbance():
 
 def test_batch_equals_single_runs():
     opts = EngineOptions(duration=0.5)
-    plants = [PlantParameters(), PlantParameters(m=33.0), PlantParameters(B=3500.0)]
-    ctrls = ["cfo", "eso", "pid"]
-    batch = simulate_batch(case(2), ctrls, plants, nominal=PlantParameters(), options=opts)
-    assert not batch.failed.any() and len(batch) == 3
+    plants = [PlantParameters(), PlantParameters(m=33.0), PlantParameters(B=3500.0), PlantParameters(m=27.0)]
+    ctrls = ["cfo", "eso", "pid", "ladrc"]
+    runs = [BatchRun(c, gains(c), p, PLANT) for c, p in zip(ctrls, plants)]
+    batch = simulate_batch(case(2), runs, options=opts)
+    assert not batch.failed.any() and len(batch) == 4 and batch.controllers == tuple(ctrls)
     for i, (p, c) in enumerate(zip(plants, ctrls)):
-        run = engine.run(case(2), c, p, nominal=PlantParameters(), options=opts)
-        t = run.column("t")
-        m = tracking_metrics(t, run.column("x1") - run.reference[0])
+        single = run(case(2), c, p, nominal=PLANT, options=opts)
+        t = single.column("t")
+        m = tracking_metrics(t, single.column("x1") - single.reference[0])
         for key in ("mae", "rmse_eq47", "rmse", "itae_eq48", "itae", "max_abs_error"):
             assert getattr(batch, key)[i] == pytest.approx(getattr(m, key), rel=1e-9), key
-        cm = control_metrics(t, run.column("u"))
-        assert batch.u_rms[i] == pytest.approx(cm.rms_u, rel=1e-9)
-        assert batch.u_max_abs[i] == pytest.approx(cm.max_abs_u, rel=1e-12)
+        cm = control_metrics(t, single.column("u"))
+        assert batch.control_rms[i] == pytest.approx(cm.control_rms, rel=1e-9)
+        assert batch.control_peak[i] == pytest.approx(cm.control_peak, rel=1e-12)
         if c != "pid":
-            em = estimation_metrics(t, run.column("f_u"), run.column("f_hat"))
+            em = estimation_metrics(t, single.column("f_u"), single.column("f_hat"))
             assert batch.estimation_rms[i] == pytest.approx(em.rms_error, rel=1e-9)
             assert batch.estimation_max[i] == pytest.approx(em.max_abs_error, rel=1e-9)
         else:
             assert math.isnan(batch.estimation_rms[i])
-    # a dict of arrays is the same as the list of plants
-    again = simulate_batch(case(2), ctrls, {"m": [30.0, 33.0, 30.0], "B": [4000.0, 4000.0, 3500.0]},
-                           nominal=PlantParameters(), options=opts)
+    # one thread gives exactly what every core gives
+    again = simulate_batch(case(2), runs, options=opts, threads=1)
     np.testing.assert_array_equal(again.mae, batch.mae)
+    np.testing.assert_array_equal(again.control_peak, batch.control_peak)
 
 
 def test_batch_noise_and_sampling_match_single_run():
     """Run 0 of a batch draws the same seeded noise as a single run; ZOH identical too."""
     opts = EngineOptions(duration=0.3, step=5e-5, sample_period=2e-4, noise_std=(1e-7, 1e-5, 1e-3), seed=11)
-    batch = simulate_batch(case(1), "cfo", [PlantParameters()] * 2, options=opts)
-    run = engine.run(case(1), "cfo", options=opts)
-    m = tracking_metrics(run.column("t"), run.column("x1") - run.reference[0])
+    batch = simulate_batch(case(1), [BatchRun("cfo", gains("cfo"), PLANT)] * 2, options=opts)
+    single = run(case(1), "cfo", options=opts)
+    m = tracking_metrics(single.column("t"), single.column("x1") - single.reference[0])
     assert batch.mae[0] == pytest.approx(m.mae, rel=1e-12)
     assert batch.mae[1] != batch.mae[0]   # run 1 has its own noise
 
 
 def test_divergence_raises_single_and_flags_batch():
     opts = EngineOptions(duration=0.1)
+    unstable = {"kp": 1e7, "ki": 1600.0, "kd": 0.0}
     with pytest.raises(SimulationDiverged) as info:
-        engine.run(case(2), "pid", pid=PIDGains(kp=1e7), options=opts)
+        engine.run(case(2), "pid", unstable, PLANT, options=opts)
     assert info.value.controller == "pid" and 0 < info.value.time < 0.1
     assert "pid" in str(info.value) and "t = " in str(info.value)
-    batch = simulate_batch(case(2), "pid", [PlantParameters()] * 2, pid=[PIDGains(kp=1e7), PIDGains()],
+    batch = simulate_batch(case(2), [BatchRun("pid", unstable, PLANT), BatchRun("pid", gains("pid"), PLANT)],
                            options=opts)
     assert batch.failed.tolist() == [True, False]
     assert batch.failure_time[0] == pytest.approx(info.value.time) and math.isnan(batch.failure_time[1])
@@ -118,13 +135,12 @@ def test_divergence_raises_single_and_flags_batch():
 
 def test_saturation_and_pressure_limit_are_recorded():
     opts = EngineOptions(duration=1.0, u_max=2.0)
-    run = engine.run(case(2), "cfo", options=opts)
-    v = run.validity()
-    assert v["saturated"] and np.max(np.abs(run.column("u"))) <= 2.0
-    assert np.max(np.abs(run.column("u_raw"))) > 2.0
-    assert not engine.run(case(2), "cfo", options=EngineOptions(duration=1.0)).validity()["saturated"]
-    heavy = engine.run(Scenario("heavy", "0.01*sin(pi*t)", "9500*sin(pi*t)"), "cfo",
-                       options=EngineOptions(duration=1.0))
+    result = run(case(2), "cfo", options=opts)
+    v = result.validity()
+    assert v["saturated"] and np.max(np.abs(result.column("u"))) <= 2.0
+    assert np.max(np.abs(result.column("u_raw"))) > 2.0
+    assert not run(case(2), "cfo", options=EngineOptions(duration=1.0)).validity()["saturated"]
+    heavy = run(Scenario("heavy", "0.01*sin(pi*t)", "9500*sin(pi*t)"), "cfo", options=EngineOptions(duration=1.0))
     hv = heavy.validity()
     assert hv["pressure_limit_reached"] and hv["max_abs_P_L_over_P_s"] >= 1.0
     first = hv["pressure_limit_first_time_s"]
@@ -132,36 +148,46 @@ def test_saturation_and_pressure_limit_are_recorded():
     assert ratio[heavy.column("t") < first - 1e-4].max() < 1.0
 
 
+def test_stroke_is_recorded():
+    """Case 2's +-5 cm uses half of the 0.2 m stroke; a 4 cm stroke is exceeded."""
+    ok = run(case(2), "cfo", options=EngineOptions(duration=1.0)).validity()
+    assert not ok["stroke_exceeded"] and ok["max_abs_x_p_over_half_stroke"] == pytest.approx(0.5, rel=1e-3)
+    short = PLANT.replace(stroke=0.04)
+    v = engine.run(case(2), "cfo", gains("cfo"), short, options=EngineOptions(duration=1.0)).validity()
+    assert v["stroke_exceeded"] and 0 < v["stroke_first_time_s"] < 0.5
+    assert v["max_abs_x_p_over_half_stroke"] == pytest.approx(2.5, rel=1e-3)
+
+
 def test_noise_is_seeded_and_gaussian():
-    draws = np.array([engine._normal(7, 0, i, 2) for i in range(40000)])
+    draws = np.array([kernels.normal(7, 0, i, 2) for i in range(40000)])
     assert abs(draws.mean()) < 0.03 and abs(draws.std() - 1) < 0.03
     opts = EngineOptions(duration=0.2, noise_std=(1e-6, 1e-4, 1e-2), seed=3)
-    a = engine.run(case(2), "cfo", options=opts)
-    b = engine.run(case(2), "cfo", options=opts)
-    c = engine.run(case(2), "cfo", options=EngineOptions(duration=0.2, noise_std=(1e-6, 1e-4, 1e-2), seed=4))
-    clean = engine.run(case(2), "cfo", options=EngineOptions(duration=0.2))
+    a = run(case(2), "cfo", options=opts)
+    b = run(case(2), "cfo", options=opts)
+    c = run(case(2), "cfo", options=EngineOptions(duration=0.2, noise_std=(1e-6, 1e-4, 1e-2), seed=4))
+    clean = run(case(2), "cfo", options=EngineOptions(duration=0.2))
     np.testing.assert_array_equal(a.outputs, b.outputs)
     assert not np.array_equal(a.outputs, c.outputs) and not np.array_equal(a.outputs, clean.outputs)
 
 
 def test_sampled_data_controller_holds_the_command():
     opts = EngineOptions(duration=0.5, step=2.5e-5, output_period=2.5e-5, sample_period=1e-4)
-    run = engine.run(case(2), "cfo", options=opts)
-    u = run.column("u").reshape(-1)[: 4 * 5000].reshape(-1, 4)
+    result = run(case(2), "cfo", options=opts)
+    u = result.column("u").reshape(-1)[: 4 * 5000].reshape(-1, 4)
     assert np.all(u == u[:, :1])   # constant within every sampling period
-    fast = engine.run(case(2), "cfo", options=EngineOptions(duration=0.5, step=1e-5, output_period=1e-4,
-                                                            sample_period=1e-5))
-    cont = engine.run(case(2), "cfo", options=EngineOptions(duration=0.5, step=1e-5, output_period=1e-4))
+    fast = run(case(2), "cfo", options=EngineOptions(duration=0.5, step=1e-5, output_period=1e-4,
+                                                     sample_period=1e-5))
+    cont = run(case(2), "cfo", options=EngineOptions(duration=0.5, step=1e-5, output_period=1e-4))
     err_fast = np.max(np.abs(fast.column("x1") - cont.column("x1")))
-    slow = engine.run(case(2), "cfo", options=EngineOptions(duration=0.5, step=1e-5, output_period=1e-4,
-                                                            sample_period=1e-4))
+    slow = run(case(2), "cfo", options=EngineOptions(duration=0.5, step=1e-5, output_period=1e-4,
+                                                     sample_period=1e-4))
     assert err_fast < np.max(np.abs(slow.column("x1") - cont.column("x1")))   # ZOH -> continuous as Ts -> 0
 
 
 @pytest.mark.parametrize("kwargs", [
     {"duration": -1}, {"step": 0}, {"step": 3e-5}, {"output_period": 1.5e-4},
     {"sample_period": 1.5e-4}, {"u_max": float("nan")}, {"noise_std": (1, 2)}, {"seed": -1},
-    {"duration": 1e-5}, {"step": 2e-4},
+    {"duration": 1e-5}, {"step": 2e-4}, {"discretization": "bilinear"}, {"duration": 1e3, "step": 1e-5},
 ])
 def test_options_validation(kwargs):
     with pytest.raises(InputError):
@@ -170,12 +196,31 @@ def test_options_validation(kwargs):
 
 def test_bad_controller_and_gains():
     with pytest.raises(InputError):
-        engine.run(case(2), "lqr", options=EngineOptions(duration=0.01))
-    from ehss_design.design.observers import eso_gains
-    with pytest.raises(InputError):
-        engine.run(case(2), "cfo", observer_gains=eso_gains(450), options=EngineOptions(duration=0.01))
+        engine.run(case(2), "lqr", gains("cfo"), PLANT, options=EngineOptions(duration=0.01))
+    with pytest.raises(InputError, match="gains"):
+        engine.run(case(2), "cfo", gains("eso"), PLANT, options=EngineOptions(duration=0.01))
+    with pytest.raises(InputError, match="missing"):
+        engine.run(case(2), "pid", {"kp": 1.0}, PLANT, options=EngineOptions(duration=0.01))
 
 
-def test_cache_guard_hash_is_the_dynamics_source():
-    source = (Path(engine.__file__).parent.parent / "model" / "dynamics.py").read_bytes()
-    assert engine.DYNAMICS_HASH == hashlib.sha256(source).hexdigest()[:16]
+def test_kernel_cache_name_hashes_the_plant_source_and_the_equations(tmp_path, monkeypatch):
+    """A stale compiled kernel is never reused: the kernel's name hashes model/plant.py and the source of
+    the controller's equations (and what they call)."""
+    cfo = registry.get("cfo")
+    before = kernels._digest(cfo, False)
+    assert before in kernels._kernel_path(cfo, False).name
+    changed = tmp_path / "plant.py"
+    shutil.copy(plant_equations.__file__, changed)
+    changed.write_text(changed.read_text() + "\n# changed\n")
+    monkeypatch.setattr(plant_equations, "__file__", str(changed))
+    assert kernels._digest(cfo, False) != before
+    monkeypatch.undo()
+    assert kernels._digest(cfo, False) == before
+
+    def rates(z, y, r, u, g, m):      # the same equations with a different body
+        dz = cfo.rates(z, y, r, u, g, m)
+        return dz[0], dz[1], dz[2], dz[3] * 1.0
+
+    other = dataclasses.replace(cfo, rates=rates)
+    assert registry.source_digest(other) != registry.source_digest(cfo)
+    assert kernels._digest(other, False) != before
