@@ -1,4 +1,4 @@
-"""Metrics: eqs (46)-(48) against closed forms and identities; Table 2 from the printed numbers."""
+"""Metrics: eqs (46)-(48) against closed forms and identities; the comparison table from Table 2's numbers."""
 
 import math
 
@@ -8,8 +8,13 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from ehss_design.errors import InputError
-from ehss_design.simulation.metrics import control_metrics, estimation_metrics, improvement, table2, tracking_metrics
-from ehss_design.studies.paper import PRINTED
+from ehss_design.simulation.metrics import (METRIC_KEYS, control_metrics, estimation_metrics, improvement,
+                                            performance_table, tracking_metrics)
+
+#: Table 2 (Case 2) as printed: eq (46) mae, eq (47) rmse_eq47, eq (48) itae_eq48.
+TABLE2 = {"pid": {"mae": 5.44800e-3, "rmse_eq47": 2.53951e-3, "itae_eq48": 3.16250e1},
+          "eso": {"mae": 1.39804e-3, "rmse_eq47": 1.06401e-3, "itae_eq48": 1.14442e1},
+          "cfo": {"mae": 3.30503e-6, "rmse_eq47": 3.16826e-5, "itae_eq48": 6.0590e-3}}
 
 
 def test_constant_error_closed_forms():
@@ -56,7 +61,7 @@ def test_estimation_and_control():
     assert est.relative_rms_error == pytest.approx(0.75)
     u = np.where(np.arange(11) % 2 == 0, 1.0, -1.0)
     c = control_metrics(t, u)
-    assert c.rms_u == pytest.approx(1.0) and c.max_abs_u == 1.0
+    assert c.control_rms == pytest.approx(1.0) and c.control_peak == 1.0
     assert c.energy == pytest.approx(1.0) and c.total_variation == pytest.approx(20.0)
 
 
@@ -80,26 +85,29 @@ class _M:
 
 
 def _from_printed(controller):
-    p = PRINTED[f"Table 2: {controller}"]
+    p = TABLE2[controller]
     return _M(mae=p["mae"], rmse_eq47=p["rmse_eq47"], itae_eq48=p["itae_eq48"], rmse=p["rmse_eq47"],
               itae=1.0, max_abs_error=1.0)
 
 
-def test_table2_from_the_printed_table_reproduces_the_claims():
+def test_table_from_the_printed_table_reproduces_the_percentages():
     """The paper's Table 2 numbers give its own percentages (to the printed digits)."""
-    table = table2({c: _from_printed(c) for c in ("pid", "eso", "cfo")}, "case2")
-    claims = {c.equation: c for c in table.comparisons if c.equation.startswith("Section 4")}
-    assert len(claims) == 4 and all(c.agrees for c in claims.values())
-    assert table.printed_improvements["mae"]["pid"] == pytest.approx(99.94, abs=0.01)
-    assert table.printed_improvements["mae"]["eso"] == pytest.approx(99.76, abs=0.01)
-    assert table.printed_improvements["rmse_eq47"]["pid"] == pytest.approx(98.75, abs=0.01)
-    assert table.printed_improvements["rmse_eq47"]["eso"] == pytest.approx(97.02, abs=0.01)
-    assert all(r.ratio[k] == pytest.approx(1.0) for r in table.rows for k in r.ratio)
-    assert "Table 2" in table.text()
+    table = performance_table({c: _from_printed(c) for c in ("pid", "eso", "cfo")}, "case2")
+    assert table.reference == "cfo" and table.controllers == ("pid", "eso", "cfo")
+    assert table.improvements["mae"]["pid"] == pytest.approx(99.94, abs=0.01)
+    assert table.improvements["mae"]["eso"] == pytest.approx(99.76, abs=0.01)
+    assert table.improvements["rmse_eq47"]["pid"] == pytest.approx(98.75, abs=0.01)
+    assert table.improvements["rmse_eq47"]["eso"] == pytest.approx(97.02, abs=0.01)
+    assert set(table.rows["cfo"]) == set(METRIC_KEYS) and table.value("pid", "mae") == 5.448e-3
+    assert table.to_dict()["improvements"]["mae"]["eso"] == table.improvements["mae"]["eso"]
 
 
-def test_table2_case1_has_no_printed_values():
-    table = table2({c: _from_printed(c) for c in ("pid", "eso", "cfo")}, "case1")
-    assert all(not r.printed for r in table.rows) and not table.comparisons
+def test_table_reference_and_bad_input():
+    table = performance_table({c: _from_printed(c) for c in ("pid", "eso")}, "case1")
+    assert table.reference == "pid" and set(table.improvements["mae"]) == {"eso"}
+    other = performance_table({c: _from_printed(c) for c in ("pid", "eso", "cfo")}, "case2", reference="eso")
+    assert other.improvements["mae"]["cfo"] == pytest.approx(improvement(1.39804e-3, 3.30503e-6))
     with pytest.raises(InputError):
-        table2({"cfo": _from_printed("cfo")}, "case2")
+        performance_table({}, "case2")
+    with pytest.raises(InputError, match="reference"):
+        performance_table({"cfo": _from_printed("cfo")}, "case2", reference="pid")

@@ -72,8 +72,9 @@ def test_from_mapping():
     assert from_mapping({"case": 1}) == case(1)
     with pytest.raises(InputError, match="unknown key"):
         from_mapping({"x_d": "t", "f_d": "0", "xd": "t"})
+    assert from_mapping({"x_d": "t"}).f_d == "0"          # f_d defaults to 0 (the schema's default)
     with pytest.raises(InputError, match="missing"):
-        from_mapping({"x_d": "t"})
+        from_mapping({"f_d": "0"})
     with pytest.raises(InputError):
         case(3)
 
@@ -81,3 +82,23 @@ def test_from_mapping():
 def test_from_args_overrides_a_case():
     sc = scenarios.from_args(f_d="500", base=2)
     assert sc.x_d == case(2).x_d and sc.f_d == "500" and sc.name == "user"
+
+
+def test_trajectory_and_duration_in_a_table():
+    """A [scenario.NAME] with a trajectory table: x_d is the generator's, the scenario its own duration."""
+    table = {"trajectory": {"kind": "smooth_step", "amplitude": 0.02, "duration": 0.5, "t0": 0.1},
+             "f_d": "100", "duration": 1.5}
+    sc = from_mapping(table)
+    assert sc.x_d == "0" and sc.duration == 1.5 and sc.trajectory is not None
+    t = np.array([0.0, 0.1, 0.35, 0.6, 1.0])
+    s = dict(zip(SIGNALS, sc.signals(t)))
+    np.testing.assert_allclose(s["xd"][[0, 1, 3, 4]], [0.0, 0.0, 0.02, 0.02], atol=1e-15)
+    assert s["xd"][2] == pytest.approx(0.01, rel=1e-12)            # the midpoint of a symmetric step
+    np.testing.assert_allclose(s["f_d"], 100.0)
+    scalar = sc.scalar_functions()
+    for k, name in enumerate(SIGNALS[:5]):
+        np.testing.assert_allclose([scalar[k](x) for x in t], s[name], rtol=1e-12, atol=1e-12)
+    with pytest.raises(InputError, match="not both"):
+        from_mapping({"x_d": "t", **table})
+    with pytest.raises(InputError, match="duration"):
+        from_mapping({"x_d": "t", "duration": -1.0})
