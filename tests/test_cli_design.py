@@ -1,15 +1,22 @@
 """``ehss-design gains``, ``check`` and ``derive`` through ``cli.main`` and one real subprocess."""
 
 import json
+import os
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 import sympy as sp
 
 from ehss_design import cli
-from ehss_design.studies.paper import PRINTED
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: Section 4's gains at omega = 450 rad/s (the paper's lambda is ``filter_gain``).
+SECTION4_CFO = {"l1": 4.5e3, "l2": 5.0625e6, "l3": 1.8225e9, "filter_gain": 360.0}
+SECTION4_ESO = {"le1": 4.5e3, "le2": 6.6825e6, "le3": 3.645e9, "le4": 6.561e11}
 
 #: The symbols ``derive`` may use (issue 2), plus the plant's own x2 and df_d in F and the jerk.
 ALLOWED = {"s", "omega", "l1", "l2", "l3", "lam", "le1", "le2", "le3", "le4", "m", "A", "B",
@@ -26,16 +33,16 @@ def run(argv, capsys):
     return status, out, err
 
 
-def run_json(argv, capsys):
-    status, out, err = run([*argv, "--json"], capsys)
-    assert status == 0, err
+def run_json(argv, capsys, status=0):
+    got, out, err = run([*argv, "--json"], capsys)
+    assert got == status, err
     return json.loads(out)
 
 
 def test_gains_paper_450_are_section_4(capsys):
     data = run_json(["gains", "--observer", "cfo", "--bandwidth", "450"], capsys)
-    printed = PRINTED["Section 4: CFO gains"]
-    assert set(data["gains"]) == {"l1", "l2", "l3", "lambda"}
+    printed = SECTION4_CFO
+    assert set(data["gains"]) == {"l1", "l2", "l3", "filter_gain"}
     for key in data["gains"]:
         assert data["gains"][key] == pytest.approx(printed[key], rel=1e-12)
     assert data["poles"] == [[-450.0, 0.0], [-450.0, 0.0], [-1800.0, 0.0], [-1800.0, 0.0]]
@@ -45,7 +52,7 @@ def test_gains_paper_450_are_section_4(capsys):
 
 def test_gains_eso(capsys):
     data = run_json(["gains", "--observer", "eso", "--bandwidth", "450", "--pattern", "paper"], capsys)
-    assert data["gains"] == pytest.approx(PRINTED["Section 4: ESO gains"]["values"], rel=1e-12)
+    assert data["gains"] == pytest.approx(SECTION4_ESO, rel=1e-12)
 
 
 @pytest.mark.parametrize("pattern", ["equal", "butterworth"])
@@ -60,8 +67,7 @@ def test_gains_patterns(pattern, observer, capsys):
 
 def test_gains_from_poles_with_leading_minus(capsys):
     data = run_json(["gains", "--poles", "-450,-450,-1800,-1800"], capsys)
-    assert data["gains"] == pytest.approx(
-        {k: PRINTED["Section 4: CFO gains"][k] for k in ("l1", "l2", "l3", "lambda")}, rel=1e-12)
+    assert data["gains"] == pytest.approx(SECTION4_CFO, rel=1e-12)
     assert data["pattern"] is None and data["bandwidth"] is None
     data = run_json(["gains", "--observer", "eso", "--poles=-300+400j,-300-400j,-900,-1200"], capsys)
     np.testing.assert_allclose([1, *data["gains"].values()],
@@ -70,16 +76,38 @@ def test_gains_from_poles_with_leading_minus(capsys):
 
 def test_gains_text_output(capsys):
     status, out, _ = run(["gains", "--bandwidth", "450"], capsys)
-    assert status == 0 and "lambda = 360" in out and "stable: yes" in out
+    assert status == 0 and "filter_gain = 360" in out and "stable: yes" in out
+
+
+def test_law_gains_from_a_bandwidth(capsys):
+    """gains --controller bsmc|pid|ladrc: poles placed where the bandwidth says (default: the design's
+    observer bandwidth / 10)."""
+    data = run_json(["gains", "--controller", "bsmc", "--bandwidth", "50"], capsys)
+    poles = sorted(complex(*p).real for p in data["poles"])
+    np.testing.assert_allclose(poles, [-2000.0, -200.0, -50.0], rtol=1e-9)
+    assert data["theorem2"]["satisfied"] is True and data["gains"]["c1"] == pytest.approx(20.0)
+    assert run_json(["gains", "--controller", "bsmc"], capsys)["bandwidth"] == 45.0
+    data = run_json(["gains", "--controller", "ladrc", "--bandwidth", "30", "--observer-bandwidth", "300"], capsys)
+    g = data["gains"]
+    np.testing.assert_allclose([g["beta1"], g["beta2"], g["beta3"], g["beta4"]],
+                               [4 * 300, 6 * 300 ** 2, 4 * 300 ** 3, 300 ** 4], rtol=1e-12)
+    np.testing.assert_allclose([g["kp"], g["kv"], g["ka"]], [30 ** 3, 3 * 30 ** 2, 3 * 30], rtol=1e-12)
+    data = run_json(["gains", "--controller", "pid", "--bandwidth", "10"], capsys)
+    assert data["rule"]["loop_gain"] == 10.0 and data["rule"]["capped"] is False
+    assert data["gains"]["kp"] == pytest.approx(10.0 / data["rule"]["velocity_gain"], rel=1e-12)
+    assert all(complex(*p).real < 0 for p in data["poles"])
 
 
 def test_check_keys_and_counterexample(capsys):
-    data = run_json(["check", "--observer", "cfo", "--gains", "l1=3,l2=1,l3=10,lambda=2"], capsys)
+    """An unstable observer is a failed verdict: exit status 1, the data still printed."""
+    data = run_json(["check", "--observer", "cfo", "--gains", "l1=3,l2=1,l3=10,lambda=2"], capsys, status=1)
     assert set(data) >= {"stable", "routh_first_column", "conditions", "roots"}
     assert data["stable"] is False
     assert all(set(c) == {"expression", "value", "satisfied"} for c in data["conditions"])
     roots = np.array([complex(*r) for r in data["roots"]])
     np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(np.roots([1, 3, 7, 12, 20])))
+    status, out, err = run(["check", "--gains", "l1=3,l2=1,l3=10,filter_gain=2"], capsys)
+    assert status == 1 and "NOT stable" in out and err == ""
 
 
 def test_check_eso_stable_and_lam_alias(capsys):
@@ -87,12 +115,14 @@ def test_check_eso_stable_and_lam_alias(capsys):
                      "le1=4500,le2=6.6825e6,le3=3.645e9,le4=6.561e11"], capsys)
     assert data["stable"] is True and all(c["satisfied"] for c in data["conditions"])
     data = run_json(["check", "--gains", "l1=4500,l2=5.0625e6,l3=1.8225e9,lam=360"], capsys)
-    assert data["stable"] is True
+    assert data["stable"] is True and data["gains"]["filter_gain"] == 360.0
+    status, _, err = run(["check", "--gains", "l1=4500,l2=5.0625e6,l3=1.8225e9,lam=360,filter_gain=360"], capsys)
+    assert status == 2 and "not both" in err
 
 
 def test_derive(capsys):
     data = run_json(["derive"], capsys)
-    assert set(data) >= {"plant", "characteristic_polynomials", "routh_conditions", "errata"}
+    assert set(data) >= {"plant", "plant_numeric", "characteristic_polynomials", "routh_conditions"}
     texts = list(data["plant"].values()) + list(data["characteristic_polynomials"].values())
     texts += [c for conds in data["routh_conditions"].values() for c in conds]
     for text in texts:
@@ -101,16 +131,13 @@ def test_derive(capsys):
     l1, l2, l3, lam, s = sp.symbols("l1 l2 l3 lam s")
     cfo = sp.sympify(data["characteristic_polynomials"]["cfo"])
     assert sp.expand(cfo - (s**4 + l1 * s**3 + (l2 + lam * l1) * s**2 + (l3 + lam * l2) * s + lam * l3)) == 0
-    equations = {e["equation"] for e in data["errata"]}
-    assert {"eq (5): F", "eq (15), second inequality", "Section 4: ESO/CFO maximum gain ratio"} <= equations
-    assert all(not e["agrees"] for e in data["errata"])
-    assert len(data["comparisons"]) > len(data["errata"])
+    assert data["plant_numeric"]["natural_frequency"] == pytest.approx(1797.8726857179286, rel=1e-12)
 
 
-def test_derive_with_params(tmp_path, capsys):
+def test_derive_with_design(tmp_path, capsys):
     f = tmp_path / "p.toml"
     f.write_text("[plant]\nm = 60.0\n")
-    data = run_json(["derive", "--params", str(f)], capsys)
+    data = run_json(["derive", "--design", str(f)], capsys)
     base = run_json(["derive"], capsys)
     assert data["plant_numeric"]["natural_frequency"] == pytest.approx(
         base["plant_numeric"]["natural_frequency"] / np.sqrt(2), rel=1e-3)  # omega_h ~ 1/sqrt(m)
@@ -129,14 +156,18 @@ def test_derive_with_params(tmp_path, capsys):
     (["gains", "--poles", "-1+1j,-1,-2,-3"], "conjugate"),
     (["gains", "--poles", "1,2,3,4", "--observer", "eso"], "--poles"),
     (["gains", "--poles", "-1,-2,-3,-4", "--bandwidth", "5"], "--poles"),
-    (["check", "--gains", "l1=1,l2=2,l3=3"], "lambda"),
+    (["check", "--gains", "l1=1,l2=2,l3=3"], "filter_gain"),
     (["check", "--gains", "l1=1,l2=2,l3=3,lambda=4,l4=5"], "l4"),
     (["check", "--gains", "l1=1,l2=2,l3=3,lambda=four"], "lambda"),
-    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=-4"], "lambda"),
-    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=nan"], "lambda"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=-4"], "filter_gain"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=nan"], "filter_gain"),
     (["check", "--observer", "eso", "--gains", "le1=1,le2=2,le3=3"], "le4"),
     (["check", "--gains", "l1"], "l1"),
     (["check"], "--gains"),
+    (["gains", "--controller", "bsmc", "--bandwidth", "0.01"], "--bandwidth"),
+    (["gains", "--controller", "pid", "--pattern", "equal"], "--pattern"),
+    (["gains", "--observer-bandwidth", "300"], "--observer-bandwidth"),
+    (["gains", "--controller", "lqr"], "--controller"),
 ])
 def test_bad_input_is_one_line_and_status_2(argv, word, capsys):
     status, out, err = run(argv, capsys)
@@ -147,21 +178,26 @@ def test_bad_input_is_one_line_and_status_2(argv, word, capsys):
 
 
 @pytest.mark.parametrize("command", ["gains", "derive"])
-def test_malformed_or_missing_params_file(command, tmp_path, capsys):
+def test_malformed_or_missing_design_file(command, tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text("[plant\nm = ")
-    for path, word in ((bad, "malformed"), (tmp_path / "none.toml", "does not exist")):
-        status, _, err = run([command, "--params", str(path)], capsys)
+    utf16 = tmp_path / "utf16.toml"
+    utf16.write_bytes("[plant]\nm = 30\n".encode("utf-16"))
+    for path, word in ((bad, "malformed"), (tmp_path / "none.toml", "does not exist"), (utf16, "UTF-8")):
+        status, _, err = run([command, "--design", str(path)], capsys)
         assert status == 2 and len(err.strip().splitlines()) == 1 and word in err
 
 
+@pytest.mark.slow
 def test_console_script_subprocess():
     exe = shutil.which("ehss-design")
     assert exe, "the ehss-design console script is not installed (pip install -e '.[test]')"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))      # this checkout, whichever one is installed
     done = subprocess.run([exe, "gains", "--bandwidth", "450", "--json"], capture_output=True,
-                          text=True, timeout=300)
+                          text=True, timeout=300, env=env)
     assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)["gains"]["lambda"] == pytest.approx(360.0)
-    done = subprocess.run([exe, "check", "--gains", "l1=1"], capture_output=True, text=True, timeout=300)
+    assert json.loads(done.stdout)["gains"]["filter_gain"] == pytest.approx(360.0)
+    done = subprocess.run([exe, "check", "--gains", "l1=1"], capture_output=True, text=True, timeout=300,
+                          env=env)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
