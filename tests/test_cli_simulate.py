@@ -105,6 +105,8 @@ def test_divergence_is_reported(capsys, tmp_path):
     assert status == 1
     data = json.loads(out.out)
     assert data["controllers"]["pid"]["status"] == "diverged" and data["exit_status"] == 1
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1 and "pid" in lines[0] and "diverged at t =" in lines[0]
 
 
 def test_bench_runs_the_groups_asked_for(capsys, monkeypatch):

@@ -1,5 +1,7 @@
 """``ehss-design simulate``: the nonlinear closed loop of a design's controllers on one scenario."""
 
+import sys
+
 from ehss_design.cli.commands import (NEGATIVE_VALUE, Output, add_controller, add_design, add_json, add_plot,
                                       check_output, controllers_from_args, design_from_args, parse_assignments)
 
@@ -111,6 +113,7 @@ class Simulate:
                 results[controller] = simulate(design, controller, scenario, options=options)
             except SimulationDiverged as exc:
                 failures[controller] = exc
+                print(f"ehss-design: error: {exc}", file=sys.stderr)   # the failed run's one line
         table = performance_table({c: r.metrics for c, r in results.items()}, scenario.name) if results else None
         data = {"design": design.name, "scenario": scenario.to_dict(), "controllers": {}}
         invalid = []
