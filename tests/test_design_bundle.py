@@ -200,6 +200,17 @@ def test_with_values_a_bandwidth_replaces_explicit_gains_and_a_gain_replaces_the
     assert {k: back.gains("cfo").values[k] for k in bsmc.LAW_GAINS} == PAPER_GAINS.to_dict()
 
 
+def test_with_values_ladrc_observer_bandwidth_keeps_the_tracking_bandwidth():
+    """LADRC's two bandwidths are independent: changing omega_o keeps an explicit omega_c (it was cleared,
+    so omega_c silently became omega_o / 10)."""
+    design = Design.from_dict({"ladrc": {"observer_bandwidth": 300.0, "bandwidth": 20.0}})
+    faster = design.with_values({"ladrc.observer_bandwidth": 500.0})
+    assert faster.table("ladrc") == {"observer_bandwidth": 500.0, "bandwidth": 20.0}
+    provenance = faster.gains("ladrc").provenance
+    assert provenance["observer"]["bandwidth"] == 500.0 and provenance["law"]["bandwidth"] == 20.0
+    assert design.with_values({"ladrc.bandwidth": 30.0}).table("ladrc")["observer_bandwidth"] == 300.0
+
+
 # ----------------------------------------------------------------------------- gains
 
 def test_gains_explicit_or_from_a_bandwidth():

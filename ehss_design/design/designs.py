@@ -168,7 +168,8 @@ class Design:
                     if spec.key(gain).default is None and gain not in ("bandwidth", "observer_bandwidth") \
                             and spec.key(gain).kind == "number":
                         tables[table][gain] = None
-            elif "bandwidth" in names and table != "observer" and spec.key(key).default is None:
+            elif "bandwidth" in names and table != "observer" and key != "observer_bandwidth" \
+                    and spec.key(key).default is None:   # a gain, not LADRC's other bandwidth
                 tables[table]["bandwidth"] = None
         return Design({k: {kk: vv for kk, vv in v.items() if vv is not None} if not _tables_by_name()[k].named
                        else v for k, v in tables.items()}, source=self.source)
