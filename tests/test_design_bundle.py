@@ -164,6 +164,21 @@ def test_the_name_without_a_file():
     assert Design.paper().name == "paper"
 
 
+@pytest.mark.parametrize("name", ["../evil", "a b", "x" * 65, "reports/other", "..", "a.b"])
+def test_a_name_that_is_not_a_directory_name_is_refused(name, tmp_path):
+    """[design] name becomes reports/NAME: only 1-64 letters, digits, '-' and '_' (it was taken as it was,
+    so name = "../evil" wrote the report outside reports/)."""
+    with pytest.raises(InputError, match="1-64 letters") as info:
+        Design.from_dict({"design": {"name": name}})
+    assert info.value.field.endswith("design.name")
+    path = tmp_path / "d.toml"
+    path.write_text(f"[design]\nname = {name!r}\n".replace("'", '"'))
+    with pytest.raises(InputError):
+        Design.load(path)
+    with pytest.raises(InputError, match="non-empty"):
+        Design.from_dict({"design": {"name": " "}})
+
+
 # ----------------------------------------------------------------------------- with_values
 
 def test_with_values_returns_a_checked_copy():

@@ -25,7 +25,7 @@ from ehss_design.errors import InputError
 from ehss_design.model import scenarios as scenario_model
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters
-from ehss_design.model.schema import FIXED_TABLES, read_toml, write_toml
+from ehss_design.model.schema import FIXED_TABLES, _check_name, read_toml, write_toml
 
 __all__ = ["Design", "schema", "PAPER_NAME", "DEFAULT_SCENARIO"]
 
@@ -106,6 +106,7 @@ class Design:
                 complete[name] = {} if table.named else table.parse({}, complete=True)
         if complete["design"].get("name") is None:
             complete["design"]["name"] = _name_from_source(self.source)
+        _check_name(f"{where}: design.name", complete["design"]["name"])   # it names reports/NAME
         if complete["design"]["controller"] not in registry.names():
             raise InputError(f"{where}: design.controller", complete["design"]["controller"],
                              f"must be a registered controller ({', '.join(registry.names())})")
