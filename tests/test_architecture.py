@@ -1,0 +1,71 @@
+"""The architecture: the layer and acyclicity contracts (import-linter) and a light command line."""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+#: Heavy libraries the command line must not load for --help or --version.
+HEAVY = ("control", "scipy", "sympy", "numba", "matplotlib")
+
+
+def _env():
+    """This checkout first on the path (not whichever copy is installed)."""
+    return dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason="until the layers land")
+def test_import_contracts_are_kept():
+    """``lint-imports`` from the repository root: the layers contract and the acyclic-siblings contract KEPT."""
+    exe = shutil.which("lint-imports")
+    assert exe, "import-linter is not installed (pip install -e '.[test]')"
+    done = subprocess.run([exe, "--no-cache"], cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=600)
+    output = done.stdout + done.stderr
+    kept = re.findall(r"^(.*?)\s+KEPT\s*$", output, flags=re.MULTILINE)
+    broken = re.findall(r"^(.*?)\s+BROKEN\s*$", output, flags=re.MULTILINE)
+    assert not broken and done.returncode == 0, output
+    assert len(kept) == 2, output
+    assert re.search(r"Contracts: 2 kept, 0 broken", output), output
+
+
+_MODULES_AFTER_PARSER = """
+import json, sys
+from ehss_design.cli import build_parser
+build_parser()
+print(json.dumps(sorted({name.split(".")[0] for name in sys.modules})))
+"""
+
+
+def test_building_the_parser_imports_no_heavy_library():
+    done = subprocess.run([sys.executable, "-c", _MODULES_AFTER_PARSER], cwd=ROOT, env=_env(),
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    loaded = set(json.loads(done.stdout))
+    assert "ehss_design" in loaded and "argparse" in loaded
+    assert not loaded & set(HEAVY), sorted(loaded & set(HEAVY))
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["--version"], ["simulate", "--help"], ["gains", "--help"]])
+def test_help_and_version_import_no_heavy_library(argv):
+    """``python -X importtime -m ehss_design ARGS`` in a fresh process: every imported module is listed on
+    stderr; none of python-control, scipy, sympy, numba or matplotlib may be among them."""
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "ehss_design", *argv], cwd=ROOT, env=_env(),
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    imported = {line.rsplit("|", 1)[-1].strip().split(".")[0]
+                for line in done.stderr.splitlines() if line.startswith("import time:") and "|" in line}
+    assert "ehss_design" in imported and len(imported) > 20          # the listing really is there
+    assert not imported & set(HEAVY), sorted(imported & set(HEAVY))
+    if argv == ["--version"]:
+        from ehss_design import __version__
+
+        assert done.stdout.strip() == f"ehss-design {__version__}"
+    else:
+        assert "usage: ehss-design" in done.stdout
