@@ -28,6 +28,7 @@ def test_simulate_all_json(capsys):
     assert data["table"]["reference"] == "cfo"
 
 
+@pytest.mark.slow
 def test_simulate_plot(capsys, tmp_path):
     status, data, _ = _json(capsys, ["simulate", "--scenario", "case2", "--controller", "cfo,pid",
                                      "--duration", "0.2", "--json", "--plot", str(tmp_path)])
