@@ -165,7 +165,8 @@ def user_controller(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 def test_a_users_controller_registers_simulates_and_is_unregistered(user_controller, tmp_path):
-    assert registry.names() == (*BUILT_IN[:-1], "pdf_test", BUILT_IN[-1])      # order 35: after CFO-BSMC (30), before LADRC (40)
+    # order 35: after CFO-BSMC (30), before LADRC (40)
+    assert registry.names() == (*BUILT_IN[:-1], "pdf_test", BUILT_IN[-1])
     design = Design.from_dict({"pdf_test": {"kp": 250.0}, "scenario": {"case2": {"case": 2}}})
     gains = design.gains("pdf_test")
     assert gains.values == {"kp": 250.0, "kd": 1.0, "tau": 1e-3}
