@@ -25,7 +25,7 @@ from ehss_design.errors import InputError
 from ehss_design.model import scenarios as scenario_model
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters
-from ehss_design.model.schema import FIXED_TABLES, read_toml, write_toml
+from ehss_design.model.schema import FIXED_TABLES, _check_name, read_toml, write_toml
 
 __all__ = ["Design", "schema", "PAPER_NAME", "DEFAULT_SCENARIO"]
 
@@ -106,6 +106,7 @@ class Design:
                 complete[name] = {} if table.named else table.parse({}, complete=True)
         if complete["design"].get("name") is None:
             complete["design"]["name"] = _name_from_source(self.source)
+        _check_name(f"{where}: design.name", complete["design"]["name"])   # it names reports/NAME
         if complete["design"]["controller"] not in registry.names():
             raise InputError(f"{where}: design.controller", complete["design"]["controller"],
                              f"must be a registered controller ({', '.join(registry.names())})")
@@ -168,7 +169,8 @@ class Design:
                     if spec.key(gain).default is None and gain not in ("bandwidth", "observer_bandwidth") \
                             and spec.key(gain).kind == "number":
                         tables[table][gain] = None
-            elif "bandwidth" in names and table != "observer" and spec.key(key).default is None:
+            elif "bandwidth" in names and table != "observer" and key != "observer_bandwidth" \
+                    and spec.key(key).default is None:   # a gain, not LADRC's other bandwidth
                 tables[table]["bandwidth"] = None
         return Design({k: {kk: vv for kk, vv in v.items() if vv is not None} if not _tables_by_name()[k].named
                        else v for k, v in tables.items()}, source=self.source)
