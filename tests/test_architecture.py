@@ -21,7 +21,6 @@ def _env():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="until the layers land")
 def test_import_contracts_are_kept():
     """``lint-imports`` from the repository root: the layers contract and the acyclic-siblings contract KEPT."""
     exe = shutil.which("lint-imports")
