@@ -20,11 +20,20 @@ omega)^n`` (Gao 2003: ``beta = 4 w_o, 6 w_o^2, 4 w_o^3, w_o^4``; ``kp, kv, ka =
 w_c^3, 3 w_c^2, 3 w_c``).
 
 Defaults (``[ladrc]``): ``observer_bandwidth`` = the ``[observer]`` bandwidth
-(450 rad/s, the paper's, so the three observers are compared at one
-bandwidth); ``bandwidth`` = a tenth of it (45 rad/s for the paper's design,
-next to CFO-BSMC's slowest tracking pole of 50 rad/s and within the usual
-``omega_o / omega_c = 3..10`` of the literature), which the linearised
-verification of the paper's plant finds stable with margins (see the report).
+(450 rad/s for the paper's design, so that the three observers are compared at
+one bandwidth), and ``bandwidth`` = a tenth of it (45 rad/s), the toolkit's
+rule for every tracking bandwidth, next to CFO-BSMC's slowest tracking pole
+(50 rad/s) and inside the usual ``omega_o / omega_c = 3..10``.
+
+What the toolkit finds with these defaults on the paper's plant (linearised
+at rest, ``ehss-design analyze closed-loop --controller ladrc``): stable, but
+with a 6.1 deg phase margin, a sensitivity peak of 9.4 and a dominant pair at
+-0.078 +- 1.46j rad/s; Case 2's mean error is 4.2 cm. No ``omega_c`` within
+Gao's range helps much (the phase margin grows to 9.9 deg at ``omega_o/3``):
+the hydraulic resonance ``sqrt(-R1)`` of 1.8 krad/s is part of LADRC's total
+disturbance and far above its observer bandwidth. With ``omega_o`` = 3600 and
+``omega_c`` = 90 rad/s the margin reaches 26.5 deg. This is why a model-based
+observer (the CFO, or the ESO with the known ``f_k``) is used in this toolkit.
 """
 
 import functools
