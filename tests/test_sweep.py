@@ -1,6 +1,6 @@
-"""Sweep framework: grids, seeded draws, incremental files, resume, failures, Dask.
+"""Sweep framework: spec, grids, seeded draws, files, resume, failures, Dask, progress.
 
-These tests use a cheap, closed-form point function in place of the simulation
+These tests use a cheap, closed-form evaluator in place of the simulation
 engine, so every expected value is recomputed here from the row's own inputs.
 """
 
@@ -15,20 +15,21 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from ehss_design.studies import sweep as sw
-from ehss_design.cli import main
+from ehss_design.design import Design
 from ehss_design.errors import InputError
 from ehss_design.model.parameters import PlantParameters
+from ehss_design.studies import sweep as sw
 
+BW = "observer.bandwidth"
 
 # ------------------------------------------------------------- cheap evaluator
 
 CALLS = []  # indices the evaluator was asked for (local runs only)
 
 
-def cheap_mae(controller, bandwidth, m, beta_e):
+def cheap_mae(bandwidth, m, beta_e):
     """Closed-form stand-in for a run's MAE [m]."""
-    w = 50.0 if controller == "pid" else bandwidth
+    w = 50.0 if bandwidth is None else bandwidth
     return 1e-3 * (m / 30.0) ** 2 * (7e8 / beta_e) / w
 
 
@@ -36,37 +37,44 @@ def cheap_evaluate(tasks, spec):
     rows = []
     for t in tasks:
         CALLS.append(t.index)
-        m = t.plant.get("m", spec.plant.m)
-        beta_e = t.plant.get("beta_e", spec.plant.beta_e)
-        if t.controller == "eso" and t.bandwidth >= 1000 and m > 30.0:
-            rows.append({"status": "diverged", "reason": f"{t.controller}: |x| > 1 m at t = 0.5 s"})
+        m = t.plant.get("m", spec.design.plant.m)
+        beta_e = t.plant.get("beta_e", spec.design.plant.beta_e)
+        bw = t.grid[BW]
+        if t.controller == "eso" and bw >= 1000 and m > 30.0:
+            rows.append({"status": "diverged", "failure_time": 0.5})
             continue
         if t.draw == 3 and t.point == 1:
             raise ValueError(f"boom at {t.index}")
-        rows.append({"mae": cheap_mae(t.controller, t.bandwidth, m, beta_e),
-                     "noise_gain": t.bandwidth ** 2 if t.controller != "pid" else None,
-                     "valid": m < 32.0})
+        rows.append({"mae": cheap_mae(bw, m, beta_e), "valid": m < 32.0})
     return rows
 
 
-def make_spec(**kw):
-    base = dict(controllers=("cfo", "eso", "pid"), bandwidths=(200.0, 600.0, 1000.0),
-                uncertainty=sw.Uncertainty.from_table({"seed": 7, "draws": 6, "m": "uniform:10%",
-                                                       "beta_e": "normal:5%"}),
-                chunk_size=4, margins=False)
+def calm_evaluate(tasks, spec):
+    return [{"mae": cheap_mae(t.grid[BW], t.plant.get("m", 30.0), 7e8)} for t in tasks]
+
+
+def make_spec(design=None, **kw):
+    base = dict(controllers=["cfo", "eso", "pid"], bandwidth=[200.0, 600.0, 1000.0],
+                uncertainty={"m": "uniform:10%", "beta_e": "normal:5%"}, seed=7, draws=6, chunk_size=4,
+                margins=False)
     base.update(kw)
-    return sw.SweepSpec(**base)
+    return sw.SweepSpec.from_design(design or Design.paper(), **base)
 
 
 def canonical(rows):
     return json.dumps([sw.jsonable(r) for r in rows], sort_keys=True)
 
 
+def run(spec, directory=None, **kw):
+    kw.setdefault("evaluate", cheap_evaluate)
+    kw.setdefault("quiet", True)
+    return sw.run_sweep(spec, directory, **kw)
+
+
 # ------------------------------------------------------------------- grids
 
 def test_grid_linspace_form_is_inclusive_count():
-    values = sw.parse_grid("100:1500:15")
-    assert values == tuple(100.0 + 100.0 * k for k in range(15))
+    assert sw.parse_grid("100:1500:15") == tuple(100.0 + 100.0 * k for k in range(15))
 
 
 def test_grid_log_form_has_constant_ratio():
@@ -81,7 +89,7 @@ def test_grid_other_forms(text, expected):
 
 
 @pytest.mark.parametrize("text", ["", "1,,2", "a:b:3", "1:2:x", "1:2:0", "1:2:1", "1:2:3:lin", "0:10:3:log",
-                                  "nan", "1,1", "inf", None])
+                                  "nan", "1,1", "inf", None, "900,450", "10:5:3"])
 def test_grid_rejects_bad_text(text):
     with pytest.raises(InputError) as info:
         sw.parse_grid(text, "--bandwidth")
@@ -111,12 +119,10 @@ def test_distribution_rejects(name, text):
 
 
 def test_uncertainty_table_errors():
-    with pytest.raises(InputError):
-        sw.Uncertainty.from_table({"draws": 0, "m": "uniform:5%"})
-    with pytest.raises(InputError):
-        sw.Uncertainty.from_table({"draws": 2.5, "m": "uniform:5%"})
-    with pytest.raises(InputError):
-        sw.Uncertainty.from_table({"seed": -1, "m": "uniform:5%"})
+    for table in ({"draws": 0, "m": "uniform:5%"}, {"draws": 2.5, "m": "uniform:5%"},
+                  {"seed": -1, "m": "uniform:5%"}, {"draws": 5}):
+        with pytest.raises(InputError):
+            sw.Uncertainty.from_table(table)
 
 
 def test_draws_equal_spawned_children_in_any_order():
@@ -128,8 +134,7 @@ def test_draws_equal_spawned_children_in_any_order():
     assert forward == backward
     for j, child in enumerate(children):
         rng = np.random.default_rng(child)
-        # Table 1 order: m before beta_e
-        m = 30.0 * (1 + 0.1 * rng.uniform(-1, 1))
+        m = 30.0 * (1 + 0.1 * rng.uniform(-1, 1))      # Table 1 order: m before beta_e
         beta_e = 7e8 + 0.04 * 7e8 * rng.standard_normal()
         assert forward[j] == {"m": m, "beta_e": beta_e}
 
@@ -148,8 +153,7 @@ def test_draw_statistics_match_the_distributions():
     draws = [unc.draw(j, PlantParameters()) for j in range(n)]
     m = np.array([d["m"] for d in draws])
     b = np.array([d["B"] for d in draws])
-    # uniform on [24, 36]: mean 30, sd 12/sqrt(12); normal: mean 4000, sd 400
-    assert abs(m.mean() - 30) < 4 * (12 / math.sqrt(12)) / math.sqrt(n)
+    assert abs(m.mean() - 30) < 4 * (12 / math.sqrt(12)) / math.sqrt(n)   # uniform on [24, 36]
     assert abs(m.std() - 12 / math.sqrt(12)) < 0.05 * 12 / math.sqrt(12)
     assert m.min() >= 24 and m.max() <= 36
     assert abs(b.mean() - 4000) < 4 * 400 / math.sqrt(n)
@@ -159,91 +163,175 @@ def test_draw_statistics_match_the_distributions():
 # ----------------------------------------------------------------------- spec
 
 def test_task_list_layout():
-    spec = make_spec(gain_grid={"k3": "100,200", "kp": "400,550"})
+    spec = make_spec(gains={"k3": "100,200", "kp": "400,550"})
+    assert [a.key for a in spec.axes] == [BW, "bsmc.k3", "pid.kp"]
     tasks = spec.tasks()
-    # cfo, eso: 3 bandwidths x 2 k3 values; pid: 2 kp values; 6 draws each
-    assert len(tasks) == (3 * 2 * 2 + 2) * 6
+    # cfo, eso: 3 bandwidths x 2 k3 values; pid: only its 2 kp values (its gains ignore omega and k3); 6 draws
+    assert len(tasks) == spec.total == (3 * 2 * 2 + 2) * 6
     assert [t.index for t in tasks] == list(range(len(tasks)))
-    pid = [t for t in tasks if t.controller == "pid"]
-    assert all(math.isnan(t.bandwidth) and t.observer_gains == {} for t in pid)
-    assert {t.gains["kp"] for t in pid} == {400.0, 550.0}
-    cfo = [t for t in tasks if t.controller == "cfo" and t.bandwidth == 600.0 and t.gains["k3"] == 100.0]
+    pid = spec.points("pid")
+    assert [p.grid for p in pid] == [{BW: None, "bsmc.k3": None, "pid.kp": 400.0},
+                                     {BW: None, "bsmc.k3": None, "pid.kp": 550.0}]
+    assert {p.gains.values["kp"] for p in pid} == {400.0, 550.0}
+    assert all(p.gains.values["ki"] == 1600.0 for p in pid)
+    cfo = [p for p in spec.points("cfo") if p.grid[BW] == 600.0 and p.grid["bsmc.k3"] == 100.0]
     # the paper's CFO gains scale as l1 = 10 omega (eq 22 at omega = 450: 4.5e3)
-    assert cfo[0].observer_gains["l1"] == pytest.approx(10 * 600.0)
+    assert cfo[0].gains.values["l1"] == pytest.approx(10 * 600.0) and cfo[0].gains.values["k3"] == 100.0
+    assert cfo[0].grid["pid.kp"] is None
     # common random numbers: draw j is the same plant at every point and controller
     by_draw = {}
     for t in tasks:
         by_draw.setdefault(t.draw, []).append(t.plant)
     assert all(all(p == plants[0] for p in plants) for plants in by_draw.values())
+    assert len({json.dumps(p[0], sort_keys=True) for p in by_draw.values()}) == 6
+
+
+def test_pid_with_explicit_gains_runs_once_over_the_bandwidth_grid():
+    spec = make_spec(controllers=["pid"], bandwidth="100:1000:10", draws=3)
+    assert spec.total == 3 and spec.points("pid")[0].grid == {BW: None}
+    # a PID tuned from the observer bandwidth does depend on it
+    derived = Design.paper().with_values({"pid.bandwidth": 40.0})
+    design = Design.from_dict({})                  # no [pid] gains: designed from omega / 10
+    spec = make_spec(design, controllers=["pid"], bandwidth="100:1000:10", draws=3)
+    assert spec.total == 30 and [p.grid[BW] for p in spec.points("pid")] == list(sw.parse_grid("100:1000:10"))
+    assert make_spec(derived, controllers=["pid"], bandwidth="100:1000:10", draws=3).total == 3
+
+
+def test_controllers_all_are_the_registry():
+    from ehss_design.design import registry
+
+    spec = make_spec(controllers="all")
+    assert spec.controllers == registry.names()
+    assert spec.design.table("sweep")["controllers"] == registry.names()
 
 
 def test_spec_bandwidths_accept_grid_text_and_numbers():
-    assert make_spec(bandwidths="100:300:3").bandwidths == (100.0, 200.0, 300.0)
-    assert make_spec(bandwidths=450).bandwidths == (450.0,)
-    assert make_spec(bandwidths=[450, 900]).bandwidths == (450.0, 900.0)
+    assert make_spec(bandwidth="100:300:3").axes[0].values == (100.0, 200.0, 300.0)
+    assert make_spec(bandwidth=450).axes[0].values == (450.0,)
+    assert make_spec(bandwidth=[450, 900]).axes[0].values == (450.0, 900.0)
+    assert sw.SweepSpec.from_design(Design.paper()).axes[0].values == (450.0,)
 
 
-@pytest.mark.parametrize("kw", [dict(controllers=("lqr",)), dict(controllers=()), dict(bandwidths=(-5.0,)),
-                                dict(gain_grid={"k9": "1,2"}), dict(gain_grid={"k1": "-1,2"}),
-                                dict(case=3), dict(duration=0), dict(chunk_size=0), dict(pattern="x")])
+def test_gain_keys_resolve_to_their_table():
+    assert sw.resolve_gain_key("k3") == "bsmc.k3"
+    assert sw.resolve_gain_key("kp") == "pid.kp"
+    assert sw.resolve_gain_key("ladrc.bandwidth") == "ladrc.bandwidth"
+    with pytest.raises(InputError, match="give one of"):
+        sw.resolve_gain_key("bandwidth")            # bsmc, pid and ladrc have one
+    with pytest.raises(InputError, match=r"\[sweep\] bandwidth"):
+        sw.resolve_gain_key("observer.bandwidth")
+
+
+@pytest.mark.parametrize("kw", [
+    dict(controllers=["lqr"]), dict(controllers=[]), dict(bandwidth=[-5.0]), dict(bandwidth="900,300"),
+    dict(bandwidth="600:300:4"), dict(bandwidth=[300, 300]), dict(gains={"k9": "1,2"}),
+    dict(gains={"k1": "-1,2"}), dict(gains={"k1": "2,1"}), dict(gains={"pattern": "1,2"}),
+    dict(gains={"k1": [10, 20], "bsmc.bandwidth": [30, 40]}), dict(gains={"k1": [1], "bsmc.k1": [2]}),
+    dict(scenario="case3"), dict(duration=0), dict(chunk_size=0), dict(uncertainty={"m": "gauss:3"}),
+    dict(margins="yes"), dict(controllers="all", gains={"ladrc.bandwidth": [30, 500]}), dict(steps=3)])
 def test_spec_rejects(kw):
     with pytest.raises(InputError):
         make_spec(**kw)
+
+
+def test_draws_without_a_distribution_are_refused():
+    with pytest.raises(InputError, match="no plant parameter has a distribution"):
+        sw.SweepSpec.from_design(Design.paper(), draws=5)
+
+
+def test_spec_from_the_design_file_with_overrides(tmp_path):
+    config = tmp_path / "design.toml"
+    config.write_text('[bsmc]\nk1 = 50\nk2 = 100\nk3 = 200\nc1 = 20\nc2 = 2000\n'
+                      '[sweep]\ncontrollers = "all"\nbandwidth = "100:300:3"\ngains = {k3 = [100, 200]}\n'
+                      '[uncertainty]\nseed = 5\ndraws = 4\nm = "uniform:10%"\n'
+                      'beta_e = {distribution = "normal", sd = 3.5e7}\n')
+    spec = sw.SweepSpec.from_design(Design.load(config), uncertainty={"m": "uniform:20%"}, seed=9,
+                                    gains={"c2": "1000,2000", "bsmc.k3": [150, 250]})
+    assert spec.axes[0].values == (100.0, 200.0, 300.0)
+    assert {a.key: a.values for a in spec.axes[1:]} == {"bsmc.k3": (150.0, 250.0), "bsmc.c2": (1000.0, 2000.0)}
+    assert spec.uncertainty == sw.Uncertainty((sw.Distribution("m", "uniform", 20.0),
+                                               sw.Distribution("beta_e", "normal", 3.5e7, False)), 4, 9)
+    assert sw.SweepSpec(spec.design) == spec
+
+
+@pytest.mark.parametrize("kw", [
+    dict(),
+    dict(gains={"k3": "100,200", "kp": "400,550"}, scenario="case1", duration=2.5, chunk_size=7),
+    dict(controllers="all", gains={"ladrc.bandwidth": [20, 40]},
+         uncertainty={"B": {"distribution": "normal", "sd": 50.0}, "k_t": "uniform:5%"}, seed=4, draws=3),
+])
+def test_sweep_toml_reproduces_the_spec(tmp_path, kw):
+    design = Design.paper().with_values({"simulation.u_max": 10.0, "simulation.noise_std": [1e-7, 0.0, 0.0],
+                                         "observer.pattern": "butterworth"})
+    spec = make_spec(design, **kw)
+    run(spec, tmp_path / "s", evaluate=calm_evaluate)
+    again = sw.SweepSpec.from_design(Design.load(tmp_path / "s" / "sweep.toml"))
+    assert again == spec and again.tasks() == spec.tasks()
+
+
+def test_a_user_scenario_is_the_default_of_a_design_with_scenarios():
+    design = Design.from_dict({"scenario": {"slow": {"x_d": "0.01*sin(t)", "f_d": "100"}}})
+    spec = sw.SweepSpec.from_design(design, margins=False)
+    assert spec.scenario == "slow" and spec.scenario_object.x_d == "0.01*sin(t)"
+    assert sw.SweepSpec.from_design(Design.paper()).scenario == "case2"
 
 
 # --------------------------------------------------------------------- running
 
 def test_failures_are_recorded_and_do_not_stop_the_sweep(tmp_path):
     spec = make_spec()
-    result = sw.run_sweep(spec, tmp_path / "s", evaluate=cheap_evaluate, progress=False)
+    result = run(spec, tmp_path / "s")
     assert result.complete and len(result.rows) == result.total == 7 * 6
     by_status = {}
     for row in result.rows:
         by_status.setdefault(row["status"], []).append(row)
         if row["status"] == "ok":
-            expected = cheap_mae(row["controller"], row["grid"].get("bandwidth"),
-                                 row["plant"]["m"], row["plant"]["beta_e"])
-            assert row["mae"] == expected
+            assert row["mae"] == cheap_mae(row["grid"][BW], row["plant"]["m"], row["plant"]["beta_e"])
             assert row["valid"] is (row["plant"]["m"] < 32.0)
     errors = by_status["error"]
     assert {(r["point"], r["draw"]) for r in errors} == {(1, 3)}
-    assert all(r["reason"] == f"ValueError: boom at {r['index']}" for r in errors)
+    assert all(r["error_type"] == "ValueError" and r["error_message"] == f"boom at {r['index']}" for r in errors)
     diverged = by_status["diverged"]
-    assert diverged and all(r["controller"] == "eso" and r["grid"]["bandwidth"] == 1000.0 for r in diverged)
-    assert all("t = 0.5 s" in r["reason"] for r in diverged)
-    # the summary counts them
-    eso_1000 = next(g for g in result.summary if g.controller == "eso" and g.grid["bandwidth"] == 1000.0)
-    assert eso_1000.failed == len(diverged) and eso_1000.fraction_unstable == len(diverged) / 6
+    assert diverged and all(r["controller"] == "eso" and r["grid"][BW] == 1000.0 for r in diverged)
+    assert all(r["failure_time"] == 0.5 for r in diverged)
+    eso_1000 = next(g for g in result.summary if g.controller == "eso" and g.grid[BW] == 1000.0)
+    assert eso_1000.failed == eso_1000.diverged == len(diverged) and eso_1000.fraction_unstable == len(diverged) / 6
+    cfo_600 = result.group("cfo", 1)
+    assert cfo_600.errors == 1 and cfo_600.fraction_failed == 1 / 6
 
 
-def failing_quantities(task, spec):
-    if task.bandwidth == 600.0:
+def failing_quantities(point, spec):
+    if point.grid[BW] == 600.0:
         raise RuntimeError("linearisation failed")
-    return {"stability_margin": 1.0 / task.bandwidth if task.controller != "pid" else 2.0}
+    return {"stability_margin": 1.0 / point.grid[BW] if point.grid[BW] else 2.0}
 
 
 def test_a_failing_point_quantity_is_recorded_in_its_rows(tmp_path):
-    result = sw.run_sweep(make_spec(), tmp_path / "s", evaluate=cheap_evaluate, quantities=failing_quantities,
-                          progress=False)
+    result = run(make_spec(), tmp_path / "s", quantities=failing_quantities)
     assert result.complete
     for row in result.rows:
-        if row["grid"].get("bandwidth") == 600.0:
-            assert row["point_error"] == "RuntimeError: linearisation failed" and "stability_margin" not in row
+        if row["grid"][BW] == 600.0:
+            assert row["point_errors"] == ["quantities"] and "stability_margin" not in row
         else:
-            assert "point_error" not in row
-            assert row["stability_margin"] == (2.0 if row["controller"] == "pid" else 1.0 / row["grid"]["bandwidth"])
+            assert "point_errors" not in row
+            assert row["stability_margin"] == (2.0 if row["grid"][BW] is None else 1.0 / row["grid"][BW])
     with open(tmp_path / "s" / "runs.csv", newline="") as fh:
         table = list(csv.DictReader(fh))
-    assert {r["point_error"] for r in table} == {"", "RuntimeError: linearisation failed"}
+    assert {r["point_errors"] for r in table} == {"", "quantities"}
+    stored = json.loads((tmp_path / "s" / "points.json").read_text())
+    assert stored["cfo:1"]["quantities"]["errors"]["quantities"] == {"type": "RuntimeError",
+                                                                     "message": "linearisation failed"}
+    assert stored["cfo:1"]["gains"]["l1"] == pytest.approx(6000.0)
     # the margin's worst case is its smallest value
     cfo = [g for g in result.summary if g.controller == "cfo" and "stability_margin" in g.statistics]
-    assert all(g.statistics["stability_margin"]["worst"] == g.statistics["stability_margin"]["min"] for g in cfo)
+    assert cfo and all(g.statistics["stability_margin"]["worst"] == g.statistics["stability_margin"]["min"]
+                       for g in cfo)
 
 
 def test_summary_statistics_against_statistics_module():
-    spec = make_spec(controllers=("cfo",), bandwidths=(300.0,), uncertainty=sw.Uncertainty.from_table(
-        {"seed": 3, "draws": 41, "m": "uniform:10%"}))
-    result = sw.run_sweep(spec, evaluate=cheap_evaluate, progress=False)
+    spec = sw.SweepSpec.from_design(Design.paper(), controllers=["cfo"], bandwidth=[300.0],
+                                    uncertainty={"m": "uniform:10%"}, seed=3, draws=41, margins=False)
+    result = run(spec)
     values = [r["mae"] for r in result.rows]
     (group,) = result.summary
     stats = group.statistics["mae"]
@@ -259,45 +347,48 @@ def test_summary_statistics_against_statistics_module():
 
 
 def test_files_are_written_and_csv_matches_rows(tmp_path):
-    result = sw.run_sweep(make_spec(), tmp_path / "s", evaluate=cheap_evaluate, progress=False)
+    result = run(make_spec(), tmp_path / "s")
     directory = tmp_path / "s"
-    assert {"sweep.json", "points.json", "runs.jsonl", "runs.csv", "summary.json"} <= {
+    assert {"sweep.toml", "sweep.json", "points.json", "runs.jsonl", "runs.csv", "summary.json"} <= {
         p.name for p in directory.iterdir()}
+    assert not (directory / "sweep.lock").exists()
     with open(directory / "runs.csv", newline="") as fh:
         table = list(csv.DictReader(fh))
     assert [int(r["index"]) for r in table] == [r["index"] for r in result.rows]
     for line, row in zip(table, result.rows):
-        assert line["status"] == row["status"]
+        assert line["status"] == row["status"] and line["key"] == row["key"]
         assert float(line["plant.m"]) == row["plant"]["m"]
         if row["status"] == "ok":
             assert float(line["mae"]) == row["mae"]
         else:
-            assert line["mae"] == "" and line["reason"] == row["reason"]
+            assert line["mae"] == ""
     summary = json.loads((directory / "summary.json").read_text())
-    assert summary["complete"] and summary["total"] == len(result.rows)
+    assert summary["complete"] and summary["total"] == len(result.rows) and "runs" not in summary
     loaded = sw.load_sweep(directory)
     assert canonical(loaded.rows) == canonical(result.rows) and loaded.complete
+    assert loaded.summary == result.summary
 
 
 def test_parquet_when_pyarrow_is_installed(tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
-    result = sw.run_sweep(make_spec(), tmp_path / "s", evaluate=cheap_evaluate, progress=False)
+    result = run(make_spec(), tmp_path / "s")
     table = pq.read_table(tmp_path / "s" / "runs.parquet").to_pydict()
     assert table["index"] == [r["index"] for r in result.rows]
     assert table["status"] == [r["status"] for r in result.rows]
     assert table["plant.m"] == [r["plant"]["m"] for r in result.rows]
-    assert table["bandwidth"] == [r["grid"].get("bandwidth") for r in result.rows]
+    assert table[BW] == [r["grid"][BW] for r in result.rows]
     for value, row in zip(table["mae"], result.rows):
         assert value == row.get("mae")  # None for failed runs
 
 
 def test_resume_continues_without_redoing_finished_runs(tmp_path):
     spec = make_spec()
-    reference = sw.run_sweep(spec, tmp_path / "full", evaluate=cheap_evaluate, progress=False)
+    reference = run(spec, tmp_path / "full")
     CALLS.clear()
-    partial = sw.run_sweep(spec, tmp_path / "part", evaluate=cheap_evaluate, progress=False, stop_after=10)
+    partial = run(spec, tmp_path / "part", stop_after=10)
     assert not partial.complete and 10 <= len(partial.rows) < reference.total
     assert not (tmp_path / "part" / "summary.json").exists()
+    assert not (tmp_path / "part" / "sweep.lock").exists()
     finished = {r["index"] for r in partial.rows}
     # an interruption in the middle of a write leaves a partial line behind
     with open(tmp_path / "part" / "runs.jsonl", "a") as fh:
@@ -305,56 +396,83 @@ def test_resume_continues_without_redoing_finished_runs(tmp_path):
     with open(tmp_path / "part" / "runs.csv", "a") as fh:
         fh.write("999,cf")
     CALLS.clear()
-    resumed = sw.run_sweep(spec, tmp_path / "part", evaluate=cheap_evaluate, progress=False, resume=True)
+    resumed = run(spec, tmp_path / "part", resume=True)
     assert resumed.complete
     called = set(CALLS)
     assert not called & finished and called | finished == set(range(reference.total))
     assert canonical(resumed.rows) == canonical(reference.rows)
-    a = (tmp_path / "part" / "runs.csv").read_text()
-    b = (tmp_path / "full" / "runs.csv").read_text()
-    assert a == b
+    assert (tmp_path / "part" / "runs.csv").read_text() == (tmp_path / "full" / "runs.csv").read_text()
+    assert (tmp_path / "part" / "points.json").read_text() == (tmp_path / "full" / "points.json").read_text()
 
 
 def test_resume_and_output_directory_checks(tmp_path):
     spec = make_spec()
-    sw.run_sweep(spec, tmp_path / "s", evaluate=cheap_evaluate, progress=False)
-    with pytest.raises(InputError, match="--resume or --overwrite"):
-        sw.run_sweep(spec, tmp_path / "s", evaluate=cheap_evaluate, progress=False)
-    with pytest.raises(InputError, match="differs in: bandwidths"):
-        sw.run_sweep(make_spec(bandwidths=(200.0,)), tmp_path / "s", evaluate=cheap_evaluate,
-                     progress=False, resume=True)
+    run(spec, tmp_path / "s")
+    with pytest.raises(InputError, match="resume or overwrite"):
+        run(spec, tmp_path / "s")
+    with pytest.raises(InputError, match="differs in: design.sweep.bandwidth"):
+        run(make_spec(bandwidth=[200.0]), tmp_path / "s", resume=True)
     with pytest.raises(InputError, match="no sweep"):
-        sw.run_sweep(spec, tmp_path / "empty", evaluate=cheap_evaluate, progress=False, resume=True)
+        run(spec, tmp_path / "empty", resume=True)
+    with pytest.raises(InputError, match="cannot be combined with overwrite"):
+        run(spec, tmp_path / "s", resume=True, overwrite=True)
+    with pytest.raises(InputError, match="needs an output directory"):
+        run(spec, resume=True)
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
-    with pytest.raises(InputError, match="does not hold a sweep"):
-        sw.run_sweep(spec, tmp_path / "other", evaluate=cheap_evaluate, progress=False)
+    with pytest.raises(InputError, match="not a sweep"):
+        run(spec, tmp_path / "other")
     CALLS.clear()
-    again = sw.run_sweep(spec, tmp_path / "s", evaluate=cheap_evaluate, progress=False, overwrite=True)
+    again = run(spec, tmp_path / "s", overwrite=True)
     assert again.complete and set(CALLS) == set(range(again.total))
     # resuming a finished sweep runs nothing; a different chunk size is the same sweep
     CALLS.clear()
-    done = sw.run_sweep(make_spec(chunk_size=9), tmp_path / "s", evaluate=cheap_evaluate, progress=False,
-                        resume=True)
+    done = run(make_spec(chunk_size=9), tmp_path / "s", resume=True)
     assert done.complete and CALLS == []
 
 
 def test_results_do_not_depend_on_chunking():
-    a = sw.run_sweep(make_spec(chunk_size=1), evaluate=cheap_evaluate, progress=False)
-    b = sw.run_sweep(make_spec(chunk_size=50), evaluate=cheap_evaluate, progress=False)
+    a = run(make_spec(chunk_size=1))
+    b = run(make_spec(chunk_size=50))
     assert canonical(a.rows) == canonical(b.rows)
 
 
-def test_local_and_dask_local_cluster_give_identical_results(tmp_path):
+def test_rows_survive_the_journal_round_trip_exactly(tmp_path):
+    def extreme(tasks, spec):
+        return [{"mae": math.inf, "rmse": -math.inf, "itae": float("nan"), "control_peak": 1e-300,
+                 "valid": None} for _ in tasks]
+
+    result = run(make_spec(draws=1), tmp_path / "s", evaluate=extreme)
+    loaded = sw.load_sweep(tmp_path / "s")
+    assert loaded.rows == result.rows
+    assert result.rows[0]["mae"] == math.inf and result.rows[0]["itae"] is None
+
+
+# ------------------------------------------------------------------------ Dask
+
+def test_local_and_dask_in_process_cluster_give_identical_results(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     spec = make_spec()
-    local = sw.run_sweep(spec, tmp_path / "local", evaluate=cheap_evaluate, progress=False)
+    local = run(spec, tmp_path / "local")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
-        on_dask = sw.run_sweep(spec, tmp_path / "dask", evaluate=cheap_evaluate, progress=False, dask=client)
+        on_dask = run(spec, tmp_path / "dask", dask=client)
     assert on_dask.complete and on_dask.settings["backend"] == "dask client"
     assert canonical(on_dask.rows) == canonical(local.rows)
     assert (tmp_path / "dask" / "runs.csv").read_text() == (tmp_path / "local" / "runs.csv").read_text()
+
+
+def test_dask_scheduler_address():
+    distributed = pytest.importorskip("dask.distributed")
+    spec = make_spec()
+    local = run(spec)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp",
+                                  dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://")
+        remote = run(spec, dask=address)
+    assert remote.settings["backend"] == f"dask {address}"
+    assert canonical(remote.rows) == canonical(local.rows)
 
 
 def test_connect_dask_without_dask_says_how_to_install(monkeypatch):
@@ -378,80 +496,30 @@ class _TTY(io.StringIO):
 
 def test_progress_bar_draws_on_a_tty_only():
     quiet = io.StringIO()
-    bar = sw.Progress(10, stream=quiet)
-    bar.update(10)
-    bar.close()
+    with sw.Progress(10, stream=quiet) as bar:
+        bar.update(10)
     assert quiet.getvalue() == ""
     tty = _TTY()
-    bar = sw.Progress(10, stream=tty, interval=0.0)
-    bar.update(4)
-    bar.update(6, failed=2)
-    bar.close()
+    with sw.Progress(10, stream=tty) as bar:
+        bar.update(4)
+        bar.update(6, failed=2)
     text = tty.getvalue()
-    assert "4/10" in text and "10/10 100%" in text and "2 failed" in text and text.endswith("\n")
+    assert "10/10" in text and "failed=2" in text
+    silenced = _TTY()
+    with sw.Progress(10, stream=silenced, quiet=True) as bar:
+        bar.update(10)
+    assert silenced.getvalue() == ""
 
 
-# ------------------------------------------------------------------------ CLI
-
-def test_cli_dask_without_dask_is_one_line_exit_2(monkeypatch, capsys):
-    monkeypatch.setitem(sys.modules, "dask.distributed", None)
-    assert main(["sweep", "--dask", "local", "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "pip install 'ehss-design[dask]'" in err
-
-
-@pytest.mark.parametrize("argv", [["--bandwidth", "100:50:x"], ["--uncertainty", "m=gauss:3"],
-                                  ["--uncertainty", "m"], ["--gain", "k1=1:2:0"], ["--controller", "lqr"],
-                                  ["--draws", "-3", "--uncertainty", "m=uniform:5%"], ["--resume"]])
-def test_cli_bad_input_exit_2(argv, capsys):
-    assert main(["sweep", "--quiet", *argv]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("ehss-design: error:") and err.count("\n") == 1
-
-
-def test_cli_spec_from_config_and_options(tmp_path):
-    from ehss_design.cli import build_parser
-    from ehss_design.cli.commands.sweep import spec_from_args
-
-    config = tmp_path / "design.toml"
-    config.write_text('[sweep]\ncontrollers = "all"\nbandwidth = "100:300:3"\ngains = {k3 = [100, 200]}\n'
-                      '[uncertainty]\nseed = 5\ndraws = 4\nm = "uniform:10%"\n'
-                      'beta_e = {distribution = "normal", sd = 3.5e7}\n')
-    args = build_parser().parse_args(["sweep", "--config", str(config), "--uncertainty", "m=uniform:20%",
-                                      "--seed", "9", "--gain", "c2=1000,2000"])
-    spec = spec_from_args(args)
-    assert spec.controllers == ("cfo", "eso", "pid") and spec.bandwidths == (100.0, 200.0, 300.0)
-    assert spec.gain_grid == {"k3": (100.0, 200.0), "c2": (1000.0, 2000.0)}
-    assert spec.uncertainty == sw.Uncertainty((sw.Distribution("m", "uniform", 20.0),
-                                               sw.Distribution("beta_e", "normal", 3.5e7, False)), 4, 9)
-
-
-# ---------------------------------------------------------------------- plots
-
-def test_sweep_figures(tmp_path):
-    from ehss_design.presentation import plots
-
-    result = sw.run_sweep(make_spec(), evaluate=cheap_evaluate, progress=False)
-    fig = plots.plot_sweep_metric(result)
-    ax = fig.axes[0]
-    # CFO and ESO mean lines over the 3 bandwidths, PID horizontal; noise gain on a twin axis
-    assert len(fig.axes) == 2
-    cfo_line = next(line for line in ax.get_lines() if line.get_label() == "CFO-BSMC")
-    cfo_mean = [g.statistics["mae"]["mean"] for g in result.summary if g.controller == "cfo"]
-    np.testing.assert_array_equal(cfo_line.get_ydata(), cfo_mean)
-    paths = plots.save_figure(fig, tmp_path, "sweep")
-    assert all(p.stat().st_size > 0 for p in paths)
-    fig = plots.plot_metric_histograms(result, bandwidth=600.0)
-    assert len(fig.axes) == 3
-    paths = plots.save_figure(fig, tmp_path, "hist")
-    assert all(p.stat().st_size > 0 for p in paths)
+def test_progress_callback_counts_points_and_runs():
+    seen = []
+    spec = make_spec(draws=2)
+    run(spec, progress=lambda label, done, total, failed: seen.append((label, done, total)))
+    assert ("points", len(spec.points()), len(spec.points())) in seen
+    assert seen[-1] == ("runs", spec.total, spec.total)
 
 
 # ------------------------------------------------------------- interruptions
-
-def calm_evaluate(tasks, spec):
-    return [{"mae": cheap_mae(t.controller, t.bandwidth, t.plant.get("m", 30.0), 7e8)} for t in tasks]
-
 
 class Interrupting:
     """Evaluator that is interrupted (Ctrl-C) when it reaches chunk ``at``."""
@@ -466,52 +534,27 @@ class Interrupting:
         return calm_evaluate(tasks, spec)
 
 
-def test_ctrl_c_keeps_finished_chunks_and_resume_completes(tmp_path):
-    spec = make_spec(uncertainty=sw.Uncertainty.from_table({"seed": 7, "draws": 6, "m": "uniform:10%"}))
+def test_ctrl_c_keeps_finished_chunks_releases_the_lock_and_resume_completes(tmp_path):
+    spec = make_spec(uncertainty={"m": "uniform:10%"})
     with pytest.raises(KeyboardInterrupt):
-        sw.run_sweep(spec, tmp_path / "s", evaluate=Interrupting(3), progress=False)
+        run(spec, tmp_path / "s", evaluate=Interrupting(3))
+    assert not (tmp_path / "s" / "sweep.lock").exists()
     kept = sw.load_sweep(tmp_path / "s")
-    assert len(kept.rows) == 3 * spec.chunk_size and not kept.complete
-    resumed = sw.run_sweep(spec, tmp_path / "s", evaluate=calm_evaluate, progress=False, resume=True)
-    reference = sw.run_sweep(spec, evaluate=calm_evaluate, progress=False)
+    assert len(kept.rows) == 3 * spec.chunk_size and not kept.complete and kept.total == spec.total
+    csv_rows = (tmp_path / "s" / "runs.csv").read_text().count("\n") - 1
+    assert csv_rows == len(kept.rows)
+    resumed = run(spec, tmp_path / "s", evaluate=calm_evaluate, resume=True)
+    reference = run(spec, evaluate=calm_evaluate)
     assert canonical(resumed.rows) == canonical(reference.rows)
 
 
-def test_cli_ctrl_c_says_how_to_resume(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(sw, "evaluate_engine", Interrupting(1))
-    argv = ["sweep", "--controller", "pid", "--gain", "kp=100:1000:10", "--chunk", "2", "--no-margins",
-            "--quiet", "-o", str(tmp_path / "s")]
-    assert main(argv) == 130
-    err = capsys.readouterr().err
-    assert "continue with --resume" in err and "interrupted" in err
-    assert len(sw.load_sweep(tmp_path / "s").rows) == 2
+def test_an_error_outside_the_runs_releases_the_lock(tmp_path, monkeypatch):
+    from ehss_design.studies import journal
 
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
 
-def test_dask_scheduler_address(tmp_path):
-    distributed = pytest.importorskip("dask.distributed")
-    spec = make_spec()
-    local = sw.run_sweep(spec, evaluate=cheap_evaluate, progress=False)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp",
-                                  dashboard_address=None) as cluster:
-        address = cluster.scheduler_address
-        assert address.startswith("tcp://")
-        remote = sw.run_sweep(spec, evaluate=cheap_evaluate, progress=False, dask=address)
-    assert remote.settings["backend"] == f"dask {address}"
-    assert canonical(remote.rows) == canonical(local.rows)
-
-
-@pytest.mark.parametrize("kw", [
-    dict(),
-    dict(gain_grid={"k3": "100,200", "kp": "400,550"}, pattern="butterworth", case=1, duration=2.5,
-         simulation={"noise_std": (1e-7, 0.0, 0.0), "u_max": 10.0}, chunk_size=7),
-    dict(case=None, scenario={"x_d": "0.01*sin(t)", "f_d": "100"},
-         uncertainty=sw.Uncertainty.from_table({"seed": 4, "draws": 3, "B": {"distribution": "normal", "sd": 50.0},
-                                                "k_t": "uniform:5%"})),
-])
-def test_sweep_toml_reproduces_the_spec(tmp_path, kw):
-    from ehss_design.model.parameters import Design
-
-    spec = make_spec(**kw)
-    sw.run_sweep(spec, tmp_path / "s", evaluate=calm_evaluate, progress=False)
-    again = sw.SweepSpec.from_design(Design.load(tmp_path / "s" / "sweep.toml"))
-    assert again == spec
+    monkeypatch.setattr(journal, "write_points", broken)
+    with pytest.raises(OSError, match="disk full"):
+        run(make_spec(), tmp_path / "s")
+    assert not (tmp_path / "s" / "sweep.lock").exists()

@@ -563,7 +563,7 @@ class SweepSpec:
     def __repr__(self):
         axes = ", ".join(f"{a.key}[{len(a.values)}]" for a in self.axes)
         return (f"SweepSpec(design={self.design.name!r}, controllers={self.controllers}, axes=({axes}), "
-                f"draws={self.uncertainty.count}, runs={self.total})")
+                f"draws={self.uncertainty.count})")
 
     def __reduce__(self):
         # A worker rebuilds the spec from its tables once (cached), instead of unpickling every point's design.
@@ -574,7 +574,13 @@ def _merge_gains(current, given) -> dict:
     if not isinstance(given, dict):
         raise InputError("sweep.gains", given, "must be a table {key: grid}")
     out = {resolve_gain_key(k): v for k, v in (current or {}).items()}
-    out.update({resolve_gain_key(k): v for k, v in given.items()})
+    new = {}
+    for key, values in given.items():
+        dotted = resolve_gain_key(key)
+        if dotted in new:
+            raise InputError(f"sweep.gains.{key}", key, f"{dotted} is given twice")
+        new[dotted] = values
+    out.update(new)
     return out
 
 

@@ -134,9 +134,9 @@ def summarize(rows, values=None) -> list:
             data = data[~np.isnan(data)]
             if not data.size:
                 continue
-            p5, p50, p95 = np.percentile(data, [5, 50, 95])
             lo, hi = float(data.min()), float(data.max())
-            with np.errstate(invalid="ignore", over="ignore"):
+            with np.errstate(invalid="ignore", over="ignore"):   # infinite values give NaN statistics
+                p5, p50, p95 = np.percentile(data, [5, 50, 95])
                 mean, std = float(data.mean()), float(data.std())
             stats[name] = {"mean": mean, "std": std, "min": lo, "p5": float(p5), "p50": float(p50),
                            "p95": float(p95), "max": hi, "worst": hi if name in LOWER_IS_BETTER else lo}
