@@ -558,3 +558,13 @@ def test_an_error_outside_the_runs_releases_the_lock(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="disk full"):
         run(make_spec(), tmp_path / "s")
     assert not (tmp_path / "s" / "sweep.lock").exists()
+
+
+def test_an_evaluator_cannot_change_a_rows_identity():
+    def liar(tasks, spec):
+        return [{"mae": 1.0, "index": 0, "key": "x", "controller": "y", "plant": {}} for _ in tasks]
+
+    spec = make_spec(draws=2)
+    result = run(spec, evaluate=liar)
+    assert [r["key"] for r in result.rows] == [t.key for t in spec.tasks()]
+    assert all(r["plant"] == t.plant and r["mae"] == 1.0 for r, t in zip(result.rows, spec.tasks()))

@@ -58,7 +58,7 @@ class Progress:
         self.enabled = not quiet and is_terminal(stream)
         self._bar = None
         if self.enabled:
-            from tqdm.auto import tqdm
+            from tqdm import tqdm
 
             self._bar = tqdm(total=self.total, initial=self.done, desc=label, file=stream, unit=unit,
                              dynamic_ncols=True, leave=True, smoothing=0.1)

@@ -9,6 +9,8 @@
    thread inside a Dask worker, where Dask supplies the parallelism). Each
    finished row is appended to the journal at once, so an interrupted sweep
    keeps what it finished and ``resume=True`` continues where it stopped.
+   A resumed sweep reuses the stored per-point quantities as they are (also
+   those listed as unavailable), so every row of a point carries the same values.
 
 Failures never stop a sweep: a diverging run is a row with ``status =
 "diverged"`` and its ``failure_time``; a drawn plant outside the parameters'
@@ -154,8 +156,9 @@ def run_chunk(tasks, spec: SweepSpec, evaluate=None) -> list:
         if row["status"] not in STATUSES:
             row = {"status": "error", "error_type": "InvalidStatus", "error_message": str(row["status"])}
         row.setdefault("valid", None)
-        out.append({"index": task.index, "key": task.key, "controller": task.controller, "point": task.point,
-                    "draw": task.draw, "grid": dict(task.grid), "plant": dict(task.plant), **row})
+        ident = {"index": task.index, "key": task.key, "controller": task.controller, "point": task.point,
+                 "draw": task.draw, "grid": dict(task.grid), "plant": dict(task.plant)}
+        out.append({**ident, **{k: v for k, v in row.items() if k not in ident}})   # the run's identity wins
     return out
 
 

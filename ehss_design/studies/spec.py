@@ -291,9 +291,11 @@ class SweepSpec:
         The observer bandwidth first, then the ``[sweep] gains`` keys in their order.
     uncertainty : Uncertainty
     scenario : str
-        The scenario of the design every run simulates.
+        The scenario of the design every run simulates (default: ``case2`` for a
+        design with the paper's scenarios, else the design's first one).
     duration : float
-        Simulated time per run [s].
+        Simulated time per run [s] (default: the scenario's own duration, else
+        ``[simulation] duration``).
     chunk_size : int
         Runs per batch (one engine call, one Dask task).
     margins : bool
