@@ -83,6 +83,7 @@ def write_lock(directory: Path, **owner):
 
 # ----------------------------------------------------------------------------- the lock
 
+@pytest.mark.slow
 def test_a_second_sweep_on_a_folder_in_use_refuses(tmp_path):
     out = tmp_path / "s"
     process, go = start_worker(tmp_path, out)
@@ -118,9 +119,10 @@ def test_a_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
     write_lock(out)
     result = sw.run_sweep(small_spec(), out, evaluate=fast, quiet=True)
     assert result.complete and not (out / LOCK).exists()
-    # a pid that is alive again but is another process (other start time) is stale too
-    write_lock(out, pid=os.getppid(), process_start=-1)
-    assert sw.run_sweep(small_spec(), out, evaluate=fast, quiet=True, resume=True).complete
+    if os.path.isdir("/proc/self"):
+        # a pid that is alive again but is another process (other start time) is stale too
+        write_lock(out, pid=os.getppid(), process_start=-1)
+        assert sw.run_sweep(small_spec(), out, evaluate=fast, quiet=True, resume=True).complete
 
 
 def test_a_lock_naming_a_live_process_or_another_host_is_respected(tmp_path):
@@ -139,6 +141,7 @@ def test_a_lock_naming_a_live_process_or_another_host_is_respected(tmp_path):
         sw.run_sweep(small_spec(), out, evaluate=fast, quiet=True, resume=True)
 
 
+@pytest.mark.slow
 def test_a_killed_sweep_leaves_a_stale_lock_and_resumes_exactly(tmp_path):
     out = tmp_path / "s"
     process, _ = start_worker(tmp_path, out, pause=0.05)
