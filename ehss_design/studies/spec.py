@@ -40,7 +40,7 @@ import itertools
 import math
 import pickle
 
-from ehss_design.design import Design, registry
+from ehss_design.design import Design, registry, schema
 from ehss_design.design.designs import DEFAULT_SCENARIO
 from ehss_design.errors import InputError
 from ehss_design.model.schema import FIXED_TABLES, MAX_GRID_POINTS, parse_grid
@@ -232,20 +232,14 @@ class Task:
 
 def _rebuild(source, tables: dict) -> Design:
     """A design from complete tables (``None`` meaning "derived", as :meth:`Design.with_values` builds them)."""
-    schema = {t.name: t for t in _all_tables()}
+    known = {t.name: t for t in schema()}
     clean = {}
     for name, table in tables.items():
-        if schema[name].named:
+        if known[name].named:
             clean[name] = table
         else:
             clean[name] = {k: v for k, v in table.items() if v is not None}
     return Design(clean, source=source)
-
-
-def _all_tables():
-    from ehss_design.design import schema
-
-    return schema()
 
 
 def _ordered(values: dict) -> dict:
