@@ -459,6 +459,7 @@ def gains_from_bandwidth(bandwidth, *, surface_ratio=40.0, reaching_ratio=4.0, c
 # ----------------------------------------------------------------------------- the design-file table
 
 
+LAW_GAIN_KEYS = tuple(f.name for f in dataclasses.fields(BSMCGains))
 _GAIN_KEYS = tuple(
     Key(f.name, "number", f.metadata["doc"], f.metadata["unit"], None, 0.0, f.metadata["high"],
         default_doc="placed from the bandwidth")
@@ -474,7 +475,7 @@ TABLE = Table("bsmc", "Gains of the backstepping sliding mode law (eqs 26-37) of
     Key("reaching_ratio", "number", "reaching-law pole k3 / omega_c", "", PLACEMENT_DEFAULTS["reaching_ratio"], 0.0, 1e4),
     Key("c1_ratio", "number", "c1 / omega_c (free choice)", "", PLACEMENT_DEFAULTS["c1_ratio"], 0.0, 1e4),
     Key("c2_ratio", "number", "c2 / k2 (free choice)", "", PLACEMENT_DEFAULTS["c2_ratio"], 0.0, 1e4),
-), owner="design.bsmc")
+), owner="design.bsmc", exclusive=(LAW_GAIN_KEYS, ("bandwidth",)))
 
 #: Tracking bandwidth of a design that gives neither gains nor a bandwidth: a tenth of the
 #: observer bandwidth, so that the observer is ten times faster than the loop it serves.
@@ -511,7 +512,7 @@ def design_gains(design) -> tuple:
 
 
 #: The law's gain names in :class:`BSMCGains` order.
-LAW_GAINS = tuple(f.name for f in dataclasses.fields(BSMCGains))
+LAW_GAINS = LAW_GAIN_KEYS
 
 
 def observer_law_gains(design, observer: str) -> tuple:

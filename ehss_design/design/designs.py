@@ -148,9 +148,10 @@ class Design:
     def with_values(self, values: dict) -> "Design":
         """A copy with ``{"table.key": value}`` changed (checked like the file), e.g. ``{"observer.bandwidth": 300}``.
 
-        Setting one gain of a controller table that takes all gains or a bandwidth
-        clears the bandwidth; setting a bandwidth clears explicit gains of that
-        table, so that sweeps over either work from any base design.
+        Where a table offers alternative ways to give the same thing (the
+        ``exclusive`` key groups of its schema, e.g. ``[bsmc]``'s five gains or
+        its bandwidth), setting a key of one group clears the others, so sweeps
+        over either work from any base design.
         """
         tables = {k: dict(v) for k, v in self.tables.items()}
         for dotted, value in values.items():
@@ -162,16 +163,13 @@ class Design:
             if table == "scenario":
                 raise InputError(dotted, value, "scenarios are changed as whole tables")
             tables[table][key] = value
-            spec = _tables_by_name()[table]
-            names = spec.key_names()
-            if key == "bandwidth" and table != "observer":
-                for gain in names:
-                    if spec.key(gain).default is None and gain not in ("bandwidth", "observer_bandwidth") \
-                            and spec.key(gain).kind == "number":
-                        tables[table][gain] = None
-            elif "bandwidth" in names and table != "observer" and key != "observer_bandwidth" \
-                    and spec.key(key).default is None:   # a gain, not LADRC's other bandwidth
-                tables[table]["bandwidth"] = None
+            for group in _tables_by_name()[table].exclusive:
+                if key not in group:
+                    continue
+                for other in _tables_by_name()[table].exclusive:
+                    if other is not group:
+                        for name in other:
+                            tables[table][name] = None
         return Design({k: {kk: vv for kk, vv in v.items() if vv is not None} if not _tables_by_name()[k].named
                        else v for k, v in tables.items()}, source=self.source)
 

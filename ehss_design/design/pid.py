@@ -108,7 +108,7 @@ TABLE = Table("pid", "Gains of the PID baseline: all three explicitly, or from a
     Key("bandwidth", "number", "tracking bandwidth omega_c (the loop gain before the cap)", "rad/s", None, 0.0,
         MAX_BANDWIDTH, default_doc="[observer] bandwidth / 10, unless the three gains are given"),
     Key("integral_ratio", "number", "crossover / integral zero", "", 5.0, 0.0, 1e6),
-), owner="design.pid")
+), owner="design.pid", exclusive=(("kp", "ki", "kd"), ("bandwidth",)))
 
 #: Tracking bandwidth of a design without PID gains or bandwidth: a tenth of the observer
 #: bandwidth, the same rule as the BSMC's, so the baselines are designed alike.

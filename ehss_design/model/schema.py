@@ -213,6 +213,10 @@ class Table:
     open_names : tuple of str
     owner : str
         Which part of the toolkit reads the table (for the reference).
+    exclusive : tuple of tuples of str
+        Groups of keys that are alternative ways to give the same thing (e.g.
+        the five BSMC gains, or a bandwidth): :meth:`Design.with_values` setting
+        a key of one group clears the keys of the others.
     """
 
     name: str
@@ -222,6 +226,7 @@ class Table:
     open_keys: Key = None
     open_names: tuple = ()
     owner: str = ""
+    exclusive: tuple = ()
 
     def key(self, name: str) -> Key:
         for k in self.keys:
@@ -555,6 +560,7 @@ def atomic_write_bytes(path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())   # mkstemp's 0600 is for the temporary name only
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -586,3 +592,9 @@ def check_output(path, field: str, kind: str = "directory") -> Path:
     if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
         raise InputError(field, str(path), f"cannot be written ({probe} is not writable)")
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
