@@ -205,6 +205,12 @@ class ClosedLoopAnalysis(Result):
         The design's ``[simulation] discretization``, the method of :attr:`max_sampling_period_s`.
     max_sampling_period_s : float or None
         Longest stable ``Ts`` of that method [s].
+    noise_gain : float
+        Peak gain from position-sensor noise ``n1`` to the valve command ``u``
+        over the frequency grid [V/m] (the linearised closed loop with the
+        sensor noise added to the controller's ``x1``).
+    noise_gain_frequency : float
+        Where it peaks [rad/s].
     curves : FrequencyCurves
         Omitted from :meth:`to_dict` unless ``curves=True``.
     loop : control.StateSpace
@@ -230,6 +236,8 @@ class ClosedLoopAnalysis(Result):
     sampling: dict
     sampling_method: str
     max_sampling_period_s: float
+    noise_gain: float = None
+    noise_gain_frequency: float = None
     curves: FrequencyCurves = dataclasses.field(repr=False, compare=False, default=None)
     loop: object = dataclasses.field(repr=False, compare=False, default=None)
     closed: object = dataclasses.field(repr=False, compare=False, default=None)
@@ -306,6 +314,22 @@ def _is_linear(c, design) -> bool:
     return True
 
 
+def _noise_gain(design, c, op, scale, w):
+    """Peak gain [V/m] (and its frequency) from position-sensor noise ``n1`` to the valve command ``u``.
+
+    From the closed loop with measurement-noise inputs, linearised at the same
+    operating point and in the same state scales as the loop itself.
+    """
+    noisy = loops.closed_loop(design, c, measurement_noise=True)
+    ueq = np.concatenate([op.ueq, np.zeros(3)])
+    lin = lin_.linearize_scaled(noisy, op.xeq, ueq, scale=scale)
+    i, j = list(noisy.output_labels).index("u"), list(noisy.input_labels).index("n1")
+    sys = control.ss(lin.A, lin.B[:, j:j + 1], lin.C[i:i + 1], lin.D[i:i + 1, j:j + 1])
+    response = np.abs(np.asarray(sys(1j * w)).reshape(-1))
+    k = int(np.argmax(response))
+    return float(response[k]), float(w[k])
+
+
 def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=None,
                         sampling=True) -> ClosedLoopAnalysis:
     """Linearised verification of one registered controller of ``design`` (see the module docstring).
@@ -352,6 +376,7 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     margins = margins_.loop_margins(loop, w)
     curves = _curves(closed, margins.loop, w)
 
+    noise_gain, noise_frequency = _noise_gain(design, c, op, scale, w)
     linear = _is_linear(c, design)
     primary = design.table("simulation")["discretization"]
     checks = None
@@ -379,7 +404,7 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
         worst_shift=max(pairs, key=lambda p: p["relative_shift"]) if pairs else {},
         checks=dict(c.checks(gains)) if c.checks is not None else {},
         lumped_disturbance=lumped_disturbance(design.plant, op), margins=margins,
-        sampling=checks, sampling_method=primary,
+        sampling=checks, sampling_method=primary, noise_gain=noise_gain, noise_gain_frequency=noise_frequency,
         max_sampling_period_s=checks[primary].max_stable_period_s if checks and primary in checks else None,
         curves=curves, loop=loop, closed=closed,
     )

@@ -106,7 +106,7 @@ def _u_max(u_max):
     return check_range("u_max", u_max, 0.0, math.inf, unit="V")
 
 
-def controller_system(controller, gains, model, *, u_max=math.inf, name: str = None):
+def controller_system(controller, gains, model, *, u_max=math.inf, name: str = None, measurements=None):
     """A registered controller as a :class:`control.NonlinearIOSystem` (continuous time).
 
     Parameters
@@ -117,6 +117,9 @@ def controller_system(controller, gains, model, *, u_max=math.inf, name: str = N
         What the controller knows of the plant.
     u_max : float
         Valve command limit [V] (``inf``: none).
+    measurements : list of 3 str, optional
+        Names of the measurement inputs (default ``x1, x2, x3``; the loops with
+        measurement noise use ``y1, y2, y3``).
 
     Returns
     -------
@@ -159,16 +162,18 @@ def controller_system(controller, gains, model, *, u_max=math.inf, name: str = N
         u_raw, f_hat = c.output(tuple(map(float, z)), y, r, g, m)
         return np.array([plant_equations.saturate(u_raw, limit), f_hat], dtype=float)
 
-    return control.nlsys(updfcn if c.states else None, outfcn, inputs=CONTROLLER_INPUTS, outputs=["u", "f_hat"],
+    inputs = (list(measurements) + REFERENCE_INPUTS) if measurements is not None else CONTROLLER_INPUTS
+    return control.nlsys(updfcn if c.states else None, outfcn, inputs=inputs, outputs=["u", "f_hat"],
                          states=list(c.states) or 0, name=name or c.name)
 
 
-def _blocks(design, controller, u_max):
+def _blocks(design, controller, u_max, measurements=None):
     c = registry.get(controller)
-    return c, controller_system(c, design.gains(c), design.nominal_model(), u_max=u_max)
+    return c, controller_system(c, design.gains(c), design.nominal_model(), u_max=u_max, measurements=measurements)
 
 
-def closed_loop(design, controller, *, plant_model: str = "physical", perturbation=None, u_max=math.inf):
+def closed_loop(design, controller, *, plant_model: str = "physical", perturbation=None, u_max=math.inf,
+                measurement_noise: bool = False):
     """The closed loop of one registered controller of ``design``, joined by signal name.
 
     Parameters
@@ -182,17 +187,21 @@ def closed_loop(design, controller, *, plant_model: str = "physical", perturbati
         ``delta(t)`` of the true plant.
     u_max : float
         Valve command limit [V] (``inf``: none).
+    measurement_noise : bool
+        Add inputs ``n1, n2, n3`` [m, m/s, m/s^2] to the measurements the
+        controller receives (``y_i = x_i + n_i``), for noise gains.
 
     Returns
     -------
     control.InterconnectedSystem
         Inputs ``xd, dxd, ddxd, dddxd`` (the reference [m] and its first three
-        derivatives) and ``f_d`` [N]; outputs ``x1, x2, x3, u, f_hat, P_L``.
-        States: the plant's, then the controller's.
+        derivatives), ``f_d`` [N] (and ``n1, n2, n3``); outputs ``x1, x2, x3, u,
+        f_hat, P_L``. States: the plant's, then the controller's.
     """
     import control
 
-    c, block = _blocks(design, controller, u_max)
+    noisy = ["y1", "y2", "y3"] if measurement_noise else None
+    c, block = _blocks(design, controller, u_max, measurements=noisy)
     if plant_model == "physical":
         plant_block = plant_system(design.plant, perturbation=perturbation)
         outputs = CLOSED_LOOP_OUTPUTS
@@ -201,8 +210,13 @@ def closed_loop(design, controller, *, plant_model: str = "physical", perturbati
         outputs = CLOSED_LOOP_OUTPUTS[:-1]
     else:
         raise InputError("plant_model", plant_model, "must be physical or nominal")
-    return control.interconnect([plant_block, block], inplist=CLOSED_LOOP_INPUTS, outlist=outputs,
-                                inputs=CLOSED_LOOP_INPUTS, outputs=outputs, name=f"{c.name}_closed_loop")
+    systems, inputs = [plant_block, block], list(CLOSED_LOOP_INPUTS)
+    if measurement_noise:
+        systems += [control.summing_junction(inputs=[f"x{i}", f"n{i}"], output=f"y{i}", name=f"sensor{i}")
+                    for i in (1, 2, 3)]
+        inputs += ["n1", "n2", "n3"]
+    return control.interconnect(systems, inplist=inputs, outlist=outputs, inputs=inputs, outputs=outputs,
+                                name=f"{c.name}_closed_loop")
 
 
 def open_loop_at_input(design, controller, *, u_max=math.inf):
