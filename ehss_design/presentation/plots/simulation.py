@@ -5,7 +5,6 @@ Each function takes a :class:`~ehss_design.simulation.SimulationSet`, a dict of
 controller in its registered style, and returns a :class:`control.ControlPlot`.
 """
 
-import numpy as np
 
 from ehss_design.presentation.plots.base import axes_for, controller_style, envelope, finish, plot_result, save_figure
 

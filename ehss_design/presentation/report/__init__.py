@@ -1,38 +1,18 @@
-"""The design report: run the whole pipeline for one design and write HTML, Markdown and JSON.
+"""The design report and the paper audit: every stage for one design, written as HTML, Markdown and JSON.
 
-:func:`build_report` runs every stage for a :class:`~ehss_design.model.parameters.Design`
-(symbolic derivation, observer design, error tracking, closed loop, nonlinear
-simulation), collects the result objects of the computing modules into
-sections (:mod:`ehss_design.presentation.report.sections`), renders them with the jinja2
-templates in ``templates/`` and publishes the report directory atomically
-(:mod:`ehss_design.presentation.report.output`).
-
-The report directory holds ``report.html`` (self-contained), ``report.md`` with
-``figures/`` (SVG and PNG), ``results.json`` (every number shown),
-``design.toml`` (the complete inputs) and ``manifest.json`` (marks the
-directory as a report so a later run may replace it).
+:func:`build_report` runs the stages of :mod:`~ehss_design.presentation.report.design_report`
+for a :class:`~ehss_design.design.Design` (plant, observers, gains, error
+tracking, closed loop, sampled data, simulations of its scenarios, physical
+validity, implementation), checks its ``[requirements]``, and -- for the
+paper's design, or on request -- writes the paper audit from the same runs. The
+report directory holds ``report.html`` (self-contained, MathML), ``report.md``
+with ``figures/``, ``audit.html``/``audit.md`` (with the audit),
+``results.json`` (every number shown), ``design.toml`` (the complete inputs),
+``implementation/`` (the exported controller) and ``manifest.json``.
 """
 
-from ehss_design.presentation.report.builder import build_report, collect_sections, ReportResult, Progress, default_directory
-from ehss_design.presentation.report.output import publish_directory, check_target, is_report_directory, MANIFEST
-from ehss_design.presentation.report.sections import Section, Check, MODELLING_CHOICES
-try:  # registers the report_cold_s benchmark with ehss_design.studies.bench
-    from ehss_design.presentation.report import bench as _bench  # noqa: F401
-except ModuleNotFoundError as _exc:  # pragma: no cover - toolkit without the benchmark module
-    if _exc.name != "ehss_design.studies.bench":
-        raise
+from ehss_design.presentation.report.builder import ReportResult, build_report, default_directory
+from ehss_design.presentation.report.output import MANIFEST, check_target, is_report_directory, publish_directory
 
-__all__ = [
-    "build_report",
-    "collect_sections",
-    "ReportResult",
-    "Progress",
-    "default_directory",
-    "publish_directory",
-    "check_target",
-    "is_report_directory",
-    "MANIFEST",
-    "Section",
-    "Check",
-    "MODELLING_CHOICES",
-]
+__all__ = ["build_report", "ReportResult", "default_directory", "publish_directory", "check_target",
+           "is_report_directory", "MANIFEST"]

@@ -1,94 +1,47 @@
-"""Build the design report: run the stages, save figures, render, publish atomically.
+"""Build the design report (and the paper audit): run the stages once, render HTML and Markdown, publish.
 
-The stages run in order (see :data:`STAGES`); each produces a
-:class:`~ehss_design.presentation.report.sections.Section`. The report is written into a
-staging directory next to the target and moved into place only when every file
-is complete (:func:`~ehss_design.presentation.report.output.publish_directory`).
+The stages of :mod:`~ehss_design.presentation.report.design_report` run in
+order; a failing gate (the design's own controller unstable) stops the report
+early unless ``allow_unstable``. The requirements are then checked on the
+results, the summary is written (requirements first), and -- for the paper's
+design, or on request -- the audit's sections are built from the same runs.
+Everything is written into a staging directory next to the target and moved
+into place only when complete (:mod:`~ehss_design.presentation.report.output`).
 """
 
 import base64
 import dataclasses
 import json
-import os
 import shutil
-import sys
 import time
 from pathlib import Path
 
 import jinja2
 
-from ehss_design.errors import InputError
-from ehss_design.results import jsonable
 from ehss_design.presentation.report import output
-from ehss_design.presentation.report.analysis import analysis_options, closed_loop_section, complete_design, observers_section, scenarios_of, simulation_options, simulation_section, tracking_section
-from ehss_design.presentation.report.sections import Context, Section, PendingAPI, errata_section, inputs_section, pending_section, plant_section, settings_section, summary_section
+from ehss_design.presentation.report.audit_report import AUDIT_STAGES
+from ehss_design.presentation.report.blocks import Context, Math, Section, fmt
+from ehss_design.presentation.report.design_report import STAGES, implementation_section
+from ehss_design.presentation.report.requirements import check_requirement_tables, requirements_section
+from ehss_design.results import jsonable
 
-__all__ = ["STAGES", "DISPLAY_ORDER", "Progress", "ReportResult", "build_report", "collect_sections",
-           "default_directory", "render_html", "render_markdown", "EMBED_SVG_LIMIT"]
-
-#: The stages in the order they run: (key, title, section function). The stability of the
-#: design (observers, closed loop) is known before the slower stages run, so an unstable design
-#: stops early; the sections are shown in :data:`DISPLAY_ORDER`.
-STAGES = [
-    ("inputs", "Inputs", inputs_section),
-    ("plant", "Plant model and the derived jerk form", plant_section),
-    ("observers", "Observer design", observers_section),
-    ("closed_loop", "Closed loop (linearised)", closed_loop_section),
-    ("errata", "The paper's printed equations against the derived ones", errata_section),
-    ("tracking", "Error-tracking analysis", tracking_section),
-    ("simulation", "Nonlinear simulation, Cases 1 and 2", simulation_section),
-]
-
-#: Section order in the report (sections not listed follow in the order they ran).
-DISPLAY_ORDER = ("summary", "inputs", "plant", "errata", "observers", "tracking", "closed_loop",
-                 "simulation", "settings")
+__all__ = ["build_report", "ReportResult", "default_directory", "render_html", "render_markdown",
+           "EMBED_SVG_LIMIT", "DISPLAY_ORDER"]
 
 #: SVG figures up to this size [bytes] are embedded as SVG in the HTML, larger ones as PNG.
 EMBED_SVG_LIMIT = 600_000
 
+#: Section order of the design report (the summary first).
+DISPLAY_ORDER = ("summary", "requirements", "inputs", "plant", "observers", "gains", "tracking", "closed_loop",
+                 "sampled", "simulation", "validity", "implementation", "settings")
 
-class Progress:
-    """Stage-by-stage progress on a stream (stderr by default); silent when ``quiet``."""
+#: Drawing options of every report figure: deterministic SVG ids, text as paths, and a 1-px
+#: simplification threshold that keeps dense time histories fast to draw.
+FIGURE_RC = {"svg.hashsalt": "ehss-design", "svg.fonttype": "path", "path.simplify": True,
+             "path.simplify_threshold": 1.0}
 
-    def __init__(self, quiet: bool = False, stream=None):
-        self.quiet = quiet
-        self.stream = stream if stream is not None else sys.stderr
-        self.timings = {}
-        self._start = time.perf_counter()
-
-    def _say(self, text):
-        if not self.quiet:
-            print(text, file=self.stream, flush=True)
-
-    #: Number of stages of a full report (set by :func:`build_report`), for the ``[i/n]`` prefix.
-    total = None
-
-    def stage(self, key: str, title: str):
-        """Context manager announcing a stage and recording how long it took."""
-        count = len(self.timings) + 1
-        prefix = f"[{count}/{self.total}] " if self.total else ""
-        return _Stage(self, key, prefix + title)
-
-    def done(self, text: str):
-        self.timings["total"] = time.perf_counter() - self._start
-        self._say(f"{text} ({self.timings['total']:.1f} s)")
-
-
-class _Stage:
-    def __init__(self, progress, key, title):
-        self.progress, self.key, self.title = progress, key, title
-
-    def __enter__(self):
-        self.t0 = time.perf_counter()
-        self.progress._say(f"  {self.title} ...")
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        elapsed = time.perf_counter() - self.t0
-        self.progress.timings[self.key] = elapsed
-        state = "failed" if exc_type else "done"
-        self.progress._say(f"  {self.title}: {state} in {elapsed:.2f} s")
-        return False
+#: Lines with more points than this are rasterised inside the SVG (a 10-s run has 1e5 samples).
+RASTERIZE_POINTS = 5000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,24 +51,30 @@ class ReportResult:
     Attributes
     ----------
     directory : pathlib.Path
-        The published report directory.
     results : dict
         The content of ``results.json``.
     checks_passed, checks_failed : int
-        Design checks of the summary.
+        All checks of the summary.
+    requirements_failed : int
+        Failed requirements (``[requirements]``).
     unstable : list of str
         What is unstable (empty for a stable design).
+    audit : bool
+        Whether the paper audit was written (``audit.html``, ``audit.md``).
     """
 
     directory: Path
     results: dict
     checks_passed: int
     checks_failed: int
+    requirements_failed: int
     unstable: list
+    audit: bool
 
     def to_dict(self) -> dict:
         return {"directory": str(self.directory), "checks_passed": self.checks_passed,
-                "checks_failed": self.checks_failed, "unstable": list(self.unstable),
+                "checks_failed": self.checks_failed, "requirements_failed": self.requirements_failed,
+                "unstable": list(self.unstable), "audit": self.audit,
                 "summary": self.results["sections"]["summary"]}
 
 
@@ -124,46 +83,85 @@ def default_directory(design) -> Path:
     return Path("reports") / design.name
 
 
-def collect_sections(design, *, allow_unstable: bool = False, progress: Progress | None = None):
-    """Run every stage for ``design``; return the context and the sections (summary first).
+class _Stages:
+    """Stage timing and the one progress reporter (a tqdm bar on a terminal, silent otherwise)."""
 
-    Raises
-    ------
-    InputError
-        When the design is unstable and ``allow_unstable`` is false (checked as
-        soon as the stability is known, before the long stages run).
-    """
-    progress = progress or Progress(quiet=True)
-    analysis_options(design)  # bad [analysis] / [simulation] / [scenario] tables stop here, before any stage
-    simulation_options(design)
-    scenarios_of(design)
-    ctx = Context(design=design, allow_unstable=allow_unstable)
-    sections = []
-    for key, title, function in STAGES:
-        with progress.stage(key, title):
-            try:
-                section = function(ctx)
-            except PendingAPI as missing:
-                section = pending_section(key, title, str(missing))
-        sections.append(section)
-        _gate_stability(ctx, section)
-    with progress.stage("settings", "Settings and versions"):
-        sections.append(settings_section(ctx))
-    rank = {key: i for i, key in enumerate(DISPLAY_ORDER)}
-    sections.sort(key=lambda sec: rank.get(sec.key, len(rank)))  # stable: unlisted keep their order
-    summary = summary_section(ctx, sections)
-    return ctx, [summary] + sections
+    def __init__(self, total, quiet):
+        from ehss_design.studies.progress import Progress
+
+        self.timings = {}
+        self.start = time.perf_counter()
+        self.bar = Progress(total, label="report", quiet=quiet, unit="stage")
+
+    def run(self, key, title, fn, *args):
+        t0 = time.perf_counter()
+        if self.bar._bar is not None:
+            self.bar._bar.set_description(title)
+        try:
+            return fn(*args)
+        finally:
+            self.timings[key] = time.perf_counter() - t0
+            self.bar.update(1)
+
+    def close(self):
+        self.timings["total"] = time.perf_counter() - self.start
+        self.bar.close()
 
 
-def _gate_stability(ctx: Context, section: Section) -> None:
-    """Stop early on an unstable design unless it was asked for."""
+def _gate(ctx, section) -> None:
     bad = [c for c in section.checks if c.passed is False and c.gate]
     for check in bad:
-        text = f"{check.name} fails ({check.detail})"
-        ctx.results.setdefault("unstable", []).append(text)
+        ctx.results.setdefault("unstable", []).append(f"{check.name} fails ({check.detail})")
         if not ctx.allow_unstable:
-            raise InputError("design", ctx.design.name,
-                             f"{check.name} fails ({check.detail}); use --allow-unstable to report it anyway")
+            from ehss_design.errors import ComputationError
+
+            raise ComputationError(f"design {ctx.design.name}: {check.name} fails ({check.detail}); "
+                                   "use --allow-unstable to report it anyway")
+
+
+def _summary(ctx, sections, audit_sections) -> Section:
+    checks = [c for s in sections for c in s.checks]
+    requirements = [c for c in checks if c.kind == "requirement"]
+    design_checks = [c for c in checks if c.kind != "requirement"]
+    audit_checks = [c for s in audit_sections for c in s.checks]
+    d = ctx.design
+    from ehss_design.design import registry
+
+    sec = Section("summary", "Summary")
+    sec.p(f"Design `{d.name}`: {registry.get(d.controller).label} on the actuator of {fmt(d.plant.m)} kg, "
+          f"ram area {fmt(d.plant.A)} m^2, supply {fmt(d.plant.P_s)} Pa; observer bandwidth "
+          f"{fmt(d.observer_bandwidth)} rad/s; compared with "
+          + ", ".join(c.label for c in registry.controllers() if c.name != d.controller) + ".")
+    unstable = ctx.results.get("unstable", [])
+    if unstable:
+        sec.p("UNSTABLE DESIGN: " + "; ".join(unstable) + ". This report was produced on request "
+              "(--allow-unstable); its simulations and margins describe an unstable system.", style="warning")
+    if requirements:
+        failed = [c for c in requirements if c.passed is False]
+        sec.p(f"Requirements: {len(requirements) - len(failed)} of {len(requirements)} met"
+              + (f"; FAILED: {', '.join(c.name for c in failed)}." if failed else "."),
+              style="warning" if failed else "note")
+        sec.blocks.append({"kind": "checks", "checks": requirements})
+    failed = [c for c in design_checks if c.passed is False]
+    sec.p(f"The toolkit's design checks: {len(design_checks) - len(failed)} of {len(design_checks)} pass"
+          + (f"; failing: {', '.join(c.name for c in failed)}." if failed else "."),
+          style="warning" if failed else "note")
+    sec.blocks.append({"kind": "checks", "checks": design_checks})
+    if audit_sections:
+        summary = ctx.results["audit_summary"]
+        sec.p(f"The paper audit (`audit.html`, `audit.md`): {summary.total} items, {summary.errors} errors, "
+              + ", ".join(f"{v} {k}" for k, v in summary.others.items()) + ".")
+    for w in ctx.warnings:
+        sec.p(w, style="warning")
+    all_checks = requirements + design_checks
+    sec.data = {"requirements": [c.to_dict() for c in requirements],
+                "checks": [c.to_dict() for c in design_checks],
+                "audit_checks": [c.to_dict() for c in audit_checks],
+                "passed": sum(1 for c in all_checks if c.passed), "failed": sum(1 for c in all_checks if c.passed is False),
+                "requirements_failed": sum(1 for c in requirements if c.passed is False),
+                "unstable": list(unstable),
+                "all_passed": not any(c.passed is False for c in all_checks) and not unstable}
+    return sec
 
 
 # ----------------------------------------------------------------------------- rendering
@@ -172,207 +170,182 @@ def _environment() -> jinja2.Environment:
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("ehss_design.presentation.report", "templates"),
         autoescape=jinja2.select_autoescape(["html", "html.j2"]),
-        undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
-        keep_trailing_newline=True)
+        undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
     env.filters["inline"] = _inline_html
-    env.filters["md_cell"] = lambda text: str(text).replace("|", "\\|").replace("\n", " ")
+    env.filters["cell_html"] = _cell_html
+    env.filters["cell_md"] = _cell_md
     env.filters["slug"] = _github_slug
+    env.tests["math"] = lambda value: isinstance(value, Math)
     return env
 
 
 def _github_slug(text) -> str:
-    """The anchor a code-hosting site gives a Markdown heading (GitHub's rule)."""
     kept = "".join(c for c in str(text).lower() if c.isalnum() or c in " -_")
     return kept.replace(" ", "-")
 
 
-def _inline_html(text) -> "jinja2.utils.Markup":
-    """Escape ``text`` and turn ```code``` spans into ``<code>`` elements."""
+def _inline_html(text):
     from markupsafe import Markup, escape
 
     parts = str(text).split("`")
-    out = []
-    for i, part in enumerate(parts):
-        out.append(f"<code>{escape(part)}</code>" if i % 2 else str(escape(part)))
-    return Markup("".join(out))
+    return Markup("".join(f"<code>{escape(p)}</code>" if i % 2 else str(escape(p)) for i, p in enumerate(parts)))
+
+
+def _cell_html(cell):
+    from markupsafe import Markup
+
+    if isinstance(cell, Math):
+        return Markup(cell.mathml())
+    return _inline_html(cell)
+
+
+def _cell_md(cell) -> str:
+    if isinstance(cell, Math):
+        return "$" + cell.latex().replace("|", r"\vert ") + "$"
+    return str(cell).replace("|", "\\|").replace("\n", " ")
 
 
 def _figure_source(directory: Path, block: dict) -> tuple:
-    """``(mime, data-uri)`` for a saved figure: SVG when small enough, otherwise PNG."""
     svg = directory / block["svg"]
-    if svg.stat().st_size <= EMBED_SVG_LIMIT:
+    if svg.stat().st_size <= EMBED_SVG_LIMIT or not block.get("png"):
         raw, mime = svg.read_bytes(), "image/svg+xml"
     else:
         raw, mime = (directory / block["png"]).read_bytes(), "image/png"
     return mime, f"data:{mime};base64,{base64.b64encode(raw).decode('ascii')}"
 
 
-def render_html(directory: Path, design, sections: list, results: dict) -> str:
-    """The self-contained HTML report (figures as data URIs, inline CSS, no scripts)."""
+def render_html(directory: Path, design, sections: list, results: dict, title: str, kind: str = "design") -> str:
+    """A self-contained HTML report (figures as data URIs, inline CSS, MathML, no scripts)."""
     for sec in sections:
         for block in sec.blocks:
             if block["kind"] == "figure":
                 block["mime"], block["src"] = _figure_source(directory, block)
-    return _environment().get_template("report.html.j2").render(
-        design=design, sections=sections, results=results)
+    return _environment().get_template("report.html.j2").render(design=design, sections=sections, results=results,
+                                                              title=title, kind=kind)
 
 
-def render_markdown(design, sections: list, results: dict) -> str:
-    """The Markdown report (figures linked from ``figures/``)."""
-    return _environment().get_template("report.md.j2").render(
-        design=design, sections=sections, results=results)
+def render_markdown(design, sections: list, results: dict, title: str, kind: str = "design") -> str:
+    """The Markdown report (figures linked from ``figures/``, math as ``$...$``, which GitHub renders)."""
+    return _environment().get_template("report.md.j2").render(design=design, sections=sections, results=results,
+                                                            title=title, kind=kind)
 
 
-#: Lines with more points than this are rasterised inside the SVG (a 10-s run has 1e5 samples).
-RASTERIZE_POINTS = 5000
-
-
-def _rasterize_long_lines(fig) -> None:
-    """Rasterise very long lines (time histories) so the SVG stays small; axes and text stay vector."""
-    for ax in fig.axes:
-        for line in ax.get_lines():
-            if len(line.get_xdata()) > RASTERIZE_POINTS:
-                line.set_rasterized(True)
-        for collection in ax.collections:
-            offsets = collection.get_offsets()
-            if offsets is not None and len(offsets) > RASTERIZE_POINTS:
-                collection.set_rasterized(True)
-
-
-#: Drawing options of every report figure: deterministic SVG ids, text as paths, and a
-#: simplification threshold of 1 px that keeps dense time histories fast to draw.
-FIGURE_RC = {"svg.hashsalt": "ehss-design", "svg.fonttype": "path",
-             "path.simplify": True, "path.simplify_threshold": 1.0}
-
-
-def _save_one(payload) -> None:
-    """Save one pickled figure (runs in a worker process)."""
-    import pickle
-
+def _save_figures(sections: list, directory: Path) -> None:
+    """Save each figure once: SVG (long lines rasterised inside), and PNG only when the SVG is too big to embed."""
     import matplotlib
+    import matplotlib.pyplot as plt
 
-    from ehss_design.presentation import plots
-
-    data, directory, name = payload
-    with matplotlib.rc_context(FIGURE_RC):
-        plots.save_figure(pickle.loads(data), directory, name)
-
-
-def _save_figures(sections: list, directory: Path, workers: int | None = None) -> None:
-    """Save every figure block as SVG and PNG under ``directory/figures``.
-
-    Drawing SVG and PNG of the long time histories is the slowest part of the
-    report, so the figures are saved by ``workers`` processes (default: up to two,
-    the cores the issue budgets for); with one worker, or when a figure cannot
-    be pickled, they are saved here.
-    """
-    import pickle
-
-    import matplotlib
-
-    from ehss_design.presentation import plots
+    from ehss_design.presentation.plots import save_figure
 
     figures = directory / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    jobs = []
-    for sec in sections:
-        for block in sec.blocks:
-            if block["kind"] == "figure" and "figure" in block:
-                fig = block.pop("figure")
-                _rasterize_long_lines(fig)
-                jobs.append((fig, block["name"]))
-                block["svg"] = f"figures/{block['name']}.svg"
-                block["png"] = f"figures/{block['name']}.png"
-    if workers is None:
-        workers = min(2, os.cpu_count() or 1, len(jobs))
-    if workers > 1:
-        try:
-            payloads = [(pickle.dumps(fig), figures, name) for fig, name in jobs]
-        except Exception:  # an unpicklable artist: draw here
-            payloads = None
-        if payloads is not None:
-            import concurrent.futures
-            import multiprocessing
-
-            import matplotlib.pyplot as plt
-
-            context = multiprocessing.get_context("spawn")
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
-                # largest first, so the two workers finish together
-                order = sorted(range(len(payloads)), key=lambda i: -len(payloads[i][0]))
-                list(pool.map(_save_one, [payloads[i] for i in order]))
-            for fig, _ in jobs:
-                plt.close(fig)
-            return
     with matplotlib.rc_context(FIGURE_RC):
-        for fig, name in jobs:
-            plots.save_figure(fig, figures, name)
+        for sec in sections:
+            for block in sec.blocks:
+                if block["kind"] != "figure" or "figure" not in block:
+                    continue
+                fig = getattr(block.pop("figure"), "figure", None)
+                fig = fig if fig is not None else block.get("figure")
+                for ax in fig.axes:
+                    for line in ax.get_lines():
+                        if len(line.get_xdata()) > RASTERIZE_POINTS:
+                            line.set_rasterized(True)
+                save_figure(fig, figures, block["name"], formats=("svg",), close=False)
+                block["svg"] = f"figures/{block['name']}.svg"
+                block["png"] = None
+                if (figures / f"{block['name']}.svg").stat().st_size > EMBED_SVG_LIMIT:
+                    save_figure(fig, figures, block["name"], formats=("png",), close=False)
+                    block["png"] = f"figures/{block['name']}.png"
+                plt.close(fig)
 
 
 # ----------------------------------------------------------------------------- entry point
 
-def build_report(design, directory=None, *, allow_unstable: bool = False, quiet: bool = False,
-                 progress: Progress | None = None) -> ReportResult:
-    """Run the whole pipeline for ``design`` and publish the report in ``directory``.
+def build_report(design, directory=None, *, audit=None, allow_unstable: bool = False, overwrite: bool = False,
+                 quiet: bool = False) -> ReportResult:
+    """Run the whole pipeline for ``design`` and publish its report in ``directory``.
 
     Parameters
     ----------
-    design : ehss_design.model.parameters.Design
-        The design (plant, observer bandwidth and pattern, controller gains, extra tables).
+    design : ehss_design.design.Design
     directory : path-like, optional
-        Target directory; default ``reports/<design.name>``. It may be missing,
-        empty or an earlier report; anything else is refused.
+        Default ``reports/<design name>``. It may be missing, empty, or an
+        earlier report of the same design; an earlier report of another design
+        is replaced only with ``overwrite``, and anything else is refused.
+    audit : bool, optional
+        Also write the paper audit (``audit.html``, ``audit.md``); default: for
+        the paper's design only.
     allow_unstable : bool
-        Produce the report even when the observer or the closed loop is unstable
-        (the summary then says so prominently). Otherwise an unstable design
-        raises :class:`~ehss_design.errors.InputError` before the long stages.
+        Produce the report even when the design's own controller is unstable
+        (the summary then says so prominently); otherwise a
+        :class:`~ehss_design.errors.ComputationError` stops it early.
+    overwrite : bool
+        Replace an earlier report of another design.
     quiet : bool
-        No progress on stderr.
-    progress : Progress, optional
-        Progress reporter (overrides ``quiet``).
+        No progress bar.
 
     Returns
     -------
     ReportResult
     """
     target = Path(directory) if directory is not None else default_directory(design)
-    output.check_target(target)
-    scenarios_of(design)  # a bad [scenario] stops here, like the other tables below
-    design = complete_design(design)  # every input made explicit (validates [analysis], [simulation])
-    progress = progress or Progress(quiet=quiet)
-    progress.total = len(STAGES) + 2  # the stages, settings, and writing the files
-    progress._say(f"ehss-design report: design {design.name!r} -> {target}")
-    import matplotlib
-
-    # the figures stay open until they are saved together; a report with an extra scenario has
-    # more than matplotlib's default 20, which is expected here
-    with matplotlib.rc_context({"figure.max_open_warning": 0}):
-        ctx, sections = collect_sections(design, allow_unstable=allow_unstable, progress=progress)
+    output.check_target(target, design.name, overwrite=overwrite)
+    output.remove_stale_staging(target)
+    check_requirement_tables(design)
+    want_audit = design.is_paper if audit is None else bool(audit)
+    ctx = Context(design=design, allow_unstable=allow_unstable, audit=want_audit)
+    stages = _Stages(len(STAGES) + 1 + (len(AUDIT_STAGES) if want_audit else 0) + 1, quiet)
     staging = output.staging_directory(target)
     try:
-        with progress.stage("write", "Figures, HTML, Markdown, JSON"):
-            _save_figures(sections, staging)
-            results = {
-                "design": jsonable(design.to_dict()),
-                "sections": {s.key: jsonable(s.data) for s in sections},
-                "meta": {"timings_s": dict(progress.timings), "versions": ctx.results.get("versions", {})},
-            }
-            (staging / "report.md").write_text(render_markdown(design, sections, results), encoding="utf-8")
-            (staging / "report.html").write_text(render_html(staging, design, sections, results),
+        sections = []
+        for key, title, function in STAGES:
+            if function is implementation_section:
+                section = stages.run(key, title, function, ctx, staging)
+            else:
+                section = stages.run(key, title, function, ctx)
+            sections.append(section)
+            _gate(ctx, section)
+        sections.append(stages.run("requirements", "Requirements", requirements_section, ctx))
+        audit_sections = [stages.run(key, title, fn, ctx) for key, title, fn in AUDIT_STAGES] if want_audit else []
+        rank = {key: i for i, key in enumerate(DISPLAY_ORDER)}
+        sections.sort(key=lambda sec: rank.get(sec.key, len(rank)))
+        sections = [_summary(ctx, sections, audit_sections)] + sections
+
+        def write():
+            _save_figures(sections + audit_sections, staging)
+            results = {"design": jsonable(design.to_dict()),
+                       "sections": {s.key: jsonable(s.data) for s in sections},
+                       "meta": {"versions": ctx.results.get("versions", {}), "audit": want_audit}}
+            if want_audit:
+                results["audit"] = {s.key: jsonable(s.data) for s in audit_sections}
+            title = f"Design report: {design.name}"
+            (staging / "report.md").write_text(render_markdown(design, sections, results, title), encoding="utf-8")
+            (staging / "report.html").write_text(render_html(staging, design, sections, results, title),
                                                  encoding="utf-8")
+            if want_audit:
+                atitle = "The paper audit: printed against derived"
+                (staging / "audit.md").write_text(render_markdown(design, audit_sections, results, atitle, "audit"),
+                                                  encoding="utf-8")
+                (staging / "audit.html").write_text(render_html(staging, design, audit_sections, results, atitle,
+                                                                "audit"), encoding="utf-8")
             design.save(staging / "design.toml")
-            for leftover in staging.glob(".*.tmp"):
-                leftover.unlink()
-            results["meta"]["timings_s"] = dict(progress.timings)
-            (staging / "results.json").write_text(
-                json.dumps(results, indent=1, allow_nan=False, sort_keys=False) + "\n", encoding="utf-8")
-            from ehss_design import __version__
-            output.write_manifest(staging, {"toolkit_version": __version__, "design": design.name})
-            output.normalise_permissions(staging)
-        published = output.publish_directory(staging, target)
+            results["meta"]["timings_s"] = dict(stages.timings)
+            (staging / "results.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n",
+                                                  encoding="utf-8")
+            return results
+
+        results = stages.run("write", "Figures, HTML, Markdown, JSON", write)
+        from ehss_design import __version__
+
+        output.write_manifest(staging, {"toolkit_version": __version__, "design": design.name})
+        output.normalise_permissions(staging)
+        published = output.publish_directory(staging, target, design.name, overwrite=overwrite)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+    finally:
+        stages.close()
     summary = results["sections"]["summary"]
-    progress.done(f"report written to {target}")
-    return ReportResult(published, results, summary["passed"], summary["failed"], list(summary["unstable"]))
+    return ReportResult(published, results, summary["passed"], summary["failed"], summary["requirements_failed"],
+                        list(summary["unstable"]), want_audit)
+
