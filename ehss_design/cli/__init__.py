@@ -33,8 +33,8 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES", "EXIT_OK", "EXIT_FAILED", 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 #: Command modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("design", "analyze_observers", "analyze_closed_loop", "simulate", "sweep", "export", "bench",
-                   "schema")
+COMMAND_MODULES = ("design", "analyze_observers", "analyze_closed_loop", "simulate", "sweep", "report",
+                   "export", "bench", "schema")
 
 
 class UsageError(Exception):
