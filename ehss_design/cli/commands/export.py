@@ -112,6 +112,8 @@ def _text(result, gate, compile_hint) -> str:
         lines.append(f"sampled-data check ({gate['method']}, linearised plant at f_d0 = {gate['load']:g} N): "
                      f"{'stable' if gate['stable'] else 'UNSTABLE'}, spectral radius {_fmt(gate['spectral_radius'])}"
                      + (f", phase margin {_fmt(pm)} deg" if pm is not None else "")
+                     + (f" (below the required {_fmt(gate['min_phase_margin_deg'])} deg)"
+                        if pm is not None and pm < gate["min_phase_margin_deg"] else "")
                      + f"; stable for Ts up to {_fmt(gate['max_stable_period_s'])} s"
                      + (" (at least)" if gate["limited_by_grid"] else ""))
     else:
