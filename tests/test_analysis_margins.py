@@ -140,3 +140,17 @@ def test_loop_margins_input_checks():
         margins.loop_margins(control.tf([1.0], [1.0, -0.5], 0.1))
     with pytest.raises(InputError, match="StateSpace"):
         margins.loop_margins([1.0, 2.0])
+
+
+@pytest.mark.parametrize("load", [0.0, 500.0, -2000.0])
+def test_nyquist_verdict_agrees_with_the_eigenvalues_under_load(load):
+    # Under load the ESO-BSMC loop's pole at the origin came out of ss2tf at +9e-15, which
+    # nyquist_response took for an unstable pole (-2 encirclements for a stable loop). The
+    # Nyquist verdict must agree with the closed loop's eigenvalues, computed independently.
+    design = Design.paper()
+    for name in ("eso", "cfo"):
+        result = closed_loop.analyze_closed_loop(design, name, load=load, sampling=False)
+        assert result.margins.nyquist_stable == result.stable
+        assert result.margins.open_loop_rhp_poles == 0
+        origin = [p for p in result.margins.loop.poles() if abs(p) < 1e-6]
+        assert all(p == 0 for p in origin) and origin  # exactly at the origin, none beside it

@@ -90,7 +90,7 @@ def delay_margin(gain_crossovers, phase_margins) -> float:
 
 
 def _trim_roundoff(tf, ss):
-    """Drop leading numerator coefficients that are round-off of :func:`control.ss2tf`.
+    """Drop the round-off of :func:`control.ss2tf`: leading numerator coefficients, poles beside the origin.
 
     ``ss2tf`` forms the numerator as ``det(sI - A + BC) - det(sI - A)`` (plus ``D``),
     whose leading coefficients vanish exactly for a loop of relative degree
@@ -104,6 +104,13 @@ def _trim_roundoff(tf, ss):
     size = np.abs(num) * top ** powers
     keep = np.nonzero(size > 1e-12 * size.max())[0] if size.max() > 0 else np.array([num.size - 1])
     num = num[keep[0]:]
+    # Poles at the origin (the piston, integrators) come out of ss2tf at round-off distance from it,
+    # sometimes on the right (+1e-14), where nyquist_response would count them as unstable and indent
+    # its contour the wrong way: a pole within 1e-9 of the fastest eigenvalue is put exactly at 0.
+    at_origin = int(np.sum(np.abs(np.roots(den)) <= 1e-9 * top)) if den.size > 1 else 0
+    if at_origin:
+        den = den.copy()
+        den[den.size - at_origin:] = 0.0
     return control.tf(num, den, inputs=ss.input_labels, outputs=ss.output_labels, name=ss.name)
 
 
