@@ -237,13 +237,13 @@ class PerformanceTable(Result):
 def performance_table(metrics_by_controller: dict, scenario: str, reference: str = None) -> PerformanceTable:
     """A :class:`PerformanceTable` from ``{controller: TrackingMetrics}``.
 
-    ``reference`` defaults to ``"cfo"`` when present, else the first controller.
+    ``reference`` (the controller the improvements are relative to) defaults to the first controller.
     """
     if not metrics_by_controller:
         raise InputError("controllers", "none", "a table needs at least one run")
     names = tuple(metrics_by_controller)
     if reference is None:
-        reference = "cfo" if "cfo" in names else names[0]
+        reference = names[0]
     if reference not in names:
         raise InputError("reference", reference, f"must be one of {', '.join(names)}")
     rows = {c: {k: getattr(m, k) for k in METRIC_KEYS} for c, m in metrics_by_controller.items()}

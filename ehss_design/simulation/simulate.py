@@ -134,17 +134,23 @@ class SimulationSet(Result):
     scenario : Scenario
     results : dict
         ``{controller: SimulationResult}``.
-    table : PerformanceTable
+    table : PerformanceTable or None
+        Of the runs that finished (None if none did); the improvements are relative to the
+        design's own controller when it finished.
+    diverged : dict
+        ``{controller: time [s]}`` of the runs that diverged (only with
+        ``on_divergence="record"``).
     """
 
     scenario: object
     results: dict
     table: PerformanceTable
+    diverged: dict = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"scenario": self.scenario.to_dict(),
                 "controllers": {k: v.to_dict() for k, v in self.results.items()},
-                "table": self.table.to_dict()}
+                "table": None if self.table is None else self.table.to_dict(), "diverged": dict(self.diverged)}
 
 
 def _scenario(design: Design, scenario):
@@ -253,17 +259,47 @@ def _result(raw: engine.EngineRun, plant, nominal) -> SimulationResult:
 
 
 def simulate_all(design: Design, scenario=None, controllers=None, *, options: engine.EngineOptions = None,
-                 plant=None) -> SimulationSet:
+                 plant=None, on_divergence: str = "raise") -> SimulationSet:
     """Run several controllers (default: every registered one) on one scenario, with the comparison table.
 
-    Raises :class:`~ehss_design.simulation.engine.SimulationDiverged` if any run diverges.
+    Parameters
+    ----------
+    design : Design
+    scenario : str, int, Scenario or dict, optional
+        Default: the design's first scenario.
+    controllers : list of str, optional
+        Default: every registered controller.
+    options : EngineOptions, optional
+        Default: from the design's ``[simulation]`` table.
+    plant : PlantParameters, optional
+        The true plant, if not the design's.
+    on_divergence : {"raise", "record"}
+        ``"raise"``: :class:`~ehss_design.simulation.engine.SimulationDiverged`
+        on the first run that diverges. ``"record"``: keep the other runs and
+        list the diverged ones in ``SimulationSet.diverged`` (the table is
+        None when no run finished).
+
+    Returns
+    -------
+    SimulationSet
     """
     from ehss_design.simulation import kernels
 
+    if on_divergence not in ("raise", "record"):
+        raise InputError("on_divergence", on_divergence, "must be 'raise' or 'record'")
     names = [registry.get(c).name for c in (controllers or registry.names())]
     options = options or engine_options(design)
     kernels.precompile(names, sampled=bool(options.sample_period))
     scenario = _scenario(design, scenario)
-    results = {c: simulate(design, c, scenario, options=options, plant=plant) for c in names}
-    table = performance_table({c: r.metrics for c, r in results.items()}, scenario.name)
-    return SimulationSet(scenario, results, table)
+    results, diverged = {}, {}
+    for c in names:
+        try:
+            results[c] = simulate(design, c, scenario, options=options, plant=plant)
+        except engine.SimulationDiverged as exc:
+            if on_divergence == "raise":
+                raise
+            diverged[c] = exc.time
+    reference = design.controller if design.controller in results else None
+    table = performance_table({c: r.metrics for c, r in results.items()}, scenario.name, reference) \
+        if results else None
+    return SimulationSet(scenario, results, table, diverged)

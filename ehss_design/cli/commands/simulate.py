@@ -96,25 +96,19 @@ class Simulate:
     @staticmethod
     def run(args):
         from ehss_design.design import registry
-        from ehss_design.simulation import kernels
         from ehss_design.simulation.engine import SimulationDiverged
-        from ehss_design.simulation.metrics import performance_table
-        from ehss_design.simulation.simulate import simulate
+        from ehss_design.simulation.simulate import simulate_all
 
         check_output(args.plot, "--plot")
         design = design_from_args(args)
         scenario = _scenario(args, design)
         options = _options(args, design)
         controllers = controllers_from_args(args)
-        kernels.precompile(controllers, sampled=bool(options.sample_period))
-        results, failures = {}, {}
-        for controller in controllers:
-            try:
-                results[controller] = simulate(design, controller, scenario, options=options)
-            except SimulationDiverged as exc:
-                failures[controller] = exc
-                print(f"ehss-design: error: {exc}", file=sys.stderr)   # the failed run's one line
-        table = performance_table({c: r.metrics for c, r in results.items()}, scenario.name) if results else None
+        runs = simulate_all(design, scenario, controllers, options=options, on_divergence="record")
+        results, table = runs.results, runs.table
+        failures = {c: SimulationDiverged(c, t, scenario.name) for c, t in runs.diverged.items()}
+        for exc in failures.values():
+            print(f"ehss-design: error: {exc}", file=sys.stderr)   # the failed run's one line
         data = {"design": design.name, "scenario": scenario.to_dict(), "controllers": {}}
         invalid = []
         for controller in controllers:
