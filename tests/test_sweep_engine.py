@@ -152,7 +152,7 @@ def test_stability_margins_per_point_come_from_the_closed_loop_analysis(tmp_path
 
 def test_monte_carlo_timing_numbers_are_consistent():
     timing = sw.monte_carlo_timing(Design.paper(), runs=4, duration=0.1)
-    assert timing.runs == 4 and timing.failed == 0 and timing.controller == sw.DEFAULT_CONTROLLER
+    assert timing.runs == 4 and timing.failed == 0 and timing.controller == Design.paper().controller
     assert timing.per_run_ms == pytest.approx(1e3 * timing.wall_s / 4)
     assert timing.per_runs_s(1000) == pytest.approx(timing.wall_s * 250)
     assert timing.duration_s == 0.1 and set(timing.uncertainty["distributions"]) == set(sw.BENCH_UNCERTAINTY)

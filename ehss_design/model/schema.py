@@ -456,7 +456,7 @@ REQUIREMENTS = Table("requirements", "The user's requirements, checked first in 
 
 SWEEP = Table("sweep", "A bandwidth/gain sweep with Monte Carlo draws (`ehss-design sweep --design FILE`).", (
     Key("controllers", "names", "controllers to sweep (names, or \"all\")", default=None,
-        default_doc="cfo"),
+        default_doc="[design] controller"),
     Key("bandwidth", "grid", "observer bandwidths omega_o", default=None, **_BANDWIDTH,
         default_doc="[observer] bandwidth"),
     Key("gains", "table", "grids of controller-table keys, e.g. {k1 = \"30:70:5\"} or "
@@ -479,7 +479,8 @@ UNCERTAINTY = Table("uncertainty", "Monte Carlo distributions of plant parameter
     open_names=tuple(f.name for f in dataclasses.fields(PlantParameters)), owner="model.uncertainty")
 
 EXPORT = Table("export", "The designed controller exported for hardware (`ehss-design export`).", (
-    Key("controller", "string", "registered controller to export", default=None, default_doc="cfo"),
+    Key("controller", "string", "registered controller to export", default=None,
+        default_doc="[design] controller"),
     Key("sample_period", "number", "sampling period Ts", "s", 1e-4, 0.0, 1.0),
     Key("method", "choice", "discretisation: zoh (exact for held inputs), tustin or euler", default="zoh",
         choices=("zoh", "tustin", "euler")),

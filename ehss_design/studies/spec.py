@@ -49,7 +49,6 @@ from ehss_design.results import Result, jsonable
 
 __all__ = [
     "BANDWIDTH_AXIS",
-    "DEFAULT_CONTROLLER",
     "SWEEP_KEYS",
     "Axis",
     "Point",
@@ -62,8 +61,6 @@ __all__ = [
 
 #: The design key of the ``[sweep] bandwidth`` axis.
 BANDWIDTH_AXIS = "observer.bandwidth"
-#: Controller swept when ``[sweep] controllers`` is not given (the schema's documented default).
-DEFAULT_CONTROLLER = "cfo"
 #: The ``[sweep]`` keys :meth:`SweepSpec.from_design` accepts as overrides.
 SWEEP_KEYS = ("controllers", "bandwidth", "gains", "scenario", "duration", "chunk_size", "margins")
 _UNCERTAINTY_OVERRIDES = ("uncertainty", "draws", "seed")
@@ -320,7 +317,7 @@ class SweepSpec:
         sweep = design.table("sweep")
         names = sweep["controllers"]
         if names is None:
-            controllers = (registry.get(DEFAULT_CONTROLLER).name,)
+            controllers = (design.controller,)
         elif names == "all":
             controllers = registry.names()
         else:

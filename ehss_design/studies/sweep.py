@@ -36,14 +36,14 @@ from ehss_design.studies.journal import SweepLock, check_output_directory, load_
 from ehss_design.studies.progress import Progress
 from ehss_design.studies.quantities import QUANTITIES, PointQuantities, point_quantities
 from ehss_design.studies.runner import evaluate_engine, run_sweep
-from ehss_design.studies.spec import (BANDWIDTH_AXIS, DEFAULT_CONTROLLER, Axis, Point, SweepSpec, Task,
+from ehss_design.studies.spec import (BANDWIDTH_AXIS, Axis, Point, SweepSpec, Task,
                                       resolve_gain_key)
 from ehss_design.studies.summary import (FLAGS, LOWER_IS_BETTER, METRICS, STATUSES, GroupSummary, SweepResult,
                                          summarize)
 from ehss_design.studies.timing import BENCH_UNCERTAINTY, MonteCarloTiming, monte_carlo_timing
 
 __all__ = [
-    "SweepSpec", "Axis", "Point", "Task", "BANDWIDTH_AXIS", "DEFAULT_CONTROLLER", "resolve_gain_key",
+    "SweepSpec", "Axis", "Point", "Task", "BANDWIDTH_AXIS", "resolve_gain_key",
     "run_sweep", "evaluate_engine", "load_sweep", "check_output_directory", "SweepLock",
     "SweepResult", "GroupSummary", "summarize", "METRICS", "FLAGS", "STATUSES", "LOWER_IS_BETTER",
     "QUANTITIES", "PointQuantities", "point_quantities",

@@ -16,7 +16,7 @@ from ehss_design.errors import InputError
 from ehss_design.results import Result
 from ehss_design.studies.quantities import point_quantities
 from ehss_design.studies.runner import run_sweep
-from ehss_design.studies.spec import DEFAULT_CONTROLLER, SweepSpec, _rebuild
+from ehss_design.studies.spec import SweepSpec, _rebuild
 
 __all__ = ["BENCH_UNCERTAINTY", "MonteCarloTiming", "monte_carlo_timing"]
 
@@ -88,7 +88,7 @@ def monte_carlo_timing(design: Design = None, runs: int = 1000, *, controller: s
     runs : int
         Draws of the plant.
     controller : str, optional
-        A registered controller (default: the sweep's default controller).
+        A registered controller (default: the design's own, ``[design] controller``).
     uncertainty : dict, optional
         ``{parameter: distribution}`` (default :data:`BENCH_UNCERTAINTY`).
     seed : int
@@ -108,7 +108,7 @@ def monte_carlo_timing(design: Design = None, runs: int = 1000, *, controller: s
     design = Design.paper() if design is None else design
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InputError("runs", runs, "must be an integer >= 1")
-    name = registry.get(controller or DEFAULT_CONTROLLER).name
+    name = registry.get(controller or design.controller).name
     base = _rebuild(design.source, {k: v for k, v in design.tables.items() if k not in ("sweep", "uncertainty")})
     spec = SweepSpec.from_design(base, controllers=[name], margins=False, scenario=scenario, duration=duration,
                                  uncertainty=dict(uncertainty or BENCH_UNCERTAINTY), draws=runs, seed=seed)
