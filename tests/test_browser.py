@@ -45,7 +45,9 @@ window.addEventListener('load', function () {
         images: images.map(function (img, i) { return {alt: img.alt, width: img.naturalWidth, height: img.naturalHeight, decode_error: decodeErrors[i]}; }),
         errors: window.__errors,
         title: document.title,
-        sections: document.querySelectorAll('section').length
+        sections: document.querySelectorAll('section').length,
+        maths: Array.prototype.slice.call(document.querySelectorAll('math')).map(function (m) { var r = m.getBoundingClientRect(); return [r.width, r.height]; }),
+        math_display: Array.prototype.slice.call(document.querySelectorAll('math')).slice(0, 1).map(function (m) { return getComputedStyle(m).display; })
       });
       document.body.appendChild(out);
     });
@@ -100,7 +102,7 @@ def _screenshot(chromium, html_path: Path, tmp_path: Path) -> np.ndarray:
     return matplotlib.image.imread(shot)
 
 
-def _check_page(chromium, html_path, tmp_path, min_figures):
+def _check_page(chromium, html_path, tmp_path, min_figures, min_maths=5):
     probe = _probe(chromium, html_path, tmp_path)
     assert probe["errors"] == []
     assert len(probe["images"]) == html_path.read_text(encoding="utf-8").count("<img ")
@@ -109,6 +111,11 @@ def _check_page(chromium, html_path, tmp_path, min_figures):
         assert image["decode_error"] is None, image
         assert image["width"] > 0 and image["height"] > 0, image
     assert probe["sections"] >= 5
+    # MathML is rendered natively: every math element has a size, and a fraction is taller than a line of text
+    assert len(probe["maths"]) >= min_maths
+    assert all(w > 0 and h > 0 for w, h in probe["maths"]), probe["maths"]
+    if min_maths:
+        assert max(h for _, h in probe["maths"]) > 1.5 * min(h for _, h in probe["maths"])
     pixels = _screenshot(chromium, html_path, tmp_path)
     grey = pixels[..., :3].mean(axis=2)
     # not blank: a real page has dark text on a light background
@@ -120,21 +127,25 @@ def _check_page(chromium, html_path, tmp_path, min_figures):
 def test_committed_paper_report_in_chromium(chromium, tmp_path):
     if not PAPER_REPORT.exists():
         pytest.fail(f"{PAPER_REPORT} is missing; regenerate it with `ehss-design report`")
-    probe = _check_page(chromium, PAPER_REPORT, tmp_path, min_figures=1)
-    assert probe["title"].startswith("EHSS design report")
+    probe = _check_page(chromium, PAPER_REPORT, tmp_path, min_figures=10)
+    assert probe["title"].startswith("Design report: paper")
+
+
+def test_committed_paper_audit_in_chromium(chromium, tmp_path):
+    probe = _check_page(chromium, PAPER_REPORT.with_name("audit.html"), tmp_path, min_figures=0, min_maths=0)
+    assert probe["title"].startswith("The paper audit")
 
 
 def test_fresh_report_in_chromium(chromium, tmp_path, monkeypatch):
-    from ehss_design.model.parameters import Design
+    from ehss_design.design import Design
     from ehss_design.presentation.report import builder, build_report
-    from ehss_design.presentation.report.sections import inputs_section, plant_section
-    from ehss_design.presentation.report.analysis import observers_section
+    from ehss_design.presentation.report.design_report import inputs_section, observers_section, plant_section
 
     monkeypatch.setattr(builder, "STAGES", [("inputs", "Inputs", inputs_section),
                                             ("plant", "Plant", plant_section),
                                             ("observers", "Observers", observers_section)])
     out = tmp_path / "report"
-    build_report(Design(name="fresh"), out, quiet=True)
+    build_report(Design.paper().with_values({"design.name": "fresh"}), out, quiet=True)
     _check_page(chromium, out / "report.html", tmp_path, min_figures=1)
 
 

@@ -1,29 +1,34 @@
-"""The report builder: atomic publication, refusal of foreign directories, CLI behaviour.
+"""The report builder: atomic publication, refusals, the CLI's exit statuses, rendering.
 
-These tests run a reduced set of stages (monkeypatched ``STAGES``) so they are
-fast; the full pipeline is exercised once in ``test_report_paper.py``.
+These tests run a reduced set of stages (monkeypatched ``builder.STAGES``) so
+each report takes about a second; the full pipeline is exercised in
+``test_report_paper.py`` (the paper's design, with its audit).
 """
 
 import json
+import os
 import re
 
 import pytest
 
 from ehss_design import cli
-from ehss_design.errors import InputError
-from ehss_design.model.parameters import Design, PlantParameters
-from ehss_design.presentation.report import builder, build_report, is_report_directory, MANIFEST
-from ehss_design.presentation.report.sections import inputs_section, plant_section, Section
-from ehss_design.presentation.report.analysis import ANALYSIS_DEFAULTS, SIMULATION_KEYS
+from ehss_design.design import Design
+from ehss_design.errors import ComputationError, InputError
+from ehss_design.presentation.report import MANIFEST, build_report, builder, is_report_directory
+from ehss_design.presentation.report.blocks import Section
+from ehss_design.presentation.report.design_report import inputs_section, plant_section
+
+
+def mine(**values) -> Design:
+    """A small non-paper design (no audit by default): the paper's plant under another name."""
+    return Design.paper().with_values({"design.name": "mine", **values})
 
 
 @pytest.fixture
 def fast_stages(monkeypatch):
-    """Only the cheap stages (inputs and plant), so each report takes well under a second."""
-    monkeypatch.setattr(builder, "STAGES", [
-        ("inputs", "Inputs", inputs_section),
-        ("plant", "Plant model", plant_section),
-    ])
+    """Only the cheap stages (inputs and plant)."""
+    monkeypatch.setattr(builder, "STAGES", [("inputs", "The design", inputs_section),
+                                            ("plant", "Plant model", plant_section)])
 
 
 def _snapshot(directory):
@@ -33,60 +38,84 @@ def _snapshot(directory):
 
 def test_report_files_and_manifest(tmp_path, fast_stages):
     out = tmp_path / "rep"
-    result = build_report(Design(), out, quiet=True)
+    result = build_report(mine(), out, quiet=True)
     names = set(_snapshot(out))
     assert {"report.html", "report.md", "results.json", "design.toml", MANIFEST} <= names
+    assert not {"audit.html", "audit.md"} & names   # a user's design has no paper audit unless asked
     manifest = json.loads((out / MANIFEST).read_text())
-    assert set(manifest["files"]) == names - {MANIFEST}
+    assert set(manifest["files"]) == names - {MANIFEST} and manifest["design"] == "mine"
     assert is_report_directory(out)
-    assert result.directory == out.absolute()
-    # nothing left behind next to the target (staging and old copies are removed)
-    assert [p.name for p in tmp_path.iterdir()] == ["rep"]
+    assert result.directory == out.absolute() and result.audit is False
+    assert [p.name for p in tmp_path.iterdir()] == ["rep"]   # staging and old copies removed
 
 
-def test_design_toml_reproduces_the_inputs(tmp_path, fast_stages):
-    design = Design(name="mine", plant=PlantParameters(m=12.0), bandwidth=300.0, pattern="equal",
-                    extra={"simulation": {"duration": 2.0}})
+def test_design_toml_reproduces_the_design(tmp_path, fast_stages):
+    design = mine(**{"plant.m": 12.0, "observer.bandwidth": 300.0, "observer.pattern": "equal",
+                     "simulation.duration": 2.0})
     build_report(design, tmp_path / "a", quiet=True)
     again = Design.load(tmp_path / "a" / "design.toml")
-    # the inputs given, plus every default the report used, made explicit
-    assert (again.name, again.plant, again.bandwidth, again.pattern) == ("mine", design.plant, 300.0, "equal")
-    assert again.extra["simulation"]["duration"] == 2.0
-    assert set(again.extra["analysis"]) == set(ANALYSIS_DEFAULTS)
-    assert set(again.extra["simulation"]) == set(SIMULATION_KEYS)
+    assert again == design and again.name == "mine"
     build_report(again, tmp_path / "b", quiet=True)
-    assert Design.load(tmp_path / "b" / "design.toml") == again  # a fixed point
+    assert (tmp_path / "a" / "design.toml").read_bytes() == (tmp_path / "b" / "design.toml").read_bytes()
     a = json.loads((tmp_path / "a" / "results.json").read_text())
     b = json.loads((tmp_path / "b" / "results.json").read_text())
     assert a["sections"] == b["sections"] and a["design"] == b["design"]
 
 
 def test_numbers_in_results_follow_the_plant(tmp_path, fast_stages):
-    # the plant section's numbers must be the derived coefficients, which depend on m as R1 ~ 1/m
-    # (R1 = -(4 A^2 beta_e m - B^2 V_t)/(V_t m^2)); check the 1/m^2 term by an independent formula
-    p = PlantParameters(m=10.0)
-    build_report(Design(plant=p), tmp_path / "r", quiet=True)
+    # R1 = -(4 A^2 beta_e m - B^2 V_t)/(V_t m^2), written out here independently of the derivation
+    design = mine(**{"plant.m": 10.0})
+    p = design.plant
+    build_report(design, tmp_path / "r", quiet=True)
     data = json.loads((tmp_path / "r" / "results.json").read_text())
     R1 = data["sections"]["plant"]["numeric"]["R1"]
-    expected = -4 * p.A ** 2 * p.beta_e / (p.V_t * p.m) + p.B ** 2 / p.m ** 2
-    assert R1 == pytest.approx(expected, rel=1e-12)
-    # every number of the table appears in both the HTML and the Markdown
+    assert R1 == pytest.approx(-4 * p.A ** 2 * p.beta_e / (p.V_t * p.m) + p.B ** 2 / p.m ** 2, rel=1e-12)
+    assert data["sections"]["plant"]["force_capacity_N"] == pytest.approx(p.P_s * p.A, rel=1e-15)
     html = (tmp_path / "r" / "report.html").read_text()
     md = (tmp_path / "r" / "report.md").read_text()
     assert f"{R1:.6g}" in html and f"{R1:.6g}" in md
 
 
-def test_earlier_report_is_replaced(tmp_path, fast_stages):
+def test_math_is_mathml_in_html_and_latex_in_markdown(tmp_path, fast_stages):
+    build_report(mine(), tmp_path / "r", quiet=True)
+    html = (tmp_path / "r" / "report.html").read_text()
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert html.count('<math xmlns="http://www.w3.org/1998/Math/MathML"') >= 7
+    assert "sqrt(" not in html.split("<h2")[2] and "**" not in html   # no sympy code strings in the text
+    assert r"\frac{" in md and r"\beta_{e}" in md and "$$" in md
+
+
+def test_inputs_leave_out_unset_optional_keys(tmp_path, fast_stages):
+    build_report(mine(), tmp_path / "r", quiet=True)
+    md = (tmp_path / "r" / "report.md").read_text()
+    inputs = md.split("## 3. The design")[1].split("\n## ")[0]
+    assert "| None |" not in inputs and "[requirements]" not in inputs   # all unset
+    assert "| bandwidth | 450 |" in inputs                              # set ones stay
+
+
+def test_an_earlier_report_of_the_same_design_is_replaced(tmp_path, fast_stages):
     out = tmp_path / "rep"
-    build_report(Design(bandwidth=300.0), out, quiet=True)
-    build_report(Design(bandwidth=500.0), out, quiet=True)
+    build_report(mine(), out, quiet=True)
+    build_report(mine(**{"observer.bandwidth": 500.0}), out, quiet=True)
     data = json.loads((out / "results.json").read_text())
     assert data["design"]["observer"]["bandwidth"] == 500.0
 
 
-def test_failed_run_leaves_earlier_report_untouched(tmp_path, fast_stages, monkeypatch):
+def test_another_designs_report_is_replaced_only_with_overwrite(tmp_path, fast_stages):
     out = tmp_path / "rep"
-    build_report(Design(), out, quiet=True)
+    build_report(mine(), out, quiet=True)
+    before = _snapshot(out)
+    other = Design.paper().with_values({"design.name": "other"})
+    with pytest.raises(InputError, match="holds the report of design 'mine'"):
+        build_report(other, out, quiet=True)
+    assert _snapshot(out) == before
+    build_report(other, out, quiet=True, overwrite=True, audit=False)
+    assert json.loads((out / MANIFEST).read_text())["design"] == "other"
+
+
+def test_a_failed_stage_leaves_the_earlier_report_untouched(tmp_path, fast_stages, monkeypatch):
+    out = tmp_path / "rep"
+    build_report(mine(), out, quiet=True)
     before = _snapshot(out)
 
     def broken(ctx):
@@ -94,14 +123,14 @@ def test_failed_run_leaves_earlier_report_untouched(tmp_path, fast_stages, monke
 
     monkeypatch.setattr(builder, "STAGES", builder.STAGES + [("broken", "Broken", broken)])
     with pytest.raises(RuntimeError, match="stage failed"):
-        build_report(Design(bandwidth=600.0), out, quiet=True)
+        build_report(mine(**{"observer.bandwidth": 600.0}), out, quiet=True)
     assert _snapshot(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
 
 
-def test_failure_while_writing_leaves_earlier_report_untouched(tmp_path, fast_stages, monkeypatch):
+def test_a_failure_while_writing_leaves_the_earlier_report_untouched(tmp_path, fast_stages, monkeypatch):
     out = tmp_path / "rep"
-    build_report(Design(), out, quiet=True)
+    build_report(mine(), out, quiet=True)
     before = _snapshot(out)
 
     def broken_render(*args, **kwargs):
@@ -109,60 +138,84 @@ def test_failure_while_writing_leaves_earlier_report_untouched(tmp_path, fast_st
 
     monkeypatch.setattr(builder, "render_html", broken_render)
     with pytest.raises(OSError, match="disk full"):
-        build_report(Design(bandwidth=600.0), out, quiet=True)
+        build_report(mine(**{"observer.bandwidth": 600.0}), out, quiet=True)
     assert _snapshot(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
 
 
+def test_stale_staging_of_a_killed_run_is_removed(tmp_path, fast_stages):
+    stale = tmp_path / ".rep.building-dead"
+    stale.mkdir()
+    (stale / ".owner").write_text("999999999")   # no such process
+    (stale / "report.md").write_text("half")
+    alive = tmp_path / ".rep.building-alive"
+    alive.mkdir()
+    (alive / ".owner").write_text(str(os.getpid()))   # a running build (this process) is kept
+    build_report(mine(), tmp_path / "rep", quiet=True)
+    assert not stale.exists() and alive.exists()
+
+
 @pytest.mark.parametrize("foreign", ["notes.txt", "figures/mine.svg"])
-def test_refuses_directory_with_foreign_files(tmp_path, fast_stages, foreign):
+def test_a_directory_with_foreign_files_is_refused(tmp_path, fast_stages, foreign):
     out = tmp_path / "rep"
-    build_report(Design(), out, quiet=True)
+    build_report(mine(), out, quiet=True)
     (out / foreign).parent.mkdir(exist_ok=True)
     (out / foreign).write_text("mine")
     before = _snapshot(out)
     with pytest.raises(InputError, match="not an earlier report"):
-        build_report(Design(), out, quiet=True)
+        build_report(mine(), out, quiet=True)
     assert _snapshot(out) == before
 
 
-def test_refuses_non_report_directory_before_running(tmp_path, monkeypatch):
+def test_a_non_report_directory_is_refused_before_any_stage(tmp_path, monkeypatch):
     (tmp_path / "data.csv").write_text("1,2\n")
     ran = []
     monkeypatch.setattr(builder, "STAGES", [("x", "x", lambda ctx: ran.append(1) or Section("x", "x"))])
     with pytest.raises(InputError):
-        build_report(Design(), tmp_path, quiet=True)
-    assert ran == []  # refused before any stage ran
+        build_report(mine(), tmp_path, quiet=True)
+    assert ran == []
 
 
-def test_empty_directory_is_accepted(tmp_path, fast_stages):
+def test_an_empty_directory_is_accepted(tmp_path, fast_stages):
     (tmp_path / "empty").mkdir()
-    build_report(Design(), tmp_path / "empty", quiet=True)
+    build_report(mine(), tmp_path / "empty", quiet=True)
     assert (tmp_path / "empty" / "report.html").exists()
 
 
 def test_a_forged_manifest_without_generator_is_refused(tmp_path, fast_stages):
     (tmp_path / MANIFEST).write_text(json.dumps({"files": []}))
     with pytest.raises(InputError):
-        build_report(Design(), tmp_path, quiet=True)
+        build_report(mine(), tmp_path, quiet=True)
 
 
-def test_cli_progress_and_quiet(tmp_path, fast_stages, capsys):
-    assert cli.main(["report", "-o", str(tmp_path / "a")]) == 0
-    err = capsys.readouterr().err
-    assert "Inputs" in err and "Plant model" in err
-    assert re.search(r"Plant model: done in \d+\.\d\d s", err)
-    assert cli.main(["report", "-o", str(tmp_path / "b"), "--quiet"]) == 0
+def _design_file(tmp_path, text="[design]\nname = 'mine'\n"):
+    path = tmp_path / "mine.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_cli_prints_the_summary_and_is_silent_with_quiet(tmp_path, fast_stages, capsys):
+    assert cli.main(["report", "--design", _design_file(tmp_path), "-o", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert "report of design mine" in out and "design checks:" in out
+    assert cli.main(["report", "--design", _design_file(tmp_path), "-o", str(tmp_path / "b"), "--quiet"]) == 0
     captured = capsys.readouterr()
     assert captured.err == "" and captured.out == ""
 
 
 def test_cli_json(tmp_path, fast_stages, capsys):
-    assert cli.main(["report", "-o", str(tmp_path / "a"), "--json"]) == 0
+    assert cli.main(["report", "--design", _design_file(tmp_path), "-o", str(tmp_path / "a"), "--json"]) == 0
     captured = capsys.readouterr()
     data = json.loads(captured.out)
-    assert data["directory"] == str((tmp_path / "a").absolute())
-    assert captured.err == ""
+    assert data["directory"] == str((tmp_path / "a").absolute()) and data["exit_status"] == 0
+    assert data["audit"] is False and captured.err == ""
+
+
+def test_the_design_name_defaults_to_the_file_name(tmp_path, fast_stages, capsys):
+    path = tmp_path / "press-7.toml"
+    path.write_text("[plant]\nm = 40.0\n")
+    assert cli.main(["report", "--design", str(path), "-o", str(tmp_path / "r"), "--quiet"]) == 0
+    assert json.loads((tmp_path / "r" / MANIFEST).read_text())["design"] == "press-7"
 
 
 @pytest.mark.parametrize("content, field", [
@@ -171,172 +224,97 @@ def test_cli_json(tmp_path, fast_stages, capsys):
     ("[observer]\nbandwidth = 0\n", "bandwidth"),
     ("[observer]\npattern = 'bessel'\n", "pattern"),
     ("[desing]\nname = 'x'\n", "desing"),
-    ("[plant\n", "malformed"),
+    ("[plant\n", "mine.toml"),
+    ("[analysis]\nfrequncy = 3\n", "frequncy"),
+    ("[simulation]\nduration = -1\n", "duration"),
+    ("[requirements]\nmax_command = {nowhere = 1.0}\n", "requirements.max_command.nowhere"),
 ])
-def test_cli_bad_design_file_is_one_line_exit_2(tmp_path, fast_stages, capsys, content, field):
-    config = tmp_path / "d.toml"
-    config.write_text(content)
-    assert cli.main(["report", "--config", str(config), "-o", str(tmp_path / "out")]) == 2
+def test_cli_bad_design_file_is_one_line_exit_2_before_any_stage(tmp_path, monkeypatch, capsys, content, field):
+    ran = []
+    monkeypatch.setattr(builder, "STAGES", [("x", "x", lambda ctx: ran.append(1) or Section("x", "x"))])
+    assert cli.main(["report", "--design", _design_file(tmp_path, content), "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and field in err
-    assert not (tmp_path / "out").exists()
+    assert len(err.strip().splitlines()) == 1 and field in err and "Traceback" not in err
+    assert ran == [] and not (tmp_path / "out").exists()
 
 
 def test_cli_refusal_is_exit_2(tmp_path, fast_stages, capsys):
     (tmp_path / "keep.txt").write_text("x")
-    assert cli.main(["report", "-o", str(tmp_path), "--quiet"]) == 2
+    assert cli.main(["report", "--design", _design_file(tmp_path), "-o", str(tmp_path), "--quiet"]) == 2
     assert "not an earlier report" in capsys.readouterr().err
     assert (tmp_path / "keep.txt").read_text() == "x"
 
 
 def test_html_is_self_contained(tmp_path, fast_stages):
-    build_report(Design(), tmp_path / "r", quiet=True)
+    build_report(mine(), tmp_path / "r", quiet=True)
     html = (tmp_path / "r" / "report.html").read_text()
-    # no external resource of any kind: every src/href is a data URI or an in-page anchor
     for attr in re.findall(r'(?:src|href)="([^"]*)"', html):
-        assert attr.startswith(("data:", "#")), attr
+        assert attr.startswith(("data:", "#")) or attr in ("report.md", "results.json", "design.toml"), attr
     assert "<script" not in html and "@import" not in html and "url(http" not in html
-    assert "@media print" in html
-
-
-@pytest.mark.parametrize("content, field", [
-    ("[analysis]\nfrequncy = 3\n", "analysis.frequncy"),
-    ("[analysis]\nfrequency = 'fast'\n", "analysis.frequency"),
-    ("[analysis]\nbandwidth_sweep = 1\n", "analysis.bandwidth_sweep"),
-])
-def test_bad_analysis_table_stops_before_any_stage(tmp_path, monkeypatch, capsys, content, field):
-    ran = []
-    monkeypatch.setattr(builder, "STAGES", [("x", "x", lambda ctx: ran.append(1) or Section("x", "x"))])
-    config = tmp_path / "d.toml"
-    config.write_text(content)
-    assert cli.main(["report", "--config", str(config), "-o", str(tmp_path / "out")]) == 2
-    assert field in capsys.readouterr().err
-    assert ran == []
 
 
 def _unstable_stage(ctx):
-    """A stage whose design check says the design is unstable (a gate check fails)."""
+    """A stage whose gate check fails, as the closed-loop stage does for an unstable own controller."""
     sec = Section("closed_loop", "Closed loop")
     sec.check("CFO-BSMC closed loop stable", False, "largest real part 12.5 1/s", gate=True)
-    sec.check("CFO-BSMC margins", False, "Ms = 40")
+    sec.check("PID margins", False, "Ms = 40")
     return sec
 
 
-def test_unstable_design_stops_with_exit_2(tmp_path, monkeypatch, capsys):
+def test_an_unstable_design_stops_early_with_exit_1(tmp_path, monkeypatch, capsys):
     ran = []
     monkeypatch.setattr(builder, "STAGES", [
-        ("inputs", "Inputs", inputs_section), ("closed_loop", "Closed loop", _unstable_stage),
+        ("inputs", "The design", inputs_section), ("closed_loop", "Closed loop", _unstable_stage),
         ("later", "Later", lambda ctx: ran.append(1) or Section("later", "Later"))])
-    assert cli.main(["report", "-o", str(tmp_path / "out"), "--quiet"]) == 2
+    with pytest.raises(ComputationError, match="--allow-unstable"):
+        build_report(mine(), tmp_path / "api", quiet=True)
+    assert cli.main(["report", "--design", _design_file(tmp_path), "-o", str(tmp_path / "out"), "--quiet"]) == 1
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1
     assert "CFO-BSMC closed loop stable fails" in err and "--allow-unstable" in err
-    assert ran == [] and not (tmp_path / "out").exists()  # stopped before the later stages
+    assert ran == [] and not (tmp_path / "out").exists() and not (tmp_path / "api").exists()
 
 
-def test_allow_unstable_reports_it_prominently(tmp_path, monkeypatch):
+def test_allow_unstable_writes_it_prominently_and_still_exits_1(tmp_path, monkeypatch):
     monkeypatch.setattr(builder, "STAGES", [
-        ("inputs", "Inputs", inputs_section), ("closed_loop", "Closed loop", _unstable_stage)])
-    assert cli.main(["report", "-o", str(tmp_path / "out"), "--quiet", "--allow-unstable"]) == 0
-    html = (tmp_path / "out" / "report.html").read_text()
-    md = (tmp_path / "out" / "report.md").read_text()
-    results = json.loads((tmp_path / "out" / "results.json").read_text())
-    assert '<div class="banner">UNSTABLE DESIGN' in html
-    assert html.index("UNSTABLE DESIGN") < html.index("<nav>")  # before the contents: the first thing seen
+        ("inputs", "The design", inputs_section), ("closed_loop", "Closed loop", _unstable_stage)])
+    out = tmp_path / "out"
+    assert cli.main(["report", "--design", _design_file(tmp_path), "-o", str(out), "--quiet",
+                     "--allow-unstable"]) == 1
+    html = (out / "report.html").read_text()
+    md = (out / "report.md").read_text()
+    summary = json.loads((out / "results.json").read_text())["sections"]["summary"]
+    assert html.index("UNSTABLE DESIGN") < html.index("<nav")   # before the contents
     assert "**UNSTABLE DESIGN**" in md.split("## Contents")[0]
-    summary = results["sections"]["summary"]
     assert summary["unstable"] and not summary["all_passed"] and summary["failed"] == 2
 
 
 def test_a_stable_design_has_no_banner(tmp_path, fast_stages):
-    build_report(Design(), tmp_path / "r", quiet=True)
+    build_report(mine(), tmp_path / "r", quiet=True)
     assert "UNSTABLE" not in (tmp_path / "r" / "report.html").read_text()
 
 
-def test_readme_first_command_is_the_report_and_ci_runs_the_readme_tests():
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    readme = (root / "README.md").read_text()
-    block = readme.split("```bash", 1)[1].split("```", 1)[0].strip().splitlines()
-    assert block[0] == 'pip install -e ".[test]" && ehss-design report'
-    assert block[1] == "python -m pytest -q"
-    ci = (root / ".ci" / "run").read_text()
-    assert 'pip install -e ".[test]"' in ci
-    commands = [line.strip() for line in ci.splitlines() if line.strip().startswith("python -m pytest")]
-    assert commands == ["python -m pytest -q"]
-    assert "apt-get install -y chromium" in ci
-
-
-@pytest.mark.parametrize("content, field", [
-    ("[scenario]\nx_d = '0.01*sin(t'\nf_d = '0'\n", "x_d"),
-    ("[scenario]\nx_d = 't'\nf_d = '0'\ncolour = 'red'\n", "colour"),
-    ("[simulation]\nduration = -1\n", "duration"),
-    ("[simulation]\nsteps = 3\n", "simulation.steps"),
-])
-def test_bad_scenario_or_simulation_table_stops_early(tmp_path, monkeypatch, capsys, content, field):
-    ran = []
-    monkeypatch.setattr(builder, "STAGES", [("x", "x", lambda ctx: ran.append(1) or Section("x", "x"))])
-    config = tmp_path / "d.toml"
-    config.write_text(content)
-    assert cli.main(["report", "--config", str(config), "-o", str(tmp_path / "out")]) == 2
-    err = capsys.readouterr().err
-    assert field in err and len(err.strip().splitlines()) == 1
-    assert ran == []
-
-
-def test_a_diverging_simulation_is_a_failed_gate(tmp_path, monkeypatch, capsys):
-    from ehss_design.simulation import engine, simulate as simulation
-    from ehss_design.presentation.report.analysis import simulation_section
-
-    def diverging(scenario, **kwargs):
-        raise engine.SimulationDiverged("cfo", 1.25, "case1")
-
-    monkeypatch.setattr(simulation, "simulate_all", diverging)
-    monkeypatch.setattr(builder, "STAGES", [("inputs", "Inputs", inputs_section),
-                                            ("simulation", "Simulation", simulation_section)])
-    assert cli.main(["report", "-o", str(tmp_path / "a"), "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert "diverged at t = 1.25" in err and len(err.strip().splitlines()) == 1
-    assert cli.main(["report", "-o", str(tmp_path / "b"), "--quiet", "--allow-unstable"]) == 0
-    html = (tmp_path / "b" / "report.html").read_text()
-    assert "UNSTABLE DESIGN" in html and "diverged at t = 1.25" in html
-
-
 def test_markdown_contents_links_match_the_headings(tmp_path, fast_stages):
-    build_report(Design(), tmp_path / "r", quiet=True)
+    build_report(mine(), tmp_path / "r", quiet=True)
     md = (tmp_path / "r" / "report.md").read_text()
+    assert "\n\n## Contents\n\n" in md
     links = re.findall(r"^\d+\. \[[^\]]+\]\(#([^)]+)\)$", md, re.M)
     headings = re.findall(r"^## (\d+\. .+)$", md, re.M)
-    assert len(links) == len(headings) >= 3
+    assert len(links) == len(headings) >= 4
     for link, heading in zip(links, headings):
         # GitHub: lower case, punctuation other than - and _ dropped, spaces to hyphens
-        expected = re.sub(r"[^\w\- ]", "", heading.lower()).replace(" ", "-")
-        assert link == expected
+        assert link == re.sub(r"[^\w\- ]", "", heading.lower()).replace(" ", "-")
 
 
-def test_report_benchmark_is_registered():
-    from ehss_design.studies import bench
+def test_audit_on_request_for_another_design(tmp_path, monkeypatch):
+    from ehss_design.presentation.report import audit_report
 
-    bench._discover()
-    assert "report" in bench.BENCHMARKS
-    from ehss_design.presentation.report.bench import COLD_BUDGET_S
-
-    assert COLD_BUDGET_S == 60.0
-
-
-def test_user_scenario_is_simulated_next_to_the_cases(tmp_path, monkeypatch):
-    from ehss_design.presentation.report.analysis import simulation_section
-
-    monkeypatch.setattr(builder, "STAGES", [("inputs", "Inputs", inputs_section),
-                                            ("simulation", "Simulation", simulation_section)])
-    design = Design(extra={"scenario": {"name": "mine", "x_d": "0.01*sin(2*pi*t)", "f_d": "100"},
-                           "simulation": {"duration": 0.5}})
-    build_report(design, tmp_path / "r", quiet=True)
-    data = json.loads((tmp_path / "r" / "results.json").read_text())["sections"]["simulation"]
-    assert {"case1", "case2", "mine"} <= set(data)
-    assert data["mine"]["scenario"]["x_d"] == "0.01*sin(2*pi*t)"
-    run = data["mine"]["controllers"]["cfo"]
-    assert run["settings"]["duration_s"] == 0.5
-    assert run["metrics"]["samples"] == 5000  # 0.5 s sampled every 1e-4 s
-    assert (tmp_path / "r" / "figures" / "mine_tracking.svg").exists()
+    calls = []
+    stage = ("audit_probe", "Audit probe", lambda ctx: calls.append(ctx.design.name) or Section("audit_probe", "x"))
+    monkeypatch.setattr(builder, "STAGES", [("inputs", "The design", inputs_section)])
+    monkeypatch.setattr(builder, "AUDIT_STAGES", [stage])
+    assert audit_report.AUDIT_STAGES   # the real audit has stages; the probe stands in for them here
+    build_report(mine(), tmp_path / "a", quiet=True)
+    assert calls == [] and not (tmp_path / "a" / "audit.md").exists()
+    build_report(mine(), tmp_path / "b", quiet=True, audit=True)
+    assert calls == ["mine"] and (tmp_path / "b" / "audit.md").exists() and (tmp_path / "b" / "audit.html").exists()

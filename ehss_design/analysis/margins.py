@@ -203,6 +203,8 @@ class LoopMargins(Result):
         The smallest stationary minimum of ``|1 + L|`` (python-control's ``sm``;
         ``inf`` when there is none); larger than :attr:`modulus_margin` when the
         infimum is a limit.
+    stationary_modulus_margin_frequency : float
+        Where python-control found it [rad/s] (``wms``).
     disk_margin : float
         Balanced disk margin ``alpha = min 2|1 + L| / |1 - L|`` over the grid,
         refined around its minimum.
@@ -238,6 +240,7 @@ class LoopMargins(Result):
     modulus_margin: float
     sensitivity_peak_frequency: float
     stationary_modulus_margin: float
+    stationary_modulus_margin_frequency: float
     disk_margin: float
     disk_margin_frequency: float
     disk_gain_margin: float
@@ -305,6 +308,7 @@ def loop_margins(loop, omega=None) -> LoopMargins:
         delay_margin_s=delay_margin(wgcs, pms),
         sensitivity_peak=1.0 / mm if mm > 0 else math.inf, modulus_margin=mm, sensitivity_peak_frequency=w_mm,
         stationary_modulus_margin=float(np.min(sms)) if sms.size else math.inf,
+        stationary_modulus_margin_frequency=float(wmss[int(np.argmin(sms))]) if sms.size else math.nan,
         disk_margin=dm, disk_margin_frequency=dm_w,
         disk_gain_margin=10 ** (dgm_db / 20) if math.isfinite(dgm_db) else math.inf,
         disk_gain_margin_db=dgm_db, disk_phase_margin_deg=dpm,

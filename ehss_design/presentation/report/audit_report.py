@@ -147,9 +147,18 @@ def table2_section(ctx) -> Section:
           "scales with the sampling rate; both are computed exactly as printed. The paper does not state its "
           "solver, step, duration, initial state or ESO structure, so Table 2 cannot be reproduced exactly; the "
           "items about it are in the tables above.")
-    sec.data = {"printed": {c: PRINTED.get(f"Table 2: {c}") for c in ("pid", "eso", "cfo")},
-                "ours": {c: run.table.rows.get(c) for c in ("pid", "eso", "cfo")},
-                "improvements": run.table.improvements}
+    from ehss_design.simulation.metrics import improvement
+
+    printed = {c: PRINTED.get(f"Table 2: {c}", {}) for c in ("pid", "eso", "cfo")}
+    printed_improvements = {k: {b: improvement(printed["cfo"][k], printed[b][k]) for b in ("pid", "eso")
+                                if k in printed["cfo"] and k in printed[b]} for k in keys}
+    sec.table(["index", "CFO-BSMC vs PID [%], from the printed Table 2 / ours",
+               "CFO-BSMC vs ESO-BSMC [%], from the printed Table 2 / ours"],
+              [[k] + [f"{fmt(printed_improvements[k].get(b), 5)} / {fmt(run.table.improvements[k].get(b), 5)}"
+                      for b in ("pid", "eso")] for k in keys],
+              "Improvements 100 (1 - CFO-BSMC/other), from the printed Table 2 and from the toolkit's run")
+    sec.data = {"printed": printed, "ours": {c: run.table.rows.get(c) for c in ("pid", "eso", "cfo")},
+                "improvements": run.table.improvements, "printed_improvements": printed_improvements}
     return sec
 
 

@@ -15,10 +15,11 @@ Markdown) render the same way. Block kinds (dictionaries with a ``kind`` key):
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 
-__all__ = ["Math", "Check", "Section", "Context", "fmt", "fmt_complex", "math_of", "PLANT_UNITS"]
+__all__ = ["Math", "Check", "Section", "Context", "fmt", "fmt_complex", "fmt_sum", "math_of", "PLANT_UNITS"]
 
 PLANT_UNITS = {
     "m": ("m", "kg", "load mass"),
@@ -33,32 +34,127 @@ PLANT_UNITS = {
 }
 
 
+#: How the toolkit's symbol names are displayed (sympy renders Greek names and subscripts itself).
+DISPLAY_NAMES = {"lam": "lambda"}
+
+_ACCENTS = {"dddot": "&#x20DB;", "ddot": "&#xA8;", "dot": "&#x2D9;", "hat": "^", "tilde": "~"}
+_ACCENTED_MI = re.compile(r"<mi>([A-Za-z]+?)(" + "|".join(_ACCENTS) + r")</mi>")
+
+
+def _display_symbol(symbol):
+    """``lam`` -> lambda, ``le1`` -> l_e1 (the ESO's gains), ``l1`` stays (sympy subscripts it)."""
+    import sympy as sp
+
+    name = DISPLAY_NAMES.get(symbol.name) or re.sub(r"^le(\d+)$", r"l_e\1", symbol.name)
+    return sp.Symbol(name, **symbol.assumptions0) if name != symbol.name else symbol
+
+
+def _in_powers(expr, variable):
+    """``expr`` as (numerator, denominator), each a list of (coefficient, power of ``variable``), descending."""
+    import sympy as sp
+
+    def terms(side):
+        return [(sp.factor(c), k) for (k,), c in sp.Poly(sp.expand(side), variable).terms()]
+
+    num, den = sp.fraction(sp.together(expr))
+    if variable not in den.free_symbols:   # a constant denominator goes into the coefficients
+        return terms(num / den), None
+    return terms(num), terms(den)
+
+
+def _polynomial(terms, variable, printer, mathml: bool) -> str:
+    """One polynomial in descending powers, printed term by term (sympy would reorder the terms)."""
+    import sympy as sp
+
+    out = []
+    for i, (c, k) in enumerate(terms):
+        negative = c.could_extract_minus_sign()
+        c = -c if negative else c
+        power = None if k == 0 else (variable if k == 1 else variable ** k)
+        if power is None:
+            body = printer(c)
+        elif c == 1:
+            body = printer(power)
+        else:
+            coefficient = printer(c)
+            if isinstance(c, sp.Add):
+                coefficient = (f"<mrow><mo>(</mo>{coefficient}<mo>)</mo></mrow>" if mathml
+                               else rf"\left({coefficient}\right)")
+            body = f"{coefficient}<mo>&InvisibleTimes;</mo>{printer(power)}" if mathml \
+                else f"{coefficient} {printer(power)}"
+        sign = "-" if negative else ("+" if i else "")
+        if mathml:
+            out.append((f"<mo>{sign}</mo>" if sign else "") + body)
+        else:
+            out.append((f" {sign} " if i else ("-" if negative else "")) + body)
+    return f"<mrow>{''.join(out)}</mrow>" if mathml else "".join(out)
+
+
 @dataclasses.dataclass(frozen=True)
 class Math:
-    """A sympy expression (or relation) to render as mathematics; ``text`` is its sympy string."""
+    """A sympy expression (or equation) to render as mathematics.
+
+    Parameters
+    ----------
+    expr : sympy expression
+    lhs : str or sympy expression, optional
+        Left-hand side: the block shows ``lhs = expr``. A string is a symbol name
+        (``"xdddot_p"`` is x_p with three dots).
+    variable : sympy Symbol, optional
+        Show ``expr`` as a ratio of polynomials in descending powers of it (``s``).
+    """
 
     expr: object
-    lhs: str = ""
+    lhs: object = ""
+    variable: object = None
+
+    def _parts(self):
+        import sympy as sp
+
+        expr = sp.sympify(self.expr)
+        names = {s: _display_symbol(s) for s in expr.free_symbols if isinstance(s, sp.Symbol)}
+        names = {k: v for k, v in names.items() if k is not v}
+        if names:
+            expr = expr.xreplace(names)
+        lhs = sp.Symbol(self.lhs) if isinstance(self.lhs, str) and self.lhs else (self.lhs or None)
+        return lhs, expr
 
     @property
     def text(self) -> str:
         import sympy as sp
 
         body = sp.sstr(self.expr)
-        return f"{self.lhs} = {body}" if self.lhs else body
+        return f"{sp.sstr(self.lhs)} = {body}" if self.lhs else body
+
+    def _body(self, expr, printer, mathml):
+        if self.variable is None:
+            return printer(expr)
+        num, den = _in_powers(expr, self.variable)
+        top = _polynomial(num, self.variable, printer, mathml)
+        if den is None:
+            return top
+        bottom = _polynomial(den, self.variable, printer, mathml)
+        return f"<mfrac>{top}{bottom}</mfrac>" if mathml else rf"\frac{{{top}}}{{{bottom}}}"
 
     def latex(self) -> str:
         import sympy as sp
 
-        body = sp.latex(self.expr)
-        return f"{self.lhs} = {body}" if self.lhs else body
+        lhs, expr = self._parts()
+        body = self._body(expr, sp.latex, mathml=False)
+        return f"{sp.latex(lhs)} = {body}" if lhs is not None else body
 
     def mathml(self, display: bool = False) -> str:
         import sympy as sp
 
-        body = sp.mathml(self.expr, printer="presentation")
-        if self.lhs:
-            body = f"<mi>{_escape(self.lhs)}</mi><mo>=</mo>{body}"
+        def printer(e):
+            return sp.mathml(e, printer="presentation")
+
+        lhs, expr = self._parts()
+        body = self._body(expr, printer, mathml=True)
+        if lhs is not None:
+            body = f"{printer(lhs)}<mo>=</mo>{body}"
+        body = _ACCENTED_MI.sub(lambda m: f'<mover accent="true"><mi>{m.group(1)}</mi><mo>{_ACCENTS[m.group(2)]}'
+                                          "</mo></mover>", body)
         mode = "block" if display else "inline"
         return f'<math xmlns="http://www.w3.org/1998/Math/MathML" display="{mode}"><mrow>{body}</mrow></math>'
 
@@ -66,13 +162,9 @@ class Math:
         return self.text
 
 
-def _escape(text: str) -> str:
-    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
-
-
-def math_of(expr, lhs: str = "") -> Math:
-    """A :class:`Math` cell or block for ``expr``."""
-    return Math(expr, lhs)
+def math_of(expr, lhs="", variable=None) -> Math:
+    """A :class:`Math` cell or block for ``expr`` (see :class:`Math`)."""
+    return Math(expr, lhs, variable)
 
 
 @dataclasses.dataclass
@@ -125,8 +217,8 @@ class Section:
     def code(self, text):
         self.blocks.append({"kind": "code", "text": text})
 
-    def math(self, expr, lhs: str = "", label: str = ""):
-        self.blocks.append({"kind": "math", "math": expr if isinstance(expr, Math) else Math(expr, lhs),
+    def math(self, expr, lhs="", label: str = "", variable=None):
+        self.blocks.append({"kind": "math", "math": expr if isinstance(expr, Math) else Math(expr, lhs, variable),
                             "label": label})
 
     def table(self, header, rows, caption=None):
@@ -170,6 +262,16 @@ def fmt(value, digits: int = 5) -> str:
     if math.isinf(value):
         return "inf" if value > 0 else "-inf"
     return f"{value:.{digits}g}"
+
+
+def fmt_sum(terms, digits: int = 4) -> str:
+    """``c1 name1 - c2 name2 ...`` from (coefficient, name) pairs, signs written once."""
+    out = ""
+    for i, (c, name) in enumerate(terms):
+        c = float(c)
+        sign = "-" if c < 0 else "+"
+        out += (f" {sign} " if i else ("-" if c < 0 else "")) + f"{fmt(abs(c), digits)} {name}"
+    return out or "0"
 
 
 def fmt_complex(value, digits: int = 5) -> str:

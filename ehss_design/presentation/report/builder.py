@@ -147,8 +147,8 @@ def _summary(ctx, sections, audit_sections) -> Section:
           + (f"; failing: {', '.join(c.name for c in failed)}." if failed else "."),
           style="warning" if failed else "note")
     sec.blocks.append({"kind": "checks", "checks": design_checks})
-    if audit_sections:
-        summary = ctx.results["audit_summary"]
+    summary = ctx.results.get("audit_summary") if audit_sections else None
+    if summary is not None:
         sec.p(f"The paper audit (`audit.html`, `audit.md`): {summary.total} items, {summary.errors} errors, "
               + ", ".join(f"{v} {k}" for k, v in summary.others.items()) + ".")
     for w in ctx.warnings:

@@ -9,7 +9,7 @@ that is the audit's (:mod:`ehss_design.presentation.report.audit_report`).
 
 import math
 
-from ehss_design.presentation.report.blocks import PLANT_UNITS, Section, fmt, fmt_complex, math_of
+from ehss_design.presentation.report.blocks import PLANT_UNITS, Section, fmt, fmt_complex, fmt_sum, math_of
 
 __all__ = ["STAGES", "inputs_section", "plant_section", "observers_section", "gains_section", "tracking_section",
            "closed_loop_section", "simulation_section", "implementation_section", "settings_section",
@@ -42,6 +42,11 @@ def _controllers(ctx):
     return list(registry.names())
 
 
+def _laplace(expr):
+    """The Laplace variable ``s`` of a derived polynomial (the free symbol named ``s``)."""
+    return next(x for x in expr.free_symbols if x.name == "s")
+
+
 # ----------------------------------------------------------------------------- inputs and plant
 
 def inputs_section(ctx) -> Section:
@@ -55,10 +60,13 @@ def inputs_section(ctx) -> Section:
              PLANT_UNITS.get(k, (k, "", ""))[1]] for k, v in d.plant.to_dict().items()]
     sec.table(["symbol", "quantity", "value", "unit"], rows, "Plant parameters")
     for name, table in d.to_dict().items():
-        if name in ("plant", "scenario", "design") or not table:
+        given = {k: v for k, v in (table or {}).items() if v is not None}   # unset optional keys are left out
+        if name in ("plant", "scenario", "design") or not given:
             continue
         sec.table(["key", "value"], [[k, fmt(v, 6) if isinstance(v, (int, float)) else str(v)]
-                                     for k, v in table.items()], f"[{name}]")
+                                     for k, v in given.items()], f"[{name}]")
+    sec.p("Optional keys that are not set are left out here; the design-file reference (docs/design-file.md) "
+          "lists every key with its default.")
     sec.data = d.to_dict()
     return sec
 
@@ -80,7 +88,7 @@ def plant_section(ctx) -> Section:
           "valve flow substituted, and the acceleration eliminated again. The controllers use its R1 and R2 at "
           "P_L = 0 as their nominal model; everything else is the lumped disturbance f_u.")
     x2, u = sp.symbols("x_2 u")
-    sec.math(sp.Symbol("R_1") * x2 + sp.Symbol("R_2") * u + sp.Symbol("F"), lhs="dddx_p")
+    sec.math(sp.Symbol("R_1") * x2 + sp.Symbol("R_2") * u + sp.Symbol("F"), lhs="xdot_3")
     sec.table(["term", "derived expression"], [
         ["R1", math_of(form.R1)], ["R2", math_of(form.R2)], ["phi", math_of(form.phi)], ["F", math_of(form.F)],
         ["omega_h", math_of(form.natural_frequency)], ["zeta_h", math_of(form.damping_ratio)]],
@@ -105,6 +113,8 @@ def plant_section(ctx) -> Section:
 
 def observers_section(ctx) -> Section:
     """The CFO and the ESO on the design's [observer] pattern: polynomials, Routh conditions, gains, poles."""
+    import sympy as sp
+
     from ehss_design.design import observers
     from ehss_design.model.symbolic import pattern_polynomial
     from ehss_design.presentation.plots.observers import observer_poles_plot
@@ -112,10 +122,10 @@ def observers_section(ctx) -> Section:
     d = ctx.design
     table = d.table("observer")
     sec = Section("observers", "Observers")
-    desired = pattern_polynomial(table["pattern"])
+    desired = pattern_polynomial(table["pattern"], bandwidth=sp.Symbol("omega_o", positive=True))
     sec.p(f"The CFO (eq 9) and the linear ESO are placed on the `{table['pattern']}` pattern at "
           f"omega_o = {fmt(table['bandwidth'])} rad/s. Desired characteristic polynomial:")
-    sec.math(desired)
+    sec.math(desired, variable=_laplace(desired))
     data = {"pattern": table["pattern"], "bandwidth": table["bandwidth"], "desired_polynomial": str(desired)}
     stabilities = {}
     for name in observers.OBSERVERS:
@@ -125,7 +135,8 @@ def observers_section(ctx) -> Section:
         routh = observers.observer_routh(name)
         sec.p(f"{name.upper()}: the characteristic polynomial of the estimation error, derived from the "
               "observer's equations, and its Routh conditions (each must be positive):")
-        sec.math(observers.characteristic_polynomial(name))
+        polynomial = observers.characteristic_polynomial(name)
+        sec.math(polynomial, variable=_laplace(polynomial))
         sec.table(["Routh condition (> 0)", "value", "holds"],
                   [[math_of(sp_expr(c["expression"])), fmt(c["value"], 6), fmt(c["satisfied"])]
                    for c in stab.conditions], f"{name.upper()} Routh conditions at the placed gains")
@@ -220,7 +231,7 @@ def tracking_section(ctx) -> Section:
     s = sp.Symbol("s")
     rows = []
     for obs in (result.cfo, result.eso):
-        rows.append([obs.observer.upper(), math_of(sp.sympify(obs.error_tf_symbolic, locals={"s": s})),
+        rows.append([obs.observer.upper(), math_of(sp.sympify(obs.error_tf_symbolic, locals={"s": s}), variable=s),
                      str(obs.system_type), ", ".join(fmt(v, 4) for v in obs.steady_state_error),
                      fmt(obs.error_gain_at_frequency, 4), fmt(obs.phase_lag_deg_at_frequency, 4)])
     sec.table(["observer", "E/F", "type", "steady-state error, k = 0..4 [m/s^3]",
@@ -280,7 +291,7 @@ def closed_loop_section(ctx) -> Section:
         sec.p(f"{_label(c)}: linearised loop {'stable' if r.stable else 'UNSTABLE'}; the designed eigenvalues move "
               f"by up to {fmt(100 * worst.get('relative_shift', 0.0), 3)} % (designed "
               f"{fmt_complex(worst.get('designed', 0j), 5)}, linearised {fmt_complex(worst.get('linearised', 0j), 5)}"
-              f" 1/s) because f_u depends on the state: {fmt(ld.dfu_dx3, 4)} x3 + {fmt(ld.dfu_dx2, 4)} x2 at this "
+              f" 1/s) because f_u depends on the state: {fmt_sum([(ld.dfu_dx3, 'x3'), (ld.dfu_dx2, 'x2')])} at this "
               "operating point.")
         is_own = c == d.controller
         sec.check(f"{_label(c)} closed loop stable (linearised)", r.stable,
@@ -348,16 +359,17 @@ def simulation_section(ctx) -> Section:
           "E_MAE is the mean absolute error; 'std |e1|' is the index called RMSE in the paper's eq (47), the "
           "standard deviation of |e1|; RMS is the root mean square error; 'sum t|e1|' is eq (48)'s sum over the "
           "samples [m s], and ITAE the integral of t|e1| [m s^2].")
-    data, validity_rows, diverged, all_valid = {}, [], [], True
+    data, validity_rows, diverged, own_diverged, all_valid = {}, [], [], [], True
     results = {}
     for scenario in d.scenarios:
         label = scenario.name
-        try:
-            result = simulate_all(d, scenario, names, options=options)
-        except SimulationDiverged as exc:
-            diverged.append(f"{label}: {exc}")
-            sec.p(f"Scenario {label}: the simulation diverged ({exc}).", style="warning")
-            data[label] = {"diverged": str(exc)}
+        result = simulate_all(d, scenario, names, options=options, on_divergence="record")
+        for c, t in result.diverged.items():
+            message = str(SimulationDiverged(c, t, label))
+            (own_diverged if c == d.controller else diverged).append(f"{label}: {message}")
+            sec.p(f"Scenario {label}: the run of {_label(c)} diverged ({message}).", style="warning")
+        if not result.results:
+            data[label] = result.to_dict()
             continue
         results[label] = result
         sec.p(f"Scenario `{label}`: x_d = `{scenario.x_d if scenario.trajectory is None else scenario.trajectory.kind}`"
@@ -391,8 +403,10 @@ def simulation_section(ctx) -> Section:
             sec.figure(f"{label}_{kind}", draw(result), f"Scenario {label}: {kind}.")
         data[label] = result.to_dict()
     ctx.results["simulation"] = results
-    sec.check("Nonlinear simulations stay bounded", not diverged,
-              "; ".join(diverged) if diverged else "every run of every scenario finished", gate=bool(diverged))
+    sec.check(f"{_label(d.controller)}: nonlinear simulations stay bounded", not own_diverged,
+              "; ".join(own_diverged) if own_diverged else "every scenario's run finished", gate=bool(own_diverged))
+    sec.check("The compared controllers' simulations stay bounded", not diverged,
+              "; ".join(diverged) if diverged else "every run of every scenario finished")
     validity = Section("validity", "Physical validity")
     validity.p("The valve formula holds while |P_L| < P_s; the piston must stay within half the stroke of the "
                "centre; a saturated command means the valve limit was reached.")
