@@ -180,3 +180,36 @@ def test_no_plot_module_selects_a_backend():
     for path in (ROOT / "ehss_design" / "presentation" / "plots").glob("*.py"):
         assert "matplotlib.use(" not in path.read_text(), path.name
     assert matplotlib.get_backend()   # (the test session's own backend is untouched)
+
+
+def test_plain_power_labels_keep_the_ticks_and_drop_mathtext():
+    import matplotlib.pyplot as plt
+
+    from ehss_design.presentation.plots.base import plain_power_labels
+
+    fig, (a, b) = plt.subplots(2)
+    a.semilogy([1, 2, 3], [1e-5, 1.0, 1e3])
+    b.plot([0, 1], [-1e3, 1e3])
+    b.set_yscale("symlog", linthresh=1e-2)
+    fig.canvas.draw()
+    before = [[t.get_position() for t in ax.yaxis.get_ticklabels()] for ax in (a, b)]
+    texts = [[t.get_text() for t in ax.yaxis.get_ticklabels()] for ax in (a, b)]
+    plain_power_labels(fig)
+    fig.canvas.draw()
+    after = [[t.get_position() for t in ax.yaxis.get_ticklabels()] for ax in (a, b)]
+    plain = [[t.get_text() for t in ax.yaxis.get_ticklabels()] for ax in (a, b)]
+    assert after == before                                   # same ticks
+    assert any("$" in t for row in texts for t in row)       # matplotlib's labels are mathtext
+    assert not any("$" in t for row in plain for t in row)   # ours are not
+    def number(label, power, minus):
+        # "-10^{3}" (mathtext) or "−10³" (plain) -> -1000.0
+        label = label.replace(minus, "-")
+        sign, label = (-1.0, label[1:]) if label.startswith("-") else (1.0, label)
+        return sign * 10.0 ** float(power(label[2:])) if label.startswith("10") and len(label) > 2 else sign * float(label)
+
+    for math_label, label in zip(texts[0] + texts[1], plain[0] + plain[1]):
+        if label:
+            body = math_label.strip("$").replace(r"\mathdefault{", "")[:-1]
+            expected = number(body, lambda p: p.strip("^{}"), "-")
+            assert number(label, lambda p: p.translate(str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")), "−") == expected
+    plt.close(fig)

@@ -7,12 +7,14 @@ changes the matplotlib backend.
 """
 
 import os
+import re
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["axes_for", "controller_style", "observer_style", "finish", "save_figure", "envelope", "plot_result"]
+__all__ = ["axes_for", "controller_style", "observer_style", "finish", "save_figure", "envelope", "plot_result",
+           "plain_power_labels"]
 
 #: The looks of the two observers of the error-tracking analysis.
 OBSERVER_STYLES = {
@@ -87,6 +89,40 @@ def envelope(t, y, max_points=6000):
     lo, hi = rows + yb.argmin(axis=1), rows + yb.argmax(axis=1)
     idx = np.sort(np.concatenate([lo, hi, np.arange(m, n)]))
     return t[idx], y[idx]
+
+
+_SUPERSCRIPT = str.maketrans("0123456789-+.", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻⁺·")
+_POWER = re.compile(r"(-?)(\d+(?:\.\d+)?)\^\{([^}]*)\}")
+
+
+def _plain(label: str) -> str:
+    """``$\\mathdefault{-2\\times10^{-4}}$`` -> ``−2×10⁻⁴``: the same label without mathtext."""
+    if not (label.startswith("$") and label.endswith("$")):
+        return label
+    body = label[1:-1].replace(r"\mathdefault{", "", 1)
+    body = body[:-1] if body.endswith("}") else body
+    body = _POWER.sub(lambda m: f"{m.group(1)}{m.group(2)}{m.group(3).translate(_SUPERSCRIPT)}", body)
+    return body.replace(r"\times", "×").replace("-", "−").replace("{", "").replace("}", "")
+
+
+def plain_power_labels(figure) -> None:
+    """Label the log and symlog axes of ``figure`` without mathtext (``10⁻⁴`` in Unicode, same ticks).
+
+    Parsing mathtext tick labels is most of the time a log-scaled figure takes to
+    draw; the report applies this before saving. Other formatters are left alone.
+    """
+    from matplotlib.ticker import FuncFormatter, LogFormatterSciNotation
+
+    fig = getattr(figure, "figure", figure)
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            for which in ("major", "minor"):
+                formatter = getattr(axis, f"get_{which}_formatter")()
+                if isinstance(formatter, LogFormatterSciNotation):
+                    plain = FuncFormatter(lambda x, pos=None, f=formatter: _plain(f(x, pos)))
+                    plain.set_locs = formatter.set_locs     # keeps the log formatter's label selection
+                    plain.axis = axis
+                    getattr(axis, f"set_{which}_formatter")(plain)
 
 
 def save_figure(figure, directory, name, formats=("svg", "png"), dpi=150, close=True) -> list:

@@ -235,7 +235,7 @@ def _save_figures(sections: list, directory: Path) -> None:
     import matplotlib
     import matplotlib.pyplot as plt
 
-    from ehss_design.presentation.plots import save_figure
+    from ehss_design.presentation.plots.base import plain_power_labels, save_figure
 
     figures = directory / "figures"
     figures.mkdir(parents=True, exist_ok=True)
@@ -246,6 +246,7 @@ def _save_figures(sections: list, directory: Path) -> None:
                     continue
                 fig = getattr(block.pop("figure"), "figure", None)
                 fig = fig if fig is not None else block.get("figure")
+                plain_power_labels(fig)
                 for ax in fig.axes:
                     for line in ax.get_lines():
                         if len(line.get_xdata()) > RASTERIZE_POINTS:
