@@ -156,15 +156,15 @@ def _curves(closed: control.StateSpace, loop_tf, w) -> FrequencyCurves:
     outs, ins = list(closed.output_labels), list(closed.input_labels)
     i = outs.index("x1")
 
-    def resp(name):
-        sub = closed[i, ins.index(name)]
-        return np.asarray(control.frequency_response(sub, w).complex, dtype=complex).reshape(w.shape)
-
+    names = list(loops.REFERENCE_INPUTS) + ["f_d"]
+    # one frequency response of the 1 x 5 subsystem: a single solve per frequency for all inputs
+    sub = closed[[i], [ins.index(n) for n in names]]
+    response = np.asarray(control.frequency_response(sub, w).complex, dtype=complex).reshape(len(names), w.size)
     s = 1j * w
-    ref = sum(s ** k * resp(name) for k, name in enumerate(loops.REFERENCE_INPUTS))
+    ref = sum(s ** k * response[k] for k in range(len(loops.REFERENCE_INPUTS)))
     Ljw = evaluate(loop_tf, s)
     return FrequencyCurves(frequency=w, loop=Ljw, sensitivity=1.0 / (1.0 + Ljw), reference_to_position=ref,
-                           load_to_error=resp("f_d"))
+                           load_to_error=response[-1])
 
 
 # ----------------------------------------------------------------------------- the result

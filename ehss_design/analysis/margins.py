@@ -148,17 +148,17 @@ def modulus_margin(tf: control.TransferFunction, omega, stationary=()) -> tuple:
 
 
 def _disk_margins(tf, w):
-    """:func:`control.disk_margins` on the grid ``w``, then again on 2001 points between the
-    neighbours of its minimum (a lightly damped loop's dip is narrower than the grid):
+    """:func:`control.disk_margins` on the grid ``w``, then twice on 101 points between the
+    neighbours of the minimum so far (a lightly damped loop's dip is narrower than the grid):
     ``(frequency, alpha, gain margin [dB], phase margin [deg])`` at the smallest ``alpha``."""
-    best = None
-    for grid in (w, None):
+    best, previous = None, w
+    for grid in (w, None, None):
         if grid is None:
-            k = int(np.searchsorted(w, best[0]))
-            lo, hi = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
+            k = int(np.searchsorted(previous, best[0]))
+            lo, hi = previous[max(k - 1, 0)], previous[min(k + 1, previous.size - 1)]
             if not hi > lo:
                 break
-            grid = np.geomspace(lo, hi, 2001)
+            grid = previous = np.geomspace(lo, hi, 101)
         dm, dgm_db, dpm = (np.asarray(v, dtype=float) for v in
                            _quiet(lambda g=grid: control.disk_margins(tf, g, returnall=True)))
         j = int(np.argmin(dm))

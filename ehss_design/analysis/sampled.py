@@ -17,6 +17,7 @@ bisection).
 """
 
 import dataclasses
+import functools
 import math
 
 import control
@@ -55,6 +56,13 @@ def _balanced(sys):
     return control.ss(Ti @ sys.A @ T, Ti @ sys.B, sys.C @ T, sys.D)
 
 
+@functools.lru_cache(maxsize=1024)
+def _sampled_plant(matrices: tuple, Ts: float) -> control.StateSpace:
+    """The plant sampled by zero-order hold at ``Ts``, shared by every controller and method checked on it."""
+    A, B, C, D = (np.frombuffer(data, dtype=float).reshape(shape) for data, shape in matrices)
+    return control.sample_system(control.ss(A, B, C, D), Ts, method="zoh")
+
+
 class SampledLoop:
     """The linear pieces of one sampled loop at an operating point, for any period.
 
@@ -72,6 +80,8 @@ class SampledLoop:
         if np.any(np.asarray(plant.D) != 0):
             raise InputError("plant", "D != 0", "the sampled loop needs a plant without feedthrough from u")
         self.plant = _balanced(plant)
+        self._plant_key = tuple((np.ascontiguousarray(m, dtype=float).tobytes(), np.shape(m))
+                                for m in (self.plant.A, self.plant.B, self.plant.C, self.plant.D))
         self.controller = registry.get(controller)
         self.gains = gains
         self.model = registry.NominalModel(*model)
@@ -85,7 +95,7 @@ class SampledLoop:
     def _pieces(self, Ts):
         Ts = float(Ts)
         if Ts not in self._cache:
-            P = control.sample_system(self.plant, Ts, method="zoh")
+            P = _sampled_plant(self._plant_key, Ts)
             dc = discrete.discretize(self.controller, self.gains, self.model, Ts, self.method)
             if not dc.linear:
                 raise InputError("controller", self.controller.name, "is not linear: no sampled-data check")
