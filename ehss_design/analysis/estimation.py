@@ -39,6 +39,7 @@ from ehss_design.design import observers
 from ehss_design.design.observers import OBSERVERS, CFOGains, ESOGains, gain_values
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
+from ehss_design.model.cache import disk_cached
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, parse_number
 from ehss_design.results import Result
@@ -162,7 +163,7 @@ def _limit_at_origin(order: int, a, b):
     return sp.factor(a.subs(s, 0) / b.subs(s, 0))
 
 
-@functools.cache
+@disk_cached
 def derive_tracking(observer: str) -> SymbolicTracking:
     """Derive the tracking and noise transfer functions of ``observer`` (``"cfo"``/``"eso"``).
 

@@ -18,7 +18,7 @@ import pickle
 import sys
 from pathlib import Path
 
-__all__ = ["disk_cached", "cache_root", "package_digest"]
+__all__ = ["disk_cached", "cache_root", "package_digest", "source_digest"]
 
 
 def cache_root() -> Path:
@@ -33,11 +33,15 @@ def cache_root() -> Path:
 @functools.cache
 def package_digest() -> str:
     """A hash of every Python source file of the package (and of sympy's and Python's versions)."""
+    return source_digest(Path(__file__).resolve().parent.parent)
+
+
+def source_digest(package: Path) -> str:
+    """A hash of every ``*.py`` file below ``package`` (path and content), sympy's version and Python's."""
     import sympy
 
-    package = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256(f"{sympy.__version__}|{sys.version}".encode())
-    for path in sorted(package.rglob("*.py")):
+    for path in sorted(Path(package).rglob("*.py")):
         digest.update(path.relative_to(package).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:24]

@@ -44,6 +44,7 @@ from ehss_design.design import bsmc, observers
 from ehss_design.errors import ComputationError, InputError
 from ehss_design.model import plant as plant_equations
 from ehss_design.model import symbolic
+from ehss_design.model.cache import disk_cached
 from ehss_design.model.parameters import PlantParameters
 from ehss_design.results import Result
 from ehss_design.simulation import metrics
@@ -1798,6 +1799,31 @@ def _printed_text(keys, values) -> str:
     return "; ".join(f"{k}: {v if isinstance(v, str) else repr(v)}" for k, v in zip(keys, values))
 
 
+def _hashable(value):
+    """A printed value (numbers, strings, and lists, tuples and dicts of them) as a hashable, repr-stable key."""
+    if isinstance(value, dict):
+        return ("dict",) + tuple((k, _hashable(v)) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return (type(value).__name__,) + tuple(_hashable(v) for v in value)
+    return value
+
+
+def _unhashable(value):
+    """The inverse of :func:`_hashable`."""
+    if isinstance(value, tuple):
+        kind, items = value[0], value[1:]
+        if kind == "dict":
+            return {k: _unhashable(v) for k, v in items}
+        return (list if kind == "list" else tuple)(_unhashable(v) for v in items)
+    return value
+
+
+@disk_cached
+def _static_check(item_id: str, values: tuple):
+    """A check that needs no simulation: a function of the printed values and the code only (cached on disk)."""
+    return CHECKS[item_id].function(*_unhashable(values))
+
+
 def _compare(entry: dict, printed: dict, runs: Runs) -> Comparison:
     base = {"id": entry["id"], "item": entry["item"], "equations": tuple(entry["equations"]),
             "place": entry["place"], "check": entry["check"]}
@@ -1811,8 +1837,10 @@ def _compare(entry: dict, printed: dict, runs: Runs) -> Comparison:
     if missing:
         return Comparison(**base, kind="unchecked", printed=text, derived="", agrees=None,
                           note=NEEDS_RUN[missing[0]], data={"audited_kind": entry["kind"], "needs": missing})
-    kwargs = {"runs": runs} if (check.needs or check.optional) else {}
-    out = check.function(*values, **kwargs)
+    if check.needs or check.optional:
+        out = check.function(*values, runs=runs)
+    else:
+        out = _static_check(entry["id"], _hashable(tuple(values)))
     return Comparison(**base, kind=entry["kind"], printed=text, derived=out.derived, agrees=out.agrees,
                       note=out.note, data=out.data)
 
