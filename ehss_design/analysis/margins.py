@@ -269,6 +269,20 @@ def loop_margins(loop, omega=None) -> LoopMargins:
     -------
     LoopMargins
         Its ``loop`` is the transfer function the figures were computed on.
+
+    Examples
+    --------
+    ``L = 1 / (s (s + 1))`` crosses 0 dB at ``w^2 = (sqrt(5) - 1) / 2`` with a
+    phase margin of ``90 deg - atan(w)``; its phase never reaches -180 deg:
+
+    >>> m = loop_margins(control.tf([1], [1, 1, 0]))
+    >>> w = math.sqrt((math.sqrt(5) - 1) / 2)
+    >>> bool(math.isclose(m.gain_crossover_frequency, w, rel_tol=1e-6))
+    True
+    >>> bool(math.isclose(m.phase_margin_deg, 90 - math.degrees(math.atan(w)), rel_tol=1e-6))
+    True
+    >>> m.gain_margin, m.nyquist_stable
+    (inf, True)
     """
     tf = as_transfer_function(loop)
     if not tf.isctime():

@@ -152,6 +152,12 @@ class Design:
         ``exclusive`` key groups of its schema, e.g. ``[bsmc]``'s five gains or
         its bandwidth), setting a key of one group clears the others, so sweeps
         over either work from any base design.
+
+        Examples
+        --------
+        >>> faster = Design.paper().with_values({"observer.bandwidth": 600.0})
+        >>> faster.observer_bandwidth, faster.gains("cfo").values["l1"]   # l1 = 10 omega (eq 22)
+        (600.0, 6000.0)
         """
         tables = {k: dict(v) for k, v in self.tables.items()}
         for dotted, value in values.items():

@@ -9,10 +9,12 @@ Signals
 -------
 plant: states ``x_p, v, P_L``; inputs ``u, f_d``; outputs ``x1, x2, x3, P_L``
     (``x1 = x_p``, ``x2 = v``, ``x3`` = the acceleration of eq (1)).
+
 controller: inputs ``x1, x2, x3, xd, dxd, ddxd, dddxd``; outputs ``u`` (clipped to
     ``+-u_max``) and ``f_hat``; states the controller's (prefixed by its name in
     the closed loop). The controller's state equations receive its own
     (saturated) command, as an implementation would.
+
 closed loops: inputs ``xd, dxd, ddxd, dddxd, f_d``; outputs ``x1, x2, x3, u, f_hat, P_L``.
 
 Modelling choices: the controller knows only the nominal ``f_k = R1 x2`` and the

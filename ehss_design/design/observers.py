@@ -328,7 +328,19 @@ def design_gains(observer: str, bandwidth: float, pattern: str = "paper", soluti
 
 
 def cfo_gains(bandwidth: float, pattern: str = "paper") -> CFOGains:
-    """CFO gains ``(l1, l2, l3, lambda)`` for ``bandwidth`` (eq 22 for the paper's pattern)."""
+    """CFO gains ``(l1, l2, l3, lambda)`` for ``bandwidth`` (eq 22 for the paper's pattern).
+
+    Examples
+    --------
+    On the paper's pattern the gains are ``l1 = 10 w``, ``l2 = 25 w^2``,
+    ``l3 = 20 w^3`` and ``lambda = 0.8 w`` (eq 22 at ``w = 450`` rad/s):
+
+    >>> g = cfo_gains(450.0)
+    >>> g.l1 == 10 * 450.0, g.l2 == 25 * 450.0**2, g.l3 == 20 * 450.0**3, g.filter_gain == 0.8 * 450.0
+    (True, True, True, True)
+    >>> check_stability(g).stable
+    True
+    """
     return design_gains("cfo", bandwidth, pattern)
 
 

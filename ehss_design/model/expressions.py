@@ -188,6 +188,7 @@ class logcosh(sp.Function):  # named like sympy's functions: it prints as logcos
 
     @classmethod
     def eval(cls, x):
+        """Automatic simplification: ``logcosh(0) = 0`` and ``logcosh(-x) = logcosh(x)``."""
         if x.is_zero:
             return sp.S.Zero
         if x.could_extract_minus_sign():

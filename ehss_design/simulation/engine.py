@@ -86,8 +86,8 @@ DEFAULT_STEP = 1e-4
 #: Sampling period of the stored trajectories and of the metrics, ``T_s`` [s] (Section 4).
 DEFAULT_OUTPUT_PERIOD = 1e-4
 OUTPUT_COLUMNS = kernels.OUTPUT_COLUMNS
-#: A state beyond these is "absurd" and stops the run: |x_p| [m] (or 10 strokes, if larger),
-#: |v| [m/s], |P_L| / P_s [-].
+#: A state beyond these is "absurd" and stops the run: ``|x_p|`` [m] (or 10 strokes, if larger),
+#: ``|v|`` [m/s], ``|P_L| / P_s`` [-].
 DIVERGENCE_LIMITS = {"position_m": 10.0, "velocity_m_s": 100.0, "pressure_ratio": 100.0}
 #: Largest number of stored output samples of one run (9 columns of 8 bytes: 360 MB).
 MAX_SAMPLES = 5_000_000

@@ -25,8 +25,8 @@ Kernel arguments
 ``M``   the nominal model ``R1, R2``;
 ``Ad, Bd``  the discrete controller ``z+ = Ad z + Bd [x1, x2, x3, xd, dxd, ddxd, dddxd, u]`` (sampled mode 1);
 ``W``   per state: the sign of ``du/dz`` for integrator states (anti-windup), else 0;
-``opts`` ``u_max`` (0: none), the three noise standard deviations, the sampled mode
-        (0 continuous, 1 linear discrete, 2 forward Euler);
+``opts`` ``u_max`` (0: none), the three noise standard deviations, the sampled mode (0 continuous,
+1 linear discrete, 2 forward Euler);
 ``hold`` steps per controller sample (0: continuous controller).
 """
 

@@ -193,6 +193,19 @@ def simulate(design: Design, controller, scenario=None, *, options: engine.Engin
         When the run diverges (names the controller and time).
     InputError
         For invalid inputs.
+
+    Examples
+    --------
+    The first 0.2 s of the paper's Case 2 with CFO-BSMC, sampled every 0.1 ms:
+
+    >>> design = Design.paper()
+    >>> run = simulate(design, "cfo", "case2", options=engine_options(design, duration=0.2))
+    >>> float(run.time[-1]), run.metrics.samples
+    (0.2, 2000)
+    >>> bool(np.isclose(run.metrics.mae, np.mean(np.abs(run.error[1:]))))   # eq (46)
+    True
+    >>> run.validity["saturated"], run.validity["pressure_limit_reached"]
+    (False, False)
     """
     controller = registry.get(controller)
     scenario = _scenario(design, scenario)

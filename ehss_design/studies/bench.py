@@ -2,21 +2,27 @@
 
 :func:`run_benchmarks` measures, in this order (each group can be run alone):
 
-``cli``            ``cli_help_s``, ``cli_gains_s``: fresh ``python -m ehss_design`` processes, median of five;
-``compile``        ``compile_s``: :func:`ehss_design.simulation.engine.warm_up` in a fresh process with empty
-                   kernel and numba caches (every registered controller, what a report needs), and
-                   ``cache_load_s``: the same in a second process that loads the cache;
-``engine``         ``engine_ms``: median of 10-s Case 2 CFO-BSMC runs (RK4, h = 1e-4 s, every sample
-                   recorded, metrics in the loop); ``engine_minimal_ms``: the same closed loop in the bare
-                   kernel (no recording, metrics or options), in the same process; ``engine_vs_minimal``;
-                   ``max_abs_difference_m``: the engine's x1 against scipy LSODA at ``rtol = 1e-10``;
-``python_control`` ``python_control_ms``: :func:`control.input_output_response` of the same closed loop
-                   (LSODA, ``rtol = 1e-8``), ``speedup`` = python_control_ms / engine_ms, and its own error
-                   against the same reference;
-``monte_carlo``    ``monte_carlo_1000_s``: 1000 Case 2 CFO-BSMC runs of 10 s on plants drawn from four
-                   parameter distributions, on every core;
-``report``         ``report_cold_s`` (fresh caches) and ``report_warm_s``: ``ehss-design report`` in fresh
-                   processes.
+``cli``
+    ``cli_help_s``, ``cli_gains_s``: fresh ``python -m ehss_design`` processes, median of five;
+``compile``
+    ``compile_s``: :func:`ehss_design.simulation.engine.warm_up` in a fresh process with empty
+    kernel and numba caches (every registered controller, what a report needs), and
+    ``cache_load_s``: the same in a second process that loads the cache;
+``engine``
+    ``engine_ms``: median of 10-s Case 2 CFO-BSMC runs (RK4, h = 1e-4 s, every sample
+    recorded, metrics in the loop); ``engine_minimal_ms``: the same closed loop in the bare
+    kernel (no recording, metrics or options), in the same process; ``engine_vs_minimal``;
+    ``max_abs_difference_m``: the engine's x1 against scipy LSODA at ``rtol = 1e-10``;
+``python_control``
+    ``python_control_ms``: :func:`control.input_output_response` of the same closed loop
+    (LSODA, ``rtol = 1e-8``), ``speedup`` = python_control_ms / engine_ms, and its own error
+    against the same reference;
+``monte_carlo``
+    ``monte_carlo_1000_s``: 1000 Case 2 CFO-BSMC runs of 10 s on plants drawn from four
+    parameter distributions, on every core;
+``report``
+    ``report_cold_s`` (fresh caches) and ``report_warm_s``: ``ehss-design report`` in fresh
+    processes.
 
 Every measurement records the load average and the CPU count around it, and
 :data:`TARGETS` says what each key must reach; the result says met or missed.

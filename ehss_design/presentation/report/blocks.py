@@ -3,14 +3,21 @@
 A section is data plus a list of content blocks that both templates (HTML and
 Markdown) render the same way. Block kinds (dictionaries with a ``kind`` key):
 
-``p``       ``text`` (backticks mark code), optional ``style`` ("warning", "note")
-``list``    ``items`` (strings)
-``code``    ``text`` (preformatted)
-``math``    ``math``: a :class:`Math` (rendered as MathML in HTML, ``$$...$$`` in Markdown), ``label``
-``table``   ``header`` (strings), ``rows`` (strings or :class:`Math` cells), optional ``caption``
-``figure``  ``name``, ``caption``, ``figure`` (a matplotlib Figure or ControlPlot; the builder
-            saves it and replaces it by the file paths)
-``checks``  ``checks`` (list of :class:`Check`)
+``p``
+    ``text`` (backticks mark code), optional ``style`` ("warning", "note")
+``list``
+    ``items`` (strings)
+``code``
+    ``text`` (preformatted)
+``math``
+    ``math``: a :class:`Math` (rendered as MathML in HTML, ``$$...$$`` in Markdown), ``label``
+``table``
+    ``header`` (strings), ``rows`` (strings or :class:`Math` cells), optional ``caption``
+``figure``
+    ``name``, ``caption``, ``figure`` (a matplotlib Figure or ControlPlot; the builder
+    saves it and replaces it by the file paths)
+``checks``
+    ``checks`` (list of :class:`Check`)
 """
 
 import dataclasses
