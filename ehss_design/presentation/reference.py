@@ -26,6 +26,11 @@ def _value(value) -> str:
     return str(value)
 
 
+def _cell(text) -> str:
+    """Text for a Markdown table cell: a ``|`` (as in ``|x1 - x_d|``) would end the cell."""
+    return str(text).replace("|", "\\|")
+
+
 def _range(key) -> str:
     if key.choices:
         return " / ".join(f"`{c}`" for c in key.choices)
@@ -65,7 +70,7 @@ def design_file_reference() -> str:
     tables = schema()
     for table in tables:
         name = f"[{table.name}.NAME]" if table.named else f"[{table.name}]"
-        lines.append(f"| `{name}` | {table.owner} | {table.doc} |")
+        lines.append(f"| `{name}` | {table.owner} | {_cell(table.doc)} |")
     controllers = registry.controllers()
     lines += ["", "Registered controllers and the tables they read:", ""]
     lines += [f"* `{c.name}` ({c.label}): {c.description}; tables "
@@ -75,9 +80,9 @@ def design_file_reference() -> str:
         lines += ["", f"## `{name}`", "", table.doc, "",
                   "| key | type | unit | default | range | meaning |", "| --- | --- | --- | --- | --- | --- |"]
         for key in table.keys:
-            lines.append(f"| `{key.name}` | {key.kind} | {key.unit or ''} | {_default(key)} | {_range(key)} | "
-                         f"{key.doc} |")
+            lines.append(f"| `{key.name}` | {key.kind} | {key.unit or ''} | {_cell(_default(key))} | "
+                         f"{_range(key)} | {_cell(key.doc)} |")
         if table.open_keys is not None:
             lines.append(f"| *any of* {', '.join(f'`{n}`' for n in table.open_names)} | {table.open_keys.kind} | "
-                         f"| | | {table.open_keys.doc} |")
+                         f"| | | {_cell(table.open_keys.doc)} |")
     return "\n".join(lines) + "\n"
