@@ -509,9 +509,10 @@ def is_cached(controller, *, sampled: bool = False) -> bool:
     controller = registry.get(controller)
     if not _cacheable(controller):
         return False
-    path = _kernel_path(controller, False)
-    name = "run_sampled" if sampled else "run"
-    return path.exists() and any(path.parent.glob(f"__pycache__/{path.stem}.{name}-*.nbi"))
+    dispatcher = kernel(controller, sampled=sampled)   # generates and imports the module; compiles nothing
+    cache = getattr(dispatcher, "_cache", None)       # numba's own locator (honours NUMBA_CACHE_DIR)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return bool(index) and os.path.exists(index)
 
 
 def _dummy_arguments(controller):
