@@ -68,3 +68,16 @@ def test_help_and_version_import_no_heavy_library(argv):
         assert done.stdout.strip() == f"ehss-design {__version__}"
     else:
         assert "usage: ehss-design" in done.stdout
+
+
+def test_one_version_everywhere(capsys):
+    from importlib.metadata import version
+
+    import ehss_design
+    from ehss_design import cli
+
+    assert version("ehss-design") == ehss_design.__version__    # pyproject takes it from the package
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["--version"])      # argparse's version action
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"ehss-design {ehss_design.__version__}"
