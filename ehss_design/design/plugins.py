@@ -3,13 +3,17 @@
 A plugin is a Python file that defines a :class:`~ehss_design.design.registry.Controller`
 and calls :func:`~ehss_design.design.registry.register` (see ``examples/my_controller.py``).
 It is imported as a module named after the file, once per process, so the
-engine can cache its compiled kernel like a built-in one.
+engine can cache its compiled kernel like a built-in one. A plugin whose
+controllers were unregistered since (:func:`ehss_design.design.registry.unregister`,
+e.g. by a test cleaning up) is run again by the next design that names it, so
+its controllers are registered again.
 """
 
 import importlib.util
 import sys
 from pathlib import Path
 
+from ehss_design.design import registry
 from ehss_design.errors import InputError
 
 __all__ = ["load_plugins"]
@@ -29,7 +33,7 @@ def load_plugins(paths, base=None) -> list:
         if not path.is_absolute() and base is not None:
             path = Path(base) / path
         path = path.resolve()
-        if path in _LOADED:
+        if path in _LOADED and _registered(_LOADED[path]):
             modules.append(_LOADED[path])
             continue
         if not path.is_file() or path.suffix != ".py":
@@ -49,3 +53,9 @@ def load_plugins(paths, base=None) -> list:
         _LOADED[path] = module
         modules.append(module)
     return modules
+
+
+def _registered(module) -> bool:
+    """Whether every controller the plugin ``module`` defines is still registered."""
+    defined = [v.name for v in vars(module).values() if isinstance(v, registry.Controller)]
+    return all(name in registry.names() for name in defined)

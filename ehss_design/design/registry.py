@@ -267,7 +267,11 @@ def register(controller: Controller, *, replace: bool = False) -> Controller:
 
 
 def unregister(name: str) -> None:
-    """Remove a controller (for tests and interactive redefinition)."""
+    """Remove controller ``name`` from the registry (for tests and interactive redefinition).
+
+    Unknown names are ignored. A plugin file (``[design] plugins``) that
+    registered it is run again by the next design that names the file.
+    """
     _REGISTRY.pop(name, None)
     symbolic_equations.cache_clear()
     _linear_functions.cache_clear()
