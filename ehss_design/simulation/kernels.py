@@ -7,9 +7,13 @@ states, with the controller's own ``output`` and ``rates`` functions called at
 every Runge-Kutta stage. The states are plain local variables (the loop is
 unrolled over them), so numba keeps the whole closed loop in registers. The
 source goes to a cache directory under a name that includes a hash of the
-template and of every function it calls, and is compiled with numba's on-disk
-cache: a second process loads the machine code instead of compiling, and a
-changed definition never reuses a stale kernel.
+template and of every function it calls, and of the modules the controller's
+functions live in, and is compiled with numba's on-disk cache: a second
+process loads the machine code instead of compiling, and a changed definition
+never reuses a stale kernel. (numba's cached code imports the modules of the
+functions it was compiled from by name, so the same plugin file imported under
+another module name -- ``import my_controller`` in a script, or through a
+design file's ``[design] plugins`` -- gets a kernel of its own.)
 
 Every option is a runtime argument -- recording, metrics, noise, valve limit,
 sampled-data control -- so one compilation per controller serves every run
@@ -432,6 +436,8 @@ def _digest(controller, minimal) -> str:
     h.update(TEMPLATE_VERSION.encode())
     h.update(numba.__version__.encode())
     h.update(registry.source_digest(controller).encode())
+    h.update(repr([(f.__module__, f.__qualname__) for f in (controller.output, controller.rates,
+                                                            controller.initial_state) if f is not None]).encode())
     h.update(Path(plant_equations.__file__).read_bytes())
     h.update(Path(__file__).read_bytes())
     h.update(b"minimal" if minimal else b"full")
