@@ -436,7 +436,7 @@ ANALYSIS = Table("analysis", "Options and thresholds of the toolkit's own design
 ), owner="analysis")
 
 REQUIREMENTS = Table("requirements", "The user's requirements, checked first in the report's summary "
-                     "(pass or fail with the measured value); `ehss-design report --gate` exits 1 when one "
+                     "(pass or fail with the measured value); `ehss-design report` exits 1 when one "
                      "fails. Every key is optional; a missing key is not checked.", (
     Key("phase_margin_deg", "number", "smallest phase margin of the loop broken at the valve input", "deg",
         None, 0.0, 180.0, default_doc="not checked"),
