@@ -320,6 +320,7 @@ def test_every_requirement_is_checked_with_its_measured_value(report):
     found = sorted((c["measured"], c["limit"], c["passed"]) for c in checks)
     assert found == sorted(expected) and len(checks) == 9
     assert all(c["passed"] is True for c in checks)           # the press design meets what it requires
+    assert not [c["detail"] for c in checks if re.search(r"\s\)|\s{2}", c["detail"])]   # "1 (required <= 1.6)"
     assert sections["summary"]["requirements_failed"] == 0 and report["cli"]["requirements_failed"] == 0
     # the summary of the Markdown report lists each requirement with PASS
     summary = _summary_section(report["md"])

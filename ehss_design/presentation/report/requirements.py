@@ -84,7 +84,8 @@ def requirements_section(ctx) -> Section:
             measured.append((what, value, limit))
         for name, value, bound in measured:
             passed = None if value is None else (value >= bound if op == ">=" else value <= bound)
-            detail = f"{label}: {fmt(value, 4)} {unit} (required {op} {fmt(bound)} {unit})".replace("  ", " ")
+            suffix = f" {unit}" if unit else ""
+            detail = f"{label}: {fmt(value, 4)}{suffix} (required {op} {fmt(bound)}{suffix})"
             sec.check(name, passed, detail, kind="requirement", measured=value, limit=bound)
             rows.append([name, f"{op} {fmt(bound)} {unit}".strip(), f"{fmt(value, 4)} {unit}".strip(),
                          {True: "PASS", False: "FAIL", None: "N/A"}[passed]])
