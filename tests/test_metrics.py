@@ -92,7 +92,7 @@ def _from_printed(controller):
 
 def test_table_from_the_printed_table_reproduces_the_percentages():
     """The paper's Table 2 numbers give its own percentages (to the printed digits)."""
-    table = performance_table({c: _from_printed(c) for c in ("pid", "eso", "cfo")}, "case2")
+    table = performance_table({c: _from_printed(c) for c in ("pid", "eso", "cfo")}, "case2", reference="cfo")
     assert table.reference == "cfo" and table.controllers == ("pid", "eso", "cfo")
     assert table.improvements["mae"]["pid"] == pytest.approx(99.94, abs=0.01)
     assert table.improvements["mae"]["eso"] == pytest.approx(99.76, abs=0.01)
@@ -104,7 +104,8 @@ def test_table_from_the_printed_table_reproduces_the_percentages():
 
 def test_table_reference_and_bad_input():
     table = performance_table({c: _from_printed(c) for c in ("pid", "eso")}, "case1")
-    assert table.reference == "pid" and set(table.improvements["mae"]) == {"eso"}
+    assert table.reference == "pid" and set(table.improvements["mae"]) == {"eso"}   # default: the first
+    assert performance_table({c: _from_printed(c) for c in ("eso", "cfo")}, "x").reference == "eso"
     other = performance_table({c: _from_printed(c) for c in ("pid", "eso", "cfo")}, "case2", reference="eso")
     assert other.improvements["mae"]["cfo"] == pytest.approx(improvement(1.39804e-3, 3.30503e-6))
     with pytest.raises(InputError):
