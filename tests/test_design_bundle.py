@@ -299,9 +299,15 @@ def test_sized_scenarios_scale_with_stroke_capacity_and_bandwidth(plant, law, ba
     assert np.all(s["xd"][t >= 0.1 + rise] == pytest.approx(0.1 * stroke, rel=1e-12))
     np.testing.assert_allclose(s["f_d"], SIZING["step_load_of_capacity"] * capacity, rtol=1e-12)
     w = SIZING["sine_frequency_of_bandwidth"] * bandwidth
-    assert sine.duration == pytest.approx(SIZING["sine_periods"] * 2 * np.pi / w)
+    period = 2 * np.pi / w
+    fade = SIZING["sine_fade_in_periods"] * period
+    assert sine.duration == pytest.approx(fade + SIZING["sine_periods"] * period)
     t, s = _signals(sine, sine.duration)
-    np.testing.assert_allclose(s["xd"], SIZING["sine_amplitude_of_stroke"] * stroke * np.sin(w * t), atol=1e-15)
+    envelope = (1 + np.tanh(np.log(999.0) / fade * (t - fade / 2))) / 2     # smooth_step(t, 0, fade)
+    np.testing.assert_allclose(s["xd"], SIZING["sine_amplitude_of_stroke"] * stroke * envelope * np.sin(w * t),
+                               atol=1e-15)
+    # it starts (almost) at rest: dx_d(0) = S(0) a w with S(0) = 1e-3
+    assert s["dxd"][0] == pytest.approx(1e-3 * SIZING["sine_amplitude_of_stroke"] * stroke * w, rel=1e-9)
     np.testing.assert_allclose(s["f_d"], capacity * (SIZING["sine_mean_load_of_capacity"]
                                                      + SIZING["sine_load_amplitude_of_capacity"] * np.sin(w * t)),
                                rtol=1e-12, atol=1e-12 * capacity)

@@ -58,12 +58,15 @@ def _expected_scenarios(stroke, capacity, bandwidth):
     """The sizing rule as documented (model/scenarios.py, sized_scenarios), written out here."""
     rise = 10.0 / bandwidth
     w = bandwidth / 10.0
+    period = 2 * np.pi / w
     return {
         "step": {"amplitude": 0.1 * stroke, "rise": rise, "t0": 0.1, "load": 0.1 * capacity,
                  "duration": 0.1 + 6 * rise},
-        "sine": {"x_d": lambda t: 0.25 * stroke * np.sin(w * t),
+        # faded in over the first period T by (1 + tanh(k (t - T/2)))/2, k T = ln(999)
+        "sine": {"x_d": lambda t: 0.25 * stroke * 0.5 * (1 + np.tanh(np.log(999.0) / period * (t - period / 2)))
+                 * np.sin(w * t),
                  "f_d": lambda t: capacity * (0.1 + 0.3 * np.sin(w * t)),
-                 "duration": 2 * (2 * np.pi / w)},
+                 "duration": 3 * period},
     }
 
 
@@ -71,8 +74,12 @@ def _check_scenario(scenario: dict, expected: dict):
     t = sp.Symbol("t")
     times = np.linspace(0.0, 5.0, 41)
 
+    def smooth_step(time, t0, duration):   # the documented form, written out here
+        return (1 + sp.tanh(sp.log(999) / duration * (time - t0 - duration / 2))) / 2
+
     def values(text):
-        return np.broadcast_to(sp.lambdify(t, sp.sympify(text, locals={"t": t}), "numpy")(times), times.shape)
+        expr = sp.sympify(text, locals={"t": t, "smooth_step": smooth_step})
+        return np.broadcast_to(sp.lambdify(t, expr, "numpy")(times), times.shape)
 
     if scenario["name"] == "step":
         traj = scenario["trajectory"]

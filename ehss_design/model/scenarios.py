@@ -261,6 +261,7 @@ SIZING = {
     "sine_mean_load_of_capacity": 0.1,
     "sine_load_amplitude_of_capacity": 0.3,
     "sine_periods": 2,
+    "sine_fade_in_periods": 1,
 }
 
 
@@ -270,9 +271,12 @@ def sized_scenarios(plant, bandwidth) -> list:
     * ``step``: a smooth (C^4) step of ``0.1 stroke`` rising over ``10/omega_c``
       from ``t = 0.1 s``, against a constant load of ``0.1 P_s A``, simulated
       for the rise time plus five more;
-    * ``sine``: ``x_d = 0.25 stroke sin(omega t)`` at ``omega = omega_c/10`` (a
-      decade below the tracking bandwidth), against ``f_d = P_s A (0.1 + 0.3
-      sin(omega t))``, for two periods.
+    * ``sine``: ``x_d = 0.25 stroke S(t) sin(omega t)`` at ``omega = omega_c/10`` (a
+      decade below the tracking bandwidth), faded in by the smooth step
+      ``S = smooth_step(t, 0, T)`` over the first period ``T = 2 pi/omega`` (a sine
+      at full speed from rest would make its largest error a start transient),
+      against ``f_d = P_s A (0.1 + 0.3 sin(omega t))``, for the fade-in plus two
+      periods.
 
     Both have the Section 4 perturbation ``delta = 0.1 sin(pi t)``. For the
     paper's plant (stroke 0.2 m, ``P_s A`` = 9047 N) the sine is Case 2's
@@ -296,11 +300,13 @@ def sized_scenarios(plant, bandwidth) -> list:
                     "duration": rise, "t0": 0.1},
         duration=0.1 + 6 * rise)
     w = rule["sine_frequency_of_bandwidth"] * wc
+    period = 2 * np.pi / w
+    fade = rule["sine_fade_in_periods"] * period
     sine = Scenario(
-        "sine", f"{rule['sine_amplitude_of_stroke'] * plant.stroke!r}*sin({w!r}*t)",
+        "sine", f"{rule['sine_amplitude_of_stroke'] * plant.stroke!r}*smooth_step(t, 0, {fade!r})*sin({w!r}*t)",
         f"{rule['sine_mean_load_of_capacity'] * capacity!r} + "
         f"{rule['sine_load_amplitude_of_capacity'] * capacity!r}*sin({w!r}*t)",
-        PAPER_PERTURBATION, duration=rule["sine_periods"] * 2 * np.pi / w)
+        PAPER_PERTURBATION, duration=fade + rule["sine_periods"] * period)
     return [step, sine]
 
 
