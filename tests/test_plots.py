@@ -51,7 +51,7 @@ def _row(index, controller, point, draw, bandwidth, mae, status="ok"):
            "draw": draw, "grid": {"observer.bandwidth": bandwidth}, "plant": {"m": 30.0 + draw}, "status": status,
            "valid": True if status == "ok" else None}
     if status == "ok":
-        row.update(mae=mae, noise_gain=None if bandwidth is None else 1e6 * bandwidth, stability_margin=0.5 + mae,
+        row.update(mae=mae, estimate_noise_gain=None if bandwidth is None else 1e6 * bandwidth, stability_margin=0.5 + mae,
                    linear_stable=True)
     return row
 

@@ -69,7 +69,8 @@ def test_rows_are_the_runs_they_claim_to_be(local_result):
 def test_noise_gain_per_point_when_the_analysis_is_there(local_result):
     pytest.importorskip("ehss_design.analysis.tracking", exc_type=ImportError)
     for controller in ("cfo", "eso"):
-        gains = [g.statistics["noise_gain"]["mean"] for g in local_result.summary if g.controller == controller]
+        gains = [g.statistics["estimate_noise_gain"]["mean"] for g in local_result.summary
+                 if g.controller == controller]
         assert gains[1] > gains[0]   # a wider bandwidth amplifies the position-sensor noise more
 
 

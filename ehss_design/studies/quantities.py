@@ -2,16 +2,19 @@
 
 For one controller at one grid point, on the design's (nominal) plant:
 
-* ``noise_gain_x1``, ``noise_gain_x2``, ``noise_gain_x3``: the peak (H-infinity)
-  gains from each sensor's noise to the disturbance estimate of the
-  controller's observer (:func:`ehss_design.analysis.tracking.noise_analysis`),
-  and ``noise_gain``, the position sensor's. Only for a controller with a named
-  ``observer`` (CFO-BSMC, ESO-BSMC).
+* ``estimate_noise_gain_x1``, ``estimate_noise_gain_x2``, ``estimate_noise_gain_x3``:
+  the peak (H-infinity) gains from each sensor's noise to the disturbance
+  estimate of the controller's observer [(m/s^3) per sensor unit]
+  (:func:`ehss_design.analysis.tracking.noise_analysis`), and
+  ``estimate_noise_gain``, the position sensor's. Only for a controller with a
+  named ``observer`` (CFO-BSMC, ESO-BSMC).
 * with ``margins``: the linearised loop broken at the valve input
   (:func:`ehss_design.analysis.closed_loop.analyze_closed_loop` with
   ``sampling=False``): ``stability_margin`` (the balanced disk margin
-  ``alpha``), ``phase_margin_deg``, ``sensitivity_peak`` and
-  ``linear_stable`` (every closed-loop eigenvalue in the open left half-plane).
+  ``alpha``), ``phase_margin_deg``, ``sensitivity_peak``, ``noise_gain`` (the
+  peak gain from position-sensor noise to the valve command [V/m], the
+  quantity of ``[requirements] noise_gain``) and ``linear_stable`` (every
+  closed-loop eigenvalue in the open left half-plane).
 
 Each analysis is called only when it is switched on in :data:`ENABLED` and its
 module imports; one that does not import is listed as unavailable (the
@@ -28,11 +31,11 @@ __all__ = ["ENABLED", "QUANTITIES", "PointQuantities", "point_quantities", "nois
            "Unavailable"]
 
 #: The per-point analyses, each switched on or off (a switched-off one is neither computed nor listed).
-ENABLED = {"noise_gain": True, "margins": True}
+ENABLED = {"estimate_noise": True, "margins": True}
 
 #: Names of the per-point values, in the column order of the run table.
-QUANTITIES = ("noise_gain", "noise_gain_x1", "noise_gain_x2", "noise_gain_x3",
-              "stability_margin", "phase_margin_deg", "sensitivity_peak", "linear_stable")
+QUANTITIES = ("estimate_noise_gain", "estimate_noise_gain_x1", "estimate_noise_gain_x2", "estimate_noise_gain_x3",
+              "stability_margin", "phase_margin_deg", "sensitivity_peak", "noise_gain", "linear_stable")
 
 
 class Unavailable(Exception):
@@ -58,9 +61,9 @@ def noise_gains(design, controller) -> dict:
 
     gains, _ = design_observer_gains(design, controller.observer)
     channels = noise_analysis(gains, design.plant)
-    out = {f"noise_gain_{sensor}": float(channel.peak_gain) for sensor, channel in channels.items()}
-    if "noise_gain_x1" in out:
-        out["noise_gain"] = out["noise_gain_x1"]
+    out = {f"estimate_noise_gain_{sensor}": float(channel.peak_gain) for sensor, channel in channels.items()}
+    if "estimate_noise_gain_x1" in out:
+        out["estimate_noise_gain"] = out["estimate_noise_gain_x1"]
     return out
 
 
@@ -79,7 +82,8 @@ def loop_margins(design, controller) -> dict:
     analysis = analyze_closed_loop(design, registry.get(controller).name, sampling=False)
     margins = analysis.margins
     return {"stability_margin": float(margins.disk_margin), "phase_margin_deg": float(margins.phase_margin_deg),
-            "sensitivity_peak": float(margins.sensitivity_peak), "linear_stable": bool(analysis.stable)}
+            "sensitivity_peak": float(margins.sensitivity_peak), "noise_gain": float(analysis.noise_gain),
+            "linear_stable": bool(analysis.stable)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,8 +111,8 @@ class PointQuantities(Result):
 
 def _analyses(margins: bool):
     out = []
-    if ENABLED.get("noise_gain"):
-        out.append(("noise_gain", noise_gains))
+    if ENABLED.get("estimate_noise"):
+        out.append(("estimate_noise", noise_gains))
     if margins and ENABLED.get("margins"):
         out.append(("margins", loop_margins))
     return out

@@ -55,7 +55,7 @@ def _summary(result, metric="mae") -> str:
     axes = list(result.settings.get("axes", {}))
     names = ["omega" if a == _BANDWIDTH else a.split(".", 1)[-1] for a in axes]
     head = (f"{'controller':<10} " + "".join(f"{n:>9} " for n in names) + f"{'runs':>6} {'failed':>6} {'invalid':>7} "
-            f"{metric + ' mean':>11} {'p95':>11} {'worst':>11} {'noise gain':>11} {'disk margin':>11} {'linear':>8}")
+            f"{metric + ' mean':>11} {'p95':>11} {'worst':>11} {'noise to u':>11} {'disk margin':>11} {'linear':>8}")
     lines = [head]
     for g in result.summary:
         stats = g.statistics.get(metric, {})

@@ -39,11 +39,16 @@ def _lines(result, controller) -> dict:
     return lines
 
 
+#: Axis labels of the per-point quantities drawn as the trade-off.
+_TRADEOFF_LABELS = {"estimate_noise_gain": "peak gain x1 noise -> estimate [(m/s$^3$)/m]",
+                    "noise_gain": "peak gain x1 noise -> u [V/m]"}
+
+
 def _short(key: str) -> str:
     return key.split(".", 1)[-1]
 
 
-def sweep_metric_plot(result, metric="mae", tradeoff="noise_gain", log=True, ax=None, *, ylabel=None):
+def sweep_metric_plot(result, metric="mae", tradeoff="estimate_noise_gain", log=True, ax=None, *, ylabel=None):
     """A metric against the observer bandwidth ``omega``, with the noise trade-off on a second axis.
 
     Each controller whose gains follow the bandwidth is a line of the Monte
@@ -94,8 +99,7 @@ def sweep_metric_plot(result, metric="mae", tradeoff="noise_gain", log=True, ax=
                 traded = True
                 if right is None:
                     right = a.twinx()
-                    right.set_ylabel("peak gain x1 noise -> estimate [(m/s$^3$)/m]" if tradeoff == "noise_gain"
-                                     else tradeoff.replace("_", " "))
+                    right.set_ylabel(_TRADEOFF_LABELS.get(tradeoff, tradeoff.replace("_", " ")))
                     right.set_yscale("log")
                 lines += right.plot(omega, [g.statistics[tradeoff]["mean"] for g in groups], color=style["color"],
                                     linestyle=":", label=f"{style['label']} {tradeoff.replace('_', ' ')}")
