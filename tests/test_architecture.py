@@ -81,3 +81,22 @@ def test_one_version_everywhere(capsys):
         cli.main(["--version"])      # argparse's version action
     assert exit_.value.code == 0
     assert capsys.readouterr().out.strip() == f"ehss-design {ehss_design.__version__}"
+
+
+def test_readme_set_up_is_two_commands_and_ci_runs_the_readme_tests():
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    block = readme.split("```bash", 1)[1].split("```", 1)[0].strip().splitlines()
+    assert block == ['pip install -e ".[test]" && ehss-design report', "python -m pytest -q"]
+    ci = (root / ".ci" / "run").read_text(encoding="utf-8")
+    assert 'pip install -e ".[test]"' in ci
+    commands = [line.strip() for line in ci.splitlines() if line.strip().startswith("python -m pytest")]
+    assert commands == ["python -m pytest -q"]
+    assert "apt-get install -y chromium" in ci
+
+
+def test_readme_python_example_is_the_tested_script():
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    blocks = [b.split("```", 1)[0] for b in readme.split("```python\n")[1:]]
+    assert (root / "examples" / "example.py").read_text(encoding="utf-8") in blocks
