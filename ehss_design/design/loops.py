@@ -108,6 +108,41 @@ def _u_max(u_max):
     return check_range("u_max", u_max, 0.0, math.inf, unit="V")
 
 
+def controller_rhs(controller, gains, model, u_max: float = math.inf):
+    """The continuous controller in closed loop, as one pure-Python function of its state and signals.
+
+    Returns ``step(z, y, r) -> (u_raw, u, f_hat, dz)``: the unsaturated command,
+    the command after the valve limit ``u_max`` [V], the estimate, and the state
+    rates with the conditional-integration anti-windup of the controller's
+    integrators (an integrator is frozen while the limit is active and its rate
+    would push further into it). The python-control block and the scipy
+    reference both use it; the engine kernel generates the same steps.
+    """
+    from ehss_design.design.discrete import windup_signs
+
+    c = registry.get(controller)
+    gains = registry.ControllerGains.build(c, gains)   # another controller's gains are refused
+    g = gains.as_tuple(c)
+    m = registry.NominalModel(*model)
+    limit = u_max if math.isfinite(u_max) else 0.0
+    try:
+        signs = windup_signs(c, registry.linear_part(c.name, gains.values, m))
+    except registry.NotLinear:
+        signs = windup_signs(c, None)
+    integrators = [c.states.index(s) for s in c.integrators]
+
+    def step(z, y, r):
+        u_raw, f_hat = c.output(z, y, r, g, m)
+        u = plant_equations.saturate(u_raw, limit)
+        dz = list(c.rates(z, y, r, u, g, m))
+        for i in integrators:
+            if u != u_raw and signs[i] * (u_raw - u) * dz[i] > 0:
+                dz[i] = 0.0
+        return u_raw, u, f_hat, dz
+
+    return step
+
+
 def controller_system(controller, gains, model, *, u_max=math.inf, name: str = None, measurements=None):
     """A registered controller as a :class:`control.NonlinearIOSystem` (continuous time).
 
@@ -132,37 +167,17 @@ def controller_system(controller, gains, model, *, u_max=math.inf, name: str = N
     import control
 
     c = registry.get(controller)
-    gains = registry.ControllerGains.build(c, gains)   # another controller's gains are refused
-    g = gains.as_tuple(c)
-    m = registry.NominalModel(*model)
-    limit = _u_max(u_max)
-    limit = limit if math.isfinite(limit) else 0.0
-    from ehss_design.design.discrete import windup_signs
-
-    try:
-        signs = windup_signs(c, registry.linear_part(c.name, gains.values, m))
-    except registry.NotLinear:
-        signs = windup_signs(c, None)
-    integrators = [c.states.index(s) for s in c.integrators]
+    step = controller_rhs(c, gains, model, _u_max(u_max))
 
     def signals(w):
         return registry.Measurement(*map(float, w[:3])), registry.Reference(*map(float, w[3:7]))
 
     def updfcn(t, z, w, params):
-        y, r = signals(w)
-        z = tuple(map(float, z))
-        u_raw, _ = c.output(z, y, r, g, m)
-        u = plant_equations.saturate(u_raw, limit)
-        dz = list(c.rates(z, y, r, u, g, m))
-        for i in integrators:
-            if u != u_raw and signs[i] * (u_raw - u) * dz[i] > 0:
-                dz[i] = 0.0
-        return np.array(dz, dtype=float)
+        return np.array(step(tuple(map(float, z)), *signals(w))[3], dtype=float)
 
     def outfcn(t, z, w, params):
-        y, r = signals(w)
-        u_raw, f_hat = c.output(tuple(map(float, z)), y, r, g, m)
-        return np.array([plant_equations.saturate(u_raw, limit), f_hat], dtype=float)
+        _, u, f_hat, _ = step(tuple(map(float, z)), *signals(w))
+        return np.array([u, f_hat], dtype=float)
 
     inputs = (list(measurements) + REFERENCE_INPUTS) if measurements is not None else CONTROLLER_INPUTS
     return control.nlsys(updfcn if c.states else None, outfcn, inputs=inputs, outputs=["u", "f_hat"],

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from ehss_design.design import registry
+from ehss_design.design.loops import controller_rhs
 from ehss_design.model import plant as plant_equations
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters
@@ -36,20 +37,12 @@ def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantPar
     scenario = resolve(scenario)
     controller = registry.get(controller)
     gains = registry.ControllerGains.build(controller, gains)   # another controller's gains are refused
-    g = gains.as_tuple(controller)
     jc = jerk_coefficients(nominal or plant)
     m = registry.NominalModel(jc.R1, jc.R2)
     true_r1 = jerk_coefficients(plant).R1
     xd_f, dxd_f, ddxd_f, dddxd_f, _, fd_f, _, delta_f = scenario.scalar_functions()
-    limit = u_max if math.isfinite(u_max) else 0.0
     p = plant
-    integrators = [controller.states.index(s) for s in controller.integrators]
-    from ehss_design.design.discrete import windup_signs
-
-    try:
-        signs = windup_signs(controller, registry.linear_part(controller.name, gains.values, m))
-    except registry.NotLinear:
-        signs = windup_signs(controller, None)
+    step = controller_rhs(controller, gains, m, u_max)
     eq = plant_equations
 
     def rhs(t, y):
@@ -58,12 +51,7 @@ def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantPar
         f_d = fd_f(t)
         meas = registry.Measurement(x_p, v, eq.plant_acceleration(v, P_L, f_d, p.m, p.A, p.B))
         ref = registry.Reference(xd_f(t), dxd_f(t), ddxd_f(t), dddxd_f(t))
-        u_raw, _ = controller.output(z, meas, ref, g, m)
-        u = eq.saturate(u_raw, limit)
-        dz = list(controller.rates(z, meas, ref, u, g, m))
-        for i in integrators:
-            if u != u_raw and signs[i] * (u_raw - u) * dz[i] > 0:
-                dz[i] = 0.0
+        _, u, _, dz = step(z, meas, ref)
         dplant = eq.plant_derivatives(x_p, v, P_L, u, f_d, delta_f(t), p.m, p.A, p.B, p.beta_e, p.V_t, p.C_t,
                                       p.k_t, p.P_s, true_r1)
         return [*dplant, *dz]
@@ -71,7 +59,8 @@ def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantPar
     pl0 = eq.load_pressure_at_rest(fd_f(0.0), p.A)
     meas0 = registry.Measurement(0.0, 0.0, eq.plant_acceleration(0.0, pl0, fd_f(0.0), p.m, p.A, p.B))
     ref0 = registry.Reference(xd_f(0.0), dxd_f(0.0), ddxd_f(0.0), dddxd_f(0.0))
-    y0 = np.array([0.0, 0.0, pl0, *controller.initial_values(meas0, ref0, g, m)], dtype=float)
+    y0 = np.array([0.0, 0.0, pl0, *controller.initial_values(meas0, ref0, gains.as_tuple(controller), m)],
+                  dtype=float)
     return rhs, y0
 
 
