@@ -21,11 +21,9 @@ The files compile warning-free with ``cc -std=c99 -Wall -Wextra -Werror -pedanti
 """
 
 import numpy as np
-import sympy as sp
 from sympy.codegen.ast import float32, real
 from sympy.printing.c import C99CodePrinter
 
-from ehss_design.errors import InputError
 from ehss_design.export import text
 from ehss_design.export.program import MEASUREMENT_NAMES, REFERENCE_NAMES, float32 as to_float32
 from ehss_design.model.parameters import check_choice
@@ -77,10 +75,7 @@ def _comment(lines) -> str:
 
 
 def _print(printer, expr) -> str:
-    try:
-        return printer.doprint(sp.sympify(expr))
-    except Exception as exc:  # sympy's PrintMethodNotImplementedError and friends
-        raise InputError("controller equations", str(expr)[:80], f"cannot be printed as C ({exc})") from None
+    return text.print_expression(printer, expr, "C")
 
 
 def _used_states(program) -> set:

@@ -15,11 +15,9 @@ saturation and the conditional-integration anti-windup are those of
 :meth:`ehss_design.design.discrete.DiscreteController.step`.
 """
 
-import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
 from ehss_design.export import text
-from ehss_design.errors import InputError
 
 __all__ = ["python_module", "module_name", "PythonPrinter"]
 
@@ -39,10 +37,7 @@ def _printer():
 
 
 def _print(printer, expr) -> str:
-    try:
-        return printer.doprint(sp.sympify(expr))
-    except Exception as exc:  # sympy's PrintMethodNotImplementedError and friends
-        raise InputError("controller equations", str(expr)[:80], f"cannot be printed as Python ({exc})") from None
+    return text.print_expression(printer, expr, "Python")
 
 
 def module_name(program) -> str:

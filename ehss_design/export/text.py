@@ -1,6 +1,19 @@
 """Shared pieces of the generators: the design record as text, names, numbers, unrolled sums."""
 
-__all__ = ["describe", "class_name", "linear_combination", "ascii_text", "format_pole", "operation_summary"]
+__all__ = ["describe", "class_name", "linear_combination", "ascii_text", "format_pole", "operation_summary",
+           "print_expression"]
+
+
+def print_expression(printer, expr, language: str) -> str:
+    """``expr`` printed by a sympy code ``printer``; an expression it cannot print is an InputError."""
+    import sympy as sp
+
+    from ehss_design.errors import InputError
+
+    try:
+        return printer.doprint(sp.sympify(expr))
+    except Exception as exc:  # sympy's PrintMethodNotImplementedError and friends
+        raise InputError("controller equations", str(expr)[:80], f"cannot be printed as {language} ({exc})") from None
 
 
 def ascii_text(text: str) -> str:
