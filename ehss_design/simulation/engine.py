@@ -277,10 +277,12 @@ def _prepare(controller, gains, nominal, options):
     nz = len(controller.states)
     Ad, Bd = np.zeros((max(nz, 1), max(nz, 1))), np.zeros((max(nz, 1), 8))
     mode = 0.0
-    try:
-        linear = registry.linear_part(controller.name, gains.values, model)
-    except registry.NotLinear:
-        linear = None
+    linear = None
+    if options.sample_period or controller.integrators:   # only the sampled controller and anti-windup need it
+        try:
+            linear = registry.linear_part(controller.name, gains.values, model)
+        except registry.NotLinear:
+            linear = None
     if options.sample_period:
         sampled = discretize(controller, gains, model, options.sample_period,
                              options.discretization if linear is not None else "euler", options.u_max)
@@ -289,7 +291,7 @@ def _prepare(controller, gains, nominal, options):
             mode = 1.0
         else:
             mode = 2.0
-    W = windup_signs(controller, linear) if nz else np.zeros(1)
+    W = windup_signs(controller, linear) if controller.integrators else np.zeros(max(nz, 1))
     opts = np.array([options.u_max if math.isfinite(options.u_max) else 0.0, *options.noise_std, mode,
                      1.0 if controller.estimates_disturbance else 0.0])
     G = np.array(gains.vector() or [0.0])
