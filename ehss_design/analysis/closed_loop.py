@@ -45,6 +45,7 @@ from ehss_design.model import symbolic
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, check_range
 from ehss_design.results import Result, jsonable
+from ehss_design.threads import on_one_blas_thread
 
 __all__ = [
     "LumpedDisturbance", "FrequencyCurves", "ClosedLoopAnalysis", "designed_eigenvalues", "lumped_disturbance",
@@ -330,6 +331,7 @@ def _noise_gain(design, c, op, scale, w):
     return float(response[k]), float(w[k])
 
 
+@on_one_blas_thread
 def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=None,
                         sampling=True) -> ClosedLoopAnalysis:
     """Linearised verification of one registered controller of ``design`` (see the module docstring).
@@ -410,6 +412,7 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     )
 
 
+@on_one_blas_thread
 def analyze_all(design, controllers=None, *, load=None, min_phase_margin_deg=None, sampling=True) -> dict:
     """:func:`analyze_closed_loop` for ``controllers`` (default: every registered one) -> ``{name: ClosedLoopAnalysis}``."""
     names = registry.names() if controllers is None else tuple(registry.get(c).name for c in controllers)

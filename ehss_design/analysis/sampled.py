@@ -30,6 +30,7 @@ from ehss_design.design import discrete, registry
 from ehss_design.design.loops import plant_system
 from ehss_design.errors import InputError
 from ehss_design.results import Result
+from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["PERIOD_RANGE", "PERIOD_POINTS", "METHODS", "SampledLoop", "SamplingCheck", "sampling_check",
            "sampled_loop"]
@@ -197,6 +198,7 @@ def _bisect(ok, lo, hi, rtol=BISECTION_RTOL):
     return lo
 
 
+@on_one_blas_thread
 def sampling_check(sampled: SampledLoop, min_phase_margin_deg: float = 30.0, continuous_pm=None
                    ) -> SamplingCheck:
     """Stability and phase margin of the sampled loop over the ``Ts`` grid, refined by bisection.

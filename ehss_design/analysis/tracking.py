@@ -64,6 +64,7 @@ from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters
 from ehss_design.results import Result, jsonable
+from ehss_design.threads import on_one_blas_thread
 
 __all__ = [
     "ORDERS", "SENSORS", "R_1", "R_2", "SymbolicTracking", "derive_tracking", "error_tf", "estimate_tf",
@@ -301,6 +302,7 @@ class ObserverComparison(Result):
         return jsonable(out)
 
 
+@on_one_blas_thread
 def analyze_observers(design, frequency=None, sweep=None, *, intensity=None,
                       sensor_bandwidth: float = SENSOR_BANDWIDTH, simulate: bool = True) -> ObserverComparison:
     """The CFO against the ESO, both placed on the design's ``[observer]`` pattern and bandwidth.

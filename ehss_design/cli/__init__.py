@@ -110,6 +110,8 @@ def _quiet_broken_pipe() -> int:
 def main(argv=None) -> int:
     """Entry point of the ``ehss-design`` console script; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    # every matrix is small: BLAS threads only cost time (ehss_design.threads); set before numpy loads
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     as_json = "--json" in argv
     debug = "--debug" in argv
     try:

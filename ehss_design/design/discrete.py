@@ -34,6 +34,7 @@ from ehss_design.design import registry
 from ehss_design.errors import InputError
 from ehss_design.model.parameters import check_choice, check_range
 from ehss_design.results import Result
+from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["METHODS", "DiscreteController", "discretize", "windup_signs"]
 
@@ -224,6 +225,7 @@ def _operations(Ad, Bd, C, D) -> dict:
             "total": update_mul + update_add + out_mul + out_add + 2}   # + the saturation's two comparisons
 
 
+@on_one_blas_thread
 def discretize(controller, gains, model, sample_period, method: str = "zoh", u_max: float = math.inf
                ) -> DiscreteController:
     """Discretise a registered controller with ``gains`` and nominal ``model`` at ``sample_period``.

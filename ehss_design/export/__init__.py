@@ -28,6 +28,7 @@ from ehss_design.export import c_code, program as program_module, python_code
 from ehss_design.model.parameters import check_choice
 from ehss_design.model.schema import atomic_write_text
 from ehss_design.results import Result
+from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["export_controller", "ExportResult", "LANGUAGES", "PRECISIONS"]
 
@@ -89,6 +90,7 @@ class ExportResult(Result):
         return dict(self.sources)
 
 
+@on_one_blas_thread
 def export_controller(design, controller, sample_period: float, method: str = "zoh", language: str = "c",
                       precision: str = "double", u_max: float = None, directory=None) -> ExportResult:
     """Generate the discrete controller of ``design`` as C or Python code.

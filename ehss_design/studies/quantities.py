@@ -26,6 +26,7 @@ import dataclasses
 
 from ehss_design.design import registry
 from ehss_design.results import Result
+from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["ENABLED", "QUANTITIES", "PointQuantities", "point_quantities", "noise_gains", "loop_margins",
            "Unavailable"]
@@ -118,6 +119,7 @@ def _analyses(margins: bool):
     return out
 
 
+@on_one_blas_thread
 def point_quantities(point, spec) -> PointQuantities:
     """The per-point quantities of ``point`` (a :class:`~ehss_design.studies.spec.Point`) of ``spec``."""
     values, errors, unavailable = {}, {}, []

@@ -43,6 +43,7 @@ from ehss_design.studies.progress import Progress
 from ehss_design.studies.quantities import PointQuantities, point_quantities
 from ehss_design.studies.spec import SweepSpec, point_key
 from ehss_design.studies.summary import FLAGS, METRICS, STATUSES, SweepResult, summarize
+from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["evaluate_engine", "run_sweep", "noise_seed", "POINT_WRITE_INTERVAL"]
 
@@ -188,6 +189,7 @@ def _progress(progress, quiet, total, initial, label, unit):
     return Progress(total, initial=initial, label=label, quiet=quiet or not progress, unit=unit)
 
 
+@on_one_blas_thread
 def run_sweep(spec: SweepSpec, directory=None, *, resume: bool = False, overwrite: bool = False, dask=None,
               progress=True, quiet: bool = False, evaluate=None, quantities=None, stop_after: int = None
               ) -> SweepResult:

@@ -24,6 +24,7 @@ from ehss_design.presentation.report.blocks import Context, Math, Section, fmt
 from ehss_design.presentation.report.design_report import STAGES, implementation_section
 from ehss_design.presentation.report.requirements import check_requirement_tables, requirements_section
 from ehss_design.results import jsonable
+from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["build_report", "ReportResult", "default_directory", "render_html", "render_markdown",
            "EMBED_SVG_LIMIT", "DISPLAY_ORDER"]
@@ -262,6 +263,7 @@ def _save_figures(sections: list, directory: Path) -> None:
 
 # ----------------------------------------------------------------------------- entry point
 
+@on_one_blas_thread
 def build_report(design, directory=None, *, audit=None, allow_unstable: bool = False, overwrite: bool = False,
                  quiet: bool = False) -> ReportResult:
     """Run the whole pipeline for ``design`` and publish its report in ``directory``.
