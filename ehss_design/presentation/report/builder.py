@@ -22,6 +22,7 @@ from ehss_design.presentation.report import output
 from ehss_design.presentation.report.audit_report import AUDIT_STAGES
 from ehss_design.presentation.report.blocks import Context, Math, Section, fmt
 from ehss_design.presentation.report.design_report import STAGES, implementation_section
+from ehss_design.presentation.report.figures import EMBED_SVG_LIMIT, FigureWriter
 from ehss_design.presentation.report.requirements import check_requirement_tables, requirements_section
 from ehss_design.results import jsonable
 from ehss_design.threads import on_one_blas_thread
@@ -29,20 +30,9 @@ from ehss_design.threads import on_one_blas_thread
 __all__ = ["build_report", "ReportResult", "default_directory", "render_html", "render_markdown",
            "EMBED_SVG_LIMIT", "DISPLAY_ORDER"]
 
-#: SVG figures up to this size [bytes] are embedded as SVG in the HTML, larger ones as PNG.
-EMBED_SVG_LIMIT = 600_000
-
 #: Section order of the design report (the summary first).
 DISPLAY_ORDER = ("summary", "requirements", "inputs", "plant", "observers", "gains", "tracking", "closed_loop",
                  "sampled", "simulation", "validity", "implementation", "settings")
-
-#: Drawing options of every report figure: deterministic SVG ids, text as paths, and a 1-px
-#: simplification threshold that keeps dense time histories fast to draw.
-FIGURE_RC = {"svg.hashsalt": "ehss-design", "svg.fonttype": "path", "path.simplify": True,
-             "path.simplify_threshold": 1.0}
-
-#: Lines with more points than this are rasterised inside the SVG (a 10-s run has 1e5 samples).
-RASTERIZE_POINTS = 5000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -231,41 +221,25 @@ def render_markdown(design, sections: list, results: dict, title: str, kind: str
                                                             title=title, kind=kind)
 
 
-def _save_figures(sections: list, directory: Path) -> None:
-    """Save each figure once: SVG (long lines rasterised inside), and PNG only when the SVG is too big to embed."""
-    import matplotlib
-    import matplotlib.pyplot as plt
+def _hand_over_figures(writer, section) -> None:
+    """Give the section's new figures to the writer (saved while the next stages compute)."""
+    for block in section.blocks:
+        if block["kind"] == "figure" and "figure" in block:
+            writer.submit(block.pop("figure"), block["name"])
 
-    from ehss_design.presentation.plots.base import plain_power_labels, save_figure
 
-    figures = directory / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
-    with matplotlib.rc_context(FIGURE_RC):
-        for sec in sections:
-            for block in sec.blocks:
-                if block["kind"] != "figure" or "figure" not in block:
-                    continue
-                fig = getattr(block.pop("figure"), "figure", None)
-                fig = fig if fig is not None else block.get("figure")
-                plain_power_labels(fig)
-                for ax in fig.axes:
-                    for line in ax.get_lines():
-                        if len(line.get_xdata()) > RASTERIZE_POINTS:
-                            line.set_rasterized(True)
-                save_figure(fig, figures, block["name"], formats=("svg",), close=False)
-                block["svg"] = f"figures/{block['name']}.svg"
-                block["png"] = None
-                if (figures / f"{block['name']}.svg").stat().st_size > EMBED_SVG_LIMIT:
-                    save_figure(fig, figures, block["name"], formats=("png",), close=False)
-                    block["png"] = f"figures/{block['name']}.png"
-                plt.close(fig)
+def _figure_files(sections, files: dict) -> None:
+    for sec in sections:
+        for block in sec.blocks:
+            if block["kind"] == "figure" and block["name"] in files:
+                block.update(files[block["name"]])
 
 
 # ----------------------------------------------------------------------------- entry point
 
 @on_one_blas_thread
 def build_report(design, directory=None, *, audit=None, allow_unstable: bool = False, overwrite: bool = False,
-                 quiet: bool = False) -> ReportResult:
+                 quiet: bool = False, parallel_figures: bool = True) -> ReportResult:
     """Run the whole pipeline for ``design`` and publish its report in ``directory``.
 
     Parameters
@@ -286,6 +260,10 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
         Replace an earlier report of another design.
     quiet : bool
         No progress bar.
+    parallel_figures : bool
+        Save the figures in a helper process while the report computes
+        (:class:`~ehss_design.presentation.report.figures.FigureWriter`); the
+        files are the same without it.
 
     Returns
     -------
@@ -299,6 +277,7 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
     ctx = Context(design=design, allow_unstable=allow_unstable, audit=want_audit)
     stages = _Stages(len(STAGES) + 1 + (len(AUDIT_STAGES) if want_audit else 0) + 1, quiet)
     staging = output.staging_directory(target)
+    writer = FigureWriter(staging / "figures", parallel=parallel_figures)
     try:
         sections = []
         for key, title, function in STAGES:
@@ -307,15 +286,18 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
             else:
                 section = stages.run(key, title, function, ctx)
             sections.append(section)
+            _hand_over_figures(writer, section)
             _gate(ctx, section)
         sections.append(stages.run("requirements", "Requirements", requirements_section, ctx))
         audit_sections = [stages.run(key, title, fn, ctx) for key, title, fn in AUDIT_STAGES] if want_audit else []
+        for section in audit_sections:
+            _hand_over_figures(writer, section)
         rank = {key: i for i, key in enumerate(DISPLAY_ORDER)}
         sections.sort(key=lambda sec: rank.get(sec.key, len(rank)))
         sections = [_summary(ctx, sections, audit_sections)] + sections
 
         def write():
-            _save_figures(sections + audit_sections, staging)
+            _figure_files(sections + audit_sections, writer.close())
             results = {"design": jsonable(design.to_dict()),
                        "sections": {s.key: jsonable(s.data) for s in sections},
                        "meta": {"versions": ctx.results.get("versions", {}), "audit": want_audit}}
@@ -344,6 +326,7 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
         output.normalise_permissions(staging)
         published = output.publish_directory(staging, target, design.name, overwrite=overwrite)
     except BaseException:
+        writer.abort()
         shutil.rmtree(staging, ignore_errors=True)
         raise
     finally:

@@ -1,0 +1,64 @@
+"""The report's figures are the same files whether the helper process or this one saves them."""
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from ehss_design.presentation.report import figures
+
+
+def _figure(seed):
+    rng = np.random.default_rng(seed)
+    fig, (a, b) = plt.subplots(2, layout="constrained")
+    t = np.linspace(0.0, 10.0, 8001)                    # long enough to be rasterised
+    a.plot(t, np.sin(t) + 1e-3 * rng.standard_normal(t.size))
+    b.semilogy(t[1:], np.exp(-t[1:]))                   # log labels: plain, without mathtext
+    b.set_xlabel("time $t$ [s]")
+    return fig
+
+
+def _files(directory):
+    return {p.name: p.read_bytes() for p in sorted(directory.iterdir())}
+
+
+def test_helper_and_in_process_files_are_identical(tmp_path):
+    parallel = figures.FigureWriter(tmp_path / "a", parallel=True)
+    serial = figures.FigureWriter(tmp_path / "b", parallel=False)
+    for i in range(3):
+        parallel.submit(_figure(i), f"f{i}")
+        serial.submit(_figure(i), f"f{i}")
+    assert parallel._process is not None          # the helper really ran
+    done_a, done_b = parallel.close(), serial.close()
+    assert done_a == done_b == {f"f{i}": {"svg": f"figures/f{i}.svg", "png": None} for i in range(3)}
+    a, b = _files(tmp_path / "a"), _files(tmp_path / "b")
+    assert a == b and set(a) == {"f0.svg", "f1.svg", "f2.svg"}
+    assert b"<image" in a["f0.svg"]               # the 8001-point line is rasterised inside the SVG
+    assert plt.get_fignums() == []                 # every figure closed
+
+
+def test_a_figure_that_does_not_pickle_is_saved_here(tmp_path):
+    writer = figures.FigureWriter(tmp_path / "c", parallel=True)
+    fig = _figure(0)
+    fig.unpicklable = lambda: None                 # a lambda attribute: pickle fails
+    writer.submit(fig, "odd")
+    writer.submit(_figure(1), "plain")
+    done = writer.close()
+    assert set(done) == {"odd", "plain"} and (tmp_path / "c" / "odd.svg").stat().st_size > 0
+
+
+def test_a_dead_helper_is_replaced_by_this_process(tmp_path):
+    writer = figures.FigureWriter(tmp_path / "d", parallel=True)
+    writer.submit(_figure(0), "first")
+    writer._process.kill()
+    writer._process.wait()
+    writer.submit(_figure(1), "second")
+    done = writer.close()
+    assert set(done) == {"first", "second"}
+    assert {p.name for p in (tmp_path / "d").iterdir()} == {"first.svg", "second.svg"}
+
+
+@pytest.mark.parametrize("limit, expect_png", [(10, True), (10_000_000, False)])
+def test_png_only_for_an_svg_too_big_to_embed(tmp_path, monkeypatch, limit, expect_png):
+    monkeypatch.setattr(figures, "EMBED_SVG_LIMIT", limit)
+    out = figures.save_report_figure(_figure(0), tmp_path, "x")
+    assert (out["png"] == "figures/x.png") == expect_png == (tmp_path / "x.png").exists()
