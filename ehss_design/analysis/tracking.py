@@ -62,7 +62,7 @@ from ehss_design.design import observers
 from ehss_design.design.observers import OBSERVERS, check_bandwidth, gain_values
 from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
-from ehss_design.model.parameters import PlantParameters
+from ehss_design.model.parameters import MAX_BANDWIDTH, MIN_BANDWIDTH, PlantParameters, check_range
 from ehss_design.results import Result, jsonable
 
 __all__ = [
@@ -220,7 +220,10 @@ class BandwidthSweep(Result):
 
 
 def _frequency(design, frequency):
-    return estimation.check_frequency(design.table("analysis")["frequency"] if frequency is None else frequency)
+    """The analysis frequency: the design's ``[analysis] frequency`` range (a frequency near 0 makes the
+    CFO's error gain, of order (w/omega)^4, underflow to 0)."""
+    return check_range("frequency", design.table("analysis")["frequency"] if frequency is None else frequency,
+                       MIN_BANDWIDTH, MAX_BANDWIDTH, low_inclusive=True, unit="rad/s")
 
 
 def bandwidth_dependence(design, bandwidths=None, frequency=None, *, intensity=None,
@@ -273,9 +276,11 @@ class ObserverComparison(Result):
         Bandwidth, pattern, frequency, plant, noise settings.
     cfo, eso : ObserverTracking
     doubling : dict
-        Observer -> ``{"error_gain_ratio", "noise_peak_ratio"}``: the error gain at
-        the frequency and the peak ``x1``-noise gain with the bandwidth doubled,
-        relative to those at the bandwidth (Remark 1).
+        Observer -> ``{"error_gain_ratio", "noise_peak_ratio", "from_bandwidth",
+        "to_bandwidth"}``: the error gain at the frequency and the peak
+        ``x1``-noise gain with the bandwidth doubled, relative to those before
+        (Remark 1): from the bandwidth to twice it, or, when twice it is beyond
+        :data:`~ehss_design.model.parameters.MAX_BANDWIDTH`, from half of it to it.
     peak_gain_ratio : dict
         Sensor -> ESO peak noise gain / CFO peak noise gain (sensors both use).
     largest_gain_ratio : float
@@ -340,10 +345,20 @@ def analyze_observers(design, frequency=None, sweep=None, *, intensity=None,
                for o in OBSERVERS}
     doubling = {}
     for o in OBSERVERS:
-        g2 = observers.design_gains(o, 2 * omega, pattern)
-        doubling[o] = {"error_gain_ratio": error_gain(error_tf(g2), w) / results[o].error_gain_at_frequency,
-                       "noise_peak_ratio": noise_analysis(g2, plant, intensity, wc)["x1"].peak_gain
-                       / results[o].noise["x1"].peak_gain}
+        if 2 * omega <= MAX_BANDWIDTH:       # omega -> 2 omega; at the top of the range omega / 2 -> omega
+            low, high = omega, 2 * omega
+            g_high = observers.design_gains(o, high, pattern)
+            gain_low, peak_low = results[o].error_gain_at_frequency, results[o].noise["x1"].peak_gain
+            gain_high = error_gain(error_tf(g_high), w)
+            peak_high = noise_analysis(g_high, plant, intensity, wc)["x1"].peak_gain
+        else:
+            low, high = omega / 2, omega
+            g_low = observers.design_gains(o, low, pattern)
+            gain_low = error_gain(error_tf(g_low), w)
+            peak_low = noise_analysis(g_low, plant, intensity, wc)["x1"].peak_gain
+            gain_high, peak_high = results[o].error_gain_at_frequency, results[o].noise["x1"].peak_gain
+        doubling[o] = {"error_gain_ratio": gain_high / gain_low, "noise_peak_ratio": peak_high / peak_low,
+                       "from_bandwidth": low, "to_bandwidth": high}
     cfo, eso = results["cfo"], results["eso"]
     ratios = {k: eso.noise[k].peak_gain / cfo.noise[k].peak_gain for k in eso.noise if k in cfo.noise}
     largest = max(gain_values(eso.gains).values()) / max(gain_values(cfo.gains).values())

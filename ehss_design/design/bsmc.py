@@ -44,8 +44,8 @@ import sympy as sp
 
 from ehss_design.errors import InputError
 from ehss_design.model.cache import disk_cached
-from ehss_design.model.parameters import MAX_BANDWIDTH, Validated, check_range, field
-from ehss_design.model.schema import Key, Table
+from ehss_design.model.parameters import Validated, check_bandwidth, check_range, field
+from ehss_design.model.schema import BANDWIDTH_RANGE, Key, Table
 from ehss_design.results import Result
 
 __all__ = [
@@ -435,7 +435,7 @@ def gains_from_bandwidth(bandwidth, *, surface_ratio=40.0, reaching_ratio=4.0, c
         When the poles cannot be placed with positive gains (``omega_c`` too
         small for the chosen ``c1``) or a ratio is out of range.
     """
-    w = check_range(field, bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
+    w = check_bandwidth(field, bandwidth)
     table = field.rsplit(".", 1)[0]
     a = check_range(f"{table}.surface_ratio", surface_ratio, 1.0, 1e4)
     b = check_range(f"{table}.reaching_ratio", reaching_ratio, 0.0, 1e4)
@@ -469,8 +469,8 @@ _GAIN_KEYS = tuple(
 TABLE = Table("bsmc", "Gains of the backstepping sliding mode law (eqs 26-37) of CFO-BSMC and ESO-BSMC: all "
               "five explicitly, or placed from a tracking bandwidth (tracking poles at -omega_c, "
               "-surface_ratio omega_c, -reaching_ratio omega_c).", _GAIN_KEYS + (
-    Key("bandwidth", "number", "tracking bandwidth omega_c (the slowest tracking pole)", "rad/s", None, 0.0,
-        MAX_BANDWIDTH, default_doc="[observer] bandwidth / 10, unless the five gains are given"),
+    Key("bandwidth", "number", "tracking bandwidth omega_c (the slowest tracking pole)", default=None,
+        default_doc="[observer] bandwidth / 10, unless the five gains are given", **BANDWIDTH_RANGE),
     Key("surface_ratio", "number", "sliding-surface pole / omega_c", "", PLACEMENT_DEFAULTS["surface_ratio"], 1.0, 1e4),
     Key("reaching_ratio", "number", "reaching-law pole k3 / omega_c", "", PLACEMENT_DEFAULTS["reaching_ratio"], 0.0, 1e4),
     Key("c1_ratio", "number", "c1 / omega_c (free choice)", "", PLACEMENT_DEFAULTS["c1_ratio"], 0.0, 1e4),

@@ -43,8 +43,8 @@ import sympy as sp
 from ehss_design.design.registry import Controller, register
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
-from ehss_design.model.parameters import MAX_BANDWIDTH, check_range
-from ehss_design.model.schema import OBSERVER, Key, Table
+from ehss_design.model.parameters import check_bandwidth
+from ehss_design.model.schema import BANDWIDTH_RANGE, OBSERVER, Key, Table
 
 __all__ = ["eso_derivatives", "control_law", "observer_polynomial", "tracking_polynomial", "gains",
            "TABLE", "design_gains", "CONTROLLER", "output", "rates", "DEFAULT_BANDWIDTH_RATIO"]
@@ -127,18 +127,18 @@ def _placement():
 
 def gains(observer_bandwidth, bandwidth) -> dict:
     """The seven gains for the two bandwidths [rad/s]: ``beta1..beta4`` and ``kp, kv, ka``."""
-    wo = check_range("ladrc.observer_bandwidth", observer_bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
-    wc = check_range("ladrc.bandwidth", bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
+    wo = check_bandwidth("ladrc.observer_bandwidth", observer_bandwidth)
+    wc = check_bandwidth("ladrc.bandwidth", bandwidth)
     obs, law = _placement()
     return {**dict(zip(OBSERVER_GAINS, map(float, obs(wo)))), **dict(zip(LAW_GAINS, map(float, law(wc))))}
 
 
 TABLE = Table("ladrc", "Linear ADRC (Gao's bandwidth parameterisation): ESO poles at -observer_bandwidth, "
               "tracking poles at -bandwidth, b0 = nominal R2.", (
-    Key("observer_bandwidth", "number", "ESO bandwidth omega_o", "rad/s", None, 0.0, MAX_BANDWIDTH,
-        default_doc="[observer] bandwidth"),
-    Key("bandwidth", "number", "tracking bandwidth omega_c", "rad/s", None, 0.0, MAX_BANDWIDTH,
-        default_doc="observer_bandwidth / 10"),
+    Key("observer_bandwidth", "number", "ESO bandwidth omega_o", default=None, default_doc="[observer] bandwidth",
+        **BANDWIDTH_RANGE),
+    Key("bandwidth", "number", "tracking bandwidth omega_c", default=None, default_doc="observer_bandwidth / 10",
+        **BANDWIDTH_RANGE),
 ), owner="design.ladrc")
 
 #: Tracking bandwidth / observer bandwidth when ``[ladrc] bandwidth`` is not given.

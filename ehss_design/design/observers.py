@@ -20,7 +20,9 @@ import sympy as sp
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
 from ehss_design.model.cache import disk_cached
-from ehss_design.model.parameters import MAX_BANDWIDTH, Validated, check_choice, check_range, field
+from ehss_design.model.parameters import (MAX_BANDWIDTH, MIN_BANDWIDTH, Validated, check_choice, check_range,
+                                          field)
+from ehss_design.model.parameters import check_bandwidth as _check_bandwidth
 from ehss_design.model.symbolic import PATTERNS, omega, s, u
 from ehss_design.results import Result
 
@@ -46,10 +48,20 @@ SYMBOLS = {str(x): x for x in (l1, l2, l3, lam, le1, le2, le3, le4)}
 #: Largest admissible observer gain: far above 16 (1e6 rad/s)^4, small enough that the
 #: Routh products of four gains stay finite in double precision.
 MAX_GAIN = 1e30
+#: Smallest admissible observer gain: far below (1e-3 rad/s)^4, large enough that the Routh
+#: products of four gains (down to 1e-120) and the characteristic polynomial's coefficients stay
+#: far from the double-precision underflow, so the root verdict sees what the exact Routh one does.
+MIN_GAIN = 1e-30
+#: Largest admissible |pole| of a placement [rad/s]: the fastest pole of the paper's pattern,
+#: 4 omega, at the largest bandwidth.
+MAX_POLE = 4 * MAX_BANDWIDTH
+#: Smallest admissible |pole| of a placement [rad/s] (a pole at 0 gives a zero gain).
+MIN_POLE = MIN_BANDWIDTH
 
 
 def _gain(doc, unit, symbol):
-    return field(dataclasses.MISSING, unit=unit, doc=doc, low=0.0, high=MAX_GAIN, symbol=symbol)
+    return field(dataclasses.MISSING, unit=unit, doc=doc, low=MIN_GAIN, high=MAX_GAIN, low_inclusive=True,
+                 symbol=symbol)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -282,8 +294,8 @@ def place(observer: str, poles=None, pattern: str = None, bandwidth=omega) -> sy
 # ----------------------------------------------------------------------------- gains and stability
 
 def check_bandwidth(bandwidth, field: str = "bandwidth") -> float:
-    """Validate a bandwidth ``omega`` [rad/s]: finite, > 0 and <= :data:`MAX_BANDWIDTH`."""
-    return check_range(field, bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
+    """Validate a bandwidth ``omega`` [rad/s]: finite, in ``[MIN_BANDWIDTH, MAX_BANDWIDTH]``."""
+    return _check_bandwidth(field, bandwidth)
 
 
 @functools.cache
@@ -387,6 +399,12 @@ def check_poles(poles, field: str = "poles", shown=None) -> list:
         raise InputError(field, poles, f"must be four poles, got {len(values)}")
     if not all(np.isfinite(v.real) and np.isfinite(v.imag) for v in values):
         raise InputError(field, poles, "must be finite")
+    for v in values:
+        if not MIN_POLE <= abs(v) <= MAX_POLE:
+            raise InputError(field, poles, f"|p| = {abs(v):g} rad/s of the pole "
+                                           f"{v.real:g}{f'{v.imag:+g}j' if v.imag else ''} must be between "
+                                           f"{MIN_POLE:g} and {MAX_POLE:g} rad/s (a pole at 0 gives a zero gain, "
+                                           f"faster poles gains beyond {MAX_GAIN:g})")
     unpaired = [v for v in values if v.imag != 0]
     for v in list(unpaired):
         if v not in unpaired:

@@ -14,8 +14,8 @@ import math
 from ehss_design.design.registry import Controller, register
 from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
-from ehss_design.model.parameters import MAX_BANDWIDTH, Validated, check_range, field
-from ehss_design.model.schema import OBSERVER, Key, Table
+from ehss_design.model.parameters import Validated, check_bandwidth, check_range, field
+from ehss_design.model.schema import BANDWIDTH_RANGE, OBSERVER, Key, Table
 
 __all__ = ["PIDGains", "PAPER_GAINS", "pid_control", "TABLE", "gains_from_bandwidth", "plant_velocity_model",
            "design_gains", "CONTROLLER", "output", "rates", "loop_poles"]
@@ -89,7 +89,7 @@ def gains_from_bandwidth(bandwidth, plant, *, integral_ratio=5.0, field_name: st
         The gains and the numbers of the rule (velocity gain, ``w_h``,
         ``zeta_h``, the loop gain used, whether the cap was active).
     """
-    w = check_range(field_name, bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
+    w = check_bandwidth(field_name, bandwidth)
     ratio = check_range(field_name.replace("bandwidth", "integral_ratio"), integral_ratio, 0.0, 1e6)
     model = plant_velocity_model(plant)
     cap = model["damping_ratio"] * model["natural_frequency"]
@@ -105,8 +105,8 @@ TABLE = Table("pid", "Gains of the PID baseline: all three explicitly, or from a
     Key("kp", "number", "proportional gain", "V/m", None, 0.0, 1e12, default_doc="from the bandwidth"),
     Key("ki", "number", "integral gain", "V/(m s)", None, 0.0, 1e15, True, default_doc="from the bandwidth"),
     Key("kd", "number", "derivative gain", "V s/m", None, 0.0, 1e9, True, default_doc="from the bandwidth"),
-    Key("bandwidth", "number", "tracking bandwidth omega_c (the loop gain before the cap)", "rad/s", None, 0.0,
-        MAX_BANDWIDTH, default_doc="[observer] bandwidth / 10, unless the three gains are given"),
+    Key("bandwidth", "number", "tracking bandwidth omega_c (the loop gain before the cap)", default=None,
+        default_doc="[observer] bandwidth / 10, unless the three gains are given", **BANDWIDTH_RANGE),
     Key("integral_ratio", "number", "crossover / integral zero", "", 5.0, 0.0, 1e6),
 ), owner="design.pid", exclusive=(("kp", "ki", "kd"), ("bandwidth",)))
 

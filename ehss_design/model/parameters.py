@@ -19,9 +19,15 @@ __all__ = [
     "parse_number",
     "check_choice",
     "check_range",
+    "check_bandwidth",
+    "MIN_BANDWIDTH",
     "MAX_BANDWIDTH",
 ]
 
+#: Lower limit of every bandwidth and analysis frequency [rad/s]: 1e-3 rad/s (a period of 100 min)
+#: is far below any hydraulic actuator, and keeps omega^4 (the ESO's le4, the CFO's error gain at
+#: low frequency) well above the double-precision underflow.
+MIN_BANDWIDTH = 1e-3
 #: Upper limit of every bandwidth [rad/s]: 1e6 rad/s is far above any hydraulic actuator,
 #: and keeps the observer gains (up to 16 omega^4) and their Routh products finite.
 MAX_BANDWIDTH = 1e6
@@ -63,6 +69,11 @@ def check_range(field: str, value, low=None, high=None, *, low_inclusive=False, 
     if high is not None and number > high:
         raise InputError(field, value, f"must be <= {high:g}{suffix}")
     return number
+
+
+def check_bandwidth(field: str, value) -> float:
+    """A bandwidth or frequency [rad/s] in ``[MIN_BANDWIDTH, MAX_BANDWIDTH]``; an InputError names ``field``."""
+    return check_range(field, value, MIN_BANDWIDTH, MAX_BANDWIDTH, low_inclusive=True, unit="rad/s")
 
 
 def field(default, *, unit: str, doc: str, low=0.0, high=None, low_inclusive=False, symbol: str = ""):
@@ -134,22 +145,27 @@ class PlantParameters(Validated):
     The ranges (in the field metadata and the design-file reference) span the
     actuators the toolkit is meant for with margin; they keep every derived
     quantity (``R1, R2``, the hydraulic natural frequency, the gains) finite in
-    double precision.
+    double precision. Each range is closed at a positive lower limit where a
+    smaller value would make a derived quantity vanish: ``R2`` (eq 5, with
+    ``beta_e``, ``k_t`` and ``sqrt(P_s)`` in its numerator) divides the
+    control laws, so ``beta_e >= 1 Pa``, ``k_t >= 1e-15`` and ``P_s >= 1 kPa``
+    keep ``1/R2`` below 1e33 even at the opposite corners of the other ranges.
     """
 
     m: float = field(30.0, unit="kg", doc="load mass", low=1e-6, high=1e7, low_inclusive=True, symbol="m")
     V_t: float = field(2.398e-5, unit="m^3", doc="total actuator volume", low=1e-15, low_inclusive=True, high=10.0, symbol="V_t")
-    beta_e: float = field(7e8, unit="Pa", doc="effective bulk modulus", low=0.0, high=1e11, symbol="beta_e")
+    beta_e: float = field(7e8, unit="Pa", doc="effective bulk modulus", low=1.0, low_inclusive=True, high=1e11,
+                         symbol="beta_e")
     A: float = field(9.047e-4, unit="m^2", doc="ram area", low=1e-12, low_inclusive=True, high=10.0, symbol="A")
-    k_t: float = field(1e-8, unit="m^3/(s V Pa^0.5)", doc="valve flow gain (eq 3)", low=0.0, high=1.0,
-                       symbol="k_t")
-    P_s: float = field(10e6, unit="Pa", doc="supply pressure", low=0.0, high=1e9, symbol="P_s")
+    k_t: float = field(1e-8, unit="m^3/(s V Pa^0.5)", doc="valve flow gain (eq 3)", low=1e-15, low_inclusive=True,
+                       high=1.0, symbol="k_t")
+    P_s: float = field(10e6, unit="Pa", doc="supply pressure", low=1e3, low_inclusive=True, high=1e9, symbol="P_s")
     C_t: float = field(3e-12, unit="m^3/(s Pa)", doc="total internal leakage coefficient", low=0.0,
                        high=1e-3, low_inclusive=True, symbol="C_t")
     B: float = field(4e3, unit="N s/m", doc="viscous friction coefficient", low=0.0, high=1e10,
                      low_inclusive=True, symbol="B")
     stroke: float = field(0.2, unit="m", doc="usable piston travel, centred on x_p = 0 (not in the paper)",
-                          low=0.0, high=100.0)
+                          low=1e-6, low_inclusive=True, high=100.0)
 
     _table = "plant"
 

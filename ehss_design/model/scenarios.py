@@ -284,9 +284,16 @@ def sized_scenarios(plant, bandwidth) -> list:
     bandwidth : float
         The designed tracking bandwidth ``omega_c`` [rad/s].
     """
-    from ehss_design.model.parameters import check_range
+    from ehss_design.model.parameters import MAX_BANDWIDTH, MIN_BANDWIDTH, check_range
+    from ehss_design.errors import InputError
 
-    wc = check_range("tracking bandwidth", bandwidth, 0.0, 1e6, unit="rad/s")
+    try:
+        wc = check_range("tracking bandwidth", bandwidth, MIN_BANDWIDTH, MAX_BANDWIDTH, low_inclusive=True,
+                         unit="rad/s")
+    except InputError as exc:
+        raise InputError("tracking bandwidth (the slowest tracking pole, which sizes the default scenarios)",
+                         bandwidth, f"{exc.reason}; give the design [scenario.NAME] tables or faster "
+                                    "tracking gains") from None
     rule = SIZING
     capacity = plant.force_capacity
     rise = rule["step_rise_times_bandwidth"] / wc

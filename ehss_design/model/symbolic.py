@@ -16,6 +16,7 @@ import dataclasses
 
 import sympy as sp
 
+from ehss_design.errors import InputError
 from ehss_design.model import plant as plant_equations
 from ehss_design.model.cache import disk_cached
 from ehss_design.results import Result
@@ -284,6 +285,10 @@ def routh_array(poly, var=s) -> RouthArray:
     ((2,), 2)
     """
     coeffs = _coefficient_list(poly, var)
+    for c in coeffs:    # an infinite or NaN coefficient has no Routh verdict: it never passes as stable
+        if c.has(sp.oo, -sp.oo, sp.zoo, sp.nan):
+            raise InputError("polynomial", [str(x) for x in coeffs],
+                             "coefficients must be finite (an infinite or NaN coefficient has no Routh verdict)")
     n = len(coeffs) - 1
     if n < 1:
         raise ValueError("the polynomial must have degree >= 1")

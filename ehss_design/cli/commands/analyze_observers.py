@@ -1,7 +1,7 @@
 """``ehss-design analyze observers``: error tracking of the CFO against the ESO (issue 3)."""
 
 from ehss_design.cli.commands import (NEGATIVE_VALUE, Output, add_design, add_json, add_plot, check_output,
-                                      design_from_args, number, parse_assignments)
+                                      design_from_args, parse_assignments)
 
 __all__ = ["AnalyzeObservers", "COMMANDS", "add_observer_options", "observer_design"]
 
@@ -44,7 +44,11 @@ def _sweep(args):
         return False
     if args.sweep is None:
         return True if args.plot else None
-    return True if args.sweep == "default" else list(parse_grid(args.sweep, "--sweep"))
+    if args.sweep == "default":
+        return True
+    from ehss_design.model.parameters import check_bandwidth
+
+    return [check_bandwidth("--sweep", w) for w in parse_grid(args.sweep, "--sweep")]
 
 
 class AnalyzeObservers:
@@ -80,13 +84,15 @@ class AnalyzeObservers:
     def run(args):
         from ehss_design.analysis.noise import SENSOR_BANDWIDTH
         from ehss_design.analysis.tracking import analyze_observers
+        from ehss_design.model.parameters import check_bandwidth
+        from ehss_design.model.schema import ANALYSIS
 
         check_output(args.plot, "--plot")
         design = observer_design(args)
-        intensity = parse_assignments(args.noise, "--noise") or None
-        frequency = None if args.frequency is None else number("--frequency", args.frequency)
+        intensity = _intensity(args.noise)
+        frequency = None if args.frequency is None else ANALYSIS.key("frequency").check("--frequency", args.frequency)
         sensor_bandwidth = SENSOR_BANDWIDTH if args.sensor_bandwidth is None else \
-            number("--sensor-bandwidth", args.sensor_bandwidth)
+            check_bandwidth("--sensor-bandwidth", args.sensor_bandwidth)
         result = analyze_observers(design, frequency, _sweep(args), intensity=intensity,
                                    sensor_bandwidth=sensor_bandwidth, simulate=not args.no_simulate)
         data = result.to_dict()
@@ -97,6 +103,24 @@ class AnalyzeObservers:
             figures = [str(p) for p in save_tracking_figures(result, args.plot)]
             data["figures"] = figures
         return Output(data, _text(result, figures))
+
+
+#: Largest white-noise intensity per sensor: the noise RMS scales with its square root, so 1e30 keeps
+#: every gain times it (observer gains reach 1e30) finite.
+MAX_INTENSITY = 1e30
+
+
+def _intensity(text):
+    """``--noise x1=S,...`` -> ``{sensor: S}`` (None when empty); each ``S`` in ``[0, MAX_INTENSITY]``."""
+    from ehss_design.errors import InputError
+    from ehss_design.model.parameters import check_range
+
+    values = parse_assignments(text, "--noise")
+    for sensor, value in values.items():
+        if sensor not in ("x1", "x2", "x3"):
+            raise InputError("--noise", sensor, "keys must be x1, x2, x3")
+        check_range(f"--noise {sensor}", value, 0.0, MAX_INTENSITY, low_inclusive=True)
+    return values or None
 
 
 def _text(result, figures) -> str:

@@ -18,7 +18,8 @@ def parse_poles(text: str) -> list:
         if not item:
             continue
         try:
-            poles.append(complex(item.replace(" ", "").replace("i", "j")))
+            text = item.replace(" ", "")
+            poles.append(complex(text[:-1] + "j" if text.endswith("i") else text))
         except ValueError:
             raise InputError("--poles", item, "must be a number such as -450 or -300+400j") from None
     return poles
@@ -87,9 +88,7 @@ def _observer_gains(args, design):
         try:
             result = place(observer, poles=poles, solution=args.solution)
         except InputError as exc:
-            if exc.field != "poles":
-                raise
-            raise InputError("--poles", args.poles, exc.reason) from None
+            raise _as_option(exc, poles=args.poles) from None
     else:
         table = design.table("observer") if design is not None else {"bandwidth": 450.0, "pattern": "paper"}
         bandwidth = table["bandwidth"] if args.bandwidth is None else args.bandwidth
@@ -97,9 +96,7 @@ def _observer_gains(args, design):
             result = place(observer, bandwidth=bandwidth, pattern=args.pattern or table["pattern"],
                            solution=args.solution)
         except InputError as exc:
-            if exc.field == "bandwidth":
-                raise InputError("--bandwidth", exc.value, exc.reason) from None
-            raise
+            raise _as_option(exc) from None
     data = result.to_dict()
     lines = [f"{observer.upper()} gains"
              + (f", pattern {result.pattern}, omega = {result.bandwidth:g} rad/s" if result.pattern else "")]
@@ -111,14 +108,22 @@ def _observer_gains(args, design):
     return Output(data, "\n".join(lines))
 
 
+def _as_option(exc, **shown):
+    """The placement's InputError naming the command-line option (``--poles``, ``--bandwidth``, ``--solution``)."""
+    from ehss_design.errors import InputError
+
+    if exc.field in ("poles", "bandwidth", "solution"):
+        return InputError(f"--{exc.field}", shown.get(exc.field, exc.value), exc.reason)
+    return exc
+
+
 def _law_gains(args, design):
     from ehss_design.design import bsmc, ladrc, pid
     from ehss_design.errors import InputError
-    from ehss_design.model.parameters import check_range
+    from ehss_design.model.parameters import check_bandwidth
 
     default = 0.1 * design.table("observer")["bandwidth"]
-    bandwidth = default if args.bandwidth is None else check_range("--bandwidth", args.bandwidth, 0.0, 1e6,
-                                                                   unit="rad/s")
+    bandwidth = default if args.bandwidth is None else check_bandwidth("--bandwidth", args.bandwidth)
     if args.observer_bandwidth is not None and args.controller != "ladrc":
         raise InputError("--observer-bandwidth", args.observer_bandwidth, "applies to --controller ladrc")
     if args.controller == "bsmc":
@@ -149,7 +154,7 @@ def _law_gains(args, design):
         title = f"PID gains, velocity-gain rule at {bandwidth:g} rad/s (poles on the linearised actuator at rest)"
     else:
         observer_bandwidth = design.table("observer")["bandwidth"] if args.observer_bandwidth is None else \
-            check_range("--observer-bandwidth", args.observer_bandwidth, 0.0, 1e6, unit="rad/s")
+            check_bandwidth("--observer-bandwidth", args.observer_bandwidth)
         if args.bandwidth is None:
             bandwidth = ladrc.DEFAULT_BANDWIDTH_RATIO * observer_bandwidth
         values = ladrc.gains(observer_bandwidth, bandwidth)
@@ -194,7 +199,10 @@ class Check:
         missing = [n for n in names if n not in values]
         if missing:
             raise InputError("--gains", args.gains, f"missing {', '.join(missing)}")
-        gains = cls(**{k: values[k] for k in names})
+        try:
+            gains = cls(**{k: values[k] for k in names})
+        except InputError as exc:       # name the option: "--gains l1", not the dataclass's "cfo.l1"
+            raise InputError(f"--gains {exc.field.rsplit('.', 1)[-1]}", exc.value, exc.reason) from None
         result = check_stability(gains)
         data = result.to_dict()
         lines = [f"{args.observer.upper()} {'stable' if result.stable else 'NOT stable'}"
