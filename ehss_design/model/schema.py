@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from ehss_design.errors import InputError
-from ehss_design.model.parameters import MAX_BANDWIDTH, PlantParameters, check_range, parse_number
+from ehss_design.model.parameters import (MAX_BANDWIDTH, MIN_BANDWIDTH, PlantParameters, check_range,
+                                          parse_number)
 
 __all__ = [
     "Key",
@@ -34,6 +35,8 @@ __all__ = [
     "FIXED_TABLES",
     "MAX_STEPS",
     "MAX_GRID_POINTS",
+    "MIN_SAMPLE_PERIOD",
+    "BANDWIDTH_RANGE",
     "parse_grid",
     "read_toml",
     "write_toml",
@@ -51,6 +54,10 @@ REQUIRED = object()
 MAX_STEPS = 5_000_000
 #: Largest number of values in one grid.
 MAX_GRID_POINTS = 100_000
+#: Shortest controller sampling period a design may ask for [s] (10 MHz): below it the discrete
+#: poles exp(p Ts) of a loop with poles of a few rad/s round to 1 in double precision, and no
+#: stability verdict can be read from them.
+MIN_SAMPLE_PERIOD = 1e-7
 
 _KINDS = ("number", "integer", "boolean", "string", "choice", "expression", "numbers", "grid",
           "distribution", "table", "names", "number_or_table")
@@ -365,7 +372,8 @@ def _plant_keys():
     return tuple(keys)
 
 
-_BANDWIDTH = dict(unit="rad/s", low=0.0, high=MAX_BANDWIDTH)
+#: The range of every bandwidth key (and of the analysis frequency) [rad/s].
+BANDWIDTH_RANGE = dict(unit="rad/s", low=MIN_BANDWIDTH, high=MAX_BANDWIDTH, low_inclusive=True)
 _PATTERNS = ("paper", "equal", "butterworth")
 
 DESIGN = Table("design", "The design's name, its controller, and Python files that register controllers.", (
@@ -384,7 +392,7 @@ PLANT = Table("plant", "Physical parameters of the actuator (the paper's Table 1
 
 OBSERVER = Table("observer", "The observers (CFO of eq 9 and linear ESO): poles on a pattern scaled by a "
                  "bandwidth (Remark 1).", (
-    Key("bandwidth", "number", "observer bandwidth omega_o", default=450.0, **_BANDWIDTH),
+    Key("bandwidth", "number", "observer bandwidth omega_o", default=450.0, **BANDWIDTH_RANGE),
     Key("pattern", "choice", "pole pattern: paper (s+w)^2 (s+4w)^2 (eq 20), equal (s+w)^4, or Butterworth",
         default="paper", choices=_PATTERNS),
 ), owner="design.observers")
@@ -424,12 +432,13 @@ SIMULATION = Table("simulation", "Numerical options of the nonlinear simulations
 ), owner="simulation")
 
 ANALYSIS = Table("analysis", "Options and thresholds of the toolkit's own design checks.", (
-    Key("frequency", "number", "frequency of the error gain and phase lag of the estimate", "rad/s",
-        math.pi, 0.0, MAX_BANDWIDTH),
+    Key("frequency", "number", "frequency of the error gain and phase lag of the estimate",
+        default=math.pi, **BANDWIDTH_RANGE),
     Key("load", "number", "constant load force f_d0 of the linearisation", "N", 0.0, -1e12, 1e12, True),
     Key("bandwidth_sweep", "boolean", "draw the error-tracking figures over the observer bandwidth",
         default=True),
-    Key("sampling_period", "number", "controller sampling period the design must support", "s", 1e-4, 0.0, 1.0),
+    Key("sampling_period", "number", "controller sampling period the design must support", "s", 1e-4,
+        MIN_SAMPLE_PERIOD, 1.0, True),
     Key("min_phase_margin_deg", "number", "required phase margin (continuous and sampled)", "deg", 30.0,
         0.0, 180.0),
     Key("max_sensitivity_peak", "number", "largest acceptable sensitivity peak Ms", "", 2.0, 1.0, 1e6, True),
@@ -449,7 +458,7 @@ REQUIREMENTS = Table("requirements", "The user's requirements, checked first in 
     Key("max_command", "number_or_table", "largest |u| in a scenario (one number, or a table by scenario "
         "name)", "V", None, 0.0, 1e9, default_doc="not checked"),
     Key("sampling_period", "number", "the controller must stay stable, with the required phase margin, "
-        "when sampled at this period", "s", None, 0.0, 1.0, default_doc="not checked"),
+        "when sampled at this period", "s", None, MIN_SAMPLE_PERIOD, 1.0, True, default_doc="not checked"),
     Key("noise_gain", "number", "largest H-infinity gain from position-sensor noise to the valve command",
         "V/m", None, 0.0, 1e30, default_doc="not checked"),
 ), owner="presentation.report")
@@ -457,7 +466,7 @@ REQUIREMENTS = Table("requirements", "The user's requirements, checked first in 
 SWEEP = Table("sweep", "A bandwidth/gain sweep with Monte Carlo draws (`ehss-design sweep --design FILE`).", (
     Key("controllers", "names", "controllers to sweep (names, or \"all\")", default=None,
         default_doc="cfo"),
-    Key("bandwidth", "grid", "observer bandwidths omega_o", default=None, **_BANDWIDTH,
+    Key("bandwidth", "grid", "observer bandwidths omega_o", default=None, **BANDWIDTH_RANGE,
         default_doc="[observer] bandwidth"),
     Key("gains", "table", "grids of controller-table keys, e.g. {k1 = \"30:70:5\"} or "
         "{\"ladrc.bandwidth\" = [30, 60]}", default=None, default_doc="none"),
@@ -480,7 +489,7 @@ UNCERTAINTY = Table("uncertainty", "Monte Carlo distributions of plant parameter
 
 EXPORT = Table("export", "The designed controller exported for hardware (`ehss-design export`).", (
     Key("controller", "string", "registered controller to export", default=None, default_doc="cfo"),
-    Key("sample_period", "number", "sampling period Ts", "s", 1e-4, 0.0, 1.0),
+    Key("sample_period", "number", "sampling period Ts", "s", 1e-4, MIN_SAMPLE_PERIOD, 1.0, True),
     Key("method", "choice", "discretisation: zoh (exact for held inputs), tustin or euler", default="zoh",
         choices=("zoh", "tustin", "euler")),
     Key("language", "choice", "generated code: c (C99 header and source) or python", default="c",
@@ -527,19 +536,28 @@ def read_toml(path, field: str = "design file") -> dict:
 
 
 def toml_text(data: dict) -> str:
-    """``data`` as TOML text (tomli-w); ``None`` values are left out, tuples become arrays."""
+    """``data`` as TOML text (tomli-w); ``None`` values are left out, tuples become arrays.
+
+    tomli-w quotes every key that needs it (``"ladrc.bandwidth" = [30, 60]``) and
+    writes ``inf`` (e.g. ``u_max``, no limit) as TOML's ``inf``. A NaN is refused
+    (an :class:`InputError` naming the key): :func:`read_toml`'s loader refuses
+    it in every table, so a file holding one could not be read back.
+    """
     import tomli_w
 
-    def clean(value):
+    def clean(value, where):
         if isinstance(value, dict):
-            return {str(k): clean(v) for k, v in value.items() if v is not None}
+            return {str(k): clean(v, f"{where}.{k}" if where else str(k)) for k, v in value.items()
+                    if v is not None}
         if isinstance(value, (list, tuple)):
-            return [clean(v) for v in value]
+            return [clean(v, f"{where}[{i}]") for i, v in enumerate(value)]
         if isinstance(value, np.generic):
-            return value.item()
+            value = value.item()
+        if isinstance(value, float) and math.isnan(value):
+            raise InputError(where, value, "is not a number (NaN); a design file cannot hold it")
         return value
 
-    return tomli_w.dumps(clean(data))
+    return tomli_w.dumps(clean(data, ""))
 
 
 def write_toml(path, data: dict) -> None:
@@ -571,26 +589,40 @@ def atomic_write_bytes(path, data: bytes) -> None:
 def check_output(path, field: str, kind: str = "directory") -> Path:
     """Check, before any work, that ``path`` can be written as a ``kind`` (``"directory"`` or ``"file"``).
 
-    Refuses (with an :class:`InputError` naming ``field``): a directory path
-    that is an existing file, a file path that is an existing directory, a path
-    below an existing file, and a location whose nearest existing directory is
-    not writable. Nothing is created.
+    Refuses (with an :class:`InputError` naming ``field``): an empty path, a
+    directory path that is an existing file, a file path that is an existing
+    directory, a path below an existing file, and a location whose nearest
+    existing directory does not let this process create a file there. The last
+    is tested by creating and removing a temporary file, so it holds for root
+    and for read-only or special file systems (``/proc``) as well; nothing else
+    is created.
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute path (it may not exist yet).
     """
-    path = Path(path)
+    if path is None or not str(path).strip():
+        raise InputError(field, "" if path is None else str(path), "must be a path")
+    shown = str(path)
+    path = Path(path).expanduser().absolute()
     if kind == "directory" and path.exists() and not path.is_dir():
-        raise InputError(field, str(path), "is a file, not a directory")
+        raise InputError(field, shown, "is a file, not a directory")
     if kind == "file" and path.is_dir():
-        raise InputError(field, str(path), "is a directory, not a file")
-    parent = path if kind == "directory" else path.parent
-    probe = parent
-    while not probe.exists():
-        if probe.parent == probe:
-            break
+        raise InputError(field, shown, "is a directory, not a file")
+    probe = path if kind == "directory" else path.parent
+    while not probe.exists() and not probe.is_symlink() and probe.parent != probe:
         probe = probe.parent
-    if probe.exists() and not probe.is_dir():
-        raise InputError(field, str(path), f"is below {probe}, which is a file")
-    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
-        raise InputError(field, str(path), f"cannot be written ({probe} is not writable)")
+    if not probe.is_dir():
+        raise InputError(field, shown, f"lies below {probe}, which is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(field, shown, f"is not writable ({probe} does not allow creating files)")
+    try:
+        fd, name = tempfile.mkstemp(dir=probe, prefix=".ehss-write-check-")
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        raise InputError(field, shown, f"is not writable ({probe}: {exc.strerror or exc})") from None
     return path
 
 

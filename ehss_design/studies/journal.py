@@ -33,12 +33,11 @@ import json
 import math
 import os
 import socket
-import tempfile
 import time
 from pathlib import Path
 
 from ehss_design.errors import InputError
-from ehss_design.model.schema import atomic_write_bytes, atomic_write_text, write_toml
+from ehss_design.model.schema import atomic_write_bytes, atomic_write_text, check_output, write_toml
 from ehss_design.results import jsonable
 from ehss_design.studies.quantities import QUANTITIES, PointQuantities
 from ehss_design.studies.summary import FLAGS, METRICS, SweepResult, summarize
@@ -83,31 +82,10 @@ def check_output_directory(path) -> Path:
     InputError
         When ``path`` is a file, lies below a file, or it (or, when it does not
         exist yet, its nearest existing parent) is not a writable directory
-        (checked by creating and removing a temporary file there).
+        (checked by creating and removing a temporary file there): the one
+        check of :func:`ehss_design.model.schema.check_output`.
     """
-    if path is None or str(path) == "":
-        raise InputError("output directory", path, "must be a path")
-    path = Path(path).expanduser().absolute()
-    field = "output directory"
-    if path.exists():
-        if not path.is_dir():
-            raise InputError(field, str(path), "is a file, not a directory")
-        probe = path
-    else:
-        probe = path.parent
-        while not probe.exists() and not probe.is_symlink() and probe != probe.parent:
-            probe = probe.parent
-        if not probe.is_dir():
-            raise InputError(field, str(path), f"lies below {probe}, which is not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise InputError(field, str(path), f"is not writable ({probe} does not allow creating files)")
-    try:
-        fd, name = tempfile.mkstemp(dir=probe, prefix=".ehss-write-check-")
-        os.close(fd)
-        os.unlink(name)
-    except OSError as exc:
-        raise InputError(field, str(path), f"is not writable ({probe}: {exc.strerror or exc})") from None
-    return path
+    return check_output(path, "output directory", "directory")
 
 
 # ----------------------------------------------------------------------------- the lock

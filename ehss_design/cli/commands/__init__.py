@@ -11,8 +11,9 @@ __all__ = ["Output", "add_json", "add_design", "add_output_dir", "add_plot", "ad
            "design_from_args", "controllers_from_args", "parse_assignments", "named_values", "parse_list",
            "number", "check_output", "NEGATIVE_VALUE"]
 
-#: Lets option values that start with "-digit" (``--poles -450,...``, ``--load -500``) through as values.
-NEGATIVE_VALUE = re.compile(r"^-\.?\d")
+#: Lets option values that start with "-digit" (``--poles -450,...``, ``--load -500``) or are a negative
+#: ``-inf``/``-nan`` through as values (the range checks then name the option and the limit).
+NEGATIVE_VALUE = re.compile(r"^-(\.?\d|inf|nan)", re.IGNORECASE)
 
 
 @dataclasses.dataclass(frozen=True)
