@@ -77,6 +77,7 @@ __all__ = [
     "SimulationDiverged",
     "run",
     "simulate_batch",
+    "scenario_options",
     "signal_grid",
     "warm_up",
 ]
@@ -89,8 +90,9 @@ OUTPUT_COLUMNS = kernels.OUTPUT_COLUMNS
 #: A state beyond these is "absurd" and stops the run: |x_p| [m] (or 10 strokes, if larger),
 #: |v| [m/s], |P_L| / P_s [-].
 DIVERGENCE_LIMITS = {"position_m": 10.0, "velocity_m_s": 100.0, "pressure_ratio": 100.0}
-#: Largest number of stored output samples of one run (9 columns of 8 bytes: 360 MB).
-MAX_SAMPLES = 5_000_000
+#: Largest number of stored output samples of one run (9 columns of 8 bytes: 360 MB): one a step
+#: and the one at t = 0, so the step limit governs.
+MAX_SAMPLES = MAX_STEPS + 1
 
 _A = {name: i for i, name in enumerate(kernels.ACCUMULATORS)}
 
@@ -202,7 +204,7 @@ class EngineOptions(Result):
         steps = self.duration / self.step
         if steps > MAX_STEPS:
             raise InputError("duration", self.duration,
-                             f"needs {steps:.3g} steps of {self.step:g} s; the limit is {MAX_STEPS:g} "
+                             f"needs {steps:.4g} steps of {self.step:g} s; the limit is {MAX_STEPS} "
                              "(shorten the run or raise the step)")
         self.out_every
         self.hold_steps
@@ -211,7 +213,7 @@ class EngineOptions(Result):
         samples = self.n_steps // self.out_every + 1
         if samples > MAX_SAMPLES:
             raise InputError("output_period", self.output_period,
-                             f"stores {samples:.3g} samples; the limit is {MAX_SAMPLES:g} (raise the period)")
+                             f"stores {samples} samples; the limit is {MAX_SAMPLES} (raise the period)")
 
     @property
     def out_every(self) -> int:
@@ -354,9 +356,13 @@ def _validity(acc, options) -> dict:
     }
 
 
-def _scenario_options(scenario, options):
+def scenario_options(scenario, options):
+    """``options`` with the scenario's own duration (when it has one); an error names the scenario."""
     if scenario.duration is not None and scenario.duration != options.duration:
-        return options.replace(duration=scenario.duration)
+        try:
+            return options.replace(duration=scenario.duration)
+        except InputError as exc:
+            raise InputError(f"scenario {scenario.name}: {exc.field}", exc.value, exc.reason) from None
     return options
 
 
@@ -390,7 +396,7 @@ def run(scenario, controller, gains, plant: PlantParameters = PlantParameters(),
     from ehss_design.model.scenarios import resolve
 
     scenario = resolve(scenario)
-    options = _scenario_options(scenario, options)
+    options = scenario_options(scenario, options)
     controller, gains, G, M, Ad, Bd, W, opts = _prepare(controller, gains, nominal or plant, options)
     S = signal_grid(scenario, options)
     n_out = options.n_steps // options.out_every + 1
@@ -543,7 +549,7 @@ def simulate_batch(scenario, runs, *, options: EngineOptions = EngineOptions(), 
     from ehss_design.model.scenarios import resolve
 
     scenario = resolve(scenario)
-    options = _scenario_options(scenario, options)
+    options = scenario_options(scenario, options)
     runs = list(runs)
     if not runs:
         raise InputError("runs", 0, "a batch needs at least one run")

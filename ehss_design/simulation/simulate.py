@@ -213,8 +213,7 @@ def check_load(scenario, plant, options) -> None:
     from ehss_design.errors import InputError
     from ehss_design.model.scenarios import SIGNALS
 
-    grid = engine.signal_grid(scenario, options if scenario.duration is None
-                              else options.replace(duration=scenario.duration))
+    grid = engine.signal_grid(scenario, engine.scenario_options(scenario, options))
     peak = float(np.max(np.abs(grid[SIGNALS.index("f_d")])))
     capacity = plant.force_capacity
     if peak >= capacity:

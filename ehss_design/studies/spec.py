@@ -43,7 +43,7 @@ import pickle
 from ehss_design.design import Design, registry, schema
 from ehss_design.design.designs import DEFAULT_SCENARIO
 from ehss_design.errors import InputError
-from ehss_design.model.schema import FIXED_TABLES, MAX_GRID_POINTS, parse_grid
+from ehss_design.model.schema import FIXED_TABLES, parse_grid
 from ehss_design.model.uncertainty import Uncertainty, parse_distribution
 from ehss_design.results import Result, jsonable
 
@@ -58,7 +58,17 @@ __all__ = [
     "resolve_gain_key",
     "run_key",
     "point_key",
+    "MAX_SWEEP_POINTS",
+    "MAX_RUNS",
 ]
+
+#: Most grid points of one sweep (the product of the axes' lengths). Each point's design and gains
+#: are built before any run, a few milliseconds a point and controller, so this bounds the
+#: preparation to a minute or two; it is checked before anything is built.
+MAX_SWEEP_POINTS = 10_000
+#: Most runs of one sweep. Every run is a task (about 1.3 kB) and a result row held in memory, so a
+#: million runs need a few GB; split a larger study into several sweeps (each its own directory).
+MAX_RUNS = 1_000_000
 
 #: The design key of the ``[sweep] bandwidth`` axis.
 BANDWIDTH_AXIS = "observer.bandwidth"
@@ -300,7 +310,10 @@ class SweepSpec:
     InputError
         For an unknown controller, axis, scenario or engine option, a
         decreasing or repeated grid, a grid point whose gains cannot be
-        designed, or ``draws`` without a distribution -- all before any run.
+        designed, ``draws`` without a distribution, more than
+        :data:`MAX_SWEEP_POINTS` grid points or :data:`MAX_RUNS` runs, or a
+        scenario whose load reaches the nominal plant's force capacity
+        ``P_s A`` (refused as ``simulate`` refuses it) -- all before any run.
     """
 
     design: Design
@@ -354,10 +367,20 @@ class SweepSpec:
         tables["uncertainty"] = {"seed": uncertainty.seed, "draws": uncertainty.draws,
                                  **{d.parameter: d.to_dict() for d in uncertainty.distributions}}
         set_("design", _rebuild(design.source, tables))
-        self.engine_options()          # [simulation] checked before any run
+        options = self.engine_options()          # [simulation] checked before any run
+        grid_points = math.prod(len(a.values) for a in axes)
+        if grid_points > MAX_SWEEP_POINTS:       # before a single point's design is built
+            raise InputError("sweep", f"{grid_points} grid points",
+                             f"at most {MAX_SWEEP_POINTS} grid points in one sweep (the product of the "
+                             "bandwidth and gain grids' lengths)")
         count = sum(len(self.points(c)) for c in controllers) * uncertainty.count
-        if count > 50_000_000:
-            raise InputError("sweep", count, "runs: at most 50 000 000 in one sweep")
+        if count > MAX_RUNS:                     # before a single task is built
+            raise InputError("sweep", f"{count} runs",
+                             f"at most {MAX_RUNS} runs in one sweep (grid points x controllers x draws); "
+                             "split the study into several sweeps")
+        from ehss_design.simulation.simulate import check_load
+
+        check_load(self.scenario_object, self.design.plant, options)   # as simulate refuses it
 
     # -- construction -----------------------------------------------------------------
 
@@ -424,8 +447,9 @@ class SweepSpec:
     def _grid(self) -> tuple:
         axes = self.axes
         sizes = [len(a.values) for a in axes]
-        if math.prod(sizes) > MAX_GRID_POINTS:
-            raise InputError("sweep", math.prod(sizes), f"grid points: at most {MAX_GRID_POINTS}")
+        if math.prod(sizes) > MAX_SWEEP_POINTS:
+            raise InputError("sweep", f"{math.prod(sizes)} grid points",
+                             f"at most {MAX_SWEEP_POINTS} grid points in one sweep")
         combos = list(itertools.product(*(range(n) for n in sizes)))
         designs = [_point_design(self.design, {a.key: a.values[i] for a, i in zip(axes, combo)}) for combo in combos]
         return combos, designs
