@@ -79,46 +79,103 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _write(stream, text: str) -> None:
+    """Write and flush ``text``; a reader that closed the pipe (``| head``) ends the output quietly."""
+    try:
+        stream.write(text)
+        stream.flush()
+    except BrokenPipeError:
+        _quiet_broken_pipe(stream)
+
+
 def _emit_json(data) -> None:
-    sys.stdout.write(json.dumps(data, indent=2, allow_nan=False) + "\n")
-    sys.stdout.flush()
+    _write(sys.stdout, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
 def _fail(message: str, status: int, as_json: bool, field=None, value=None) -> int:
-    print(f"ehss-design: error: {message}", file=sys.stderr)
+    _write(sys.stderr, f"ehss-design: error: {message}\n")
     if as_json:
         from ehss_design.results import jsonable
 
         try:
             shown = jsonable(value)
-        except TypeError:
+            json.dumps(shown, allow_nan=False)
+        except (TypeError, ValueError):
             shown = repr(value)
         _emit_json({"error": {"message": message, "field": field, "value": shown, "exit_status": status}})
     return status
 
 
-def _quiet_broken_pipe() -> int:
-    """stdout was closed by the reader (e.g. ``| head``): stop quietly, as Unix tools do."""
+def _quiet_broken_pipe(stream=None) -> None:
+    """``stream`` (stdout by default) was closed by its reader: send the rest to /dev/null, as Unix tools do."""
+    stream = sys.stdout if stream is None else stream
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-    except OSError:
+        os.dup2(devnull, stream.fileno())
+    except (OSError, ValueError):
         pass
-    return EXIT_OK
+
+
+class _Unraisable:
+    """``sys.unraisablehook`` while a command runs.
+
+    Python cannot raise an exception out of a ``__del__`` method or a weakref
+    callback; it hands it to this hook instead. A Ctrl-C that lands there would
+    be lost (the command would go on and exit 0) and the default hook prints a
+    traceback: here it is remembered, and the command ends as interrupted. Any
+    other such exception is one line on stderr (the previous hook's output,
+    traceback included, with ``--debug``, or when a test runner installed its own).
+    """
+
+    def __init__(self, debug: bool):
+        self.debug = debug
+        self.interrupted = False
+        self.previous = sys.unraisablehook
+
+    def __call__(self, unraisable):
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            self.interrupted = True
+        elif self.debug or self.previous is not sys.__unraisablehook__:
+            self.previous(unraisable)
+        else:
+            exc = unraisable.exc_value
+            print(f"ehss-design: warning: ignored {type(exc).__name__}: {exc}", file=sys.stderr)
+
+    def __enter__(self):
+        sys.unraisablehook = self
+        return self
+
+    def __exit__(self, *exc):
+        sys.unraisablehook = self.previous
+        return False
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``ehss-design`` console script; returns the exit status."""
+    """Entry point of the ``ehss-design`` console script; returns the exit status.
+
+    Never raises (``--debug`` re-raises the error of a command, with its traceback)
+    and never prints a traceback otherwise: ``--help`` and ``--version`` return 0,
+    every error is one line on stderr (and a JSON object on stdout with ``--json``).
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     as_json = "--json" in argv
     debug = "--debug" in argv
+    status = EXIT_FAILED
     try:
-        return _main(argv, as_json, debug)
-    except BrokenPipeError:
-        return _quiet_broken_pipe()
+        with _Unraisable(debug) as unraisable:
+            try:
+                status = _main(argv, as_json, debug, unraisable)
+            except KeyboardInterrupt:        # outside a command: while starting, parsing or printing
+                if debug:
+                    raise
+                status = _fail("interrupted", EXIT_INTERRUPTED, as_json)
+    except BrokenPipeError:              # a command's own progress or warning output hit a closed pipe
+        _quiet_broken_pipe()
+        _quiet_broken_pipe(sys.stderr)
+    return status
 
 
-def _main(argv, as_json, debug) -> int:
+def _main(argv, as_json, debug, unraisable) -> int:
     from ehss_design.errors import ComputationError, InputError
 
     try:
@@ -126,8 +183,8 @@ def _main(argv, as_json, debug) -> int:
         args = parser.parse_args(argv)
     except UsageError as exc:
         return _fail(str(exc), EXIT_BAD_INPUT, as_json, field="arguments", value=" ".join(argv))
-    except KeyboardInterrupt:
-        return _fail("interrupted", EXIT_INTERRUPTED, as_json)
+    except SystemExit as exc:            # --help, --version: argparse printed them and asks to exit
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
     if not getattr(args, "_run", None):
         parser.print_help()
         return EXIT_BAD_INPUT
@@ -153,18 +210,25 @@ def _main(argv, as_json, debug) -> int:
             raise
         return _fail(f"{command}: out of memory (reduce the duration, the grid or the number of draws)",
                      EXIT_FAILED, as_json)
+    except OSError as exc:               # the file system refused a read or write the checks could not foresee
+        if debug:
+            raise
+        where = f" {exc.filename}" if exc.filename else ""
+        return _fail(f"{command}: cannot access{where}: {exc.strerror or exc} (run with --debug for the traceback)",
+                     EXIT_FAILED, as_json, field="file", value=exc.filename)
     except Exception as exc:  # noqa: BLE001 - the last resort: one line, never a traceback
         if debug:
             raise
         return _fail(f"{command}: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
                      EXIT_FAILED, as_json)
+    if unraisable.interrupted:           # a Ctrl-C that Python could not raise (it hit a __del__ or a callback)
+        return _fail(f"{command}: interrupted", EXIT_INTERRUPTED, as_json)
     if output is None:
         return EXIT_OK
     if as_json:
         _emit_json(output.data)
     elif output.text:
-        sys.stdout.write(output.text + "\n")
-        sys.stdout.flush()
+        _write(sys.stdout, output.text + "\n")
     return output.status
 
 
