@@ -26,6 +26,7 @@ import importlib
 import json
 import os
 import sys
+import warnings
 
 __all__ = ["main", "build_parser", "COMMAND_MODULES", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
            "EXIT_INTERRUPTED"]
@@ -116,6 +117,10 @@ def _quiet_broken_pipe(stream=None) -> None:
         pass
 
 
+def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:
+    _write(sys.stderr, f"ehss-design: warning: {category.__name__}: {message}\n")
+
+
 class _Unraisable:
     """``sys.unraisablehook`` while a command runs.
 
@@ -162,7 +167,9 @@ def main(argv=None) -> int:
     debug = "--debug" in argv
     status = EXIT_FAILED
     try:
-        with _Unraisable(debug) as unraisable:
+        with _Unraisable(debug) as unraisable, warnings.catch_warnings():
+            if not debug:                    # a library's warning: one line, not its source line
+                warnings.showwarning = _warning_line
             try:
                 status = _main(argv, as_json, debug, unraisable)
             except KeyboardInterrupt:        # outside a command: while starting, parsing or printing

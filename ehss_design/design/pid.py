@@ -9,7 +9,6 @@ frozen while the valve command is saturated in the direction it pushes
 """
 
 import dataclasses
-import math
 
 from ehss_design.design.registry import Controller, register
 from ehss_design.errors import InputError
@@ -63,12 +62,14 @@ def plant_velocity_model(plant) -> dict:
     From the derived jerk form (5) at ``P_L = 0`` with ``P_L = (m x3 + B x2)/A``:
     ``dx3 = R1 x2 + R2 u + phi (m x3 + B x2)/A``, so ``w_h^2 = -(R1 + phi B/A)``,
     ``2 zeta_h w_h = -phi m/A`` and the velocity gain ``K_v = R2 / w_h^2``
-    [m/(s V)].
+    [m/(s V)]. ``w_h`` and ``zeta_h`` are taken from the jerk form's derived closed forms
+    (:class:`~ehss_design.model.jerk_form.JerkCoefficients`), which equal these sums
+    without their cancellation: ``R1`` and ``phi B/A`` both hold ``B^2/m^2``, which can
+    exceed ``w_h^2`` by 40 orders of magnitude at the edges of the plant ranges.
     """
     jc = jerk_coefficients(plant)
-    wh2 = -(jc.R1 + jc.phi * plant.B / plant.A)
-    wh = math.sqrt(wh2)
-    return {"velocity_gain": jc.R2 / wh2, "natural_frequency": wh, "damping_ratio": -jc.phi * plant.m / plant.A / (2 * wh)}
+    wh = jc.natural_frequency
+    return {"velocity_gain": jc.R2 / wh ** 2, "natural_frequency": wh, "damping_ratio": jc.damping_ratio}
 
 
 def gains_from_bandwidth(bandwidth, plant, *, integral_ratio=5.0, field_name: str = "pid.bandwidth") -> tuple:
@@ -95,7 +96,12 @@ def gains_from_bandwidth(bandwidth, plant, *, integral_ratio=5.0, field_name: st
     cap = model["damping_ratio"] * model["natural_frequency"]
     loop_gain = min(w, cap)
     kp = loop_gain / model["velocity_gain"]
-    gains = PIDGains(kp=kp, ki=kp * loop_gain / ratio, kd=0.0)
+    try:
+        gains = PIDGains(kp=kp, ki=kp * loop_gain / ratio, kd=0.0)
+    except InputError as exc:        # the rule's gain, not one the user gave: say where it came from
+        raise InputError(exc.field, exc.value, f"{exc.reason}, which the velocity-gain rule gives at "
+                         f"{w:g} rad/s for this plant (K_v = {model['velocity_gain']:.3g} m/(s V)); give "
+                         "[pid] kp, ki and kd instead") from None
     return gains, {**model, "loop_gain": loop_gain, "capped": loop_gain < w, "integral_ratio": ratio}
 
 
