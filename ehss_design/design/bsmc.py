@@ -67,6 +67,7 @@ __all__ = [
     "TABLE",
     "DEFAULT_BANDWIDTH_RATIO",
     "design_gains",
+    "default_bandwidth_error",
     "LAW_GAINS",
     "observer_law_gains",
     "law_checks",
@@ -505,10 +506,21 @@ def design_gains(design) -> tuple:
     if derived:
         bandwidth = DEFAULT_BANDWIDTH_RATIO * design.table("observer")["bandwidth"]
     ratios = {k: table[k] for k in PLACEMENT_DEFAULTS}
-    gains = gains_from_bandwidth(bandwidth, **ratios)
+    try:
+        gains = gains_from_bandwidth(bandwidth, **ratios)
+    except InputError as exc:
+        raise default_bandwidth_error(exc, "bsmc", derived) from None
     return gains, {"method": "tracking poles placed", "bandwidth": bandwidth,
                    "bandwidth_from": "observer bandwidth x 0.1" if derived else "bsmc.bandwidth",
                    **ratios, "poles": tracking_poles(gains)}
+
+
+def default_bandwidth_error(exc, table: str, derived: bool):
+    """``exc`` about ``[table] bandwidth``, saying so when the bandwidth was the default (a tenth of the observer's)."""
+    if derived and exc.field == f"{table}.bandwidth":
+        return InputError(exc.field, exc.value, f"{exc.reason} (the default, a tenth of the [observer] bandwidth; "
+                                                f"give [{table}] bandwidth)")
+    return exc
 
 
 #: The law's gain names in :class:`BSMCGains` order.

@@ -40,6 +40,7 @@ import functools
 
 import sympy as sp
 
+from ehss_design.design.bsmc import default_bandwidth_error
 from ehss_design.design.registry import Controller, register
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
@@ -158,7 +159,11 @@ def design_gains(design):
         wc, wc_from = DEFAULT_BANDWIDTH_RATIO * wo, "observer bandwidth x 0.1"
     if wc >= wo:
         raise InputError("ladrc.bandwidth", wc, f"must be below the observer bandwidth {wo:g} rad/s")
-    return gains(wo, wc), {
+    try:
+        values = gains(wo, wc)
+    except InputError as exc:
+        raise default_bandwidth_error(exc, "ladrc", wc_from != "ladrc.bandwidth") from None
+    return values, {
         "observer": {"method": "pole placement", "bandwidth": wo, "pattern": "equal", "bandwidth_from": wo_from},
         "law": {"method": "pole placement", "bandwidth": wc, "pattern": "equal", "bandwidth_from": wc_from}}
 

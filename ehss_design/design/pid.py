@@ -10,6 +10,7 @@ frozen while the valve command is saturated in the direction it pushes
 
 import dataclasses
 
+from ehss_design.design.bsmc import default_bandwidth_error
 from ehss_design.design.registry import Controller, register
 from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
@@ -137,7 +138,10 @@ def design_gains(design):
     derived = bandwidth is None
     if derived:
         bandwidth = DEFAULT_BANDWIDTH_RATIO * design.table("observer")["bandwidth"]
-    gains, rule = gains_from_bandwidth(bandwidth, design.plant, integral_ratio=table["integral_ratio"])
+    try:
+        gains, rule = gains_from_bandwidth(bandwidth, design.plant, integral_ratio=table["integral_ratio"])
+    except InputError as exc:
+        raise default_bandwidth_error(exc, "pid", derived) from None
     return gains.to_dict(), {"law": {"method": "velocity-gain rule", "bandwidth": bandwidth,
                                      "bandwidth_from": "observer bandwidth x 0.1" if derived else "pid.bandwidth",
                                      **rule}}
