@@ -67,7 +67,7 @@ from ehss_design.results import Result, jsonable
 
 __all__ = [
     "ORDERS", "SENSORS", "R_1", "R_2", "SymbolicTracking", "derive_tracking", "error_tf", "estimate_tf",
-    "noise_tfs", "system_type", "static_error_constants", "steady_state_errors", "error_poles", "peak_gain",
+    "MAX_SWEEP_BANDWIDTHS", "noise_tfs", "system_type", "static_error_constants", "steady_state_errors", "error_poles", "peak_gain",
     "h2_norm", "FrequencyResponse", "frequency_response", "error_gain", "phase_lag_deg", "NoiseChannel",
     "SENSOR_BANDWIDTH", "noise_analysis", "DisturbanceProfile", "polynomial_profile", "lumped_profile", "CASES",
     "TimeDomainCheck", "time_domain_checks", "ObserverTracking", "analyze_observer", "ObserverComparison",
@@ -76,6 +76,8 @@ __all__ = [
 
 #: Default bandwidth grid of :func:`bandwidth_dependence` [rad/s].
 DEFAULT_SWEEP = tuple(float(v) for v in np.geomspace(50.0, 5000.0, 25))
+#: Most bandwidths of one :func:`bandwidth_dependence` (some 10 ms each: at most about half a minute).
+MAX_SWEEP_BANDWIDTHS = 2000
 
 
 def _settings(plant: PlantParameters, frequency: float, intensity, sensor_bandwidth: float, **extra) -> dict:
@@ -241,8 +243,11 @@ def bandwidth_dependence(design, bandwidths=None, frequency=None, *, intensity=N
     intensity, sensor_bandwidth
         As in :func:`analyze_observer`.
     """
-    values = np.array([check_bandwidth(b) for b in np.atleast_1d(np.asarray(
-        DEFAULT_SWEEP if bandwidths is None else bandwidths, dtype=float))])
+    given = np.atleast_1d(np.asarray(DEFAULT_SWEEP if bandwidths is None else bandwidths, dtype=float))
+    if given.size > MAX_SWEEP_BANDWIDTHS:
+        raise InputError("bandwidths", f"{given.size} values", f"at most {MAX_SWEEP_BANDWIDTHS} bandwidths "
+                         "(each costs two placements and two noise analyses, some 10 ms)")
+    values = np.array([check_bandwidth(b) for b in given])
     if values.size == 0:
         raise InputError("bandwidths", bandwidths, "must not be empty")
     pattern, plant = design.pattern, design.plant

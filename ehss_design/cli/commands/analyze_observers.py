@@ -46,9 +46,14 @@ def _sweep(args):
         return True if args.plot else None
     if args.sweep == "default":
         return True
+    from ehss_design.analysis.tracking import MAX_SWEEP_BANDWIDTHS
+    from ehss_design.errors import InputError
     from ehss_design.model.parameters import check_bandwidth
 
-    return [check_bandwidth("--sweep", w) for w in parse_grid(args.sweep, "--sweep")]
+    grid = parse_grid(args.sweep, "--sweep")
+    if len(grid) > MAX_SWEEP_BANDWIDTHS:
+        raise InputError("--sweep", args.sweep, f"at most {MAX_SWEEP_BANDWIDTHS} bandwidths in one analysis")
+    return [check_bandwidth("--sweep", w) for w in grid]
 
 
 class AnalyzeObservers:

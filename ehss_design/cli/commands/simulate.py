@@ -21,6 +21,7 @@ def _scenario(args, design):
 
 def _options(args, design):
     from ehss_design.errors import InputError
+    from ehss_design.model.parameters import check_range
     from ehss_design.model.schema import SIMULATION
     from ehss_design.simulation.simulate import engine_options
 
@@ -34,7 +35,9 @@ def _options(args, design):
         unknown = set(noise) - {"x1", "x2", "x3"}
         if unknown:
             raise InputError("--noise", ", ".join(sorted(unknown)), "keys must be x1, x2, x3")
-        overrides["noise_std"] = tuple(noise.get(k, 0.0) for k in ("x1", "x2", "x3"))
+        key = SIMULATION.key("noise_std")
+        overrides["noise_std"] = tuple(check_range(f"--noise {k}", noise.get(k, 0.0), key.low, key.high,
+                                                   low_inclusive=key.low_inclusive) for k in ("x1", "x2", "x3"))
     return engine_options(design, **overrides)
 
 

@@ -39,7 +39,7 @@ def spec_from_args(args):
     return sw.SweepSpec.from_design(
         design,
         controllers=None if args.controller is None else controllers_from_args(args),
-        bandwidth=None if args.bandwidth is None else parse_grid(args.bandwidth, "--bandwidth"),
+        bandwidth=None if args.bandwidth is None else SWEEP.key("bandwidth").check("--bandwidth", args.bandwidth),
         gains=gains,
         uncertainty=uncertainty,
         draws=None if args.draws is None else UNCERTAINTY.key("draws").check("--draws", args.draws),
