@@ -29,7 +29,8 @@ from ehss_design.simulation.metrics import (ControlMetrics, EstimationMetrics, P
                                             control_metrics, estimation_metrics, performance_table,
                                             tracking_metrics)
 
-__all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all", "engine_options", "check_load", "ARRAYS"]
+__all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all", "engine_options", "check_load",
+           "check_scenarios", "ARRAYS"]
 
 #: The time histories of a :class:`SimulationResult`, with their units.
 ARRAYS = {"time": "s", "reference": "m", "position": "m", "error": "m", "disturbance": "m/s^3",
@@ -219,6 +220,19 @@ def check_load(scenario, plant, options) -> None:
     if peak >= capacity:
         raise InputError(f"scenario {scenario.name}: f_d", scenario.f_d,
                          f"peaks at {peak:.6g} N, at or beyond the force capacity P_s A = {capacity:.6g} N")
+
+
+def check_scenarios(design: Design, options: engine.EngineOptions = None) -> None:
+    """Refuse, before any run, a design scenario that :func:`simulate` would refuse.
+
+    Every scenario of ``design`` is checked against the engine's limits (its own
+    duration with the ``[simulation]`` step and output period) and its load
+    against the force capacity (:func:`check_load`). The report runs this before
+    its first stage, so a bad scenario costs no analysis.
+    """
+    options = options or engine_options(design)
+    for scenario in design.scenarios:
+        check_load(scenario, design.plant, options)
 
 
 def _result(raw: engine.EngineRun, plant, nominal) -> SimulationResult:

@@ -31,8 +31,11 @@ class Report:
         from ehss_design.cli.commands import check_output, design_from_args
         from ehss_design.presentation.report import build_report
 
+        from ehss_design.simulation.simulate import check_scenarios
+
         check_output(args.output, "--output")
         design = design_from_args(args)
+        check_scenarios(design)         # a scenario simulate would refuse stops the report before its first stage
         result = build_report(design, args.output, audit=args.audit, allow_unstable=args.allow_unstable,
                               overwrite=args.overwrite, quiet=args.quiet or args.json)
         summary = result.results["sections"]["summary"]
