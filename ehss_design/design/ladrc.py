@@ -40,11 +40,12 @@ import functools
 
 import sympy as sp
 
+from ehss_design.design.bsmc import default_bandwidth_error
 from ehss_design.design.registry import Controller, register
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
-from ehss_design.model.parameters import MAX_BANDWIDTH, check_range
-from ehss_design.model.schema import OBSERVER, Key, Table
+from ehss_design.model.parameters import check_bandwidth
+from ehss_design.model.schema import BANDWIDTH_RANGE, OBSERVER, Key, Table
 
 __all__ = ["eso_derivatives", "control_law", "observer_polynomial", "tracking_polynomial", "gains",
            "TABLE", "design_gains", "CONTROLLER", "output", "rates", "DEFAULT_BANDWIDTH_RATIO"]
@@ -127,18 +128,18 @@ def _placement():
 
 def gains(observer_bandwidth, bandwidth) -> dict:
     """The seven gains for the two bandwidths [rad/s]: ``beta1..beta4`` and ``kp, kv, ka``."""
-    wo = check_range("ladrc.observer_bandwidth", observer_bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
-    wc = check_range("ladrc.bandwidth", bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
+    wo = check_bandwidth("ladrc.observer_bandwidth", observer_bandwidth)
+    wc = check_bandwidth("ladrc.bandwidth", bandwidth)
     obs, law = _placement()
     return {**dict(zip(OBSERVER_GAINS, map(float, obs(wo)))), **dict(zip(LAW_GAINS, map(float, law(wc))))}
 
 
 TABLE = Table("ladrc", "Linear ADRC (Gao's bandwidth parameterisation): ESO poles at -observer_bandwidth, "
               "tracking poles at -bandwidth, b0 = nominal R2.", (
-    Key("observer_bandwidth", "number", "ESO bandwidth omega_o", "rad/s", None, 0.0, MAX_BANDWIDTH,
-        default_doc="[observer] bandwidth"),
-    Key("bandwidth", "number", "tracking bandwidth omega_c", "rad/s", None, 0.0, MAX_BANDWIDTH,
-        default_doc="observer_bandwidth / 10"),
+    Key("observer_bandwidth", "number", "ESO bandwidth omega_o", default=None, default_doc="[observer] bandwidth",
+        **BANDWIDTH_RANGE),
+    Key("bandwidth", "number", "tracking bandwidth omega_c", default=None, default_doc="observer_bandwidth / 10",
+        **BANDWIDTH_RANGE),
 ), owner="design.ladrc")
 
 #: Tracking bandwidth / observer bandwidth when ``[ladrc] bandwidth`` is not given.
@@ -158,7 +159,11 @@ def design_gains(design):
         wc, wc_from = DEFAULT_BANDWIDTH_RATIO * wo, "observer bandwidth x 0.1"
     if wc >= wo:
         raise InputError("ladrc.bandwidth", wc, f"must be below the observer bandwidth {wo:g} rad/s")
-    return gains(wo, wc), {
+    try:
+        values = gains(wo, wc)
+    except InputError as exc:
+        raise default_bandwidth_error(exc, "ladrc", wc_from != "ladrc.bandwidth") from None
+    return values, {
         "observer": {"method": "pole placement", "bandwidth": wo, "pattern": "equal", "bandwidth_from": wo_from},
         "law": {"method": "pole placement", "bandwidth": wc, "pattern": "equal", "bandwidth_from": wc_from}}
 

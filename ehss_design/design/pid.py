@@ -9,13 +9,13 @@ frozen while the valve command is saturated in the direction it pushes
 """
 
 import dataclasses
-import math
 
+from ehss_design.design.bsmc import default_bandwidth_error
 from ehss_design.design.registry import Controller, register
 from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
-from ehss_design.model.parameters import MAX_BANDWIDTH, Validated, check_range, field
-from ehss_design.model.schema import OBSERVER, Key, Table
+from ehss_design.model.parameters import Validated, check_bandwidth, check_range, field
+from ehss_design.model.schema import BANDWIDTH_RANGE, OBSERVER, Key, Table
 
 __all__ = ["PIDGains", "PAPER_GAINS", "pid_control", "TABLE", "gains_from_bandwidth", "plant_velocity_model",
            "design_gains", "CONTROLLER", "output", "rates", "loop_poles"]
@@ -63,12 +63,14 @@ def plant_velocity_model(plant) -> dict:
     From the derived jerk form (5) at ``P_L = 0`` with ``P_L = (m x3 + B x2)/A``:
     ``dx3 = R1 x2 + R2 u + phi (m x3 + B x2)/A``, so ``w_h^2 = -(R1 + phi B/A)``,
     ``2 zeta_h w_h = -phi m/A`` and the velocity gain ``K_v = R2 / w_h^2``
-    [m/(s V)].
+    [m/(s V)]. ``w_h`` and ``zeta_h`` are taken from the jerk form's derived closed forms
+    (:class:`~ehss_design.model.jerk_form.JerkCoefficients`), which equal these sums
+    without their cancellation: ``R1`` and ``phi B/A`` both hold ``B^2/m^2``, which can
+    exceed ``w_h^2`` by 40 orders of magnitude at the edges of the plant ranges.
     """
     jc = jerk_coefficients(plant)
-    wh2 = -(jc.R1 + jc.phi * plant.B / plant.A)
-    wh = math.sqrt(wh2)
-    return {"velocity_gain": jc.R2 / wh2, "natural_frequency": wh, "damping_ratio": -jc.phi * plant.m / plant.A / (2 * wh)}
+    wh = jc.natural_frequency
+    return {"velocity_gain": jc.R2 / wh ** 2, "natural_frequency": wh, "damping_ratio": jc.damping_ratio}
 
 
 def gains_from_bandwidth(bandwidth, plant, *, integral_ratio=5.0, field_name: str = "pid.bandwidth") -> tuple:
@@ -89,13 +91,18 @@ def gains_from_bandwidth(bandwidth, plant, *, integral_ratio=5.0, field_name: st
         The gains and the numbers of the rule (velocity gain, ``w_h``,
         ``zeta_h``, the loop gain used, whether the cap was active).
     """
-    w = check_range(field_name, bandwidth, 0.0, MAX_BANDWIDTH, unit="rad/s")
+    w = check_bandwidth(field_name, bandwidth)
     ratio = check_range(field_name.replace("bandwidth", "integral_ratio"), integral_ratio, 0.0, 1e6)
     model = plant_velocity_model(plant)
     cap = model["damping_ratio"] * model["natural_frequency"]
     loop_gain = min(w, cap)
     kp = loop_gain / model["velocity_gain"]
-    gains = PIDGains(kp=kp, ki=kp * loop_gain / ratio, kd=0.0)
+    try:
+        gains = PIDGains(kp=kp, ki=kp * loop_gain / ratio, kd=0.0)
+    except InputError as exc:        # the rule's gain, not one the user gave: say where it came from
+        raise InputError(exc.field, exc.value, f"{exc.reason}, which the velocity-gain rule gives at "
+                         f"{w:g} rad/s for this plant (K_v = {model['velocity_gain']:.3g} m/(s V)); give "
+                         "[pid] kp, ki and kd instead") from None
     return gains, {**model, "loop_gain": loop_gain, "capped": loop_gain < w, "integral_ratio": ratio}
 
 
@@ -105,8 +112,8 @@ TABLE = Table("pid", "Gains of the PID baseline: all three explicitly, or from a
     Key("kp", "number", "proportional gain", "V/m", None, 0.0, 1e12, default_doc="from the bandwidth"),
     Key("ki", "number", "integral gain", "V/(m s)", None, 0.0, 1e15, True, default_doc="from the bandwidth"),
     Key("kd", "number", "derivative gain", "V s/m", None, 0.0, 1e9, True, default_doc="from the bandwidth"),
-    Key("bandwidth", "number", "tracking bandwidth omega_c (the loop gain before the cap)", "rad/s", None, 0.0,
-        MAX_BANDWIDTH, default_doc="[observer] bandwidth / 10, unless the three gains are given"),
+    Key("bandwidth", "number", "tracking bandwidth omega_c (the loop gain before the cap)", default=None,
+        default_doc="[observer] bandwidth / 10, unless the three gains are given", **BANDWIDTH_RANGE),
     Key("integral_ratio", "number", "crossover / integral zero", "", 5.0, 0.0, 1e6),
 ), owner="design.pid", exclusive=(("kp", "ki", "kd"), ("bandwidth",)))
 
@@ -131,7 +138,10 @@ def design_gains(design):
     derived = bandwidth is None
     if derived:
         bandwidth = DEFAULT_BANDWIDTH_RATIO * design.table("observer")["bandwidth"]
-    gains, rule = gains_from_bandwidth(bandwidth, design.plant, integral_ratio=table["integral_ratio"])
+    try:
+        gains, rule = gains_from_bandwidth(bandwidth, design.plant, integral_ratio=table["integral_ratio"])
+    except InputError as exc:
+        raise default_bandwidth_error(exc, "pid", derived) from None
     return gains.to_dict(), {"law": {"method": "velocity-gain rule", "bandwidth": bandwidth,
                                      "bandwidth_from": "observer bandwidth x 0.1" if derived else "pid.bandwidth",
                                      **rule}}

@@ -22,6 +22,7 @@ import dataclasses
 import numpy as np
 
 from ehss_design.design import Design, registry
+from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.results import Result, jsonable
 from ehss_design.simulation import engine
@@ -29,7 +30,8 @@ from ehss_design.simulation.metrics import (ControlMetrics, EstimationMetrics, P
                                             control_metrics, estimation_metrics, performance_table,
                                             tracking_metrics)
 
-__all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all", "engine_options", "check_load", "ARRAYS"]
+__all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all", "engine_options", "check_load",
+           "check_scenarios", "ARRAYS"]
 
 #: The time histories of a :class:`SimulationResult`, with their units.
 ARRAYS = {"time": "s", "reference": "m", "position": "m", "error": "m", "disturbance": "m/s^3",
@@ -229,16 +231,27 @@ def check_load(scenario, plant, options) -> None:
     No valve command can hold such a force (``|P_L| >= P_s``, where eq (3) no
     longer holds); the linearised analyses refuse the same load.
     """
-    from ehss_design.errors import InputError
     from ehss_design.model.scenarios import SIGNALS
 
-    grid = engine.signal_grid(scenario, options if scenario.duration is None
-                              else options.replace(duration=scenario.duration))
+    grid = engine.signal_grid(scenario, engine.scenario_options(scenario, options))
     peak = float(np.max(np.abs(grid[SIGNALS.index("f_d")])))
     capacity = plant.force_capacity
     if peak >= capacity:
         raise InputError(f"scenario {scenario.name}: f_d", scenario.f_d,
                          f"peaks at {peak:.6g} N, at or beyond the force capacity P_s A = {capacity:.6g} N")
+
+
+def check_scenarios(design: Design, options: engine.EngineOptions = None) -> None:
+    """Refuse, before any run, a design scenario that :func:`simulate` would refuse.
+
+    Every scenario of ``design`` is checked against the engine's limits (its own
+    duration with the ``[simulation]`` step and output period) and its load
+    against the force capacity (:func:`check_load`). The report runs this before
+    its first stage, so a bad scenario costs no analysis.
+    """
+    options = options or engine_options(design)
+    for scenario in design.scenarios:
+        check_load(scenario, design.plant, options)
 
 
 def _result(raw: engine.EngineRun, plant, nominal) -> SimulationResult:

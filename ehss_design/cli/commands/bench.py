@@ -42,8 +42,7 @@ class Bench:
         from ehss_design.studies.bench import run_benchmarks
 
         report = run_benchmarks(parse_list(args.only) if args.only else None, repeat=args.repeat)
-        missed = [k for k, t in report.targets.items() if not t["met"]]
-        return Output(report.to_dict(), _text(report), status=0)
+        return Output(report.to_dict(), _text(report), status=0)   # a missed target is data, not a failure
 
 
 COMMANDS = [Bench]
