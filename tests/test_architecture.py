@@ -77,9 +77,7 @@ def test_one_version_everywhere(capsys):
     from ehss_design import cli
 
     assert version("ehss-design") == ehss_design.__version__    # pyproject takes it from the package
-    with pytest.raises(SystemExit) as exit_:
-        cli.main(["--version"])      # argparse's version action
-    assert exit_.value.code == 0
+    assert cli.main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"ehss-design {ehss_design.__version__}"
 
 
