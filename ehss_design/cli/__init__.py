@@ -235,7 +235,10 @@ def _main(argv, as_json, debug, unraisable) -> int:
     if output is None:
         return EXIT_OK
     if as_json:
-        _emit_json(output.data)
+        data = output.data
+        if isinstance(data, dict) and "exit_status" not in data:   # every JSON answer says how it ended
+            data = {**data, "exit_status": output.status}
+        _emit_json(data)
     elif output.text:
         _write(sys.stdout, output.text + "\n")
     return output.status
