@@ -140,7 +140,9 @@ def test_saturation_and_pressure_limit_are_recorded():
     assert v["saturated"] and np.max(np.abs(result.column("u"))) <= 2.0
     assert np.max(np.abs(result.column("u_raw"))) > 2.0
     assert not run(case(2), "cfo", options=EngineOptions(duration=1.0)).validity()["saturated"]
-    heavy = run(Scenario("heavy", "0.01*sin(pi*t)", "9500*sin(pi*t)"), "cfo", options=EngineOptions(duration=1.0))
+    # 9100 N exceeds P_s A = 9047 N: the model leaves its valid range, which is recorded. Much heavier
+    # loads make this invalid regime chaotic (the run may diverge, and rounding decides when).
+    heavy = run(Scenario("heavy", "0.01*sin(pi*t)", "9100*sin(pi*t)"), "cfo", options=EngineOptions(duration=1.0))
     hv = heavy.validity()
     assert hv["pressure_limit_reached"] and hv["max_abs_P_L_over_P_s"] >= 1.0
     first = hv["pressure_limit_first_time_s"]

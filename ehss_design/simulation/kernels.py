@@ -59,6 +59,8 @@ ACCUMULATORS = ("n", "sum_abs", "mean_abs", "m2_abs", "sum_sq", "sum_itae48", "i
                 "est_max", "u_sq", "u_max", "p_first", "p_count", "p_max", "sat_first", "sat_count", "status",
                 "fail_t", "prev_te", "est_n", "steps", "x_first", "x_count", "x_max")
 N_ACC = len(ACCUMULATORS)
+#: Entries of the plant vector ``P`` (see the module docstring).
+N_PLANT = 11
 
 #: numba options of every generated kernel: numpy error model (no zero-division checks) and the
 #: fast-math flags that keep IEEE infinities and NaNs (so the divergence checks stay valid):
@@ -66,7 +68,7 @@ N_ACC = len(ACCUMULATORS)
 JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "reassoc", "afn"}}
 
 #: Bumped whenever the template changes meaning (part of every kernel's hash).
-TEMPLATE_VERSION = "4"
+TEMPLATE_VERSION = "7b"
 
 _LOCK = threading.RLock()
 _MODULES: dict = {}
@@ -103,6 +105,16 @@ def normal(seed, run, index, channel):
     u1 = (float(key >> np.uint64(11)) + 0.5) * 1.1102230246251565e-16
     u2 = (float(splitmix(key) >> np.uint64(11)) + 0.5) * 1.1102230246251565e-16
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@numba.njit(cache=True, **JIT_OPTIONS)
+def sensor_noise(seed, run, index, sd1, sd2, sd3):
+    """The three sensors' noise at sample ``index``: ``sd_i`` times :func:`normal` of channels 0, 1, 2.
+
+    One function (not three calls with literal channels), so it is compiled once.
+    """
+    return (sd1 * normal(seed, run, index, 0), sd2 * normal(seed, run, index, 1),
+            sd3 * normal(seed, run, index, 2))
 
 
 # ----------------------------------------------------------------------------- jitted copies
@@ -357,7 +369,11 @@ def _source(controller, digest, *, minimal: bool) -> str:
     zs = [f"z{i}" for i in range(nz)]
     header = _HEADER.format(name=controller.name, version=TEMPLATE_VERSION, digest=digest,
                             gains=list(controller.gain_names), fastmath=sorted(JIT_OPTIONS["fastmath"]))
-    init = ["g = Gains(" + ", ".join(f"G[{i}]" for i in range(len(controller.gain_names))) + ")",
+    # the plant and windup vectors as tuples (values, not arrays): LLVM may then keep them in registers,
+    # where an array might alias the output and accumulator arrays and be reloaded at every step
+    init = ["P = " + _tuple(f"P_in[{i}]" for i in range(N_PLANT)),
+            "W = " + _tuple(f"W_in[{i}]" for i in range(max(nz, 1))),
+            "g = Gains(" + ", ".join(f"G[{i}]" for i in range(len(controller.gain_names))) + ")",
             "m = NominalModel(M[0], M[1])",
             "xp = 0.0", "v = 0.0", "pl = load_pressure_at_rest(S[5, 0], P[1])"]
     if controller.initial_state is not None:
@@ -367,19 +383,17 @@ def _source(controller, digest, *, minimal: bool) -> str:
         init += [f"z{i} = 0.0" for i in range(nz)]
     helpers = _helpers(nz, integrators)
     if minimal:
-        body = (["u_max = 0.0", "W = np.zeros(1)", "for n in range(n_steps):", "    j = 2 * n"]
+        body = (["u_max = 0.0", "for n in range(n_steps):", "    j = 2 * n"]
                 + ["    " + line for line in _rk_stages("0.0, 0.0, 0.0", nz) + _combine(nz)] + ["return xp"])
         return header + helpers + f"""
 
 @numba.njit(cache=True, nogil=True, **JIT)
 def minimal(S, h, n_steps, P, G, M):
-{_indent(init + body, 4)}
+{_indent(["W = np.zeros(" + str(max(nz, 1)) + ")"] + init[2:] + body, 4)}
 """
     noise = lambda index, pad: [  # noqa: E731
         pad + "if noisy:",
-        pad + f"    n1 = sd1 * normal(seed, run_index, {index}, 0)",
-        pad + f"    n2 = sd2 * normal(seed, run_index, {index}, 1)",
-        pad + f"    n3 = sd3 * normal(seed, run_index, {index}, 2)"]
+        pad + f"    n1, n2, n3 = sensor_noise(seed, run_index, {index}, sd1, sd2, sd3)"]
     record = ["    if n == next_out:",
               "        record(acc, out, store, n // out_every, t, ts, xp, v, pl, u, u_raw, fhat, S[0, j], S[5, j], "
               "S[6, j], k1v, k1pl, P, M, estimates)",
@@ -388,14 +402,14 @@ def minimal(S, h, n_steps, P, G, M):
     finish = ["    finite = " + " and ".join(f"math.isfinite({q})" for q in ["xp", "v", "pl"] + zs),
               "    if check(acc, n, h, t, finite, xp, v, pl, u, u_raw, P):",
               "        return 1"]
-    stages = _rk_stages("n1, n2, n3", nz)
-    exact = _rk_stages("0.0, 0.0, 0.0", nz)   # exact measurements: the additions of zero fold away
-    continuous = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if noisy:"]
-                  + noise("n", "    ")[1:] + ["        " + stages[0], "    else:", "        " + exact[0]]
-                  + ["    u_raw = k1u_raw", "    u = k1u", "    fhat = k1fh"] + record
-                  + ["    if noisy:"] + ["        " + line for line in stages[1:]]
-                  + ["    else:"] + ["        " + line for line in exact[1:]]
-                  + ["    " + line for line in _combine(nz)] + finish)
+    def continuous(noisy):
+        # two kernels, not one with both branches: the exact one (the default) has no noise code at all,
+        # so its additions of zero fold away and it compiles in half the time; the noisy one compiles on use
+        stages = _rk_stages("n1, n2, n3" if noisy else "0.0, 0.0, 0.0", nz)
+        draws = ["    n1, n2, n3 = sensor_noise(seed, run_index, n, sd1, sd2, sd3)"] if noisy else []
+        return (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h"] + draws
+                + ["    " + stages[0], "    u_raw = k1u_raw", "    u = k1u", "    fhat = k1fh"] + record
+                + ["    " + line for line in stages[1:] + _combine(nz)] + finish)
     plant_stages = _plant_stages(nz)
     sampled = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if n % hold == 0:"]
                + noise("n // hold", "        ")
@@ -415,13 +429,19 @@ def minimal(S, h, n_steps, P, G, M):
         "u_raw = 0.0", "u = 0.0", "fhat = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0",
         "start(acc)", "next_out = 0",
     ]
-    signature = "S, h, n_steps, out_every, hold, P, G, M, Ad, Bd, W, opts, seed, run_index, store, out, acc"
+    signature = "S, h, n_steps, out_every, hold, P_in, G, M, Ad, Bd, W_in, opts, seed, run_index, store, out, acc"
     return header + helpers + f"""
 
 @numba.njit(cache=True, nogil=True, **JIT)
-def run(S, h, n_steps, out_every, hold, P, G, M, Ad, Bd, W, opts, seed, run_index, store, out, acc):
-    \"\"\"The closed loop with the continuous controller (``hold`` is ignored).\"\"\"
-{_indent(state_init + continuous + ["return 0"], 4)}
+def run({signature}):
+    \"\"\"The closed loop with the continuous controller and exact measurements (``hold`` is ignored).\"\"\"
+{_indent(state_init + continuous(False) + ["return 0"], 4)}
+
+
+@numba.njit(cache=True, nogil=True, **JIT)
+def run_noisy({signature}):
+    \"\"\"The closed loop with the continuous controller and noisy measurements (``hold`` is ignored).\"\"\"
+{_indent(state_init + continuous(True) + ["return 0"], 4)}
 
 
 @numba.njit(cache=True, nogil=True, **JIT)
@@ -494,12 +514,17 @@ def _kernel_path(controller, minimal, digest=None) -> Path:
     return cache_directory() / f"ehss_design_kernel_{controller.name}_{'min_' if minimal else ''}{digest}.py"
 
 
-def kernel(controller, *, sampled: bool = False, minimal: bool = False):
+def _variant(sampled: bool, noisy: bool) -> str:
+    return "run_sampled" if sampled else ("run_noisy" if noisy else "run")
+
+
+def kernel(controller, *, sampled: bool = False, noisy: bool = False, minimal: bool = False):
     """The compiled kernel of ``controller`` (a name or a Controller), generating it if needed.
 
-    Returns the numba dispatcher ``run`` (continuous controller), ``run_sampled``
-    (sampled-data controller) or ``minimal`` (the benchmark's bare loop); each is
-    compiled on its first call. The numba cache is used when every function the
+    Returns the numba dispatcher ``run`` (continuous controller, exact
+    measurements), ``run_noisy`` (continuous, noisy measurements),
+    ``run_sampled`` (sampled-data controller, with or without noise) or
+    ``minimal`` (the benchmark's bare loop); each is compiled on its first call. The numba cache is used when every function the
     controller calls can be imported by name (the built-in controllers, and a
     user's controller defined in a module); a controller defined in ``__main__``
     or a notebook is compiled in each process.
@@ -507,15 +532,15 @@ def kernel(controller, *, sampled: bool = False, minimal: bool = False):
     controller = registry.get(controller)
     with _LOCK:
         module = _module(controller, minimal)
-        return module.minimal if minimal else (module.run_sampled if sampled else module.run)
+        return module.minimal if minimal else getattr(module, _variant(sampled, noisy))
 
 
-def is_cached(controller, *, sampled: bool = False) -> bool:
+def is_cached(controller, *, sampled: bool = False, noisy: bool = False) -> bool:
     """True when the compiled kernel is in numba's on-disk cache (a new process loads it in milliseconds)."""
     controller = registry.get(controller)
     if not _cacheable(controller):
         return False
-    dispatcher = kernel(controller, sampled=sampled)   # generates and imports the module; compiles nothing
+    dispatcher = kernel(controller, sampled=sampled, noisy=noisy)   # generates and imports; compiles nothing
     cache = getattr(dispatcher, "_cache", None)       # numba's own locator (honours NUMBA_CACHE_DIR)
     index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
     return bool(index) and os.path.exists(index)
@@ -525,18 +550,18 @@ def _dummy_arguments(controller):
     nz = max(len(controller.states), 1)
     S = np.zeros((8, 3))
     S.setflags(write=False)
-    return (S, 1e-4, 1, 1, 1, np.ones(11), np.ones(max(len(controller.gain_names), 1)), np.ones(2),
+    return (S, 1e-4, 1, 1, 1, np.ones(N_PLANT), np.ones(max(len(controller.gain_names), 1)), np.ones(2),
             np.zeros((nz, nz)), np.zeros((nz, 8)), np.zeros(nz), np.zeros(6), 0, 0, False, np.zeros((1, 9)),
             np.zeros(N_ACC))
 
 
-def compile_kernel(controller, *, sampled: bool = False) -> None:
+def compile_kernel(controller, *, sampled: bool = False, noisy: bool = False) -> None:
     """Compile (or load) the kernel of ``controller`` for the engine's argument types, without running a case."""
     controller = registry.get(controller)
-    kernel(controller, sampled=sampled)(*_dummy_arguments(controller))
+    kernel(controller, sampled=sampled, noisy=noisy)(*_dummy_arguments(controller))
 
 
-def precompile(controllers, *, sampled: bool = False) -> float:
+def precompile(controllers, *, sampled: bool = False, noisy: bool = False) -> float:
     """Compile the kernels of ``controllers`` that are not cached, two at a time; returns the seconds taken.
 
     Built-in controllers missing from the cache are compiled half in this
@@ -549,13 +574,13 @@ def precompile(controllers, *, sampled: bool = False) -> float:
 
     start_time = time.perf_counter()
     names = [registry.get(c).name for c in controllers]
-    missing = [n for n in names if not is_cached(n, sampled=sampled)]
+    missing = [n for n in names if not is_cached(n, sampled=sampled, noisy=noisy)]
     builtin = [n for n in missing if registry.get(n).output.__module__.startswith("ehss_design.")]
     child_names = builtin[len(builtin) // 2:] if len(builtin) > 1 and (os.cpu_count() or 1) > 1 else []
     child = None
     if child_names:
         code = ("from ehss_design.simulation import kernels; "
-                f"[kernels.compile_kernel(n, sampled={sampled}) for n in {child_names!r}]")
+                f"[kernels.compile_kernel(n, sampled={sampled}, noisy={noisy}) for n in {child_names!r}]")
         try:
             child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
                                      stderr=subprocess.DEVNULL)
@@ -563,11 +588,11 @@ def precompile(controllers, *, sampled: bool = False) -> float:
             child, child_names = None, []
     for name in names:
         if name not in child_names:
-            compile_kernel(name, sampled=sampled)
+            compile_kernel(name, sampled=sampled, noisy=noisy)
     if child is not None:
         child.wait()
     for name in child_names:   # loaded from the cache the helper wrote (or compiled here if it failed)
-        compile_kernel(name, sampled=sampled)
+        compile_kernel(name, sampled=sampled, noisy=noisy)
     return time.perf_counter() - start_time
 
 
@@ -584,7 +609,7 @@ def _inject(module, controller) -> None:
         "Measurement": registry.Measurement,
         "Reference": registry.Reference,
         "NominalModel": registry.NominalModel,
-        "normal": normal,
+        "sensor_noise": sensor_noise,
         "record": record,
         "check": check,
         "start": start,

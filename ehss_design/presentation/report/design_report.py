@@ -352,7 +352,7 @@ def simulation_section(ctx) -> Section:
     d = ctx.design
     options = engine_options(d)
     names = _controllers(ctx)
-    kernels.precompile(names, sampled=bool(options.sample_period))
+    kernels.precompile(names, sampled=bool(options.sample_period), noisy=options.noisy)
     sec = Section("simulation", "Nonlinear simulations of the design's scenarios")
     sec.p(f"Every controller runs on the physical plant in each scenario of design `{d.name}` (compiled "
           f"fixed-step RK4, step {fmt(options.step)} s, metrics sampled every {fmt(options.output_period)} s). "
