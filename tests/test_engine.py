@@ -226,3 +226,47 @@ def test_kernel_cache_name_hashes_the_plant_source_and_the_equations(tmp_path, m
     other = dataclasses.replace(cfo, rates=rates)
     assert registry.source_digest(other) != registry.source_digest(cfo)
     assert kernels._digest(other, False) != before
+
+
+class _Helper:
+    """Stands in for the helper process of kernels.compiling."""
+
+    started = []
+
+    def __init__(self, command, **kwargs):
+        self.command, self.killed, self.waited = command, False, False
+        _Helper.started.append(self)
+
+    def kill(self):
+        self.killed = True
+
+    def wait(self):
+        self.waited = True
+
+
+def test_compiling_splits_the_missing_kernels_and_stops_the_helper_on_error(monkeypatch):
+    """Half of the missing built-in kernels go to one helper (interleaved, so both get a heavy one);
+    the rest are compiled here after the body; an error in the body kills the helper and compiles nothing."""
+    import subprocess
+
+    compiled = []
+    monkeypatch.setattr(kernels, "compile_kernel", lambda name, **kw: compiled.append(name))
+    monkeypatch.setattr(subprocess, "Popen", _Helper)
+    monkeypatch.setattr(kernels.os, "cpu_count", lambda: 2)
+    _Helper.started.clear()
+    names = ["pid", "eso", "cfo", "ladrc"]
+    monkeypatch.setattr(kernels, "is_cached", lambda name, **kw: False)
+    with kernels.compiling(names):
+        assert len(_Helper.started) == 1 and compiled == []
+    helper = _Helper.started[0]
+    assert "'eso', 'ladrc'" in helper.command[-1] and helper.waited and not helper.killed
+    assert compiled == ["pid", "cfo", "eso", "ladrc"]     # the helper's two are then loaded here
+    compiled.clear()
+    with pytest.raises(KeyboardInterrupt):
+        with kernels.compiling(names):
+            raise KeyboardInterrupt
+    assert _Helper.started[1].killed and compiled == []
+    monkeypatch.setattr(kernels.os, "cpu_count", lambda: 1)
+    with kernels.compiling(names):
+        pass
+    assert len(_Helper.started) == 2 and compiled == names

@@ -427,11 +427,12 @@ def warm_up(controllers=None) -> float:
 
     start = time.perf_counter()
     names = list(controllers or registry.names())
-    kernels.precompile(names)
-    design = Design.paper()
+    with kernels.compiling(names):          # the gains are designed while a helper compiles
+        design = Design.paper()
+        gains = {name: design.gains(name) for name in names}
     options = EngineOptions(duration=1e-3, step=5e-5, output_period=1e-4)
     for name in names:
-        run(case(2), name, design.gains(name), design.plant, options=options)
+        run(case(2), name, gains[name], design.plant, options=options)
     return time.perf_counter() - start
 
 

@@ -34,6 +34,7 @@ Kernel arguments
 ``hold`` steps per controller sample (0: continuous controller).
 """
 
+import contextlib
 import hashlib
 import importlib.util
 import math
@@ -49,7 +50,7 @@ import numpy as np
 from ehss_design.design import registry
 from ehss_design.model import plant as plant_equations
 
-__all__ = ["kernel", "compile_kernel", "precompile", "is_cached", "forget", "cache_directory", "OUTPUT_COLUMNS", "N_ACC", "ACCUMULATORS", "JIT_OPTIONS", "TEMPLATE_VERSION"]
+__all__ = ["kernel", "compile_kernel", "precompile", "compiling", "is_cached", "forget", "cache_directory", "OUTPUT_COLUMNS", "N_ACC", "ACCUMULATORS", "JIT_OPTIONS", "TEMPLATE_VERSION"]
 
 #: Columns of the recorded outputs.
 OUTPUT_COLUMNS = ("t", "x1", "x2", "x3", "P_L", "u", "u_raw", "f_hat", "f_u")
@@ -68,7 +69,7 @@ N_PLANT = 11
 JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "reassoc", "afn"}}
 
 #: Bumped whenever the template changes meaning (part of every kernel's hash).
-TEMPLATE_VERSION = "7b"
+TEMPLATE_VERSION = "7c"
 
 _LOCK = threading.RLock()
 _MODULES: dict = {}
@@ -239,7 +240,7 @@ def check(acc, n, h, t, finite, xp, v, pl, u, u_raw, P):
 
 # inlined into every kernel at numba-IR level: that compiles faster than a separate function and
 # lets LLVM keep the accumulators' loads and stores next to the integration
-record = numba.njit(inline="always", **JIT_OPTIONS)(record)
+record = numba.njit(**JIT_OPTIONS)(record)
 check = numba.njit(inline="always", **JIT_OPTIONS)(check)
 
 
@@ -564,19 +565,34 @@ def compile_kernel(controller, *, sampled: bool = False, noisy: bool = False) ->
 def precompile(controllers, *, sampled: bool = False, noisy: bool = False) -> float:
     """Compile the kernels of ``controllers`` that are not cached, two at a time; returns the seconds taken.
 
-    Built-in controllers missing from the cache are compiled half in this
-    process and half in one helper process (``python -c``; it imports only the
-    toolkit, never the caller's script), so a fresh install compiles what a
-    report needs in about half the time. Others are compiled here.
+    See :func:`compiling`, which also runs other work while the helper compiles.
     """
-    import subprocess
     import time
 
     start_time = time.perf_counter()
+    with compiling(controllers, sampled=sampled, noisy=noisy):
+        pass
+    return time.perf_counter() - start_time
+
+
+@contextlib.contextmanager
+def compiling(controllers, *, sampled: bool = False, noisy: bool = False):
+    """Compile the kernels of ``controllers`` that are not cached, while the ``with`` body runs.
+
+    Built-in controllers missing from the cache are compiled half in one helper
+    process (``python -c``; it imports only the toolkit, never the caller's
+    script), started on entry, and half in this process when the body is done;
+    the block ends when every kernel is loaded. A fresh install thus compiles
+    what a report needs in about half the time, and the body (symbolic gains,
+    say) costs nothing while the helper imports. User-defined controllers are
+    compiled here. If the body raises, the helper is stopped.
+    """
+    import subprocess
+
     names = [registry.get(c).name for c in controllers]
     missing = [n for n in names if not is_cached(n, sampled=sampled, noisy=noisy)]
     builtin = [n for n in missing if registry.get(n).output.__module__.startswith("ehss_design.")]
-    child_names = builtin[len(builtin) // 2:] if len(builtin) > 1 and (os.cpu_count() or 1) > 1 else []
+    child_names = builtin[1::2] if (os.cpu_count() or 1) > 1 else []   # interleaved: both get a heavy one
     child = None
     if child_names:
         code = ("from ehss_design.simulation import kernels; "
@@ -586,14 +602,20 @@ def precompile(controllers, *, sampled: bool = False, noisy: bool = False) -> fl
                                      stderr=subprocess.DEVNULL)
         except OSError:
             child, child_names = None, []
-    for name in names:
-        if name not in child_names:
-            compile_kernel(name, sampled=sampled, noisy=noisy)
-    if child is not None:
-        child.wait()
+    try:
+        yield
+        for name in names:
+            if name not in child_names:
+                compile_kernel(name, sampled=sampled, noisy=noisy)
+        if child is not None:
+            child.wait()
+    except BaseException:
+        if child is not None:
+            child.kill()
+            child.wait()
+        raise
     for name in child_names:   # loaded from the cache the helper wrote (or compiled here if it failed)
         compile_kernel(name, sampled=sampled, noisy=noisy)
-    return time.perf_counter() - start_time
 
 
 def _inject(module, controller) -> None:
