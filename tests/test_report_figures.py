@@ -62,3 +62,18 @@ def test_png_only_for_an_svg_too_big_to_embed(tmp_path, monkeypatch, limit, expe
     monkeypatch.setattr(figures, "EMBED_SVG_LIMIT", limit)
     out = figures.save_report_figure(_figure(0), tmp_path, "x")
     assert (out["png"] == "figures/x.png") == expect_png == (tmp_path / "x.png").exists()
+
+
+def test_close_saves_here_what_the_helper_has_not_started(tmp_path, monkeypatch):
+    """The helper takes one figure at a time, so at close this process draws the rest alongside it."""
+    here = []
+    save = figures.save_report_figure
+    monkeypatch.setattr(figures, "save_report_figure", lambda fig, d, name: here.append(name) or save(fig, d, name))
+    writer = figures.FigureWriter(tmp_path / "e", parallel=True)
+    for i in range(6):
+        writer.submit(_figure(i), f"f{i}")
+    assert len(writer._pending) >= 5              # at most one is with the helper
+    done = writer.close()
+    assert set(done) == {f"f{i}" for i in range(6)} and here and "f5" in here
+    assert {p.name for p in (tmp_path / "e").iterdir()} == {f"f{i}.svg" for i in range(6)}
+    assert writer._process is None and plt.get_fignums() == []

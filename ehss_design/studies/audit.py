@@ -1590,7 +1590,9 @@ def _fig9(printed, cfo_printed, runs):
                 f"and the relative RMS error (accurate below {ACCURATE_ESTIMATE:g})", **data)
 
 
-def _linear_lag(bandwidth) -> dict:
+@disk_cached
+def _linear_lag(bandwidth: float) -> dict:
+    """Phase lag [deg] of each observer's linear estimate at 1/2 Hz (pi rad/s), symbolic (cached on disk)."""
     out = {}
     for o in observers.OBSERVERS:
         gains = observers.cfo_gains(bandwidth) if o == "cfo" else observers.eso_gains(bandwidth)

@@ -5,16 +5,17 @@ each figure over as soon as its section is built: pickled (matplotlib figures
 pickle) down a pipe to one helper process, started as ``python -m
 ehss_design.presentation.report.figures`` (it imports the toolkit and
 matplotlib only, never the caller's script), which saves it with
-:func:`save_report_figure` while this process computes the next sections. A
-figure that does not pickle, or that the helper could not save, and every
+:func:`save_report_figure` while this process computes the next sections; the
+figures it has not started when the computations end are saved here, in
+parallel with it. A figure that does not pickle, or that the helper could not save, and every
 figure when the helper cannot start or dies, is saved here instead by the same
 function: the files are identical either way (``tests/test_report_figures.py``).
 """
 
+import collections
 import json
 import os
 import pickle
-import queue
 import struct
 import subprocess
 import sys
@@ -69,7 +70,12 @@ def save_report_figure(figure, figures_directory, name: str) -> dict:
 
 
 class FigureWriter:
-    """Save figures in a helper process (or here, when that is not possible).
+    """Save figures in a helper process and, at the end, here as well (or only here).
+
+    The helper takes one figure at a time (it replies before it gets the next),
+    so when the report's computations are done, :meth:`close` saves the figures
+    the helper has not started here, in parallel with it: both cores draw the
+    last figures.
 
     Parameters
     ----------
@@ -85,8 +91,10 @@ class FigureWriter:
         self.directory.mkdir(parents=True, exist_ok=True)
         self._figures = {}          # name -> figure, kept until its file is confirmed
         self._done = {}             # name -> {"svg", "png"}
+        self._pending = collections.deque()   # (name, pickled figure) not yet taken
+        self._condition = threading.Condition()
+        self._closing = False
         self._process = None
-        self._queue = None
         self._feeder = None
         self._parallel = parallel   # the helper starts with the first figure
 
@@ -101,72 +109,103 @@ class FigureWriter:
         except OSError:
             self._process = None
             return
-        self._queue = queue.Queue()
         self._feeder = threading.Thread(target=self._feed, name="ehss-figure-feeder", daemon=True)
         self._feeder.start()
 
+    def _take(self, wait: bool):
+        """The next pending ``(name, data)``, or None (when closing, or at once without ``wait``)."""
+        with self._condition:
+            while wait and not self._pending and not self._closing:
+                self._condition.wait()
+            if not self._pending:
+                return None
+            return self._pending.popleft() if wait else self._pending.pop()
+
     def _feed(self):
-        """Write the queued messages to the helper (a thread, so a full pipe never blocks the report)."""
-        pipe = self._process.stdin
-        while True:
-            message = self._queue.get()
-            try:
-                if message is None:
-                    pipe.close()
+        """Hand the helper one figure at a time and collect its replies (a thread: only pipe I/O)."""
+        pipe_in, pipe_out = self._process.stdin, self._process.stdout
+        try:
+            while (item := self._take(wait=True)) is not None:
+                pipe_in.write(_HEADER.pack(len(item[1])) + item[1])
+                pipe_in.flush()
+                line = pipe_out.readline()
+                if not line:
+                    return                      # the helper died: close() saves the rest here
+                try:
+                    reply = json.loads(line)
+                except ValueError:
                     return
-                pipe.write(_HEADER.pack(len(message)) + message)
-                pipe.flush()
-            except (OSError, ValueError):   # the helper died: what it did not confirm is saved here
-                return
+                if reply.get("error") is None and reply.get("name") in self._figures:
+                    with self._condition:
+                        self._done[reply["name"]] = {"svg": reply["svg"], "png": reply["png"]}
+        except (OSError, ValueError):
+            return
+        finally:
+            try:
+                pipe_in.close()
+            except OSError:
+                pass
 
     def submit(self, figure, name: str) -> None:
-        """Save ``figure`` as ``name`` (now in the helper, or later in :meth:`close`)."""
+        """Save ``figure`` as ``name`` (in the helper when it gets to it, or in :meth:`close`)."""
         fig = getattr(figure, "figure", None) or figure
         self._figures[name] = fig
         if self._parallel and self._process is None:
             self._parallel = False
             self._start()
-        if self._process is None:
+        if self._process is None or self._process.poll() is not None:
             return
         try:
             data = pickle.dumps((str(self.directory), name, fig), protocol=pickle.HIGHEST_PROTOCOL)
         except Exception:  # noqa: BLE001 - an artist that does not pickle: saved here at close
             return
-        self._queue.put(data)
+        with self._condition:
+            self._pending.append((name, data))
+            self._condition.notify()
 
     def close(self) -> dict:
-        """Wait for the helper, save whatever it did not here; ``{name: {"svg", "png"}}`` of every figure."""
-        if self._process is not None:
-            self._queue.put(None)
-            try:
-                out, _ = self._process.communicate(timeout=600)
-            except subprocess.TimeoutExpired:
-                self._process.kill()
-                out = b""
-            for line in out.decode("utf-8", "replace").splitlines():
-                try:
-                    reply = json.loads(line)
-                except ValueError:
-                    continue
-                if reply.get("error") is None and reply.get("name") in self._figures:
-                    self._done[reply["name"]] = {"svg": reply["svg"], "png": reply["png"]}
-            self._process = None
+        """Save, here and in the helper, what is left; ``{name: {"svg", "png"}}`` of every figure."""
         import matplotlib.pyplot as plt
 
+        with self._condition:
+            self._closing = True
+            self._condition.notify_all()
+        while (item := self._take(wait=False)) is not None:      # from the back; the helper takes the front
+            self._done[item[0]] = save_report_figure(self._figures[item[0]], self.directory, item[0])
+        if self._process is not None:
+            self._feeder.join(timeout=600)
+            try:
+                self._process.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                self._process.kill()
+                self._process.wait()
+            self._release()
         for name, fig in self._figures.items():
             if name in self._done:
                 plt.close(fig)
-            else:
+            else:                       # not pickled, or the helper failed or died
                 self._done[name] = save_report_figure(fig, self.directory, name)
         self._figures = {}
         return dict(self._done)
 
+    def _release(self):
+        for pipe in (self._process.stdin, self._process.stdout):
+            try:
+                pipe.close()
+            except OSError:
+                pass
+        self._process = None
+
     def abort(self) -> None:
         """Stop the helper without waiting (the report failed)."""
+        with self._condition:
+            self._closing = True
+            self._pending.clear()
+            self._condition.notify_all()
         if self._process is not None:
             self._process.kill()
             self._process.wait()
-            self._process = None
+            self._release()
         import matplotlib.pyplot as plt
 
         for fig in self._figures.values():
@@ -176,6 +215,8 @@ class FigureWriter:
 
 def _serve(stdin, stdout) -> None:
     """The helper: read pickled figures, save each, reply one JSON line per figure."""
+    import matplotlib.pyplot  # noqa: F401 - imported while the report computes, not with the first figure
+
     while True:
         header = stdin.read(_HEADER.size)
         if len(header) < _HEADER.size:
