@@ -229,44 +229,71 @@ def test_kernel_cache_name_hashes_the_plant_source_and_the_equations(tmp_path, m
 
 
 class _Helper:
-    """Stands in for the helper process of kernels.compiling."""
+    """Stands in for the HelperQueue of kernels.compiling: it never compiles, so all is done here."""
 
     started = []
 
-    def __init__(self, command, **kwargs):
-        self.command, self.killed, self.waited = command, False, False
+    def __init__(self, argv, env=None):
+        self.argv, self.items, self.finished, self.aborted = argv, [], False, False
         _Helper.started.append(self)
 
-    def kill(self):
-        self.killed = True
+    def put(self, key, payload):
+        self.items.append(key)
 
-    def wait(self):
-        self.waited = True
+    def finish(self, here):
+        self.finished = True
+        for key in reversed(self.items):
+            here(key)
+        return {}
+
+    def abort(self):
+        self.aborted = True
 
 
-def test_compiling_splits_the_missing_kernels_and_stops_the_helper_on_error(monkeypatch):
-    """Half of the missing built-in kernels go to one helper (interleaved, so both get a heavy one);
-    the rest are compiled here after the body; an error in the body kills the helper and compiles nothing."""
-    import subprocess
-
+def test_compiling_queues_the_missing_kernels_and_stops_the_helper_on_error(monkeypatch):
+    """Missing built-in kernels are queued for one helper at entry; after the body this process takes
+    what the helper has not started; an error in the body stops the helper and compiles nothing."""
     compiled = []
+    monkeypatch.setattr(kernels, "is_cached", lambda name, **kw: False)
     monkeypatch.setattr(kernels, "compile_kernel", lambda name, **kw: compiled.append(name))
-    monkeypatch.setattr(subprocess, "Popen", _Helper)
+    monkeypatch.setattr(kernels, "HelperQueue", _Helper)
     monkeypatch.setattr(kernels.os, "cpu_count", lambda: 2)
     _Helper.started.clear()
     names = ["pid", "eso", "cfo", "ladrc"]
-    monkeypatch.setattr(kernels, "is_cached", lambda name, **kw: False)
     with kernels.compiling(names):
         assert len(_Helper.started) == 1 and compiled == []
     helper = _Helper.started[0]
-    assert "'eso', 'ladrc'" in helper.command[-1] and helper.waited and not helper.killed
-    assert compiled == ["pid", "cfo", "eso", "ladrc"]     # the helper's two are then loaded here
+    assert helper.items == names and helper.finished and not helper.aborted
+    assert "_compile_named" in helper.argv[-1]
+    assert compiled == names[::-1] + names          # taken from the back here, then all loaded
     compiled.clear()
     with pytest.raises(KeyboardInterrupt):
         with kernels.compiling(names):
             raise KeyboardInterrupt
-    assert _Helper.started[1].killed and compiled == []
+    assert _Helper.started[1].aborted and compiled == []
     monkeypatch.setattr(kernels.os, "cpu_count", lambda: 1)
     with kernels.compiling(names):
         pass
-    assert len(_Helper.started) == 2 and compiled == names
+    assert len(_Helper.started) == 2 and compiled == names + names
+
+
+def test_the_compile_helper_writes_the_cache_this_process_loads(tmp_path, monkeypatch):
+    """The real helper process compiles a kernel into a fresh cache; this process only loads it."""
+    import time
+
+    monkeypatch.setenv("EHSS_DESIGN_CACHE", str(tmp_path))
+    kernels.forget()
+    calls = []
+    compile_here = kernels.compile_kernel
+    monkeypatch.setattr(kernels, "compile_kernel",
+                        lambda name, **kw: calls.append((name, kernels.is_cached(name))) or compile_here(name, **kw))
+    monkeypatch.setattr(kernels.os, "cpu_count", lambda: 2)
+    try:
+        assert not kernels.is_cached("pid")
+        with kernels.compiling(["pid"]):
+            deadline = time.monotonic() + 30
+            while kernels.is_cached("pid") is False and time.monotonic() < deadline:
+                time.sleep(0.05)          # the helper has it; nothing is left for this process
+        assert calls == [("pid", True)]   # only the final load, from the cache the helper wrote
+    finally:
+        kernels.forget()

@@ -27,7 +27,7 @@ def test_helper_and_in_process_files_are_identical(tmp_path):
     for i in range(3):
         parallel.submit(_figure(i), f"f{i}")
         serial.submit(_figure(i), f"f{i}")
-    assert parallel._process is not None          # the helper really ran
+    assert parallel._helper.alive                  # the helper really runs
     done_a, done_b = parallel.close(), serial.close()
     assert done_a == done_b == {f"f{i}": {"svg": f"figures/f{i}.svg", "png": None} for i in range(3)}
     a, b = _files(tmp_path / "a"), _files(tmp_path / "b")
@@ -49,8 +49,8 @@ def test_a_figure_that_does_not_pickle_is_saved_here(tmp_path):
 def test_a_dead_helper_is_replaced_by_this_process(tmp_path):
     writer = figures.FigureWriter(tmp_path / "d", parallel=True)
     writer.submit(_figure(0), "first")
-    writer._process.kill()
-    writer._process.wait()
+    writer._helper._process.kill()
+    writer._helper._process.wait()
     writer.submit(_figure(1), "second")
     done = writer.close()
     assert set(done) == {"first", "second"}
@@ -72,8 +72,8 @@ def test_close_saves_here_what_the_helper_has_not_started(tmp_path, monkeypatch)
     writer = figures.FigureWriter(tmp_path / "e", parallel=True)
     for i in range(6):
         writer.submit(_figure(i), f"f{i}")
-    assert len(writer._pending) >= 5              # at most one is with the helper
+    assert len(writer._helper._pending) >= 5      # at most one is with the helper
     done = writer.close()
     assert set(done) == {f"f{i}" for i in range(6)} and here and "f5" in here
     assert {p.name for p in (tmp_path / "e").iterdir()} == {f"f{i}.svg" for i in range(6)}
-    assert writer._process is None and plt.get_fignums() == []
+    assert writer._helper._process is None and plt.get_fignums() == []

@@ -49,6 +49,7 @@ import numpy as np
 
 from ehss_design.design import registry
 from ehss_design.model import plant as plant_equations
+from ehss_design.workers import HelperQueue
 
 __all__ = ["kernel", "compile_kernel", "precompile", "compiling", "is_cached", "forget", "cache_directory", "OUTPUT_COLUMNS", "N_ACC", "ACCUMULATORS", "JIT_OPTIONS", "TEMPLATE_VERSION"]
 
@@ -579,43 +580,44 @@ def precompile(controllers, *, sampled: bool = False, noisy: bool = False) -> fl
 def compiling(controllers, *, sampled: bool = False, noisy: bool = False):
     """Compile the kernels of ``controllers`` that are not cached, while the ``with`` body runs.
 
-    Built-in controllers missing from the cache are compiled half in one helper
-    process (``python -c``; it imports only the toolkit, never the caller's
-    script), started on entry, and half in this process when the body is done;
-    the block ends when every kernel is loaded. A fresh install thus compiles
-    what a report needs in about half the time, and the body (symbolic gains,
-    say) costs nothing while the helper imports. User-defined controllers are
-    compiled here. If the body raises, the helper is stopped.
+    Built-in controllers missing from the cache are queued, from entry, for one
+    helper process (:class:`ehss_design.workers.HelperQueue`; it imports only
+    the toolkit, never the caller's script), which compiles them one after the
+    other while the body runs. When the body is done, this process compiles
+    user-defined controllers, then the queued kernels the helper has not
+    started, beside it; the block ends when every kernel is loaded. A fresh
+    install thus compiles what a report needs on both cores, partly while the
+    report computes. If the body raises, the helper is stopped.
     """
-    import subprocess
-
     names = [registry.get(c).name for c in controllers]
     missing = [n for n in names if not is_cached(n, sampled=sampled, noisy=noisy)]
     builtin = [n for n in missing if registry.get(n).output.__module__.startswith("ehss_design.")]
-    child_names = builtin[1::2] if (os.cpu_count() or 1) > 1 else []   # interleaved: both get a heavy one
-    child = None
-    if child_names:
-        code = ("from ehss_design.simulation import kernels; "
-                f"[kernels.compile_kernel(n, sampled={sampled}, noisy={noisy}) for n in {child_names!r}]")
-        try:
-            child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
-        except OSError:
-            child, child_names = None, []
+    helper = None
+    if builtin and (os.cpu_count() or 1) > 1:
+        code = ("from ehss_design import workers; from ehss_design.simulation import kernels; "
+                f"workers.serve(lambda name: kernels._compile_named(name, {sampled}, {noisy}))")
+        helper = HelperQueue(["-c", code])
+        for name in builtin:
+            helper.put(name, name.encode())
     try:
         yield
-        for name in names:
-            if name not in child_names:
+        for name in missing:
+            if helper is None or name not in builtin:
                 compile_kernel(name, sampled=sampled, noisy=noisy)
-        if child is not None:
-            child.wait()
+        if helper is not None:
+            helper.finish(lambda name: compile_kernel(name, sampled=sampled, noisy=noisy))
     except BaseException:
-        if child is not None:
-            child.kill()
-            child.wait()
+        if helper is not None:
+            helper.abort()
         raise
-    for name in child_names:   # loaded from the cache the helper wrote (or compiled here if it failed)
+    for name in names:   # loaded from the cache the helper wrote (or compiled here if it failed)
         compile_kernel(name, sampled=sampled, noisy=noisy)
+
+
+def _compile_named(name: bytes, sampled: bool, noisy: bool) -> dict:
+    """The helper's side of :func:`compiling`."""
+    compile_kernel(name.decode(), sampled=sampled, noisy=noisy)
+    return {"name": name.decode()}
 
 
 def _inject(module, controller) -> None:

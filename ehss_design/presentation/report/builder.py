@@ -10,6 +10,7 @@ into place only when complete (:mod:`~ehss_design.presentation.report.output`).
 """
 
 import base64
+import contextlib
 import dataclasses
 import json
 import shutil
@@ -21,7 +22,8 @@ import jinja2
 from ehss_design.presentation.report import output
 from ehss_design.presentation.report.audit_report import AUDIT_STAGES
 from ehss_design.presentation.report.blocks import Context, Math, Section, fmt
-from ehss_design.presentation.report.design_report import STAGES, implementation_section
+from ehss_design.presentation.report.design_report import STAGES, implementation_section, kernel_compilation, \
+    simulation_section
 from ehss_design.presentation.report.figures import EMBED_SVG_LIMIT, FigureWriter
 from ehss_design.presentation.report.requirements import check_requirement_tables, requirements_section
 from ehss_design.results import jsonable
@@ -237,6 +239,22 @@ def _figure_files(sections, files: dict) -> None:
 
 # ----------------------------------------------------------------------------- entry point
 
+def _design_sections(ctx, stages, writer, staging) -> list:
+    """The design's stages in order; a helper process compiles the engine kernels until the simulation stage."""
+    sections = []
+    with contextlib.ExitStack() as compiling:
+        compiling.enter_context(kernel_compilation(ctx))
+        for key, title, function in STAGES:
+            if function is simulation_section:
+                stages.run("kernels", "Compiling the engine", compiling.close)
+            args = (ctx, staging) if function is implementation_section else (ctx,)
+            section = stages.run(key, title, function, *args)
+            sections.append(section)
+            _hand_over_figures(writer, section)
+            _gate(ctx, section)
+    return sections
+
+
 @on_one_blas_thread
 def build_report(design, directory=None, *, audit=None, allow_unstable: bool = False, overwrite: bool = False,
                  quiet: bool = False, parallel_figures: bool = True) -> ReportResult:
@@ -275,19 +293,11 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
     check_requirement_tables(design)
     want_audit = design.is_paper if audit is None else bool(audit)
     ctx = Context(design=design, allow_unstable=allow_unstable, audit=want_audit)
-    stages = _Stages(len(STAGES) + 1 + (len(AUDIT_STAGES) if want_audit else 0) + 1, quiet)
+    stages = _Stages(len(STAGES) + 2 + (len(AUDIT_STAGES) if want_audit else 0) + 1, quiet)
     staging = output.staging_directory(target)
     writer = FigureWriter(staging / "figures", parallel=parallel_figures)
     try:
-        sections = []
-        for key, title, function in STAGES:
-            if function is implementation_section:
-                section = stages.run(key, title, function, ctx, staging)
-            else:
-                section = stages.run(key, title, function, ctx)
-            sections.append(section)
-            _hand_over_figures(writer, section)
-            _gate(ctx, section)
+        sections = _design_sections(ctx, stages, writer, staging)
         sections.append(stages.run("requirements", "Requirements", requirements_section, ctx))
         audit_sections = [stages.run(key, title, fn, ctx) for key, title, fn in AUDIT_STAGES] if want_audit else []
         for section in audit_sections:

@@ -11,7 +11,7 @@ import math
 
 from ehss_design.presentation.report.blocks import PLANT_UNITS, Section, fmt, fmt_complex, fmt_sum, math_of
 
-__all__ = ["STAGES", "inputs_section", "plant_section", "observers_section", "gains_section", "tracking_section",
+__all__ = ["STAGES", "kernel_compilation", "inputs_section", "plant_section", "observers_section", "gains_section", "tracking_section",
            "closed_loop_section", "simulation_section", "implementation_section", "settings_section",
            "MODELLING_CHOICES"]
 
@@ -341,6 +341,20 @@ def sampled_section(ctx) -> Section:
 
 
 # ----------------------------------------------------------------------------- simulation
+
+def kernel_compilation(ctx):
+    """Compile the kernels :func:`simulation_section` needs while the stages before it run.
+
+    A context manager (:func:`ehss_design.simulation.kernels.compiling`): a
+    helper process compiles half of the missing kernels from entry; the exit
+    compiles the rest here and waits for the helper.
+    """
+    from ehss_design.simulation import kernels
+    from ehss_design.simulation.simulate import engine_options
+
+    options = engine_options(ctx.design)
+    return kernels.compiling(_controllers(ctx), sampled=bool(options.sample_period), noisy=options.noisy)
+
 
 def simulation_section(ctx) -> Section:
     """Every scenario of the design with every controller: tracking indices, estimation, effort, validity."""
