@@ -150,7 +150,7 @@ def _engine(repeat, context) -> dict:
     minimal(S, options.step, options.n_steps, P, G, M)
     full, bare = [], []
     with _Conditions() as c:
-        for _ in range(max(repeat, 3)):
+        for _ in range(max(5 * repeat, 15)):          # 15 ms each: enough for a stable median
             start = time.perf_counter()
             result = engine.run(scenario, "cfo", gains, design.plant, options=options)
             full.append(time.perf_counter() - start)
