@@ -1,12 +1,14 @@
-"""The paper's printed values as data (studies.printed) and the compatibility module studies.paper."""
+"""The paper's printed values as data (studies.printed)."""
 
 import ast
+import importlib
 import json
 import pathlib
 
+import pytest
 import sympy as sp
 
-from ehss_design.studies import paper, printed
+from ehss_design.studies import printed
 from ehss_design.studies.printed import AUDIT, CHECKS, KINDS, NUMBERS, PARTS, PRINTED
 
 RECONCILED = pathlib.Path("/work/audit/reconciled.json")
@@ -19,9 +21,9 @@ def test_printed_module_is_plain_data_and_imports_nothing():
     assert not [n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.ClassDef, ast.Lambda))]
 
 
-def test_compatibility_module_reexports_printed():
-    assert paper.PRINTED is PRINTED
-    assert paper.__all__ == ["PRINTED"]
+def test_the_old_compatibility_module_is_gone():
+    with pytest.raises(ImportError):
+        importlib.import_module("ehss_design.studies.paper")
 
 
 def test_keys_other_modules_still_read_are_present():

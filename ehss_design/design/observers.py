@@ -237,7 +237,7 @@ def observer_routh(observer: str) -> symbolic.RouthArray:
 
     For the CFO (``a1 = l1, a2 = l2 + lam l1, a3 = l3 + lam l2, a4 = lam l3``)
     the conditions are the Hurwitz ones, ``a1``, ``a1 a2 - a3``,
-    ``(a1 a2 - a3) a3 - a1^2 a4`` and ``a4``; :mod:`ehss_design.studies.paper` compares
+    ``(a1 a2 - a3) a3 - a1^2 a4`` and ``a4``; :mod:`ehss_design.studies.audit` compares
     them with eq (15) and the array printed in the proof of Theorem 1.
     """
     return symbolic.routh_array(characteristic_polynomial(observer), s)
