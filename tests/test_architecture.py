@@ -98,3 +98,23 @@ def test_readme_python_example_is_the_tested_script():
     readme = (root / "README.md").read_text(encoding="utf-8")
     blocks = [b.split("```", 1)[0] for b in readme.split("```python\n")[1:]]
     assert (root / "examples" / "example.py").read_text(encoding="utf-8") in blocks
+
+
+def test_readme_audit_counts_are_the_committed_reports():
+    """The README's paper-audit paragraph quotes reports/paper/results.json, not numbers typed once."""
+    import json
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    summary = json.loads((root / "reports" / "paper" / "results.json").read_text())["audit"]["audit_summary"]
+    counts = summary["summary"]
+    text = " ".join(readme.split())
+    head = re.search(r"Of the (\d+) items, (\d+) agree and (\d+) are errors", text)
+    tail = re.search(r"The rest are (\d+) slips, (\d+) conservative results, (\d+) possible text-extraction "
+                     r"artefacts, (\d+) remarks and (\d+) items left unchecked", text)
+    assert head and tail
+    others = counts["others"]
+    assert [int(x) for x in head.groups()] == [counts["total"], others["agrees"], counts["errors"]]
+    assert [int(x) for x in tail.groups()] == [others[k] for k in
+                                               ("slip", "conservative", "extraction", "remark", "unchecked")]
