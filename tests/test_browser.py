@@ -102,7 +102,7 @@ def _screenshot(chromium, html_path: Path, tmp_path: Path) -> np.ndarray:
     return matplotlib.image.imread(shot)
 
 
-def _check_page(chromium, html_path, tmp_path, min_figures, min_maths=5):
+def _check_page(chromium, html_path, tmp_path, min_figures, min_maths=5, min_sections=5):
     probe = _probe(chromium, html_path, tmp_path)
     assert probe["errors"] == []
     assert len(probe["images"]) == html_path.read_text(encoding="utf-8").count("<img ")
@@ -110,7 +110,7 @@ def _check_page(chromium, html_path, tmp_path, min_figures, min_maths=5):
     for image in probe["images"]:
         assert image["decode_error"] is None, image
         assert image["width"] > 0 and image["height"] > 0, image
-    assert probe["sections"] >= 5
+    assert probe["sections"] >= min_sections
     # MathML is rendered natively: every math element has a size, and a fraction is taller than a line of text
     assert len(probe["maths"]) >= min_maths
     assert all(w > 0 and h > 0 for w, h in probe["maths"]), probe["maths"]
@@ -132,7 +132,10 @@ def test_committed_paper_report_in_chromium(chromium, tmp_path):
 
 
 def test_committed_paper_audit_in_chromium(chromium, tmp_path):
-    probe = _check_page(chromium, PAPER_REPORT.with_name("audit.html"), tmp_path, min_figures=0, min_maths=0)
+    from ehss_design.presentation.report.audit_report import AUDIT_STAGES
+
+    probe = _check_page(chromium, PAPER_REPORT.with_name("audit.html"), tmp_path, min_figures=0, min_maths=0,
+                        min_sections=len(AUDIT_STAGES))
     assert probe["title"].startswith("The paper audit")
 
 
