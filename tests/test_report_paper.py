@@ -36,10 +36,7 @@ HASH_SEED = "0"
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper") / "paper"
-    config = COMMITTED / "design.toml"
-    command = [sys.executable, "-m", "ehss_design", "report", "--quiet", "-o", str(out)]
-    if config.exists():
-        command += ["--config", str(config)]
+    command = [sys.executable, "-m", "ehss_design", "report", "--quiet", "-o", str(out)]   # the paper's design
     env = dict(os.environ, PYTHONHASHSEED=HASH_SEED, MPLBACKEND="Agg")
     proc = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -106,30 +103,38 @@ def test_committed_report_is_current(fresh):
     assert committed_files == fresh_files
 
 
-def test_full_report_figures_exist_in_both_formats(fresh):
+def test_full_report_figures_are_svg_and_png_only_when_large(fresh):
+    """Every linked figure exists; each is an SVG, with a PNG beside it only when the SVG is too large to embed."""
+    from ehss_design.presentation.report.figures import EMBED_SVG_LIMIT
+
     md = (fresh / "report.md").read_text()
     links = re.findall(r"\]\((figures/[^)]+)\)", md)
-    assert links, "the report has no figures"
+    assert len(links) >= 10, "the report has too few figures"
     for link in links:
         assert (fresh / link).stat().st_size > 0, link
-    svgs = {p.stem for p in (fresh / "figures").glob("*.svg")}
+    svgs = {p.stem: p.stat().st_size for p in (fresh / "figures").glob("*.svg")}
     pngs = {p.stem for p in (fresh / "figures").glob("*.png")}
-    assert svgs == pngs
+    assert {Path(link).stem for link in links} <= set(svgs)
+    assert pngs == {name for name, size in svgs.items() if size > EMBED_SVG_LIMIT}
 
 
 def test_full_report_sections_and_checks(fresh):
     results = json.loads((fresh / "results.json").read_text())
     sections = results["sections"]
-    for key in ("summary", "inputs", "plant", "errata", "observers", "tracking", "closed_loop",
-                "simulation", "settings"):
+    for key in ("summary", "inputs", "plant", "observers", "gains", "tracking", "closed_loop", "sampled",
+                "simulation", "validity", "implementation", "settings"):
         assert key in sections, key
         assert sections[key].get("available", True), f"section {key} is missing its API: {sections[key]}"
     checks = sections["summary"]["checks"]
     assert checks and all(c["passed"] in (True, False, None) for c in checks)
-    html = (fresh / "report.html").read_text()
+    from markupsafe import escape          # what the HTML template escapes with
+
+    page = (fresh / "report.html").read_text()
     for check in checks:
-        assert check["name"] in html
+        assert str(escape(check["name"])) in page, check["name"]
     assert "meta" in results and "versions" in results["meta"]
+    assert set(results["audit"]) == {"audit_summary", "audit_items", "audit_coverage", "audit_table2"}
+    assert (fresh / "audit.html").exists() and (fresh / "audit.md").exists()
 
 
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?"

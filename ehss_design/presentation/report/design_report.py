@@ -467,9 +467,8 @@ def implementation_section(ctx, directory=None) -> Section:
           "`implementation/` next to this report; they run exactly the discrete controller of the sampled-data "
           "check below and of the engine's sampled option.")
     c = outputs["c"]
-    sec.table(["file", "lines"], [[f"implementation/{name}", str(text.count(chr(10)))]
-                                  for lang in outputs.values() for name, text in lang.sources.items()],
-              "Generated files")
+    lines = {f"implementation/{name}": text.count("\n") for r in outputs.values() for name, text in r.sources.items()}
+    sec.table(["file", "lines"], [[name, str(n)] for name, n in lines.items()], "Generated files")
     ops = c.operations
     sec.table(["per sample", "value"], [[k, str(v)] for k, v in _flat(ops)], "Operations per step")
     sec.table(["continuous pole [1/s]", "discrete pole", "exp(p Ts)"],
@@ -490,6 +489,7 @@ def implementation_section(ctx, directory=None) -> Section:
                 (directory / "implementation").mkdir(parents=True, exist_ok=True)
                 (directory / "implementation" / name).write_text(text, encoding="utf-8")
     sec.data = {lang: {k: v for k, v in r.to_dict().items() if k != "sources"} for lang, r in outputs.items()}
+    sec.data["file_lines"] = lines
     return sec
 
 
