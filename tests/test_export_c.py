@@ -146,8 +146,8 @@ def test_cfo_in_closed_loop_equals_python_class(design, tmp_path, record_propert
     assert len(c.t) == 100001
     du = np.max(np.abs(c.u - py.u)) / np.max(np.abs(py.u))
     dx = np.max(np.abs(c.x1 - py.x1)) / np.max(np.abs(py.x1))
-    record_property("c_vs_python_relative_u", du)
-    record_property("c_vs_python_relative_x1", dx)
+    record_property("c_vs_python_relative_u", float(du))
+    record_property("c_vs_python_relative_x1", float(dx))
     print(f"\nC double vs Python over Case 2 (10 s): max relative |du| = {du:.3g}, |dx1| = {dx:.3g}")
     assert du <= 1e-12 and dx <= 1e-12
     assert np.max(np.abs(py.x1 - py.reference[0])) < 1e-3        # and it tracks (the paper's CFO-BSMC)
@@ -157,8 +157,8 @@ def test_cfo_in_closed_loop_equals_python_class(design, tmp_path, record_propert
     f, _ = _closed_loop(design, tmp_path, "cfo", "float", duration)
     dx_f = np.max(np.abs(f.x1 - py.x1))
     du_f = np.max(np.abs(f.u - py.u))
-    record_property("float_vs_double_x1_m", dx_f)
-    record_property("float_vs_double_u_V", du_f)
+    record_property("float_vs_double_x1_m", float(dx_f))
+    record_property("float_vs_double_u_V", float(du_f))
     print(f"C float vs double: max |dx1| = {dx_f:.3g} m ({dx_f / np.max(np.abs(py.x1)):.3g} relative), "
           f"max |du| = {du_f:.3g} V ({du_f / np.max(np.abs(py.u)):.3g} relative)")
     assert 1e-12 < dx_f < 1e-5 and 1e-9 < du_f < 1e-2

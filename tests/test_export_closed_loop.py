@@ -51,7 +51,7 @@ def test_python_control_loop_reproduces_engine(design, name, step, u_max, record
     u = response.outputs[loop.output_labels.index("u")]
     assert len(x1) == len(engine.column("x1")) == 2001
     dx = np.max(np.abs(x1 - engine.column("x1")))
-    record_property("python_control_vs_engine_x1_m", dx)
+    record_property("python_control_vs_engine_x1_m", float(dx))
     print(f"\npython-control vs engine ({name}, h = {step:g}): max |dx1| = {dx:.3g} m")
     assert dx < 1e-9
     assert np.max(np.abs(u - engine.column("u"))) < 1e-9 * np.max(np.abs(engine.column("u")))

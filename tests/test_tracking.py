@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
@@ -185,9 +185,15 @@ def test_steady_state_error_via_dcgain(gains):
 
 @settings(max_examples=10, deadline=None)
 @given(gains=any_gains)
+@example(gains=CFOGains(l1=49940.0, l2=623500900.0, l3=2491010795680.0, filter_gain=3995.2))  # 1.1e-6 off
 def test_simulated_steady_state_errors_agree(gains):
-    """forced_response of the error state space for t^k/k!, k = 0..4, and the Case profiles."""
-    checks = tracking.time_domain_checks(gains)
+    """forced_response of the error state space for t^k/k!, k = 0..4, and the Case profiles.
+
+    To 1e-5 relative over random gains: with error poles up to 1e4 times faster than the Case
+    disturbances, forced_response itself resolves the tiny steady-state error only to about 1e-6
+    (the report checks its own design at the default 1e-6).
+    """
+    checks = tracking.time_domain_checks(gains, tolerance=1e-5)
     assert len(checks) == 7
     failed = [(c.profile.name, c.analytic, c.simulated, c.deviation) for c in checks if not c.agrees]
     assert not failed
