@@ -74,8 +74,9 @@ class FigureWriter:
     figures_directory : path-like
         Where the files go (created).
     parallel : bool
-        Use the helper process (started with the first figure); ``False``
-        saves every figure in this process.
+        Use the helper process, started here so that it has imported
+        matplotlib when the first figure comes; ``False`` saves every figure
+        in this process.
     """
 
     def __init__(self, figures_directory, parallel: bool = True):
@@ -83,16 +84,14 @@ class FigureWriter:
         self.directory.mkdir(parents=True, exist_ok=True)
         self._figures = {}          # name -> figure, kept until its file is confirmed
         self._helper = None
-        self._parallel = parallel   # the helper starts with the first figure
+        if parallel:
+            self._helper = HelperQueue(["-m", "ehss_design.presentation.report.figures"],
+                                       env={"MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"})
 
     def submit(self, figure, name: str) -> None:
         """Save ``figure`` as ``name`` (in the helper when it gets to it, or in :meth:`close`)."""
         fig = getattr(figure, "figure", None) or figure
         self._figures[name] = fig
-        if self._parallel and self._helper is None:
-            self._parallel = False
-            self._helper = HelperQueue(["-m", "ehss_design.presentation.report.figures"],
-                                       env={"MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"})
         if self._helper is None or not self._helper.alive:
             return
         try:
