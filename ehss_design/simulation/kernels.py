@@ -70,7 +70,7 @@ N_PLANT = 11
 JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "reassoc", "afn"}}
 
 #: Bumped whenever the template changes meaning (part of every kernel's hash).
-TEMPLATE_VERSION = "7c"
+TEMPLATE_VERSION = "8"
 
 _LOCK = threading.RLock()
 _MODULES: dict = {}
@@ -211,36 +211,50 @@ def record(acc, out, store, i, t, ts, xp, v, pl, u, u_raw, fhat, xd, fd, dfd, k1
         out[i, 8] = fu
 
 
-def check(acc, n, h, t, finite, xp, v, pl, u, u_raw, P):
-    """Saturation, divergence and validity after step ``n``; 1 when the run must stop."""
+#: The per-step event record carried by a kernel in registers, not in ``acc``: first saturation time,
+#: saturated steps, first time at |P_L| >= P_s, steps there, max |P_L|/P_s, first time beyond half the
+#: stroke, steps there, max |x_p|/(stroke/2); :func:`settle` writes it to ``acc``.
+EVENTS_AT_START = (-1.0, 0.0, -1.0, 0.0, 0.0, -1.0, 0.0, 0.0)
+
+
+def check(n, h, t, finite, xp, v, pl, u, u_raw, P, events):
+    """Saturation, divergence and validity after step ``n``: ``(stop, events)``."""
+    sat_first, sat_count, p_first, p_count, p_max, x_first, x_count, x_max = events
     if u != u_raw:
-        if acc[I_SAT_FIRST] < 0.0:
-            acc[I_SAT_FIRST] = t
-        acc[I_SAT_COUNT] += 1.0
-    acc[I_STEPS] = n + 1
+        if sat_first < 0.0:
+            sat_first = t
+        sat_count += 1.0
     ratio = abs(pl) / P[7]
     if not finite or abs(xp) > P[9] or abs(v) > 100.0 or ratio > 100.0:
-        acc[I_STATUS] = 1.0
-        acc[I_FAIL_T] = (n + 1) * h
-        return 1
+        return True, (sat_first, sat_count, p_first, p_count, p_max, x_first, x_count, x_max)
+    t_next = (n + 1) * h
     if ratio >= 1.0:
-        if acc[I_P_FIRST] < 0.0:
-            acc[I_P_FIRST] = (n + 1) * h
-        acc[I_P_COUNT] += 1.0
-    if ratio > acc[I_P_MAX]:
-        acc[I_P_MAX] = ratio
+        if p_first < 0.0:
+            p_first = t_next
+        p_count += 1.0
+    p_max = max(p_max, ratio)
     travel = abs(xp) / P[10]
     if travel > 1.0:
-        if acc[I_X_FIRST] < 0.0:
-            acc[I_X_FIRST] = (n + 1) * h
-        acc[I_X_COUNT] += 1.0
-    if travel > acc[I_X_MAX]:
-        acc[I_X_MAX] = travel
-    return 0
+        if x_first < 0.0:
+            x_first = t_next
+        x_count += 1.0
+    x_max = max(x_max, travel)
+    return False, (sat_first, sat_count, p_first, p_count, p_max, x_first, x_count, x_max)
 
 
-# inlined into every kernel at numba-IR level: that compiles faster than a separate function and
-# lets LLVM keep the accumulators' loads and stores next to the integration
+@numba.njit(cache=True, **JIT_OPTIONS)
+def settle(acc, events, steps, h, failed):
+    """Write the event record and the step count (and, when ``failed``, the failure time) to ``acc``."""
+    (acc[I_SAT_FIRST], acc[I_SAT_COUNT], acc[I_P_FIRST], acc[I_P_COUNT], acc[I_P_MAX], acc[I_X_FIRST],
+     acc[I_X_COUNT], acc[I_X_MAX]) = events
+    acc[I_STEPS] = steps
+    if failed:
+        acc[I_STATUS] = 1.0
+        acc[I_FAIL_T] = steps * h
+
+
+# check runs every step: inlined, so its record stays in registers; record runs once per output
+# sample and is compiled once per process, not once per kernel
 record = numba.njit(**JIT_OPTIONS)(record)
 check = numba.njit(inline="always", **JIT_OPTIONS)(check)
 
@@ -402,7 +416,9 @@ def minimal(S, h, n_steps, P, G, M):
               "        next_out += out_every",
               "    if n == n_steps:", "        break"]
     finish = ["    finite = " + " and ".join(f"math.isfinite({q})" for q in ["xp", "v", "pl"] + zs),
-              "    if check(acc, n, h, t, finite, xp, v, pl, u, u_raw, P):",
+              "    stop, events = check(n, h, t, finite, xp, v, pl, u, u_raw, P, events)",
+              "    if stop:",
+              "        settle(acc, events, n + 1, h, True)",
               "        return 1"]
     def continuous(noisy):
         # two kernels, not one with both branches: the exact one (the default) has no noise code at all,
@@ -429,7 +445,7 @@ def minimal(S, h, n_steps, P, G, M):
         "ts = out_every * h", "period = hold * h",
         "n1 = 0.0", "n2 = 0.0", "n3 = 0.0",
         "u_raw = 0.0", "u = 0.0", "fhat = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0",
-        "start(acc)", "next_out = 0",
+        "start(acc)", "next_out = 0", f"events = {EVENTS_AT_START!r}",
     ]
     signature = "S, h, n_steps, out_every, hold, P_in, G, M, Ad, Bd, W_in, opts, seed, run_index, store, out, acc"
     return header + helpers + f"""
@@ -437,19 +453,19 @@ def minimal(S, h, n_steps, P, G, M):
 @numba.njit(cache=True, nogil=True, **JIT)
 def run({signature}):
     \"\"\"The closed loop with the continuous controller and exact measurements (``hold`` is ignored).\"\"\"
-{_indent(state_init + continuous(False) + ["return 0"], 4)}
+{_indent(state_init + continuous(False) + ["settle(acc, events, n_steps, h, False)", "return 0"], 4)}
 
 
 @numba.njit(cache=True, nogil=True, **JIT)
 def run_noisy({signature}):
     \"\"\"The closed loop with the continuous controller and noisy measurements (``hold`` is ignored).\"\"\"
-{_indent(state_init + continuous(True) + ["return 0"], 4)}
+{_indent(state_init + continuous(True) + ["settle(acc, events, n_steps, h, False)", "return 0"], 4)}
 
 
 @numba.njit(cache=True, nogil=True, **JIT)
 def run_sampled({signature}):
     \"\"\"The closed loop with the sampled controller, a new command every ``hold`` steps.\"\"\"
-{_indent(state_init + sampled + ["return 0"], 4)}
+{_indent(state_init + sampled + ["settle(acc, events, n_steps, h, False)", "return 0"], 4)}
 """
 
 
@@ -636,6 +652,7 @@ def _inject(module, controller) -> None:
         "sensor_noise": sensor_noise,
         "record": record,
         "check": check,
+        "settle": settle,
         "start": start,
     })
     if controller.initial_state is not None:
