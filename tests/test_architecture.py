@@ -90,7 +90,8 @@ def test_readme_set_up_is_two_commands_and_ci_runs_the_readme_tests():
     assert 'pip install -e ".[test]"' in ci
     commands = [line.strip() for line in ci.splitlines() if line.strip().startswith("python -m pytest")]
     assert commands == ["python -m pytest -q"]
-    assert "apt-get install -y chromium" in ci
+    assert "apt-get install -y $missing" in ci                     # what is missing of these two:
+    assert 'missing="$missing chromium"' in ci and 'missing="$missing build-essential"' in ci
 
 
 def test_readme_python_example_is_the_tested_script():
