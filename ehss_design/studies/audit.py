@@ -249,8 +249,19 @@ def _close(a, b, rel=REL_TOL) -> bool:
 Outcome = collections.namedtuple("Outcome", "derived agrees note data")
 
 
+def _shown(value):
+    """``value`` with every float to 6 significant digits, for the ``derived`` text (``data`` keeps them all)."""
+    if isinstance(value, float):
+        return float(f"{value:.6g}")
+    if isinstance(value, dict):
+        return {k: _shown(v) for k, v in value.items()}
+    if type(value) in (list, tuple):
+        return type(value)(_shown(v) for v in value)
+    return value
+
+
 def _out(derived, agrees, note, **data) -> Outcome:
-    return Outcome(derived if isinstance(derived, str) else _s(derived), bool(agrees), note, data)
+    return Outcome(derived if isinstance(derived, str) else _s(_shown(derived)), bool(agrees), note, data)
 
 
 # ============================================================================ inequalities
@@ -1640,7 +1651,7 @@ def _case1_claims(ordering, better, runs):
     est = {c: runs.case1.results[c].estimation.relative_rms_error for c in ("eso", "cfo")}
     bounded = all(np.all(np.isfinite(runs.case1.results[c].control)) for c in ("pid", "eso", "cfo"))
     holds = order == list(ordering) and min(est, key=est.get) == better and bounded
-    return _out(f"MAE order {order}; relative RMS estimation error {est}", holds,
+    return _out(f"MAE order {order}; relative RMS estimation error {_shown(est)}", holds,
                 "the report's Case 1 run: controllers by MAE, observers by estimation error, finite commands",
                 mae={c: run[c]["mae"] for c in run}, estimation=est)
 
