@@ -6,11 +6,13 @@ design files (text and bytes). Every case runs ``ehss_design.cli.main`` in this
 process; the expected status is 2 for bad input and 1 for a failed verdict.
 """
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -402,7 +404,10 @@ def argument_lists(draw):
 
 
 def _check(capsys, argv):
-    status, out, err = run(capsys, argv)
+    # random arguments name random output paths (`-o inf`, `--plot 100:1000:3`): relative ones land
+    # in a directory of their own, never in the repository
+    with tempfile.TemporaryDirectory(prefix="ehss-hostile-") as directory, contextlib.chdir(directory):
+        status, out, err = run(capsys, argv)
     assert status in DOCUMENTED, (argv, status, err[-400:])
     assert "Traceback" not in err and "Traceback" not in out, (argv, err[-2000:])
     if "--json" in argv:
@@ -413,7 +418,7 @@ def _check(capsys, argv):
                                                                  HealthCheck.too_slow])
 @given(argv=argument_lists())
 def test_random_argument_lists(capsys, tmp_path, argv):
-    # function-scoped fixtures are fine here: each example only writes below its own export/ folder
+    # function-scoped fixtures are fine here: each example runs in a fresh working directory (_check)
     _check(capsys, [a.replace("{tmp}", str(tmp_path)) for a in argv])
 
 
