@@ -253,10 +253,10 @@ def settle(acc, events, steps, h, failed):
         acc[I_FAIL_T] = steps * h
 
 
-# check runs every step: inlined, so its record stays in registers; record runs once per output
-# sample and is compiled once per process, not once per kernel
+# compiled once per process and shared by every kernel (numba-IR inlining would type them again in
+# each kernel); LLVM still inlines check, which runs every step, so its record stays in registers
 record = numba.njit(**JIT_OPTIONS)(record)
-check = numba.njit(inline="always", **JIT_OPTIONS)(check)
+check = numba.njit(**JIT_OPTIONS)(check)
 
 
 # ----------------------------------------------------------------------------- source generation
