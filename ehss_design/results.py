@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-__all__ = ["jsonable", "Result"]
+__all__ = ["jsonable", "Result", "attached", "data_fields"]
 
 
 def jsonable(value):
@@ -53,8 +53,21 @@ def jsonable(value):
     raise TypeError(f"cannot serialise {type(value).__name__}: {value!r}")
 
 
+def attached(default=None):
+    """A result field holding an object attached for further work (a python-control system, curves).
+
+    It is not part of the result's numbers: left out of ``repr``, comparisons and :meth:`Result.to_dict`.
+    """
+    return dataclasses.field(default=default, repr=False, compare=False, metadata={"data": False})
+
+
+def data_fields(result) -> list:
+    """The fields of a result dataclass that are its data (every field but the :func:`attached` ones)."""
+    return [f for f in dataclasses.fields(result) if f.metadata.get("data", True)]
+
+
 class Result:
-    """Mixin for frozen result dataclasses: ``to_dict()`` gives a JSON-safe dict."""
+    """Mixin for frozen result dataclasses: ``to_dict()`` gives a JSON-safe dict of the data fields."""
 
     def to_dict(self) -> dict:
-        return {f.name: jsonable(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        return {f.name: jsonable(getattr(self, f.name)) for f in data_fields(self)}

@@ -350,3 +350,19 @@ def test_results_plot_with_python_control(analyses):
     cp = control.nyquist_plot(analyses["pid"].margins.loop)     # the loop's transfer function
     assert isinstance(cp, control.ControlPlot)
     plt.close("all")
+
+
+def test_attached_fields_are_left_out_of_the_data():
+    """results.attached: python-control objects ride along, but to_dict() and comparisons hold numbers only."""
+    import dataclasses
+
+    from ehss_design.results import Result, attached, data_fields
+
+    @dataclasses.dataclass(frozen=True)
+    class Demo(Result):
+        value: float
+        system: object = attached()
+
+    a, b = Demo(1.0, system=object()), Demo(1.0, system=object())
+    assert a == b and "system" not in repr(a)
+    assert a.to_dict() == {"value": 1.0} and [f.name for f in data_fields(a)] == ["value"]

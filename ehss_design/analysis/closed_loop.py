@@ -44,7 +44,7 @@ from ehss_design.model import plant as plant_equations
 from ehss_design.model import symbolic
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, check_range
-from ehss_design.results import Result, jsonable
+from ehss_design.results import Result, attached, jsonable
 from ehss_design.threads import on_one_blas_thread
 
 __all__ = [
@@ -239,14 +239,13 @@ class ClosedLoopAnalysis(Result):
     max_sampling_period_s: float
     noise_gain: float = None
     noise_gain_frequency: float = None
-    curves: FrequencyCurves = dataclasses.field(repr=False, compare=False, default=None)
-    loop: object = dataclasses.field(repr=False, compare=False, default=None)
-    closed: object = dataclasses.field(repr=False, compare=False, default=None)
+    curves: FrequencyCurves = attached()
+    loop: object = attached()
+    closed: object = attached()
 
     def to_dict(self, curves: bool = False) -> dict:
         """JSON-safe dictionary; the curves only with ``curves=True``, never the python-control objects."""
-        skip = ("curves", "loop", "closed")
-        out = {f.name: jsonable(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name not in skip}
+        out = super().to_dict()
         if curves:
             out["curves"] = jsonable(self.curves)
         return out

@@ -41,7 +41,7 @@ import scipy.optimize
 
 from ehss_design.analysis.transfer import evaluate, feedthrough
 from ehss_design.errors import InputError
-from ehss_design.results import Result, jsonable
+from ehss_design.results import Result, attached
 
 __all__ = [
     "FREQUENCY_RANGE", "FREQUENCY_POINTS", "frequency_grid", "as_transfer_function",
@@ -258,11 +258,7 @@ class LoopMargins(Result):
     nyquist_encirclements: int
     nyquist_stable: bool
     frequency_grid: dict
-    loop: object = dataclasses.field(default=None, repr=False, compare=False)
-
-    def to_dict(self) -> dict:
-        """JSON-safe dictionary (without the ``loop``)."""
-        return {f.name: jsonable(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name != "loop"}
+    loop: object = attached()
 
 
 def loop_margins(loop, omega=None) -> LoopMargins:

@@ -63,7 +63,7 @@ from ehss_design.design.observers import OBSERVERS, check_bandwidth, gain_values
 from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import MAX_BANDWIDTH, MIN_BANDWIDTH, PlantParameters, check_range
-from ehss_design.results import Result, jsonable
+from ehss_design.results import Result, attached, data_fields, jsonable
 from ehss_design.threads import on_one_blas_thread
 
 __all__ = [
@@ -138,10 +138,10 @@ class ObserverTracking(Result):
     phase_lag_deg_at_frequency: float
     noise: dict
     time_domain: tuple
-    response: FrequencyResponse = dataclasses.field(repr=False, compare=False, default=None)
+    response: FrequencyResponse = attached()
 
     def to_dict(self) -> dict:
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "response"}
+        out = {f.name: getattr(self, f.name) for f in data_fields(self)}
         out["type"] = out.pop("system_type")
         out["error_tf"], out["estimate_tf"] = tf_dict(self.error_tf), tf_dict(self.estimate_tf)
         out["noise"] = {k: {"peak_gain": c.peak_gain, "peak_frequency": c.peak_frequency,

@@ -45,7 +45,7 @@ from ehss_design.design.designs import DEFAULT_SCENARIO
 from ehss_design.errors import InputError
 from ehss_design.model.schema import FIXED_TABLES, parse_grid
 from ehss_design.model.uncertainty import Uncertainty, parse_distribution
-from ehss_design.results import Result, jsonable
+from ehss_design.results import Result, attached, jsonable
 
 __all__ = [
     "BANDWIDTH_AXIS",
@@ -192,7 +192,7 @@ class Point(Result):
     grid: dict
     values: dict
     gains: object
-    design: object = dataclasses.field(default=None, repr=False, compare=False)
+    design: object = attached()
 
     @property
     def key(self) -> str:

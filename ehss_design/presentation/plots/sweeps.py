@@ -7,7 +7,6 @@ which no python-control plot does.
 
 import math
 
-import numpy as np
 
 from ehss_design.presentation.plots.base import axes_for, controller_style, finish, plot_result, save_figure
 
