@@ -4,8 +4,8 @@ import ctypes
 import re
 import shutil
 import subprocess
-import types
 
+import export_helpers
 import numpy as np
 import pytest
 
@@ -81,10 +81,7 @@ class CController:
 
 
 def python_class(design, name, **options):
-    (source,) = export_controller(design, name, TS, language="python", **options).sources.values()
-    module = types.ModuleType(name)
-    exec(compile(source, name, "exec"), module.__dict__)
-    return next(v for k, v in vars(module).items() if k.endswith("Controller") and isinstance(v, type))
+    return export_helpers.python_class(export_controller(design, name, TS, language="python", **options))
 
 
 def test_the_skip_message_names_the_compiler():

@@ -3,10 +3,10 @@
 import ast
 import math
 import re
-import types
 
 import numpy as np
 import pytest
+from export_helpers import controller_class, dc_step_function, load
 
 import ehss_design
 from ehss_design.design import Design
@@ -24,34 +24,8 @@ def design():
     return Design.paper()
 
 
-def load(result):
-    """The generated module of an ExportResult, executed in a fresh module object."""
-    (name, source), = result.sources.items()
-    module = types.ModuleType(name[:-3])
-    exec(compile(source, name, "exec"), module.__dict__)
-    return module
-
-
-def controller_class(module):
-    (cls,) = [v for k, v in vars(module).items() if k.endswith("Controller") and isinstance(v, type)]
-    return cls
-
-
 def discrete(design, name, method="zoh", u_max=math.inf):
     return discretize(name, design.gains(name), design.nominal_model(), TS, method, u_max)
-
-
-def dc_step_function(dc):
-    """``step(y, r) -> u`` of a DiscreteController (its own state), for run_controller."""
-    memory = {"z": None}
-
-    def step(y, r):
-        if memory["z"] is None:
-            memory["z"] = dc.initial_state(y, r)
-        u, _, _, memory["z"] = dc.step(memory["z"], y, r)
-        return u
-
-    return step
 
 
 def test_module_imports_only_math(design):

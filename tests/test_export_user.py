@@ -5,10 +5,10 @@ import math
 import re
 import shutil
 import subprocess
-import types
 
 import numpy as np
 import pytest
+from export_helpers import dc_step_function, python_class
 
 from ehss_design.design import Design, registry
 from ehss_design.design.discrete import discretize
@@ -70,25 +70,6 @@ def user_controllers():
     registry.unregister("smooth_pi")
     registry.unregister("pd_only")
     assert "smooth_pi" not in registry.names()
-
-
-def python_class(result):
-    (name, source), = result.sources.items()
-    module = types.ModuleType(name[:-3])
-    exec(compile(source, name, "exec"), module.__dict__)
-    return next(v for k, v in vars(module).items() if k.endswith("Controller") and isinstance(v, type))
-
-
-def dc_step_function(dc):
-    memory = {"z": None}
-
-    def step(y, r):
-        if memory["z"] is None:
-            memory["z"] = dc.initial_state(y, r)
-        u, _, _, memory["z"] = dc.step(memory["z"], y, r)
-        return u
-
-    return step
 
 
 def test_non_linear_controller_needs_euler(user_controllers):
