@@ -10,7 +10,7 @@ import math
 import control
 import numpy as np
 
-__all__ = ["numerator", "denominator", "evaluate", "feedthrough", "dc_gain", "tf_dict", "make_tf"]
+__all__ = ["numerator", "denominator", "evaluate", "feedthrough", "tf_dict", "make_tf"]
 
 
 def numerator(tf) -> np.ndarray:
@@ -43,11 +43,6 @@ def feedthrough(tf) -> float:
     if len(num) > len(den):
         return math.inf
     return float(num[0] / den[0]) if len(num) == len(den) else 0.0
-
-
-def dc_gain(tf) -> complex:
-    """``G(0)`` (``inf`` where ``G`` has a pole at 0)."""
-    return complex(evaluate(tf, 0.0))
 
 
 def make_tf(num, den, *, normalise: bool = True, **names) -> control.TransferFunction:
