@@ -440,32 +440,32 @@ def minimal(S, h, n_steps, P, G, M):
                   "    u_raw = urh", "    u = uh", "    fhat = fh", "    " + plant_stages[0]] + record
                + ["    " + line for line in plant_stages[1:] + _combine(nz, with_z=False)] + finish)
     state_init = init + [
-        "u_max = opts[0]", "sd1 = opts[1]", "sd2 = opts[2]", "sd3 = opts[3]", "mode = int(opts[4])",
-        "estimates = opts[5] > 0.0", "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0",
-        "ts = out_every * h", "period = hold * h",
-        "n1 = 0.0", "n2 = 0.0", "n3 = 0.0",
-        "u_raw = 0.0", "u = 0.0", "fhat = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0",
+        "u_max = opts[0]", "sd1 = opts[1]", "sd2 = opts[2]", "sd3 = opts[3]", "estimates = opts[5] > 0.0",
+        "ts = out_every * h", "u_raw = 0.0", "u = 0.0", "fhat = 0.0",
         "start(acc)", "next_out = 0", f"events = {EVENTS_AT_START!r}",
     ]
+    sampled_init = ["mode = int(opts[4])", "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0", "period = hold * h",
+                    "n1 = 0.0", "n2 = 0.0", "n3 = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0"]
+    tail = ["settle(acc, events, n_steps, h, False)", "return 0"]
     signature = "S, h, n_steps, out_every, hold, P_in, G, M, Ad, Bd, W_in, opts, seed, run_index, store, out, acc"
     return header + helpers + f"""
 
 @numba.njit(cache=True, nogil=True, **JIT)
 def run({signature}):
     \"\"\"The closed loop with the continuous controller and exact measurements (``hold`` is ignored).\"\"\"
-{_indent(state_init + continuous(False) + ["settle(acc, events, n_steps, h, False)", "return 0"], 4)}
+{_indent(state_init + continuous(False) + tail, 4)}
 
 
 @numba.njit(cache=True, nogil=True, **JIT)
 def run_noisy({signature}):
     \"\"\"The closed loop with the continuous controller and noisy measurements (``hold`` is ignored).\"\"\"
-{_indent(state_init + continuous(True) + ["settle(acc, events, n_steps, h, False)", "return 0"], 4)}
+{_indent(state_init + continuous(True) + tail, 4)}
 
 
 @numba.njit(cache=True, nogil=True, **JIT)
 def run_sampled({signature}):
     \"\"\"The closed loop with the sampled controller, a new command every ``hold`` steps.\"\"\"
-{_indent(state_init + sampled + ["settle(acc, events, n_steps, h, False)", "return 0"], 4)}
+{_indent(state_init + sampled_init + sampled + tail, 4)}
 """
 
 

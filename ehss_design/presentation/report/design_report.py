@@ -359,14 +359,12 @@ def kernel_compilation(ctx):
 def simulation_section(ctx) -> Section:
     """Every scenario of the design with every controller: tracking indices, estimation, effort, validity."""
     from ehss_design.presentation.plots.simulation import SIMULATION_PLOTS
-    from ehss_design.simulation import kernels
     from ehss_design.simulation.engine import SimulationDiverged
     from ehss_design.simulation.simulate import engine_options, simulate_all
 
     d = ctx.design
     options = engine_options(d)
     names = _controllers(ctx)
-    kernels.precompile(names, sampled=bool(options.sample_period), noisy=options.noisy)
     sec = Section("simulation", "Nonlinear simulations of the design's scenarios")
     sec.p(f"Every controller runs on the physical plant in each scenario of design `{d.name}` (compiled "
           f"fixed-step RK4, step {fmt(options.step)} s, metrics sampled every {fmt(options.output_period)} s). "
