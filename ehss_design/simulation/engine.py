@@ -233,6 +233,11 @@ class EngineOptions(Result):
         return any(sd > 0 for sd in self.noise_std)
 
     @property
+    def kernel_variant(self) -> dict:
+        """Which kernel runs these options: ``{"sampled": ..., "noisy": ...}`` for :mod:`kernels`' functions."""
+        return {"sampled": bool(self.hold_steps), "noisy": self.noisy}
+
+    @property
     def n_steps(self) -> int:
         """Number of RK4 steps (``duration`` rounded down to whole output periods)."""
         return int(math.floor(self.duration / self.output_period + 1e-9)) * self.out_every
@@ -409,8 +414,9 @@ def run(scenario, controller, gains, plant: PlantParameters = PlantParameters(),
     n_out = options.n_steps // options.out_every + 1
     out = np.empty((n_out, len(OUTPUT_COLUMNS)))
     acc = np.zeros(kernels.N_ACC)
-    status = kernels.kernel(controller, sampled=bool(options.hold_steps), noisy=options.noisy)(S, options.step, options.n_steps, options.out_every, options.hold_steps,
-                                        _plant_vector(plant), G, M, Ad, Bd, W, opts, options.seed, 0, True, out, acc)
+    status = kernels.kernel(controller, **options.kernel_variant)(
+        S, options.step, options.n_steps, options.out_every, options.hold_steps, _plant_vector(plant), G, M, Ad, Bd,
+        W, opts, options.seed, 0, True, out, acc)
     if status != 0:
         out[int(acc[_A["steps"]]) // options.out_every + 1:] = np.nan   # the samples never reached
         raise SimulationDiverged(controller.name, acc[_A["fail_t"]], scenario.name)
@@ -576,8 +582,7 @@ def simulate_batch(scenario, runs, *, options: EngineOptions = EngineOptions(), 
     compiled = {}
     for _, (controller, *_rest), _ in jobs:   # compile once, before the threads start
         if controller.name not in compiled:
-            compiled[controller.name] = kernels.kernel(controller, sampled=bool(options.hold_steps),
-                                                       noisy=options.noisy)
+            compiled[controller.name] = kernels.kernel(controller, **options.kernel_variant)
 
     def work(chunk):
         for index, (controller, gains, G, M, Ad, Bd, W, opts), P in chunk:

@@ -353,7 +353,7 @@ def kernel_compilation(ctx):
     from ehss_design.simulation.simulate import engine_options
 
     options = engine_options(ctx.design)
-    return kernels.compiling(_controllers(ctx), sampled=bool(options.sample_period), noisy=options.noisy)
+    return kernels.compiling(_controllers(ctx), **options.kernel_variant)
 
 
 def simulation_section(ctx) -> Section:
