@@ -24,18 +24,15 @@ import dataclasses
 import numpy as np
 
 from ehss_design.design import registry
-from ehss_design.errors import InputError
 from ehss_design.model import plant as plant_equations
-from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, check_range
 from ehss_design.model.scenarios import SIGNALS, resolve
 from ehss_design.results import Result
+from ehss_design.simulation.engine import DEFAULT_STEP, plant_arguments, steps_per_period
 
 __all__ = ["DEFAULT_STEP", "PLANT_STATES", "PLANT_OUTPUTS", "discrete_plant", "sampled_loop", "sampled_response",
            "run_controller", "SampledRun"]
 
-#: RK4 step of the plant [s] (the engine's default).
-DEFAULT_STEP = 1e-4
 PLANT_STATES = ["x_p", "v", "P_L"]
 PLANT_OUTPUTS = ["x1", "x2", "x3", "P_L"]
 
@@ -44,12 +41,7 @@ _FD, _DELTA = SIGNALS.index("f_d"), SIGNALS.index("delta")
 
 def _hold(sample_period, step) -> int:
     period = check_range("sample_period", sample_period, 0.0, 1.0, unit="s")
-    h = check_range("step", step, 0.0, 1.0, unit="s")
-    ratio = period / h
-    k = int(round(ratio))
-    if k < 1 or abs(ratio - k) > 1e-9 * max(1.0, ratio):
-        raise InputError("sample_period", sample_period, f"must be a positive integer multiple of the step {h:g} s")
-    return k
+    return steps_per_period("sample_period", period, check_range("step", step, 0.0, 1.0, unit="s"))
 
 
 class _Signals:
@@ -75,11 +67,6 @@ class _Signals:
             times = (first + np.arange(2 * self.hold + 1)) * (0.5 * self.h)
             self._last = (k, self.scenario.signals(times).tolist())
         return self._last[1], 0
-
-
-def _plant_vector(plant):
-    return (plant.m, plant.A, plant.B, plant.beta_e, plant.V_t, plant.C_t, plant.k_t, plant.P_s,
-            jerk_coefficients(plant).R1)
 
 
 def _advance(xp, v, pl, u, rows, j0, hold, h, P):
@@ -135,7 +122,7 @@ def discrete_plant(plant: PlantParameters, scenario, sample_period: float, step:
     scenario = resolve(scenario)
     hold = _hold(sample_period, step)
     signals = _Signals(scenario, step, hold, duration)
-    P = _plant_vector(plant)
+    P = plant_arguments(plant)
 
     def index(t):
         return int(round(t / sample_period))
@@ -251,7 +238,7 @@ def run_controller(step_function, plant: PlantParameters, scenario, sample_perio
     hold = _hold(sample_period, step)
     n = int(round(check_range("duration", duration, 0.0, 1e6, unit="s") / sample_period))
     signals = _Signals(scenario, step, hold, duration)
-    P = _plant_vector(plant)
+    P = plant_arguments(plant)
     rows, j0 = signals.sample(0)
     xp, v, pl = _initial_plant(plant, rows[_FD][j0])
     m, A, B = plant.m, plant.A, plant.B

@@ -66,6 +66,8 @@ from ehss_design.simulation import kernels
 
 __all__ = [
     "DEFAULT_STEP",
+    "plant_arguments",
+    "steps_per_period",
     "DEFAULT_OUTPUT_PERIOD",
     "OUTPUT_COLUMNS",
     "DIVERGENCE_LIMITS",
@@ -128,7 +130,8 @@ def _positive(field, value, allow_zero=False, allow_inf=False, high=None):
     return number
 
 
-def _multiple(field, period, step):
+def steps_per_period(field, period, step) -> int:
+    """``period / step`` as a positive integer, or an InputError naming ``field`` when it is not one."""
     ratio = period / step
     k = int(round(ratio))
     if k < 1 or abs(ratio - k) > 1e-9 * max(1.0, ratio):
@@ -218,14 +221,14 @@ class EngineOptions(Result):
     @property
     def out_every(self) -> int:
         """Steps per output sample."""
-        return _multiple("output_period", self.output_period, self.step)
+        return steps_per_period("output_period", self.output_period, self.step)
 
     @property
     def hold_steps(self) -> int:
         """Steps per controller sample (0: continuous)."""
         if self.sample_period == 0:
             return 0
-        return _multiple("sample_period", self.sample_period, self.step)
+        return steps_per_period("sample_period", self.sample_period, self.step)
 
     @property
     def noisy(self) -> bool:
@@ -274,10 +277,19 @@ def signal_grid(scenario, options: EngineOptions) -> np.ndarray:
     return _cached_grid(scenario, options.step, options.n_steps)
 
 
+def plant_arguments(plant: PlantParameters) -> tuple:
+    """The true plant's parameters in the order :func:`ehss_design.model.plant.plant_derivatives` takes them.
+
+    ``(m, A, B, beta_e, V_t, C_t, k_t, P_s, R1)``, SI units; ``R1`` of the derived jerk form.
+    """
+    return (plant.m, plant.A, plant.B, plant.beta_e, plant.V_t, plant.C_t, plant.k_t, plant.P_s,
+            jerk_coefficients(plant).R1)
+
+
 def _plant_vector(plant: PlantParameters) -> np.ndarray:
-    true = jerk_coefficients(plant)
-    return np.array([plant.m, plant.A, plant.B, plant.beta_e, plant.V_t, plant.C_t, plant.k_t, plant.P_s, true.R1,
-                     max(DIVERGENCE_LIMITS["position_m"], 10.0 * plant.stroke), plant.stroke / 2.0])
+    """The kernels' plant vector: :func:`plant_arguments`, then the divergence and half-stroke limits [m]."""
+    return np.array([*plant_arguments(plant), max(DIVERGENCE_LIMITS["position_m"], 10.0 * plant.stroke),
+                     plant.stroke / 2.0])
 
 
 def _prepare(controller, gains, nominal, options):
