@@ -9,7 +9,7 @@ import re
 
 __all__ = ["Output", "add_json", "add_design", "add_output_dir", "add_plot", "add_quiet", "add_controller",
            "design_from_args", "controllers_from_args", "parse_assignments", "named_values", "parse_list",
-           "number", "check_output", "NEGATIVE_VALUE"]
+           "number", "check_output", "complex_text", "NEGATIVE_VALUE"]
 
 #: Lets option values that start with "-digit" (``--poles -450,...``, ``--load -500``) or are a negative
 #: ``-inf``/``-nan`` through as values (the range checks then name the option and the limit).
@@ -133,3 +133,16 @@ def check_output(path, field: str, kind: str = "directory"):
     from ehss_design.model.schema import check_output as check
 
     return check(path, field, kind) if path is not None else None
+
+
+def complex_text(value, digits: int = 6) -> str:
+    """A pole or root for the terminal: ``a`` or ``a+bj`` to ``digits`` significant figures.
+
+    An imaginary part below 1e-6 of the magnitude (at least 1) is the round-off of a repeated real root
+    and is not shown.
+    """
+    value = complex(value)
+    if abs(value.imag) <= 1e-6 * max(1.0, abs(value)):
+        return f"{value.real:.{digits}g}"
+    return f"{value.real:.{digits}g}{value.imag:+.{digits}g}j"
+

@@ -1,6 +1,7 @@
 """``ehss-design analyze observers``: error tracking of the CFO against the ESO (issue 3)."""
 
 from ehss_design.cli.commands import (NEGATIVE_VALUE, Output, add_design, add_json, add_plot, check_output,
+                                      complex_text,
                                       design_from_args, parse_assignments)
 
 __all__ = ["AnalyzeObservers", "COMMANDS", "add_observer_options", "observer_design"]
@@ -136,7 +137,7 @@ def _text(result, figures) -> str:
         o = getattr(result, name)
         lines.append("")
         lines.append(f"{name.upper()}: E/F = {o.error_tf_symbolic}")
-        lines.append("  error poles [rad/s]: " + ", ".join(_c(p) for p in o.poles))
+        lines.append("  error poles [rad/s]: " + ", ".join(complex_text(p) for p in o.poles))
         lines.append(f"  type {o.system_type}; steady-state error for f_u = t^k/k!, k = 0..4: "
                      + ", ".join(_fmt(e) for e in o.steady_state_error) + " m/s^3")
         lines.append(f"  |E/F| at w = {_fmt(o.error_gain_at_frequency)}, "
@@ -165,12 +166,6 @@ def _text(result, figures) -> str:
         lines.append("")
         lines.append("figures: " + ", ".join(figures))
     return "\n".join(lines)
-
-
-def _c(value) -> str:
-    value = complex(value)
-    return f"{value.real:.6g}" if abs(value.imag) <= 1e-6 * max(1.0, abs(value)) else \
-        f"{value.real:.6g}{value.imag:+.6g}j"
 
 
 COMMANDS = [AnalyzeObservers]

@@ -1,6 +1,6 @@
 """``ehss-design gains``, ``check`` and ``derive``: gains from bandwidths, stability checks, the derivation."""
 
-from ehss_design.cli.commands import NEGATIVE_VALUE, Output, add_design, add_json, parse_assignments
+from ehss_design.cli.commands import NEGATIVE_VALUE, Output, add_design, add_json, complex_text, parse_assignments
 
 __all__ = ["Gains", "Check", "Derive", "COMMANDS", "parse_poles"]
 
@@ -23,11 +23,6 @@ def parse_poles(text: str) -> list:
         except ValueError:
             raise InputError("--poles", item, "must be a number such as -450 or -300+400j") from None
     return poles
-
-
-def _c(value: complex) -> str:
-    value = complex(value)
-    return f"{value.real:.6g}" if value.imag == 0 else f"{value.real:.6g}{value.imag:+.6g}j"
 
 
 class Gains:
@@ -101,7 +96,7 @@ def _observer_gains(args, design):
     lines = [f"{observer.upper()} gains"
              + (f", pattern {result.pattern}, omega = {result.bandwidth:g} rad/s" if result.pattern else "")]
     lines += [f"  {k:>11} = {v:.6g}" for k, v in data["gains"].items()]
-    lines.append("  poles: " + ", ".join(_c(p) for p in result.poles))
+    lines.append("  poles: " + ", ".join(complex_text(p) for p in result.poles))
     lines.append("  characteristic polynomial: " + ", ".join(f"{c:.6g}" for c in data["polynomial"]))
     lines.append(f"  stable: {'yes' if result.stability.stable else 'NO'}"
                  + ("" if result.unique else f"  ({len(result.solutions)} real positive solutions)"))
@@ -164,7 +159,7 @@ def _law_gains(args, design):
         extra = []
         title = f"LADRC gains, ESO poles at -{observer_bandwidth:g}, tracking poles at -{bandwidth:g} rad/s"
     lines = [title] + [f"  {k:>11} = {v:.6g}" for k, v in data["gains"].items()]
-    lines.append("  poles: " + ", ".join(_c(p) for p in poles))
+    lines.append("  poles: " + ", ".join(complex_text(p) for p in poles))
     return Output(data, "\n".join(lines + extra))
 
 
@@ -209,7 +204,7 @@ class Check:
                  + ("" if result.agree else " (Routh and roots DISAGREE)")]
         for c in result.conditions:
             lines.append(f"  {'ok ' if c['satisfied'] else 'NO '} {c['expression']} = {c['value']:.6g}")
-        lines.append("  roots: " + ", ".join(_c(r) for r in result.roots))
+        lines.append("  roots: " + ", ".join(complex_text(r) for r in result.roots))
         return Output(data, "\n".join(lines), status=0 if result.stable else 1)
 
 

@@ -3,6 +3,7 @@
 import sys
 
 from ehss_design.cli.commands import (NEGATIVE_VALUE, Output, add_controller, add_design, add_json, check_output,
+                                      complex_text,
                                       controllers_from_args, design_from_args)
 
 __all__ = ["Export", "COMMANDS", "stability_gate"]
@@ -18,12 +19,6 @@ def _fmt(x, digits=4) -> str:
     if isinstance(x, float) and x != x:
         return "nan"
     return f"{x:.{digits}g}"
-
-
-def _pole(p) -> str:
-    p = complex(p)
-    imag = 0.0 if abs(p.imag) <= 1e-6 * max(1.0, abs(p)) else p.imag   # round-off of repeated roots
-    return f"{p.real:.8g}" if imag == 0 else f"{p.real:.8g}{imag:+.8g}j"
 
 
 def _controller(args, design) -> str:
@@ -103,9 +98,9 @@ def _text(result, gate, compile_hint) -> str:
                  + (f"; anti-windup {_ops(g['anti_windup'])}" if any(g['anti_windup'].values()) else "")
                  + f"; comparisons {g['comparisons']}; total {g['total']}")
     if result.continuous_poles:
-        lines.append("controller poles: continuous [1/s] " + ", ".join(_pole(p) for p in result.continuous_poles))
-        lines.append("                  discrete         " + ", ".join(_pole(p) for p in result.discrete_poles))
-        lines.append("                  exp(p Ts)        " + ", ".join(_pole(p) for p in result.exact_poles)
+        lines.append("controller poles: continuous [1/s] " + ", ".join(complex_text(p, 8) for p in result.continuous_poles))
+        lines.append("                  discrete         " + ", ".join(complex_text(p, 8) for p in result.discrete_poles))
+        lines.append("                  exp(p Ts)        " + ", ".join(complex_text(p, 8) for p in result.exact_poles)
                      + f"  (largest difference {_fmt(result.pole_error)})")
     if gate["checked"]:
         pm = gate["phase_margin_deg"]
