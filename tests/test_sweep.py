@@ -369,8 +369,9 @@ def test_files_are_written_and_csv_matches_rows(tmp_path):
     assert loaded.summary == result.summary
 
 
-def test_parquet_when_pyarrow_is_installed(tmp_path):
-    pq = pytest.importorskip("pyarrow.parquet")
+def test_parquet_table_equals_the_rows(tmp_path):
+    import pyarrow.parquet as pq   # a test dependency: the sweep writes runs.parquet whenever pyarrow is there
+
     result = run(make_spec(), tmp_path / "s")
     table = pq.read_table(tmp_path / "s" / "runs.parquet").to_pydict()
     assert table["index"] == [r["index"] for r in result.rows]
