@@ -64,6 +64,11 @@ class Progress:
                              dynamic_ncols=True, leave=True, smoothing=0.1)
         self._notify()
 
+    def describe(self, text: str) -> None:
+        """Show ``text`` before the bar (the item in progress), when a bar is drawn."""
+        if self._bar is not None:
+            self._bar.set_description(text)
+
     def update(self, n: int = 1, failed: int = 0) -> None:
         """Count ``n`` more finished items, ``failed`` of them failed."""
         self.done += int(n)

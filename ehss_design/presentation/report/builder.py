@@ -88,8 +88,7 @@ class _Stages:
 
     def run(self, key, title, fn, *args):
         t0 = time.perf_counter()
-        if self.bar._bar is not None:
-            self.bar._bar.set_description(title)
+        self.bar.describe(title)
         try:
             return fn(*args)
         finally:
