@@ -187,13 +187,10 @@ def test_steady_state_error_via_dcgain(gains):
 @given(gains=any_gains)
 @example(gains=CFOGains(l1=49940.0, l2=623500900.0, l3=2491010795680.0, filter_gain=3995.2))  # 1.1e-6 off
 def test_simulated_steady_state_errors_agree(gains):
-    """forced_response of the error state space for t^k/k!, k = 0..4, and the Case profiles.
-
-    To 1e-5 relative over random gains: with error poles up to 1e4 times faster than the Case
-    disturbances, forced_response itself resolves the tiny steady-state error only to about 1e-6
-    (the report checks its own design at the default 1e-6).
-    """
-    checks = tracking.time_domain_checks(gains, tolerance=1e-5)
+    """forced_response of the error state space for t^k/k!, k = 0..4, and the Case profiles, at the default
+    1e-6 relative plus the rounding floor the check measures (the example: error poles 1e4 times faster than
+    the Case 2 disturbance, whose steady-state error forced_response resolves only to 1.1e-6)."""
+    checks = tracking.time_domain_checks(gains)
     assert len(checks) == 7
     failed = [(c.profile.name, c.analytic, c.simulated, c.deviation) for c in checks if not c.agrees]
     assert not failed
@@ -396,3 +393,15 @@ def test_frequency_response_plot():
     cp = tracking.frequency_response(design_gains("cfo", 450.0)).plot("estimate")
     assert isinstance(cp, control.ControlPlot)
     plt.close("all")
+
+
+def test_the_time_domain_check_fails_on_a_wrong_prediction(monkeypatch):
+    """The rounding floor stays far below a real disagreement: a prediction 1e-4 off fails."""
+    from ehss_design.analysis import time_domain
+
+    gains = observers.cfo_gains(450.0)
+    exact = time_domain._polynomial_steady_state
+    monkeypatch.setattr(time_domain, "_polynomial_steady_state", lambda tf, k, t: exact(tf, k, t) * (1 + 1e-4))
+    checks = time_domain.time_domain_checks(gains)
+    assert not any(c.agrees for c in checks if c.profile.order >= 0 and c.expected_end != 0)
+    assert all(c.agrees for c in checks if c.profile.order < 0)     # the sinusoids do not use it

@@ -145,8 +145,10 @@ class TimeDomainCheck(Result):
     deviation : float
         Largest ``|e4_simulated - e4_analytic|`` over the compared window.
     agrees : bool
-        ``deviation <= tolerance * scale`` (the scale: ``|expected_end|``, the
-        transient's peak where that is zero, the amplitude for sinusoids).
+        ``deviation <= tolerance * scale + floor`` (the scale: ``|expected_end|``,
+        the transient's peak where that is zero, the amplitude for sinusoids;
+        the floor: what rounding alone moves the simulation, from a second run
+        on another grid).
     tolerance : float
     duration : float
         Simulated time [s].
@@ -207,6 +209,15 @@ def _simulate_error(gains, profile: DisturbanceProfile, duration: float, window:
     return t, e
 
 
+def _rounding_floor(gains, profile, duration, window, points, end) -> float:
+    """What rounding alone moves the simulated end value: 4 times its change on another grid.
+
+    The free response is exact at any spacing, so two grids differ by rounding only; with error
+    poles 1e4 times faster than the disturbance that reaches 1e-6 of a tiny steady-state error.
+    """
+    return 4.0 * abs(float(_simulate_error(gains, profile, duration, window, points)[1][-1]) - float(end))
+
+
 def _taylor(tf, n: int) -> np.ndarray:
     """First ``n`` Taylor coefficients ``a_0..a_{n-1}`` of ``G(s)`` at ``s = 0`` (power-series division)."""
     num = np.zeros(n)
@@ -257,17 +268,19 @@ def time_domain_checks(gains, profiles=None, tolerance: float = 1e-6, plant: Pla
             k = profile.order
             duration = settle
             t, e = _simulate_error(gains, profile, duration, duration / 2, 101)
+            floor = _rounding_floor(gains, profile, duration, duration / 2, 81, e[-1])
             analytic = ess[k] if k < len(ess) else (0.0 if k < kind else math.inf)
             expected = _polynomial_steady_state(err_tf, k, duration)
             scale = abs(expected) if expected != 0 else float(np.max(np.abs(e)))
             deviation = abs(e[-1] - expected)
             out.append(TimeDomainCheck(observer, profile, analytic, float(expected), float(e[-1]),
-                                       float(deviation), bool(deviation <= tolerance * scale),
+                                       float(deviation), bool(deviation <= tolerance * scale + floor),
                                        tolerance, duration))
         else:
             period = 2 * math.pi / profile.frequency
             duration = settle + period
             t, e = _simulate_error(gains, profile, duration, period, 501)
+            floor = _rounding_floor(gains, profile, duration, period, 401, e[-1])
             window = t >= duration - period * (1 + 1e-12)
             G = complex(evaluate(err_tf, 1j * profile.frequency))
             phasor = G * (profile.cosine - 1j * profile.sine)  # f = Re[(c - j s) e^{jwt}]
@@ -277,6 +290,6 @@ def time_domain_checks(gains, profiles=None, tolerance: float = 1e-6, plant: Pla
             deviation = float(np.max(np.abs(e[window] - e_ss)))
             simulated = float(np.max(np.abs(e[window])))
             out.append(TimeDomainCheck(observer, profile, float(amplitude), float(e_ss[-1]), simulated,
-                                       deviation, bool(deviation <= tolerance * amplitude), tolerance,
+                                       deviation, bool(deviation <= tolerance * amplitude + floor), tolerance,
                                        duration))
     return tuple(out)
