@@ -11,7 +11,7 @@ is done with its own work, :meth:`HelperQueue.finish` takes the items the
 helper has not started (from the back of the queue; the helper takes the
 front) and does them here, beside it: both cores work on the rest.
 
-The helper side is :func:`serve`. The wire format is a little-endian 8-byte
+The helper side is :func:`serve` (:func:`serve_and_exit` in a helper process). The wire format is a little-endian 8-byte
 length, then the payload, on the helper's stdin; one JSON object per line on
 its stdout.
 """
@@ -25,7 +25,7 @@ import sys
 import threading
 from pathlib import Path
 
-__all__ = ["HelperQueue", "serve"]
+__all__ = ["HelperQueue", "serve", "serve_and_exit"]
 
 _HEADER = struct.Struct("<Q")
 
@@ -176,3 +176,15 @@ def serve(handle, stdin=None, stdout=None) -> None:
             reply = {"error": f"{type(exc).__name__}: {exc}"}
         stdout.write((json.dumps(reply) + "\n").encode("utf-8"))
         stdout.flush()
+
+
+def serve_and_exit(handle) -> None:
+    """A helper's whole life: :func:`serve` on the standard streams, then leave at once.
+
+    ``os._exit`` skips the interpreter's teardown, which takes most of a
+    second once numba has compiled (freeing its objects one by one) and which
+    :meth:`HelperQueue.finish` would wait for. Nothing is lost: every reply is
+    flushed and every file the handler wrote is closed before its reply.
+    """
+    serve(handle)
+    os._exit(0)

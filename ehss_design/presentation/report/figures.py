@@ -15,7 +15,7 @@ function: the files are identical either way (``tests/test_report_figures.py``).
 import pickle
 from pathlib import Path
 
-from ehss_design.workers import HelperQueue, serve
+from ehss_design.workers import HelperQueue, serve_and_exit
 
 __all__ = ["FIGURE_RC", "RASTERIZE_POINTS", "EMBED_SVG_LIMIT", "save_report_figure", "FigureWriter"]
 
@@ -139,4 +139,4 @@ def _save(data: bytes) -> dict:
 if __name__ == "__main__":
     import matplotlib.pyplot  # noqa: F401 - imported while the report computes, not with the first figure
 
-    serve(_save)
+    serve_and_exit(_save)
