@@ -64,13 +64,17 @@ N_ACC = len(ACCUMULATORS)
 #: Entries of the plant vector ``P`` (see the module docstring).
 N_PLANT = 11
 
-#: numba options of every generated kernel: numpy error model (no zero-division checks) and the
+#: numba options of every generated kernel: numpy error model (no zero-division checks), the
 #: fast-math flags that keep IEEE infinities and NaNs (so the divergence checks stay valid):
-#: FMA contraction, reciprocal, reassociation, no signed zeros, approximate functions.
-JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "reassoc", "afn"}}
+#: FMA contraction, reciprocal, reassociation, no signed zeros, approximate functions; and no
+#: C-callable wrapper (nothing takes a kernel as a first-class function: less to compile).
+JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "reassoc", "afn"},
+               "no_cfunc_wrapper": True}
+#: ... and of the functions only kernels call (no wrapper for calls from Python either).
+_INNER = dict(JIT_OPTIONS, no_cpython_wrapper=True)
 
 #: Bumped whenever the template changes meaning (part of every kernel's hash).
-TEMPLATE_VERSION = "8"
+TEMPLATE_VERSION = "9"
 
 _LOCK = threading.RLock()
 _MODULES: dict = {}
@@ -135,7 +139,7 @@ def _jitted(fn, done=None):
     copy = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__module__ = fn.__module__
     copy.__qualname__ = fn.__qualname__
-    jitted = numba.njit(**JIT_OPTIONS)(copy)
+    jitted = numba.njit(**_INNER)(copy)
     done[fn] = jitted
     for name in fn.__code__.co_names:
         value = namespace.get(name)
@@ -152,7 +156,7 @@ def _jitted(fn, done=None):
 
 # ----------------------------------------------------------------------------- shared loop parts
 
-_acceleration = numba.njit(**JIT_OPTIONS)(plant_equations.plant_acceleration)
+_acceleration = numba.njit(**_INNER)(plant_equations.plant_acceleration)
 
 (I_N, I_SUM_ABS, I_MEAN_ABS, I_M2_ABS, I_SUM_SQ, I_ITAE48, I_ITAE, I_MAX_ABS, I_EST_SQ, I_EST_MAX, I_U_SQ,
  I_U_MAX, I_P_FIRST, I_P_COUNT, I_P_MAX, I_SAT_FIRST, I_SAT_COUNT, I_STATUS, I_FAIL_T, I_PREV_TE, I_EST_N,
@@ -169,8 +173,11 @@ def start(acc):
     acc[I_X_FIRST] = -1.0
 
 
-def record(acc, out, store, i, t, ts, xp, v, pl, u, u_raw, fhat, xd, fd, dfd, k1v, k1pl, P, M, estimates):
-    """Metrics and stored outputs of output sample ``i`` (shared by every controller's kernel)."""
+def record(acc, out, store, i, t, ts, xp, v, pl, u, u_raw, fhat, S, j, k1v, k1pl, P, M, estimates):
+    """Metrics and stored outputs of output sample ``i`` at signal column ``j`` (shared by every kernel)."""
+    xd = S[0, j]
+    fd = S[5, j]
+    dfd = S[6, j]
     x3 = _acceleration(v, pl, fd, P[0], P[1], P[2])
     # the true lumped disturbance, eqs (6)-(7): jerk - R1n x2 - R2n u; the jerk is eq (1)
     # differentiated, i.e. the acceleration formula applied to (dv, dP_L, df_d)
@@ -255,8 +262,8 @@ def settle(acc, events, steps, h, failed):
 
 # compiled once per process and shared by every kernel (numba-IR inlining would type them again in
 # each kernel); LLVM still inlines check, which runs every step, so its record stays in registers
-record = numba.njit(**JIT_OPTIONS)(record)
-check = numba.njit(**JIT_OPTIONS)(check)
+record = numba.njit(**_INNER)(record)
+check = numba.njit(**_INNER)(check)
 
 
 # ----------------------------------------------------------------------------- source generation
@@ -290,12 +297,9 @@ import numba
 import numpy as np
 
 Gains = collections.namedtuple("Gains", {gains!r})
-JIT = dict(error_model="numpy", fastmath=set({fastmath!r}))
+JIT = dict(error_model="numpy", fastmath=set({fastmath!r}), no_cfunc_wrapper=True)
+INNER = dict(JIT, no_cpython_wrapper=True)
 '''
-
-_STAGES = (("k1", None, None, "j"), ("k2", "k1", "0.5 * h", "j + 1"), ("k3", "k2", "0.5 * h", "j + 1"),
-           ("k4", "k3", "h", "j + 2"))
-
 
 def _frozen(parts_of, nz, integrators, condition):
     """``(a0, a1, ...)`` with integrator entries replaced by ``frozen`` under ``condition``."""
@@ -306,9 +310,40 @@ def _frozen(parts_of, nz, integrators, condition):
     return _tuple(parts)
 
 
+def _function(decorator, signature, lines) -> str:
+    return f"\n\n@numba.njit(**{decorator})\ndef {signature}:\n{_indent(lines, 4)}\n"
+
+
+def _arithmetic(n) -> str:
+    """``axpy_n`` (``x + c k``), ``rk4_n`` (the RK4 combination) and ``finite_n`` of ``n``-tuples."""
+    axpy = _tuple(f"x[{i}] + c * k[{i}]" for i in range(n))
+    combined = _tuple(f"x[{i}] + h / 6.0 * (k1[{i}] + 2.0 * k2[{i}] + 2.0 * k3[{i}] + k4[{i}])" for i in range(n))
+    finite = " and ".join(f"math.isfinite(x[{i}])" for i in range(n))
+    return (_function("INNER", f"axpy_{n}(x, c, k)", [f"return {axpy}"])
+            + _function("INNER", f"rk4_{n}(x, h, k1, k2, k3, k4)", [f"return {combined}"])
+            + _function("INNER", f"finite_{n}(x)", [f"return {finite}"]))
+
+
 def _helpers(nz, integrators) -> str:
-    """The stage function (one RK stage of the whole loop) and the sampled controller's update."""
+    """The per-kernel functions the loops call, on state tuples ``x = (x_p, v, P_L, z...)``.
+
+    ``stage`` is one RK stage of the whole loop at signal column ``jj`` (the
+    rates of ``x`` and the command), ``step`` the rest of an RK4 step from the
+    first stage's rates; ``plant_stage`` and ``plant_step`` are the same for the
+    plant alone under a held command (``q = (x_p, v, P_L)``), and
+    ``discrete_update`` is the sampled controller's update. Writing the loop
+    from these few calls (not unrolled over the states) keeps numba's typing,
+    which costs per statement, to a fraction of a second per kernel; LLVM
+    inlines them back into one loop.
+    """
+    n = 3 + nz
     stage = [
+        "xp = x[0]",
+        "v = x[1]",
+        "pl = x[2]",
+        "z = " + _tuple(f"x[{3 + i}]" for i in range(nz)),
+        "fd = S[5, jj]",
+        "r = Reference(S[0, jj], S[1, jj], S[2, jj], S[3, jj])",
         "x3 = plant_acceleration(v, pl, fd, P[0], P[1], P[2])",
         "y = Measurement(xp + n1, v + n2, x3 + n3)",
         "u_raw, fh = output(z, y, r, g, m)",
@@ -318,8 +353,11 @@ def _helpers(nz, integrators) -> str:
     if integrators:
         stage.append("kz = " + _frozen(lambda i: (f"kz[{i}]", "0.0"), nz, integrators,
                                        "u != u_raw and W[{i}] * (u_raw - u) * kz[{i}] > 0.0"))
-    stage += ["kxp, kv, kpl = plant_derivatives(xp, v, pl, u, fd, delta, P[0], P[1], P[2], P[3], P[4], P[5], "
-              "P[6], P[7], P[8])", "return kxp, kv, kpl, kz, u_raw, u, fh"]
+    stage += ["kxp, kv, kpl = plant_derivatives(xp, v, pl, u, fd, S[7, jj], P[0], P[1], P[2], P[3], P[4], P[5], "
+              "P[6], P[7], P[8])",
+              "return " + _tuple(["kxp", "kv", "kpl"] + [f"kz[{i}]" for i in range(nz)]) + ", u_raw, u, fh"]
+    plant_stage = ["return plant_derivatives(q[0], q[1], q[2], u, S[5, jj], S[7, jj], P[0], P[1], P[2], P[3], P[4], "
+                   "P[5], P[6], P[7], P[8])"]
     rows = [" + ".join([f"Ad[{i}, {j}] * z[{j}]" for j in range(nz)] + [f"Bd[{i}, {k}] * w[{k}]" for k in range(8)])
             for i in range(nz)]
     update = ["w = (y.x1, y.x2, y.x3, r.xd, r.dxd, r.ddxd, r.dddxd, u)", "if mode == 1:",
@@ -329,60 +367,30 @@ def _helpers(nz, integrators) -> str:
         update.append("zn = " + _frozen(lambda i: (f"zn[{i}]", f"z[{i}]"), nz, integrators,
                                         "u != u_raw and W[{i}] * (u_raw - u) * (zn[{i}] - z[{i}]) > 0.0"))
     update.append("return zn")
-    return f"""
-
-@numba.njit(**JIT)
-def stage(xp, v, pl, z, fd, delta, r, P, g, m, n1, n2, n3, u_max, W):
-{_indent(stage, 4)}
-
-
-@numba.njit(**JIT)
-def discrete_update(z, y, r, u, u_raw, g, m, Ad, Bd, W, period, mode):
-{_indent(update, 4)}
-"""
+    return (_arithmetic(n) + (_arithmetic(3) if n != 3 else "")
+            + _function("INNER", "stage(x, S, jj, P, g, m, n1, n2, n3, u_max, W)", stage)
+            + _function("INNER", "plant_stage(q, u, S, jj, P)", plant_stage)
+            + _function("INNER", "discrete_update(z, y, r, u, u_raw, g, m, Ad, Bd, W, period, mode)", update))
 
 
-def _at(prev, c, nz):
-    """The state arguments of a stage: the state, or ``state + c * previous stage``."""
-    if prev is None:
-        return "xp", "v", "pl", _tuple(f"z{i}" for i in range(nz))
-    return (f"xp + {c} * {prev}xp", f"v + {c} * {prev}v", f"pl + {c} * {prev}pl",
-            _tuple(f"z{i} + {c} * {prev}z[{i}]" for i in range(nz)))
+def _step(n, noise, pad="    "):
+    """The rest of an RK4 step of the whole loop (from ``k1``): three stages and the combination."""
+    stages = [f"k{k}, _u{k}, _v{k}, _f{k} = stage(axpy_{n}(x, {c}, k{k - 1}), S, {jj}, P, g, m, {noise}, u_max, W)"
+              for k, c, jj in ((2, "0.5 * h", "j + 1"), (3, "0.5 * h", "j + 1"), (4, "h", "j + 2"))]
+    return [pad + line for line in stages + [f"x = rk4_{n}(x, h, k1, k2, k3, k4)"]]
 
 
-def _reference(jj):
-    return f"Reference(S[0, {jj}], S[1, {jj}], S[2, {jj}], S[3, {jj}])"
-
-
-def _rk_stages(noise, nz):
-    out = []
-    for k, prev, c, jj in _STAGES:
-        xp, v, pl, z = _at(prev, c, nz)
-        out.append(f"{k}xp, {k}v, {k}pl, {k}z, {k}u_raw, {k}u, {k}fh = stage({xp}, {v}, {pl}, {z}, S[5, {jj}], "
-                   f"S[7, {jj}], {_reference(jj)}, P, g, m, {noise}, u_max, W)")
-    return out
-
-
-def _plant_stages(nz):
-    out = []
-    for k, prev, c, jj in _STAGES:
-        xp, v, pl, _ = _at(prev, c, nz)
-        out.append(f"{k}xp, {k}v, {k}pl = plant_derivatives({xp}, {v}, {pl}, uh, S[5, {jj}], S[7, {jj}], "
-                   "P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8])")
-    return out
-
-
-def _combine(nz, with_z=True):
-    lines = [f"{q} += h / 6.0 * (k1{q} + 2.0 * k2{q} + 2.0 * k3{q} + k4{q})" for q in ("xp", "v", "pl")]
-    if with_z:
-        lines += [f"z{i} += h / 6.0 * (k1z[{i}] + 2.0 * k2z[{i}] + 2.0 * k3z[{i}] + k4z[{i}])" for i in range(nz)]
-    return lines
+def _plant_step(pad="    "):
+    """The same for the plant alone under the held command ``uh``."""
+    stages = [f"k{k} = plant_stage(axpy_3(q, {c}, k{k - 1}), uh, S, {jj}, P)"
+              for k, c, jj in ((2, "0.5 * h", "j + 1"), (3, "0.5 * h", "j + 1"), (4, "h", "j + 2"))]
+    return [pad + line for line in stages + ["q = rk4_3(q, h, k1, k2, k3, k4)"]]
 
 
 def _source(controller, digest, *, minimal: bool) -> str:
     nz = len(controller.states)
+    n = 3 + nz
     integrators = [controller.states.index(s) for s in controller.integrators]
-    zs = [f"z{i}" for i in range(nz)]
     header = _HEADER.format(name=controller.name, version=TEMPLATE_VERSION, digest=digest,
                             gains=list(controller.gain_names), fastmath=sorted(JIT_OPTIONS["fastmath"]))
     # the plant and windup vectors as tuples (values, not arrays): LLVM may then keep them in registers,
@@ -391,54 +399,55 @@ def _source(controller, digest, *, minimal: bool) -> str:
             "W = " + _tuple(f"W_in[{i}]" for i in range(max(nz, 1))),
             "g = Gains(" + ", ".join(f"G[{i}]" for i in range(len(controller.gain_names))) + ")",
             "m = NominalModel(M[0], M[1])",
-            "xp = 0.0", "v = 0.0", "pl = load_pressure_at_rest(S[5, 0], P[1])"]
+            "pl0 = load_pressure_at_rest(S[5, 0], P[1])"]
     if controller.initial_state is not None:
-        init += ["y0 = Measurement(xp, v, plant_acceleration(v, pl, S[5, 0], P[0], P[1], P[2]))",
-                 f"r0 = {_reference(0)}", f"{_targets(zs)} = initial_state(y0, r0, g, m)"]
+        init += ["y0 = Measurement(0.0, 0.0, plant_acceleration(0.0, pl0, S[5, 0], P[0], P[1], P[2]))",
+                 "r0 = Reference(S[0, 0], S[1, 0], S[2, 0], S[3, 0])", "z = initial_state(y0, r0, g, m)",
+                 "z = " + _tuple(f"float(z[{i}])" for i in range(nz))]
     else:
-        init += [f"z{i} = 0.0" for i in range(nz)]
+        init += ["z = " + _tuple("0.0" for _ in range(nz))]
+    init.append("x = " + _tuple(["0.0", "0.0", "pl0"] + [f"z[{i}]" for i in range(nz)]))
     helpers = _helpers(nz, integrators)
     if minimal:
-        body = (["u_max = 0.0", "for n in range(n_steps):", "    j = 2 * n"]
-                + ["    " + line for line in _rk_stages("0.0, 0.0, 0.0", nz) + _combine(nz)] + ["return xp"])
-        return header + helpers + f"""
+        body = (["u_max = 0.0", "for n in range(n_steps):", "    j = 2 * n",
+                "    k1, _u, _v, _f = stage(x, S, j, P, g, m, 0.0, 0.0, 0.0, u_max, W)"]
+                + _step(n, "0.0, 0.0, 0.0") + ["return x[0]"])
+        return header + helpers + _function(
+            "dict(JIT, cache=True, nogil=True)", "minimal(S, h, n_steps, P_in, G, M)",
+            ["W_in = np.zeros(" + str(max(nz, 1)) + ")"] + init + body)
+    record = lambda x: ["    if n == next_out:",  # noqa: E731
+                        f"        record(acc, out, store, n // out_every, t, ts, {x}[0], {x}[1], {x}[2], u, u_raw, "
+                        "fhat, S, j, k1[1], k1[2], P, M, estimates)",
+                        "        next_out += out_every",
+                        "    if n == n_steps:", "        break"]
+    finish = lambda x: [f"    stop, events = check(n, h, t, finite, {x}[0], {x}[1], {x}[2], u, u_raw, P, events)",  # noqa: E731
+                        "    if stop:",
+                        "        settle(acc, events, n + 1, h, stop)",
+                        "        return 1"]
 
-@numba.njit(cache=True, nogil=True, **JIT)
-def minimal(S, h, n_steps, P, G, M):
-{_indent(["W = np.zeros(" + str(max(nz, 1)) + ")"] + init[2:] + body, 4)}
-"""
-    noise = lambda index, pad: [  # noqa: E731
-        pad + "if noisy:",
-        pad + f"    n1, n2, n3 = sensor_noise(seed, run_index, {index}, sd1, sd2, sd3)"]
-    record = ["    if n == next_out:",
-              "        record(acc, out, store, n // out_every, t, ts, xp, v, pl, u, u_raw, fhat, S[0, j], S[5, j], "
-              "S[6, j], k1v, k1pl, P, M, estimates)",
-              "        next_out += out_every",
-              "    if n == n_steps:", "        break"]
-    finish = ["    finite = " + " and ".join(f"math.isfinite({q})" for q in ["xp", "v", "pl"] + zs),
-              "    stop, events = check(n, h, t, finite, xp, v, pl, u, u_raw, P, events)",
-              "    if stop:",
-              "        settle(acc, events, n + 1, h, True)",
-              "        return 1"]
     def continuous(noisy):
         # two kernels, not one with both branches: the exact one (the default) has no noise code at all,
         # so its additions of zero fold away and it compiles in half the time; the noisy one compiles on use
-        stages = _rk_stages("n1, n2, n3" if noisy else "0.0, 0.0, 0.0", nz)
+        noise = "n1, n2, n3" if noisy else "0.0, 0.0, 0.0"
         draws = ["    n1, n2, n3 = sensor_noise(seed, run_index, n, sd1, sd2, sd3)"] if noisy else []
         return (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h"] + draws
-                + ["    " + stages[0], "    u_raw = k1u_raw", "    u = k1u", "    fhat = k1fh"] + record
-                + ["    " + line for line in stages[1:] + _combine(nz)] + finish)
-    plant_stages = _plant_stages(nz)
-    sampled = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if n % hold == 0:"]
-               + noise("n // hold", "        ")
-               + ["        ys = Measurement(xp + n1, v + n2, plant_acceleration(v, pl, S[5, j], P[0], P[1], P[2]) + n3)",
-                  f"        rs = {_reference('j')}",
-                  f"        zt = {_tuple(zs)}",
-                  "        urh, fh = output(zt, ys, rs, g, m)",
-                  "        uh = saturate(urh, u_max)",
-                  f"        {_targets(zs)} = discrete_update(zt, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)",
-                  "    u_raw = urh", "    u = uh", "    fhat = fh", "    " + plant_stages[0]] + record
-               + ["    " + line for line in plant_stages[1:] + _combine(nz, with_z=False)] + finish)
+                + [f"    k1, u_raw, u, fhat = stage(x, S, j, P, g, m, {noise}, u_max, W)"] + record("x")
+                + _step(n, noise) + [f"    finite = finite_{n}(x)"]
+                + finish("x"))
+    sampled = (["q = (x[0], x[1], x[2])",
+                "for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if n % hold == 0:",
+                "        if noisy:",
+                "            n1, n2, n3 = sensor_noise(seed, run_index, n // hold, sd1, sd2, sd3)",
+                "        ys = Measurement(q[0] + n1, q[1] + n2, plant_acceleration(q[1], q[2], S[5, j], P[0], P[1], "
+                "P[2]) + n3)",
+                "        rs = Reference(S[0, j], S[1, j], S[2, j], S[3, j])",
+                "        urh, fh = output(z, ys, rs, g, m)",
+                "        uh = saturate(urh, u_max)",
+                "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)",
+                "    u_raw = urh", "    u = uh", "    fhat = fh", "    k1 = plant_stage(q, uh, S, j, P)"] + record("q")
+               + _plant_step() + [
+                  "    finite = " + " and ".join(["finite_3(q)"] + [f"math.isfinite(z[{i}])" for i in range(nz)])]
+               + finish("q"))
     state_init = init + [
         "u_max = opts[0]", "sd1 = opts[1]", "sd2 = opts[2]", "sd3 = opts[3]", "estimates = opts[5] > 0.0",
         "ts = out_every * h", "u_raw = 0.0", "u = 0.0", "fhat = 0.0",
@@ -446,27 +455,20 @@ def minimal(S, h, n_steps, P, G, M):
     ]
     sampled_init = ["mode = int(opts[4])", "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0", "period = hold * h",
                     "n1 = 0.0", "n2 = 0.0", "n3 = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0"]
-    tail = ["settle(acc, events, n_steps, h, False)", "return 0"]
+    tail = ["settle(acc, events, n_steps, h, n_steps < 0)", "return 0"]
     signature = "S, h, n_steps, out_every, hold, P_in, G, M, Ad, Bd, W_in, opts, seed, run_index, store, out, acc"
-    return header + helpers + f"""
-
-@numba.njit(cache=True, nogil=True, **JIT)
-def run({signature}):
-    \"\"\"The closed loop with the continuous controller and exact measurements (``hold`` is ignored).\"\"\"
-{_indent(state_init + continuous(False) + tail, 4)}
-
-
-@numba.njit(cache=True, nogil=True, **JIT)
-def run_noisy({signature}):
-    \"\"\"The closed loop with the continuous controller and noisy measurements (``hold`` is ignored).\"\"\"
-{_indent(state_init + continuous(True) + tail, 4)}
-
-
-@numba.njit(cache=True, nogil=True, **JIT)
-def run_sampled({signature}):
-    \"\"\"The closed loop with the sampled controller, a new command every ``hold`` steps.\"\"\"
-{_indent(state_init + sampled_init + sampled + tail, 4)}
-"""
+    kernel = "dict(JIT, cache=True, nogil=True)"
+    doc = '"""The closed loop with the {}."""'
+    return (header + helpers
+            + _function(kernel, f"run({signature})",
+                        [doc.format("continuous controller and exact measurements (``hold`` is ignored)")]
+                        + state_init + continuous(False) + tail)
+            + _function(kernel, f"run_noisy({signature})",
+                        [doc.format("continuous controller and noisy measurements (``hold`` is ignored)")]
+                        + state_init + continuous(True) + tail)
+            + _function(kernel, f"run_sampled({signature})",
+                        [doc.format("sampled controller, a new command every ``hold`` steps")]
+                        + state_init + sampled_init + sampled + tail))
 
 
 def _digest(controller, minimal) -> str:
@@ -611,7 +613,7 @@ def compiling(controllers, *, sampled: bool = False, noisy: bool = False):
     helper = None
     if builtin and (os.cpu_count() or 1) > 1:
         code = ("from ehss_design import workers; from ehss_design.simulation import kernels; "
-                f"workers.serve(lambda name: kernels._compile_named(name, {sampled}, {noisy}))")
+                f"workers.serve_and_exit(lambda name: kernels._compile_named(name, {sampled}, {noisy}))")
         helper = HelperQueue(["-c", code])
         for name in builtin:
             helper.put(name, name.encode())
