@@ -4,8 +4,11 @@ For a registered :class:`~ehss_design.design.registry.Controller` this module
 writes the Python source of a fixed-step loop that integrates the plant of
 eqs (1)-(3) (:mod:`ehss_design.model.plant`) together with the controller's
 states, with the controller's own ``output`` and ``rates`` functions called at
-every Runge-Kutta stage. The states are plain local variables (the loop is
-unrolled over them), so numba keeps the whole closed loop in registers. The
+every Runge-Kutta stage. The state is one tuple ``(x_p, v, P_L, z...)`` passed
+through a few small generated functions (one RK stage, ``x + c k``, the RK4
+combination), so numba types a handful of statements per kernel (its cost is
+per statement) and LLVM inlines them back into one loop that keeps the whole
+closed loop in registers. The
 source goes to a cache directory under a name that includes a hash of the
 template and of every function it calls, and of the modules the controller's
 functions live in, and is compiled with numba's on-disk cache: a second
