@@ -331,13 +331,14 @@ def _helpers(nz, integrators) -> str:
     """The per-kernel functions the loops call, on state tuples ``x = (x_p, v, P_L, z...)``.
 
     ``stage`` is one RK stage of the whole loop at signal column ``jj`` (the
-    rates of ``x`` and the command), ``step`` the rest of an RK4 step from the
-    first stage's rates; ``plant_stage`` and ``plant_step`` are the same for the
-    plant alone under a held command (``q = (x_p, v, P_L)``), and
-    ``discrete_update`` is the sampled controller's update. Writing the loop
-    from these few calls (not unrolled over the states) keeps numba's typing,
-    which costs per statement, to a fraction of a second per kernel; LLVM
-    inlines them back into one loop.
+    rates of ``x`` and the command), ``plant_stage`` the same for the plant
+    alone under a held command (``q = (x_p, v, P_L)``), ``axpy_n``, ``rk4_n``
+    and ``finite_n`` the arithmetic on ``n``-tuples (see :func:`_step`), and
+    ``discrete_update`` the sampled controller's update. Writing the loop from
+    these few calls (not unrolled over the states) keeps numba's typing, which
+    costs per statement, to a fraction of a second per kernel; LLVM inlines
+    them back into one loop. (A separate function for the whole RK4 step would
+    compile no faster and is not inlined: a call per step costs 20% more.)
     """
     n = 3 + nz
     stage = [
