@@ -44,6 +44,7 @@ from ehss_design.design.bsmc import default_bandwidth_error
 from ehss_design.design.registry import Controller, register
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
+from ehss_design.model.cache import disk_cached
 from ehss_design.model.parameters import check_bandwidth
 from ehss_design.model.schema import BANDWIDTH_RANGE, OBSERVER, Key, Table
 
@@ -113,13 +114,25 @@ def tracking_polynomial() -> sp.Expr:
     return sp.expand((symbolic.s * sp.eye(3) - A).det())
 
 
-@functools.cache
-def _placement():
+@disk_cached
+def placement_solutions():
+    """The observer's and the law's gains as formulas in ``omega`` (poles at ``-omega``), derived.
+
+    Cached on disk (:func:`ehss_design.model.cache.disk_cached`): solving costs
+    half a second, which every process designing LADRC gains would pay.
+    """
     w = symbolic.omega
     obs = symbolic.place_coefficients(observer_polynomial(), sp.symbols(" ".join(OBSERVER_GAINS), positive=True),
                                       symbolic.pattern_polynomial("equal", w, 4))
     law = symbolic.place_coefficients(tracking_polynomial(), sp.symbols(" ".join(LAW_GAINS), positive=True),
                                       symbolic.pattern_polynomial("equal", w, 3))
+    return obs, law
+
+
+@functools.cache
+def _placement():
+    w = symbolic.omega
+    obs, law = placement_solutions()
     return ([sp.lambdify(w, [sol[k] for k in sorted(sol, key=lambda g: OBSERVER_GAINS.index(g.name))], modules="math")
              for sol in obs.solutions][0],
             [sp.lambdify(w, [sol[k] for k in sorted(sol, key=lambda g: LAW_GAINS.index(g.name))], modules="math")
