@@ -437,21 +437,14 @@ def run(scenario, controller, gains, plant: PlantParameters = PlantParameters(),
 
 
 def warm_up(controllers=None) -> float:
-    """Compile (or load from the cache) the kernels of ``controllers`` (default: every registered one) [s]."""
-    import time
+    """Compile (or load from the cache) the kernels of ``controllers`` (default: every registered one) [s].
 
-    from ehss_design.design import Design
-    from ehss_design.model.scenarios import case
-
-    start = time.perf_counter()
-    names = list(controllers or registry.names())
-    with kernels.compiling(names):          # the gains are designed while a helper compiles
-        design = Design.paper()
-        gains = {name: design.gains(name) for name in names}
-    options = EngineOptions(duration=1e-3, step=5e-5, output_period=1e-4)
-    for name in names:
-        run(case(2), name, gains[name], design.plant, options=options)
-    return time.perf_counter() - start
+    Each kernel runs once on dummy arguments when it is loaded
+    (:func:`ehss_design.simulation.kernels.compile_kernel`); nothing else is
+    done, so the time returned is the compilation a fresh install pays before
+    its first simulation (designing gains is not part of it).
+    """
+    return kernels.precompile(list(controllers or registry.names()))
 
 
 # ------------------------------------------------------------------------- batch
