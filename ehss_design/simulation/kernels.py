@@ -54,7 +54,7 @@ from ehss_design.design import registry
 from ehss_design.model import plant as plant_equations
 from ehss_design.workers import HelperQueue
 
-__all__ = ["kernel", "compile_kernel", "precompile", "compiling", "is_cached", "forget", "cache_directory", "OUTPUT_COLUMNS", "N_ACC", "ACCUMULATORS", "JIT_OPTIONS", "TEMPLATE_VERSION"]
+__all__ = ["kernel", "compile_kernel", "compile_shared", "precompile", "compiling", "is_cached", "forget", "cache_directory", "OUTPUT_COLUMNS", "N_ACC", "ACCUMULATORS", "JIT_OPTIONS", "TEMPLATE_VERSION"]
 
 #: Columns of the recorded outputs.
 OUTPUT_COLUMNS = ("t", "x1", "x2", "x3", "P_L", "u", "u_raw", "f_hat", "f_u")
@@ -77,7 +77,7 @@ JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "
 _INNER = dict(JIT_OPTIONS, no_cpython_wrapper=True)
 
 #: Bumped whenever the template changes meaning (part of every kernel's hash).
-TEMPLATE_VERSION = "9"
+TEMPLATE_VERSION = "10"
 
 _LOCK = threading.RLock()
 _MODULES: dict = {}
@@ -142,7 +142,9 @@ def _jitted(fn, done=None):
     copy = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__module__ = fn.__module__
     copy.__qualname__ = fn.__qualname__
-    jitted = numba.njit(**_INNER)(copy)
+    # the plant's functions call nothing outside their module, so numba's on-disk cache (invalidated
+    # when that file changes) is safe for them; a controller's may call other modules' functions
+    jitted = numba.njit(cache=fn.__module__ == plant_equations.__name__, **_INNER)(copy)
     done[fn] = jitted
     for name in fn.__code__.co_names:
         value = namespace.get(name)
@@ -159,8 +161,6 @@ def _jitted(fn, done=None):
 
 # ----------------------------------------------------------------------------- shared loop parts
 
-_acceleration = numba.njit(**_INNER)(plant_equations.plant_acceleration)
-
 (I_N, I_SUM_ABS, I_MEAN_ABS, I_M2_ABS, I_SUM_SQ, I_ITAE48, I_ITAE, I_MAX_ABS, I_EST_SQ, I_EST_MAX, I_U_SQ,
  I_U_MAX, I_P_FIRST, I_P_COUNT, I_P_MAX, I_SAT_FIRST, I_SAT_COUNT, I_STATUS, I_FAIL_T, I_PREV_TE, I_EST_N,
  I_STEPS, I_X_FIRST, I_X_COUNT, I_X_MAX) = range(N_ACC)
@@ -176,16 +176,15 @@ def start(acc):
     acc[I_X_FIRST] = -1.0
 
 
-def record(acc, out, store, i, t, ts, xp, v, pl, u, u_raw, fhat, S, j, k1v, k1pl, P, M, estimates):
-    """Metrics and stored outputs of output sample ``i`` at signal column ``j`` (shared by every kernel)."""
-    xd = S[0, j]
-    fd = S[5, j]
-    dfd = S[6, j]
-    x3 = _acceleration(v, pl, fd, P[0], P[1], P[2])
-    # the true lumped disturbance, eqs (6)-(7): jerk - R1n x2 - R2n u; the jerk is eq (1)
-    # differentiated, i.e. the acceleration formula applied to (dv, dP_L, df_d)
-    fu = _acceleration(k1v, k1pl, dfd, P[0], P[1], P[2]) - M[0] * v - M[1] * u
-    e = xp - xd
+@numba.njit(cache=True, **_INNER)
+def record(acc, out, store, i, t, ts, xp, v, pl, x3, jerk, u, u_raw, fhat, S, j, M, estimates):
+    """Metrics and stored outputs of output sample ``i`` at signal column ``j`` (shared by every kernel).
+
+    ``x3`` is the true acceleration and ``jerk`` its rate (eq 1 differentiated), from the RK stage.
+    """
+    # the true lumped disturbance, eqs (6)-(7): jerk - R1n x2 - R2n u
+    fu = jerk - M[0] * v - M[1] * u
+    e = xp - S[0, j]
     ae = abs(e)
     te = t * ae
     if i >= 1:
@@ -227,6 +226,7 @@ def record(acc, out, store, i, t, ts, xp, v, pl, u, u_raw, fhat, S, j, k1v, k1pl
 EVENTS_AT_START = (-1.0, 0.0, -1.0, 0.0, 0.0, -1.0, 0.0, 0.0)
 
 
+@numba.njit(cache=True, **_INNER)
 def check(n, h, t, finite, xp, v, pl, u, u_raw, P, events):
     """Saturation, divergence and validity after step ``n``: ``(stop, events)``."""
     sat_first, sat_count, p_first, p_count, p_max, x_first, x_count, x_max = events
@@ -263,10 +263,33 @@ def settle(acc, events, steps, h, failed):
         acc[I_FAIL_T] = steps * h
 
 
-# compiled once per process and shared by every kernel (numba-IR inlining would type them again in
-# each kernel); LLVM still inlines check, which runs every step, so its record stays in registers
-record = numba.njit(**_INNER)(record)
-check = numba.njit(**_INNER)(check)
+def _shared_signatures():
+    """The argument types with which every kernel calls the shared functions (see :func:`compile_shared`)."""
+    f, i, b = numba.float64, numba.int64, numba.boolean
+    acc = numba.typeof(np.zeros(N_ACC))
+    S = np.zeros((8, 3))
+    S.setflags(write=False)
+    P, events = numba.typeof((1.0,) * N_PLANT), numba.typeof(EVENTS_AT_START)
+    return ((start, (acc,)),
+            (record, (acc, numba.typeof(np.zeros((1, len(OUTPUT_COLUMNS)))), b, i) + (f,) * 10
+             + (numba.typeof(S), i, numba.typeof(np.ones(2)), b)),
+            (check, (i, f, f, b) + (f,) * 5 + (P, events)),
+            (settle, (acc, events, i, f, b)))
+
+
+def compile_shared() -> None:
+    """Compile (or load from numba's cache) the functions every kernel calls, for the kernels' argument types.
+
+    They depend on nothing outside this module, so they are cached on disk
+    like the kernels; compiled here first (as :func:`compiling` does at
+    entry, before its helper has imported the toolkit), a kernel compiled
+    afterwards in any process loads them instead of compiling its own copy.
+    Called per call site they would be typed again in every kernel;
+    compiled once, LLVM still inlines them (``check`` runs every step, and
+    its event record stays in registers).
+    """
+    for dispatcher, signature in _shared_signatures():
+        dispatcher.compile(signature)
 
 
 # ----------------------------------------------------------------------------- source generation
@@ -359,9 +382,13 @@ def _helpers(nz, integrators) -> str:
                                        "u != u_raw and W[{i}] * (u_raw - u) * kz[{i}] > 0.0"))
     stage += ["kxp, kv, kpl = plant_derivatives(xp, v, pl, u, fd, S[7, jj], P[0], P[1], P[2], P[3], P[4], P[5], "
               "P[6], P[7], P[8])",
-              "return " + _tuple(["kxp", "kv", "kpl"] + [f"kz[{i}]" for i in range(nz)]) + ", u_raw, u, fh"]
-    plant_stage = ["return plant_derivatives(q[0], q[1], q[2], u, S[5, jj], S[7, jj], P[0], P[1], P[2], P[3], P[4], "
-                   "P[5], P[6], P[7], P[8])"]
+              # the jerk (eq 1 differentiated) for record(); unused at stages 2-4, where LLVM drops it
+              "jerk = plant_acceleration(kv, kpl, S[6, jj], P[0], P[1], P[2])",
+              "return " + _tuple(["kxp", "kv", "kpl"] + [f"kz[{i}]" for i in range(nz)]) + ", u_raw, u, fh, x3, jerk"]
+    plant_stage = ["kq = plant_derivatives(q[0], q[1], q[2], u, S[5, jj], S[7, jj], P[0], P[1], P[2], P[3], P[4], "
+                   "P[5], P[6], P[7], P[8])",
+                   "x3 = plant_acceleration(q[1], q[2], S[5, jj], P[0], P[1], P[2])",
+                   "return kq, x3, plant_acceleration(kq[1], kq[2], S[6, jj], P[0], P[1], P[2])"]
     rows = [" + ".join([f"Ad[{i}, {j}] * z[{j}]" for j in range(nz)] + [f"Bd[{i}, {k}] * w[{k}]" for k in range(8)])
             for i in range(nz)]
     update = ["w = (y.x1, y.x2, y.x3, r.xd, r.dxd, r.ddxd, r.dddxd, u)", "if mode == 1:",
@@ -371,22 +398,21 @@ def _helpers(nz, integrators) -> str:
         update.append("zn = " + _frozen(lambda i: (f"zn[{i}]", f"z[{i}]"), nz, integrators,
                                         "u != u_raw and W[{i}] * (u_raw - u) * (zn[{i}] - z[{i}]) > 0.0"))
     update.append("return zn")
-    return (_arithmetic(n) + (_arithmetic(3) if n != 3 else "")
-            + _function("INNER", "stage(x, S, jj, P, g, m, n1, n2, n3, u_max, W)", stage)
+    return (_function("INNER", "stage(x, S, jj, P, g, m, n1, n2, n3, u_max, W)", stage)
             + _function("INNER", "plant_stage(q, u, S, jj, P)", plant_stage)
             + _function("INNER", "discrete_update(z, y, r, u, u_raw, g, m, Ad, Bd, W, period, mode)", update))
 
 
 def _step(n, noise, pad="    "):
     """The rest of an RK4 step of the whole loop (from ``k1``): three stages and the combination."""
-    stages = [f"k{k}, _u{k}, _v{k}, _f{k} = stage(axpy_{n}(x, {c}, k{k - 1}), S, {jj}, P, g, m, {noise}, u_max, W)"
+    stages = [f"k{k} = stage(axpy_{n}(x, {c}, k{k - 1}), S, {jj}, P, g, m, {noise}, u_max, W)[0]"
               for k, c, jj in ((2, "0.5 * h", "j + 1"), (3, "0.5 * h", "j + 1"), (4, "h", "j + 2"))]
     return [pad + line for line in stages + [f"x = rk4_{n}(x, h, k1, k2, k3, k4)"]]
 
 
 def _plant_step(pad="    "):
     """The same for the plant alone under the held command ``uh``."""
-    stages = [f"k{k} = plant_stage(axpy_3(q, {c}, k{k - 1}), uh, S, {jj}, P)"
+    stages = [f"k{k} = plant_stage(axpy_3(q, {c}, k{k - 1}), uh, S, {jj}, P)[0]"
               for k, c, jj in ((2, "0.5 * h", "j + 1"), (3, "0.5 * h", "j + 1"), (4, "h", "j + 2"))]
     return [pad + line for line in stages + ["q = rk4_3(q, h, k1, k2, k3, k4)"]]
 
@@ -414,14 +440,14 @@ def _source(controller, digest, *, minimal: bool) -> str:
     helpers = _helpers(nz, integrators)
     if minimal:
         body = (["u_max = 0.0", "for n in range(n_steps):", "    j = 2 * n",
-                "    k1, _u, _v, _f = stage(x, S, j, P, g, m, 0.0, 0.0, 0.0, u_max, W)"]
+                "    k1 = stage(x, S, j, P, g, m, 0.0, 0.0, 0.0, u_max, W)[0]"]
                 + _step(n, "0.0, 0.0, 0.0") + ["return x[0]"])
         return header + helpers + _function(
             "dict(JIT, cache=True, nogil=True)", "minimal(S, h, n_steps, P_in, G, M)",
             ["W_in = np.zeros(" + str(max(nz, 1)) + ")"] + init + body)
     record = lambda x: ["    if n == next_out:",  # noqa: E731
-                        f"        record(acc, out, store, n // out_every, t, ts, {x}[0], {x}[1], {x}[2], u, u_raw, "
-                        "fhat, S, j, k1[1], k1[2], P, M, estimates)",
+                        f"        record(acc, out, store, n // out_every, t, ts, {x}[0], {x}[1], {x}[2], x3, jerk, u, "
+                        "u_raw, fhat, S, j, M, estimates)",
                         "        next_out += out_every",
                         "    if n == n_steps:", "        break"]
     finish = lambda x: [f"    stop, events = check(n, h, t, finite, {x}[0], {x}[1], {x}[2], u, u_raw, P, events)",  # noqa: E731
@@ -435,7 +461,7 @@ def _source(controller, digest, *, minimal: bool) -> str:
         noise = "n1, n2, n3" if noisy else "0.0, 0.0, 0.0"
         draws = ["    n1, n2, n3 = sensor_noise(seed, run_index, n, sd1, sd2, sd3)"] if noisy else []
         return (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h"] + draws
-                + [f"    k1, u_raw, u, fhat = stage(x, S, j, P, g, m, {noise}, u_max, W)"] + record("x")
+                + [f"    k1, u_raw, u, fhat, x3, jerk = stage(x, S, j, P, g, m, {noise}, u_max, W)"] + record("x")
                 + _step(n, noise) + [f"    finite = finite_{n}(x)"]
                 + finish("x"))
     sampled = (["q = (x[0], x[1], x[2])",
@@ -448,7 +474,7 @@ def _source(controller, digest, *, minimal: bool) -> str:
                 "        urh, fh = output(z, ys, rs, g, m)",
                 "        uh = saturate(urh, u_max)",
                 "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)",
-                "    u_raw = urh", "    u = uh", "    fhat = fh", "    k1 = plant_stage(q, uh, S, j, P)"] + record("q")
+                "    u_raw = urh", "    u = uh", "    fhat = fh", "    k1, x3, jerk = plant_stage(q, uh, S, j, P)"] + record("q")
                + _plant_step() + [
                   "    finite = " + " and ".join(["finite_3(q)"] + [f"math.isfinite(z[{i}])" for i in range(nz)])]
                + finish("q"))
@@ -503,6 +529,17 @@ def _module(controller, minimal: bool):
     source = _source(controller, digest, minimal=minimal)
     module_name = f"ehss_design_kernel_{controller.name}_{'min_' if minimal else ''}{digest}"
     path = _kernel_path(controller, minimal, digest) if _cacheable(controller) else None
+    module = _load(module_name, source, path, lambda namespace: _inject(namespace, controller))
+    _MODULES[key] = module
+    return module
+
+
+def _load(module_name, source, path, inject):
+    """Import generated ``source`` as ``module_name`` from ``path`` (numba caches it), or in memory if None.
+
+    ``inject(namespace)`` fills the module's globals before it runs. A path
+    that cannot be written (a read-only home) falls back to memory.
+    """
     if path is not None:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -510,22 +547,40 @@ def _module(controller, minimal: bool):
                 tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
                 tmp.write_text(source)
                 os.replace(tmp, path)
-        except OSError:   # a read-only home: compile in memory
+        except OSError:
             path = None
     if path is None:
         module = types.ModuleType(module_name)
         sys.modules[module_name] = module
-        _inject(module, controller)
-        exec(compile(source.replace("cache=True", "cache=False"), f"<kernel {controller.name}>", "exec"),
-             module.__dict__)
+        inject(module.__dict__)
+        exec(compile(source.replace("cache=True", "cache=False"), f"<{module_name}>", "exec"), module.__dict__)
     else:
         spec = importlib.util.spec_from_file_location(module_name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[module_name] = module
-        _inject(module, controller)
+        inject(module.__dict__)
         spec.loader.exec_module(module)
-    _MODULES[key] = module
     return module
+
+
+def _tuple_functions(n) -> dict:
+    """``axpy_n``, ``rk4_n`` and ``finite_n`` (see :func:`_arithmetic`), one module per ``n`` for every kernel.
+
+    They call nothing, so numba caches them on disk under a name made of their
+    source's hash: a kernel with as many states as an earlier one, in any
+    process, reuses them.
+    """
+    found = _MODULES.get(("tuples", n))
+    if found is None:
+        body = _arithmetic(n)
+        digest = hashlib.sha256((TEMPLATE_VERSION + numba.__version__ + body).encode()).hexdigest()[:20]
+        source = (f'"""State-tuple arithmetic of length {n} for the engine kernels, generated by '
+                  f'ehss_design.simulation.kernels."""\nimport math\n\nimport numba\n\n'
+                  f'INNER = dict(error_model="numpy", fastmath=set({sorted(JIT_OPTIONS["fastmath"])!r}), '
+                  'no_cfunc_wrapper=True, no_cpython_wrapper=True, cache=True)\n' + body)
+        name = f"ehss_design_tuples_{n}_{digest}"
+        found = _MODULES[("tuples", n)] = _load(name, source, cache_directory() / f"{name}.py", lambda ns: None)
+    return {f"{stem}_{n}": getattr(found, f"{stem}_{n}") for stem in ("axpy", "rk4", "finite")}
 
 
 def _cacheable(controller) -> bool:
@@ -605,7 +660,9 @@ def compiling(controllers, *, sampled: bool = False, noisy: bool = False):
     Built-in controllers missing from the cache are queued, from entry, for one
     helper process (:class:`ehss_design.workers.HelperQueue`; it imports only
     the toolkit, never the caller's script), which compiles them one after the
-    other while the body runs. When the body is done, this process compiles
+    other while the body runs. While the helper imports, this process compiles
+    the functions every kernel shares (:func:`compile_shared`), so neither
+    compiles them twice. When the body is done, this process compiles
     user-defined controllers, then the queued kernels the helper has not
     started, beside it; the block ends when every kernel is loaded. A fresh
     install thus compiles what a report needs on both cores, partly while the
@@ -622,6 +679,8 @@ def compiling(controllers, *, sampled: bool = False, noisy: bool = False):
         for name in builtin:
             helper.put(name, name.encode())
     try:
+        if missing:
+            compile_shared()   # while the helper imports: its kernels then load these from the cache
         yield
         for name in missing:
             if helper is None or name not in builtin:
@@ -642,10 +701,10 @@ def _compile_named(name: bytes, sampled: bool, noisy: bool) -> dict:
     return {"name": name.decode()}
 
 
-def _inject(module, controller) -> None:
+def _inject(namespace, controller) -> None:
     done = _COPIES
-    namespace = module.__dict__
-    namespace.update({
+    n = 3 + len(controller.states)
+    namespace.update({**_tuple_functions(n), **_tuple_functions(3),
         "output": _jitted(controller.output, done),
         "rates": _jitted(controller.rates, done),
         "plant_acceleration": _jitted(plant_equations.plant_acceleration, done),
