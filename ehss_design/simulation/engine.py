@@ -286,14 +286,19 @@ def plant_arguments(plant: PlantParameters) -> tuple:
             jerk_coefficients(plant).R1)
 
 
-def _plant_vector(plant: PlantParameters) -> np.ndarray:
-    """The kernels' plant vector: :func:`plant_arguments`, then the divergence and half-stroke limits [m]."""
-    return np.array([*plant_arguments(plant), max(DIVERGENCE_LIMITS["position_m"], 10.0 * plant.stroke),
-                     plant.stroke / 2.0])
+def _plant_vector(plant: PlantParameters) -> tuple:
+    """The kernels' plant tuple: :func:`plant_arguments`, then the divergence and half-stroke limits [m]."""
+    return _floats([*plant_arguments(plant), max(DIVERGENCE_LIMITS["position_m"], 10.0 * plant.stroke),
+                    plant.stroke / 2.0])
+
+
+def _floats(values) -> tuple:
+    """A tuple of Python floats (one numba type whatever the values' types: no recompilation)."""
+    return tuple(float(v) for v in values)
 
 
 def _prepare(controller, gains, nominal, options):
-    """Kernel arrays for one controller: gains, model, discrete matrices, windup signs, options."""
+    """Kernel arguments of one controller: gains, model, discrete matrices, windup signs, options."""
     controller = registry.get(controller)
     gains = registry.ControllerGains.build(controller, gains)   # another controller's gains are refused
     jc = jerk_coefficients(nominal)
@@ -316,11 +321,9 @@ def _prepare(controller, gains, nominal, options):
         else:
             mode = 2.0
     W = windup_signs(controller, linear) if controller.integrators else np.zeros(max(nz, 1))
-    opts = np.array([options.u_max if math.isfinite(options.u_max) else 0.0, *options.noise_std, mode,
-                     1.0 if controller.estimates_disturbance else 0.0])
-    G = np.array(gains.vector() or [0.0])
-    M = np.array([model.R1, model.R2])
-    return controller, gains, G, M, Ad, Bd, np.ascontiguousarray(W, dtype=float), opts
+    opts = _floats([options.u_max if math.isfinite(options.u_max) else 0.0, *options.noise_std, mode,
+                    1.0 if controller.estimates_disturbance else 0.0])
+    return controller, gains, _floats(gains.vector()), _floats([model.R1, model.R2]), Ad, Bd, _floats(W), opts
 
 
 @dataclasses.dataclass(frozen=True)

@@ -33,8 +33,11 @@ Kernel arguments
 ``Ad, Bd``  the discrete controller ``z+ = Ad z + Bd [x1, x2, x3, xd, dxd, ddxd, dddxd, u]`` (sampled mode 1);
 ``W``   per state: the sign of ``du/dz`` for integrator states (anti-windup), else 0;
 ``opts`` ``u_max`` (0: none), the three noise standard deviations, the sampled mode (0 continuous,
-1 linear discrete, 2 forward Euler);
+1 linear discrete, 2 forward Euler), 1 if the controller estimates ``f_u``;
 ``hold`` steps per controller sample (0: continuous controller).
+
+``P``, ``G``, ``M``, ``W`` and ``opts`` are tuples of floats (values the loop keeps in registers, and
+no element-by-element copy for numba to type); ``S``, ``Ad``, ``Bd`` and the outputs are arrays.
 """
 
 import contextlib
@@ -77,7 +80,7 @@ JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "
 _INNER = dict(JIT_OPTIONS, no_cpython_wrapper=True)
 
 #: Bumped whenever the template changes meaning (part of every kernel's hash).
-TEMPLATE_VERSION = "10"
+TEMPLATE_VERSION = "11"
 
 _LOCK = threading.RLock()
 _MODULES: dict = {}
@@ -272,7 +275,7 @@ def _shared_signatures():
     P, events = numba.typeof((1.0,) * N_PLANT), numba.typeof(EVENTS_AT_START)
     return ((start, (acc,)),
             (record, (acc, numba.typeof(np.zeros((1, len(OUTPUT_COLUMNS)))), b, i) + (f,) * 10
-             + (numba.typeof(S), i, numba.typeof(np.ones(2)), b)),
+             + (numba.typeof(S), i, numba.typeof((1.0, 1.0)), b)),
             (check, (i, f, f, b) + (f,) * 5 + (P, events)),
             (settle, (acc, events, i, f, b)))
 
@@ -325,6 +328,7 @@ import numpy as np
 Gains = collections.namedtuple("Gains", {gains!r})
 JIT = dict(error_model="numpy", fastmath=set({fastmath!r}), no_cfunc_wrapper=True)
 INNER = dict(JIT, no_cpython_wrapper=True)
+STAGE = dict(INNER, forceinline=True)
 '''
 
 def _frozen(parts_of, nz, integrators, condition):
@@ -371,7 +375,7 @@ def _helpers(nz, integrators) -> str:
         "z = " + _tuple(f"x[{3 + i}]" for i in range(nz)),
         "fd = S[5, jj]",
         "r = Reference(S[0, jj], S[1, jj], S[2, jj], S[3, jj])",
-        "x3 = plant_acceleration(v, pl, fd, P[0], P[1], P[2])",
+        "x3 = plant_acceleration(v, pl, fd, *P[:3])",
         "y = Measurement(xp + n1, v + n2, x3 + n3)",
         "u_raw, fh = output(z, y, r, g, m)",
         "u = saturate(u_raw, u_max)",
@@ -380,15 +384,13 @@ def _helpers(nz, integrators) -> str:
     if integrators:
         stage.append("kz = " + _frozen(lambda i: (f"kz[{i}]", "0.0"), nz, integrators,
                                        "u != u_raw and W[{i}] * (u_raw - u) * kz[{i}] > 0.0"))
-    stage += ["kxp, kv, kpl = plant_derivatives(xp, v, pl, u, fd, S[7, jj], P[0], P[1], P[2], P[3], P[4], P[5], "
-              "P[6], P[7], P[8])",
+    stage += ["kxp, kv, kpl = plant_derivatives(xp, v, pl, u, fd, S[7, jj], *P[:9])",
               # the jerk (eq 1 differentiated) for record(); unused at stages 2-4, where LLVM drops it
-              "jerk = plant_acceleration(kv, kpl, S[6, jj], P[0], P[1], P[2])",
+              "jerk = plant_acceleration(kv, kpl, S[6, jj], *P[:3])",
               "return " + _tuple(["kxp", "kv", "kpl"] + [f"kz[{i}]" for i in range(nz)]) + ", u_raw, u, fh, x3, jerk"]
-    plant_stage = ["kq = plant_derivatives(q[0], q[1], q[2], u, S[5, jj], S[7, jj], P[0], P[1], P[2], P[3], P[4], "
-                   "P[5], P[6], P[7], P[8])",
-                   "x3 = plant_acceleration(q[1], q[2], S[5, jj], P[0], P[1], P[2])",
-                   "return kq, x3, plant_acceleration(kq[1], kq[2], S[6, jj], P[0], P[1], P[2])"]
+    plant_stage = ["kq = plant_derivatives(q[0], q[1], q[2], u, S[5, jj], S[7, jj], *P[:9])",
+                   "x3 = plant_acceleration(q[1], q[2], S[5, jj], *P[:3])",
+                   "return kq, x3, plant_acceleration(kq[1], kq[2], S[6, jj], *P[:3])"]
     rows = [" + ".join([f"Ad[{i}, {j}] * z[{j}]" for j in range(nz)] + [f"Bd[{i}, {k}] * w[{k}]" for k in range(8)])
             for i in range(nz)]
     update = ["w = (y.x1, y.x2, y.x3, r.xd, r.dxd, r.ddxd, r.dddxd, u)", "if mode == 1:",
@@ -398,8 +400,8 @@ def _helpers(nz, integrators) -> str:
         update.append("zn = " + _frozen(lambda i: (f"zn[{i}]", f"z[{i}]"), nz, integrators,
                                         "u != u_raw and W[{i}] * (u_raw - u) * (zn[{i}] - z[{i}]) > 0.0"))
     update.append("return zn")
-    return (_function("INNER", "stage(x, S, jj, P, g, m, n1, n2, n3, u_max, W)", stage)
-            + _function("INNER", "plant_stage(q, u, S, jj, P)", plant_stage)
+    return (_function("STAGE", "stage(x, S, jj, P, g, m, n1, n2, n3, u_max, W)", stage)
+            + _function("STAGE", "plant_stage(q, u, S, jj, P)", plant_stage)
             + _function("INNER", "discrete_update(z, y, r, u, u_raw, g, m, Ad, Bd, W, period, mode)", update))
 
 
@@ -423,15 +425,11 @@ def _source(controller, digest, *, minimal: bool) -> str:
     integrators = [controller.states.index(s) for s in controller.integrators]
     header = _HEADER.format(name=controller.name, version=TEMPLATE_VERSION, digest=digest,
                             gains=list(controller.gain_names), fastmath=sorted(JIT_OPTIONS["fastmath"]))
-    # the plant and windup vectors as tuples (values, not arrays): LLVM may then keep them in registers,
-    # where an array might alias the output and accumulator arrays and be reloaded at every step
-    init = ["P = " + _tuple(f"P_in[{i}]" for i in range(N_PLANT)),
-            "W = " + _tuple(f"W_in[{i}]" for i in range(max(nz, 1))),
-            "g = Gains(" + ", ".join(f"G[{i}]" for i in range(len(controller.gain_names))) + ")",
-            "m = NominalModel(M[0], M[1])",
+    init = ["g = Gains(*G)",
+            "m = NominalModel(*M)",
             "pl0 = load_pressure_at_rest(S[5, 0], P[1])"]
     if controller.initial_state is not None:
-        init += ["y0 = Measurement(0.0, 0.0, plant_acceleration(0.0, pl0, S[5, 0], P[0], P[1], P[2]))",
+        init += ["y0 = Measurement(0.0, 0.0, plant_acceleration(0.0, pl0, S[5, 0], *P[:3]))",
                  "r0 = Reference(S[0, 0], S[1, 0], S[2, 0], S[3, 0])", "z = initial_state(y0, r0, g, m)",
                  "z = " + _tuple(f"float(z[{i}])" for i in range(nz))]
     else:
@@ -443,8 +441,8 @@ def _source(controller, digest, *, minimal: bool) -> str:
                 "    k1 = stage(x, S, j, P, g, m, 0.0, 0.0, 0.0, u_max, W)[0]"]
                 + _step(n, "0.0, 0.0, 0.0") + ["return x[0]"])
         return header + helpers + _function(
-            "dict(JIT, cache=True, nogil=True)", "minimal(S, h, n_steps, P_in, G, M)",
-            ["W_in = np.zeros(" + str(max(nz, 1)) + ")"] + init + body)
+            "dict(JIT, cache=True, nogil=True)", "minimal(S, h, n_steps, P, G, M)",
+            ["W = " + _tuple("0.0" for _ in range(max(nz, 1)))] + init + body)
     record = lambda x: ["    if n == next_out:",  # noqa: E731
                         f"        record(acc, out, store, n // out_every, t, ts, {x}[0], {x}[1], {x}[2], x3, jerk, u, "
                         "u_raw, fhat, S, j, M, estimates)",
@@ -468,8 +466,7 @@ def _source(controller, digest, *, minimal: bool) -> str:
                 "for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if n % hold == 0:",
                 "        if noisy:",
                 "            n1, n2, n3 = sensor_noise(seed, run_index, n // hold, sd1, sd2, sd3)",
-                "        ys = Measurement(q[0] + n1, q[1] + n2, plant_acceleration(q[1], q[2], S[5, j], P[0], P[1], "
-                "P[2]) + n3)",
+                "        ys = Measurement(q[0] + n1, q[1] + n2, plant_acceleration(q[1], q[2], S[5, j], *P[:3]) + n3)",
                 "        rs = Reference(S[0, j], S[1, j], S[2, j], S[3, j])",
                 "        urh, fh = output(z, ys, rs, g, m)",
                 "        uh = saturate(urh, u_max)",
@@ -486,7 +483,7 @@ def _source(controller, digest, *, minimal: bool) -> str:
     sampled_init = ["mode = int(opts[4])", "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0", "period = hold * h",
                     "n1 = 0.0", "n2 = 0.0", "n3 = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0"]
     tail = ["settle(acc, events, n_steps, h, n_steps < 0)", "return 0"]
-    signature = "S, h, n_steps, out_every, hold, P_in, G, M, Ad, Bd, W_in, opts, seed, run_index, store, out, acc"
+    signature = "S, h, n_steps, out_every, hold, P, G, M, Ad, Bd, W, opts, seed, run_index, store, out, acc"
     kernel = "dict(JIT, cache=True, nogil=True)"
     doc = '"""The closed loop with the {}."""'
     return (header + helpers
@@ -629,8 +626,8 @@ def _dummy_arguments(controller):
     nz = max(len(controller.states), 1)
     S = np.zeros((8, 3))
     S.setflags(write=False)
-    return (S, 1e-4, 1, 1, 1, np.ones(N_PLANT), np.ones(max(len(controller.gain_names), 1)), np.ones(2),
-            np.zeros((nz, nz)), np.zeros((nz, 8)), np.zeros(nz), np.zeros(6), 0, 0, False, np.zeros((1, 9)),
+    return (S, 1e-4, 1, 1, 1, (1.0,) * N_PLANT, (1.0,) * len(controller.gain_names), (1.0, 1.0),
+            np.zeros((nz, nz)), np.zeros((nz, 8)), (0.0,) * nz, (0.0,) * 6, 0, 0, False, np.zeros((1, 9)),
             np.zeros(N_ACC))
 
 
