@@ -297,3 +297,32 @@ def test_the_compile_helper_writes_the_cache_this_process_loads(tmp_path, monkey
         assert calls == [("pid", True)]   # only the final load, from the cache the helper wrote
     finally:
         kernels.forget()
+
+
+_CALLED_HELPERS = r"""
+import re
+from ehss_design.simulation import kernels
+kernels.compile_kernel("cfo")
+k = kernels.kernel("cfo")
+asm = k.inspect_asm(k.signatures[0])
+called = set(re.findall(r"movabsq\s+\$(_ZN\w+)", asm))
+print(sorted(n for n in called if re.search(r"\d(stage|plant_stage|axpy_\d+|rk4_\d+|finite_\d+|check)B", n)))
+"""
+
+
+@pytest.mark.slow
+def test_the_compiled_loop_calls_none_of_its_step_helpers(tmp_path):
+    """LLVM inlined every RK stage, the tuple arithmetic and the per-step check into the loop.
+
+    Checked in the machine code of a kernel compiled in a fresh cache (numba
+    shows no code for a cached one). A stage left as a call cost 60% more run
+    time when the stage grew past LLVM's inlining threshold.
+    """
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, EHSS_DESIGN_CACHE=str(tmp_path), NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    done = subprocess.run([sys.executable, "-c", _CALLED_HELPERS], env=env, capture_output=True, text=True,
+                          timeout=600, check=True)
+    assert done.stdout.strip().splitlines()[-1] == "[]"
