@@ -22,9 +22,10 @@ __all__ = ["FIGURE_RC", "RASTERIZE_POINTS", "EMBED_SVG_LIMIT", "save_report_figu
 #: SVG figures up to this size [bytes] are embedded as SVG in the HTML, larger ones as PNG.
 EMBED_SVG_LIMIT = 600_000
 
-#: Drawing options of every report figure: deterministic SVG ids, text as paths, and a 1-px
-#: simplification threshold that keeps dense time histories fast to draw.
-FIGURE_RC = {"svg.hashsalt": "ehss-design", "svg.fonttype": "path", "path.simplify": True,
+#: Drawing options of every report figure: deterministic SVG ids, text as SVG text (with a CSS
+#: font list ending in sans-serif: searchable, and a third less time to draw than glyph paths),
+#: and a 1-px simplification threshold that keeps dense time histories fast to draw.
+FIGURE_RC = {"svg.hashsalt": "ehss-design", "svg.fonttype": "none", "path.simplify": True,
              "path.simplify_threshold": 1.0}
 
 #: Lines with more points than this are rasterised inside the SVG (a 10-s run has 1e5 samples).
