@@ -360,7 +360,7 @@ def _helpers(nz, integrators) -> str:
     ``stage`` is one RK stage of the whole loop at signal column ``jj`` (the
     rates of ``x`` and the command), ``plant_stage`` the same for the plant
     alone under a held command (``q = (x_p, v, P_L)``), ``axpy_n``, ``rk4_n``
-    and ``finite_n`` the arithmetic on ``n``-tuples (see :func:`_step`), and
+    and ``finite_n`` the arithmetic on ``n``-tuples (:func:`_tuple_functions`), and
     ``discrete_update`` the sampled controller's update. Writing the loop from
     these few calls (not unrolled over the states) keeps numba's typing, which
     costs per statement, to a fraction of a second per kernel; LLVM inlines
@@ -405,18 +405,20 @@ def _helpers(nz, integrators) -> str:
             + _function("INNER", "discrete_update(z, y, r, u, u_raw, g, m, Ad, Bd, W, period, mode)", update))
 
 
-def _step(n, noise, pad="    "):
-    """The rest of an RK4 step of the whole loop (from ``k1``): three stages and the combination."""
-    stages = [f"k{k} = stage(axpy_{n}(x, {c}, k{k - 1}), S, {jj}, P, g, m, {noise}, u_max, W)[0]"
+def _step(state, n, call, pad="    "):
+    """The rest of an RK4 step of ``state`` (an ``n``-tuple) from ``k1``: three stages and the combination.
+
+    ``call`` is the stage call with ``{at}`` for the state it is evaluated at and ``{jj}`` for the
+    signal column; it returns the rates first.
+    """
+    stages = [f"k{k} = " + call.format(at=f"axpy_{n}({state}, {c}, k{k - 1})", jj=jj) + "[0]"
               for k, c, jj in ((2, "0.5 * h", "j + 1"), (3, "0.5 * h", "j + 1"), (4, "h", "j + 2"))]
-    return [pad + line for line in stages + [f"x = rk4_{n}(x, h, k1, k2, k3, k4)"]]
+    return [pad + line for line in stages + [f"{state} = rk4_{n}({state}, h, k1, k2, k3, k4)"]]
 
 
-def _plant_step(pad="    "):
-    """The same for the plant alone under the held command ``uh``."""
-    stages = [f"k{k} = plant_stage(axpy_3(q, {c}, k{k - 1}), uh, S, {jj}, P)[0]"
-              for k, c, jj in ((2, "0.5 * h", "j + 1"), (3, "0.5 * h", "j + 1"), (4, "h", "j + 2"))]
-    return [pad + line for line in stages + ["q = rk4_3(q, h, k1, k2, k3, k4)"]]
+def _loop_step(n, noise):
+    """:func:`_step` of the whole closed loop ``x``."""
+    return _step("x", n, f"stage({{at}}, S, {{jj}}, P, g, m, {noise}, u_max, W)")
 
 
 def _source(controller, digest, *, minimal: bool) -> str:
@@ -439,7 +441,7 @@ def _source(controller, digest, *, minimal: bool) -> str:
     if minimal:
         body = (["u_max = 0.0", "for n in range(n_steps):", "    j = 2 * n",
                 "    k1 = stage(x, S, j, P, g, m, 0.0, 0.0, 0.0, u_max, W)[0]"]
-                + _step(n, "0.0, 0.0, 0.0") + ["return x[0]"])
+                + _loop_step(n, "0.0, 0.0, 0.0") + ["return x[0]"])
         return header + helpers + _function(
             "dict(JIT, cache=True, nogil=True)", "minimal(S, h, n_steps, P, G, M)",
             ["W = " + _tuple("0.0" for _ in range(max(nz, 1)))] + init + body)
@@ -460,7 +462,7 @@ def _source(controller, digest, *, minimal: bool) -> str:
         draws = ["    n1, n2, n3 = sensor_noise(seed, run_index, n, sd1, sd2, sd3)"] if noisy else []
         return (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h"] + draws
                 + [f"    k1, u_raw, u, fhat, x3, jerk = stage(x, S, j, P, g, m, {noise}, u_max, W)"] + record("x")
-                + _step(n, noise) + [f"    finite = finite_{n}(x)"]
+                + _loop_step(n, noise) + [f"    finite = finite_{n}(x)"]
                 + finish("x"))
     sampled = (["q = (x[0], x[1], x[2])",
                 "for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if n % hold == 0:",
@@ -472,7 +474,7 @@ def _source(controller, digest, *, minimal: bool) -> str:
                 "        uh = saturate(urh, u_max)",
                 "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)",
                 "    u_raw = urh", "    u = uh", "    fhat = fh", "    k1, x3, jerk = plant_stage(q, uh, S, j, P)"] + record("q")
-               + _plant_step() + [
+               + _step("q", 3, "plant_stage({at}, uh, S, {jj}, P)") + [
                   "    finite = " + " and ".join(["finite_3(q)"] + [f"math.isfinite(z[{i}])" for i in range(nz)])]
                + finish("q"))
     state_init = init + [
