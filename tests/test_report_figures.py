@@ -77,3 +77,26 @@ def test_close_saves_here_what_the_helper_has_not_started(tmp_path, monkeypatch)
     assert set(done) == {f"f{i}" for i in range(6)} and here and "f5" in here
     assert {p.name for p in (tmp_path / "e").iterdir()} == {f"f{i}.svg" for i in range(6)}
     assert writer._helper._process is None and plt.get_fignums() == []
+
+
+def test_log_axes_get_minor_ticks_at_2_and_5_of_each_decade(tmp_path, monkeypatch):
+    """A log axis keeps a minor tick (and grid line) at 2 and 5 times each power of ten, a linear one is untouched."""
+    seen = {}
+
+    def look(fig, directory, name, formats, close):
+        ax_log, ax_lin = fig.axes
+        lo, hi = ax_log.get_xlim()
+        ticks = ax_log.xaxis.get_minor_locator().tick_values(lo, hi)
+        seen["log"] = sorted({round(t / 10 ** np.floor(np.log10(t)), 6) for t in ticks if lo <= t <= hi})
+        seen["linear"] = type(ax_lin.yaxis.get_minor_locator()).__name__
+        (directory / f"{name}.svg").write_text("<svg/>")
+        return []
+
+    monkeypatch.setattr("ehss_design.presentation.plots.base.save_figure", look)
+    fig, (ax_log, ax_lin) = plt.subplots(1, 2, figsize=(12, 4))
+    ax_log.semilogx(np.logspace(0, 3, 50), np.arange(50.0))
+    ax_log.grid(True, which="both")
+    ax_lin.plot([0, 1], [0, 1])
+    figures.save_report_figure(fig, tmp_path, "log")
+    assert seen["log"] == [2.0, 5.0]
+    assert seen["linear"] == "NullLocator"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from ehss_design.workers import HelperQueue, serve_and_exit
 
-__all__ = ["FIGURE_RC", "RASTERIZE_POINTS", "EMBED_SVG_LIMIT", "save_report_figure", "FigureWriter"]
+__all__ = ["FIGURE_RC", "RASTERIZE_POINTS", "LOG_MINOR_SUBS", "EMBED_SVG_LIMIT", "save_report_figure", "FigureWriter"]
 
 #: SVG figures up to this size [bytes] are embedded as SVG in the HTML, larger ones as PNG.
 EMBED_SVG_LIMIT = 600_000
@@ -31,15 +31,21 @@ FIGURE_RC = {"svg.hashsalt": "ehss-design", "svg.fonttype": "none", "path.simpli
 #: Lines with more points than this are rasterised inside the SVG (a 10-s run has 1e5 samples).
 RASTERIZE_POINTS = 5000
 
+#: Minor ticks (and grid lines) of a log axis at these multiples of each decade: 2 and 5 read as
+#: well as all eight, and a Bode plot's minor ticks were a quarter of its drawing time.
+LOG_MINOR_SUBS = (2.0, 5.0)
+
 def save_report_figure(figure, figures_directory, name: str) -> dict:
     """Save ``figure`` as ``name.svg`` (and ``name.png`` when the SVG is larger than :data:`EMBED_SVG_LIMIT`).
 
     Log-axis labels without mathtext (:func:`~ehss_design.presentation.plots.base.plain_power_labels`),
-    lines longer than :data:`RASTERIZE_POINTS` rasterised, :data:`FIGURE_RC`; the figure is closed.
+    log-axis minor ticks at :data:`LOG_MINOR_SUBS`, lines longer than :data:`RASTERIZE_POINTS`
+    rasterised, :data:`FIGURE_RC`; the figure is closed.
     Returns ``{"svg": "figures/NAME.svg", "png": "figures/NAME.png" or None}``.
     """
     import matplotlib
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogLocator
 
     from ehss_design.presentation.plots.base import plain_power_labels, save_figure
 
@@ -49,6 +55,9 @@ def save_report_figure(figure, figures_directory, name: str) -> dict:
         with matplotlib.rc_context(FIGURE_RC):
             plain_power_labels(fig)
             for ax in fig.axes:
+                for axis in (ax.xaxis, ax.yaxis):
+                    if axis.get_scale() == "log" and isinstance(axis.get_minor_locator(), LogLocator):
+                        axis.set_minor_locator(LogLocator(base=10.0, subs=LOG_MINOR_SUBS))
                 for line in ax.get_lines():
                     if len(line.get_xdata()) > RASTERIZE_POINTS:
                         line.set_rasterized(True)
