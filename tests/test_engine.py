@@ -1,6 +1,7 @@
 """Engine: accuracy against scipy and python-control, batch = single, options, validity, failures."""
 
 import dataclasses
+import json
 import math
 import shutil
 
@@ -300,13 +301,17 @@ def test_the_compile_helper_writes_the_cache_this_process_loads(tmp_path, monkey
 
 
 _CALLED_HELPERS = r"""
-import re
+import json, re
 from ehss_design.simulation import kernels
+kernels.compile_shared()
 kernels.compile_kernel("cfo")
 k = kernels.kernel("cfo")
 asm = k.inspect_asm(k.signatures[0])
 called = set(re.findall(r"movabsq\s+\$(_ZN\w+)", asm))
-print(sorted(n for n in called if re.search(r"\d(stage|plant_stage|axpy_\d+|rk4_\d+|finite_\d+|check)B", n)))
+print(json.dumps({
+    "calls": sorted(n for n in called if re.search(r"\d(stage|plant_stage|axpy_\d+|rk4_\d+|finite_\d+|check)B", n)),
+    "shared_signatures": {f.py_func.__name__: len(f.signatures)
+                          for f in (kernels.start, kernels.record, kernels.check, kernels.settle)}}))
 """
 
 
@@ -316,7 +321,9 @@ def test_the_compiled_loop_calls_none_of_its_step_helpers(tmp_path):
 
     Checked in the machine code of a kernel compiled in a fresh cache (numba
     shows no code for a cached one). A stage left as a call cost 60% more run
-    time when the stage grew past LLVM's inlining threshold.
+    time when the stage grew past LLVM's inlining threshold. Also: the kernel
+    called the shared functions with the types ``compile_shared`` compiled them
+    for (one signature each), so it reused them instead of compiling its own.
     """
     import os
     import subprocess
@@ -325,4 +332,6 @@ def test_the_compiled_loop_calls_none_of_its_step_helpers(tmp_path):
     env = dict(os.environ, EHSS_DESIGN_CACHE=str(tmp_path), NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     done = subprocess.run([sys.executable, "-c", _CALLED_HELPERS], env=env, capture_output=True, text=True,
                           timeout=600, check=True)
-    assert done.stdout.strip().splitlines()[-1] == "[]"
+    found = json.loads(done.stdout.strip().splitlines()[-1])
+    assert found["calls"] == []
+    assert found["shared_signatures"] == {"start": 1, "record": 1, "check": 1, "settle": 1}
