@@ -35,6 +35,7 @@ RASTERIZE_POINTS = 5000
 #: well as all eight, and a Bode plot's minor ticks were a quarter of its drawing time.
 LOG_MINOR_SUBS = (2.0, 5.0)
 
+
 def save_report_figure(figure, figures_directory, name: str) -> dict:
     """Save ``figure`` as ``name.svg`` (and ``name.png`` when the SVG is larger than :data:`EMBED_SVG_LIMIT`).
 
