@@ -346,8 +346,8 @@ def kernel_compilation(ctx):
     """Compile the kernels :func:`simulation_section` needs while the stages before it run.
 
     A context manager (:func:`ehss_design.simulation.kernels.compiling`): a
-    helper process compiles half of the missing kernels from entry; the exit
-    compiles the rest here and waits for the helper.
+    helper process compiles the missing kernels one at a time from entry; the
+    exit compiles here the ones it has not started and waits for it.
     """
     from ehss_design.simulation import kernels
     from ehss_design.simulation.simulate import engine_options
