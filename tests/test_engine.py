@@ -257,12 +257,15 @@ def test_compiling_queues_the_missing_kernels_and_stops_the_helper_on_error(monk
     compiled = []
     monkeypatch.setattr(kernels, "is_cached", lambda name, **kw: False)
     monkeypatch.setattr(kernels, "compile_kernel", lambda name, **kw: compiled.append(name))
+    shared = []
+    monkeypatch.setattr(kernels, "compile_shared", lambda: shared.append(len(_Helper.started)))
     monkeypatch.setattr(kernels, "HelperQueue", _Helper)
     monkeypatch.setattr(kernels.os, "cpu_count", lambda: 2)
     _Helper.started.clear()
     names = ["pid", "eso", "cfo", "ladrc"]
     with kernels.compiling(names):
         assert len(_Helper.started) == 1 and compiled == []
+        assert shared == [1]                         # the shared functions, once the helper has started
     helper = _Helper.started[0]
     assert helper.items == names and helper.finished and not helper.aborted
     assert "_compile_named" in helper.argv[-1]
