@@ -17,7 +17,7 @@ observer's gains come from ``[observer]`` as for CFO-BSMC.
 """
 
 from ehss_design.design import observers
-from ehss_design.design.registry import Controller, register
+from ehss_design.design.registry import Controller, Tunable, register
 from ehss_design.model.parameters import MAX_BANDWIDTH
 from ehss_design.model.schema import OBSERVER, Key, Table
 
@@ -59,6 +59,8 @@ CONTROLLER = register(Controller(
     rates=rates,
     design_gains=design_gains,
     tables=(OBSERVER, TABLE),
+    tunables=(Tunable("observer.bandwidth", "observer bandwidth omega_o", "rad/s", 10.0, 3.0e4),
+              Tunable("cfo_lsf.bandwidth", "tracking bandwidth (triple pole)", "rad/s", 1.0, 3.0e3)),
     observer="cfo",
     style={"color": "#9467bd", "linestyle": (0, (3, 1, 1, 1))},
     order=50,

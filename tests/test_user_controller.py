@@ -114,6 +114,16 @@ def test_the_design_file_registers_the_example(design_file):
     assert registry.names().index(NAME) == len(registry.names()) - 1   # order 50: listed last
 
 
+def test_the_examples_tunables_are_its_two_bandwidths(design_file):
+    """What the example declares tunable moves the documented gains: eq (22) and (s + w)^3."""
+    design = Design.load(design_file)
+    assert [t.key for t in registry.tunables(NAME)] == ["observer.bandwidth", "cfo_lsf.bandwidth"]
+    assert registry.tunable_values(NAME, design) == {"observer.bandwidth": OBSERVER_BANDWIDTH,
+                                                      "cfo_lsf.bandwidth": LAW_BANDWIDTH}
+    tuned = design.with_values({"observer.bandwidth": 800.0, "cfo_lsf.bandwidth": 60.0})
+    assert tuned.gains(NAME).values == pytest.approx(_expected_gains(800.0, 60.0), rel=1e-12)
+
+
 def test_an_unregistered_plugin_is_registered_again_by_the_next_design(design_file):
     Design.load(design_file)
     registry.unregister(NAME)

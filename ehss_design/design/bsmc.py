@@ -42,6 +42,7 @@ import math
 import numpy as np
 import sympy as sp
 
+from ehss_design.design.registry import Tunable
 from ehss_design.errors import InputError
 from ehss_design.model.cache import disk_cached
 from ehss_design.model.parameters import Validated, check_bandwidth, check_range, field
@@ -477,6 +478,15 @@ TABLE = Table("bsmc", "Gains of the backstepping sliding mode law (eqs 26-37) of
     Key("c1_ratio", "number", "c1 / omega_c (free choice)", "", PLACEMENT_DEFAULTS["c1_ratio"], 0.0, 1e4),
     Key("c2_ratio", "number", "c2 / k2 (free choice)", "", PLACEMENT_DEFAULTS["c2_ratio"], 0.0, 1e4),
 ), owner="design.bsmc", exclusive=(LAW_GAIN_KEYS, ("bandwidth",)))
+
+#: The free parameters of an observer-based BSMC design (CFO-BSMC, ESO-BSMC): the observer
+#: bandwidth (Remark 1) and the tracking bandwidth the law's poles are placed from; the pattern
+#: ratios keep their values. The ranges span the actuators the toolkit is used on (the paper's
+#: hydraulic resonance is 1.8 krad/s; the observer must stay well inside a 1e-4 s sampling rate).
+TUNABLES = (
+    Tunable("observer.bandwidth", "observer bandwidth omega_o", "rad/s", 10.0, 3.0e4),
+    Tunable("bsmc.bandwidth", "tracking bandwidth omega_c", "rad/s", 1.0, 3.0e3, provenance=("law", "bandwidth")),
+)
 
 #: Tracking bandwidth of a design that gives neither gains nor a bandwidth: a tenth of the
 #: observer bandwidth, so that the observer is ten times faster than the loop it serves.

@@ -42,6 +42,7 @@ CONTROLLER = register(Controller(
     rates=rates,
     design_gains=design_gains,
     tables=(OBSERVER, bsmc.TABLE),
+    tunables=bsmc.TUNABLES,
     observer="cfo",
     style={"color": "#d62728", "linestyle": "-"},
     order=30,

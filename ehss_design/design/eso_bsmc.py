@@ -41,6 +41,7 @@ CONTROLLER = register(Controller(
     rates=rates,
     design_gains=design_gains,
     tables=(OBSERVER, bsmc.TABLE),
+    tunables=bsmc.TUNABLES,
     observer="eso",
     style={"color": "#1f77b4", "linestyle": "--"},
     order=20,

@@ -41,7 +41,7 @@ import functools
 import sympy as sp
 
 from ehss_design.design.bsmc import default_bandwidth_error
-from ehss_design.design.registry import Controller, register
+from ehss_design.design.registry import Controller, Tunable, register
 from ehss_design.errors import InputError
 from ehss_design.model import symbolic
 from ehss_design.model.cache import disk_cached
@@ -155,6 +155,14 @@ TABLE = Table("ladrc", "Linear ADRC (Gao's bandwidth parameterisation): ESO pole
         **BANDWIDTH_RANGE),
 ), owner="design.ladrc")
 
+#: Gao's two bandwidths, the tracking one below the observer's (:func:`design_gains` refuses others).
+TUNABLES = (
+    Tunable("ladrc.observer_bandwidth", "ESO bandwidth omega_o", "rad/s", 10.0, 3.0e4,
+            provenance=("observer", "bandwidth")),
+    Tunable("ladrc.bandwidth", "tracking bandwidth omega_c", "rad/s", 1.0, 3.0e3, below="ladrc.observer_bandwidth",
+            provenance=("law", "bandwidth")),
+)
+
 #: Tracking bandwidth / observer bandwidth when ``[ladrc] bandwidth`` is not given.
 DEFAULT_BANDWIDTH_RATIO = 0.1
 
@@ -191,6 +199,7 @@ CONTROLLER = register(Controller(
     rates=rates,
     design_gains=design_gains,
     tables=(OBSERVER, TABLE),
+    tunables=TUNABLES,
     style={"color": "#2ca02c", "linestyle": "-."},
     order=40,
 ))

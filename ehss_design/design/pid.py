@@ -11,7 +11,7 @@ frozen while the valve command is saturated in the direction it pushes
 import dataclasses
 
 from ehss_design.design.bsmc import default_bandwidth_error
-from ehss_design.design.registry import Controller, register
+from ehss_design.design.registry import Controller, Tunable, register
 from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import Validated, check_bandwidth, check_range, field
@@ -117,6 +117,13 @@ TABLE = Table("pid", "Gains of the PID baseline: all three explicitly, or from a
     Key("integral_ratio", "number", "crossover / integral zero", "", 5.0, 0.0, 1e6),
 ), owner="design.pid", exclusive=(("kp", "ki", "kd"), ("bandwidth",)))
 
+#: The free parameters of the velocity-gain rule: the tracking bandwidth (the loop gain until the
+#: cap zeta_h w_h) and the crossover / integral-zero ratio.
+TUNABLES = (
+    Tunable("pid.bandwidth", "tracking bandwidth omega_c", "rad/s", 1.0, 3.0e3, provenance=("law", "bandwidth")),
+    Tunable("pid.integral_ratio", "crossover / integral zero", "", 1.0, 100.0, provenance=("law", "integral_ratio")),
+)
+
 #: Tracking bandwidth of a design without PID gains or bandwidth: a tenth of the observer
 #: bandwidth, the same rule as the BSMC's, so the baselines are designed alike.
 DEFAULT_BANDWIDTH_RATIO = 0.1
@@ -157,6 +164,7 @@ CONTROLLER = register(Controller(
     rates=rates,
     design_gains=design_gains,
     tables=(OBSERVER, TABLE),
+    tunables=TUNABLES,
     estimates_disturbance=False,
     integrators=("integral",),
     style={"color": "#7f7f7f", "linestyle": ":"},

@@ -33,6 +33,15 @@ Registering
 registered when :mod:`ehss_design.design` is imported. Registering twice under
 one name is an error unless ``replace=True``. Nothing depends on the order of
 registration: listings are sorted by :attr:`Controller.order`, then name.
+
+Free design parameters
+----------------------
+:attr:`Controller.tunables` declares the parameters of a controller's design
+that an engineer (or ``ehss-design tune``) chooses: its bandwidths and the
+pattern ratios it exposes, each a :class:`Tunable` naming a design-file key
+(``"observer.bandwidth"``) that :meth:`~ehss_design.design.Design.with_values`
+accepts, with its unit, a search range and a scale. :func:`tunables` lists
+them; :func:`tunable_values` gives their values in a design.
 """
 
 import collections
@@ -56,6 +65,9 @@ __all__ = [
     "REFERENCES",
     "Controller",
     "ControllerGains",
+    "Tunable",
+    "tunables",
+    "tunable_values",
     "NotLinear",
     "register",
     "unregister",
@@ -78,6 +90,101 @@ NominalModel = collections.namedtuple("NominalModel", ["R1", "R2"])
 
 MEASUREMENTS = Measurement._fields
 REFERENCES = Reference._fields
+
+_SCALES = ("log", "linear")
+_KINDS = ("float", "int")
+
+
+@dataclasses.dataclass(frozen=True)
+class Tunable(Result):
+    """One free parameter of a controller's design: a design-file key, its unit and its search range.
+
+    Parameters
+    ----------
+    key : str
+        The design-file key, ``"table.key"`` (e.g. ``"observer.bandwidth"``),
+        as :meth:`~ehss_design.design.Design.with_values` takes it; the table is
+        one of the controller's :attr:`~Controller.tables`.
+    label : str
+        Display name with its symbol, e.g. ``"observer bandwidth omega_o"``.
+    unit : str
+        SI unit of the value (``""`` for a ratio).
+    lower, upper : float
+        The range searched by default (``[tune] bounds`` narrows or moves it),
+        ``lower < upper``; both positive on a ``"log"`` scale.
+    scale : {"log", "linear"}
+        How the range is searched and drawn: bandwidths and ratios spread over
+        decades are ``"log"``.
+    kind : {"float", "int"}
+        ``"int"`` for a count (e.g. an observer's order); searched on the integers.
+    below : str, optional
+        The key of another tunable of the same controller this one must stay
+        below (LADRC's tracking bandwidth below its observer bandwidth).
+    provenance : tuple of str
+        Where the value is found in the gains' provenance when the design file
+        leaves the key out (e.g. ``("law", "bandwidth")`` for a tracking
+        bandwidth derived as a tenth of the observer's); see :func:`tunable_values`.
+
+    Examples
+    --------
+    >>> t = Tunable("observer.bandwidth", "observer bandwidth omega_o", "rad/s", 30.0, 3.0e4)
+    >>> t.table, t.name, t.contains(450.0), t.clip(1e5)
+    ('observer', 'bandwidth', True, 30000.0)
+    """
+
+    key: str
+    label: str
+    unit: str
+    lower: float
+    upper: float
+    scale: str = "log"
+    kind: str = "float"
+    below: str = None
+    provenance: tuple = ()
+
+    def __post_init__(self):
+        field = f"tunable {self.key}"
+        if not isinstance(self.key, str) or self.key.count(".") != 1 or \
+                not all(part.isidentifier() for part in self.key.split(".")):
+            raise InputError("tunable.key", self.key, "must be table.key, e.g. observer.bandwidth")
+        if self.scale not in _SCALES:
+            raise InputError(f"{field}.scale", self.scale, f"must be one of {', '.join(_SCALES)}")
+        if self.kind not in _KINDS:
+            raise InputError(f"{field}.kind", self.kind, f"must be one of {', '.join(_KINDS)}")
+        for name in ("lower", "upper"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputError(f"{field}.{name}", value, "must be a finite number")
+            if self.scale == "log" and value <= 0:
+                raise InputError(f"{field}.{name}", value, "must be positive on a log scale")
+            object.__setattr__(self, name, int(value) if self.kind == "int" else float(value))
+        if not self.lower < self.upper:
+            raise InputError(f"{field}.upper", self.upper, f"must exceed the lower bound {self.lower:g}")
+        object.__setattr__(self, "provenance", tuple(self.provenance))
+
+    @property
+    def table(self) -> str:
+        """The design-file table of :attr:`key`."""
+        return self.key.split(".")[0]
+
+    @property
+    def name(self) -> str:
+        """The key's name inside its table."""
+        return self.key.split(".")[1]
+
+    def contains(self, value) -> bool:
+        """Whether ``value`` lies in ``[lower, upper]``."""
+        return self.lower <= value <= self.upper
+
+    def clip(self, value):
+        """``value`` moved into ``[lower, upper]`` (rounded for an ``"int"``)."""
+        value = min(max(value, self.lower), self.upper)
+        return int(round(value)) if self.kind == "int" else float(value)
+
+    def with_bounds(self, lower=None, upper=None) -> "Tunable":
+        """A copy with other bounds (each ``None`` keeps the current one), checked as at construction."""
+        return dataclasses.replace(self, lower=self.lower if lower is None else lower,
+                                   upper=self.upper if upper is None else upper)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -126,6 +233,10 @@ class Controller:
     checks : callable, optional
         ``checks(gains: ControllerGains) -> {name: result}``, design conditions
         with ``.conditions`` and ``.satisfied`` (e.g. Theorem 2).
+    tunables : tuple of Tunable
+        The free parameters of the design (bandwidths, ratios, orders), each a
+        key of one of :attr:`tables`; what ``ehss-design tune`` chooses and a
+        user interface offers as sliders. Empty: nothing to tune.
     """
 
     name: str
@@ -144,6 +255,7 @@ class Controller:
     style: dict = dataclasses.field(default_factory=dict)
     order: int = 100
     checks: Callable = None
+    tunables: tuple = ()
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.isidentifier() or self.name != self.name.lower():
@@ -161,6 +273,30 @@ class Controller:
             if not callable(getattr(self, attr)):
                 raise InputError(f"controller.{attr}", getattr(self, attr), "must be callable")
         object.__setattr__(self, "tables", tuple(self.tables))
+        object.__setattr__(self, "tunables", tuple(self.tunables))
+        self._check_tunables()
+
+    def _check_tunables(self):
+        tables = {t.name: t for t in self.tables}
+        keys = [t.key for t in self.tunables if isinstance(t, Tunable)]
+        for tunable in self.tunables:
+            if not isinstance(tunable, Tunable):
+                raise InputError(f"controller {self.name}.tunables", tunable, "must be Tunable definitions")
+            table = tables.get(tunable.table)
+            if table is None:
+                raise InputError(f"controller {self.name}.tunables", tunable.key,
+                                 f"names a table that is not one of the controller's ({', '.join(tables) or 'none'})")
+            if tunable.name not in table.key_names():
+                raise InputError(f"controller {self.name}.tunables", tunable.key,
+                                 f"is not a key of [{table.name}] (known: {', '.join(table.key_names())})")
+            if table.key(tunable.name).kind not in ("number", "integer"):
+                raise InputError(f"controller {self.name}.tunables", tunable.key,
+                                 f"is a {table.key(tunable.name).kind}, not a number")
+            if tunable.below is not None and (tunable.below not in keys or tunable.below == tunable.key):
+                raise InputError(f"controller {self.name}.tunables", tunable.below,
+                                 f"({tunable.key} below) must be another tunable of the controller")
+        if len(set(keys)) != len(keys):
+            raise InputError(f"controller {self.name}.tunables", keys, "name a key twice")
 
     @functools.cached_property
     def gains_type(self):
@@ -295,6 +431,52 @@ def controllers() -> tuple:
 def names() -> tuple:
     """Names of :func:`controllers`."""
     return tuple(c.name for c in controllers())
+
+
+def tunables(name) -> tuple:
+    """The free design parameters of controller ``name`` (its :attr:`Controller.tunables`).
+
+    Examples
+    --------
+    >>> [t.key for t in tunables("cfo")]
+    ['observer.bandwidth', 'bsmc.bandwidth']
+    """
+    return get(name).tunables
+
+
+def tunable_values(name, design) -> dict:
+    """``{key: value}`` of controller ``name``'s tunables in ``design``.
+
+    A tunable with a :attr:`Tunable.provenance` gives the value the gains
+    were actually designed with, read there (the design file's, or the one the
+    controller derived, e.g. a tracking bandwidth of a tenth of the observer's),
+    or ``None`` when the design does not use the parameter (the paper's BSMC
+    and PID gains are explicit, so they have no tracking bandwidth or integral
+    ratio); one without gives the design file's value.
+
+    Examples
+    --------
+    >>> from ehss_design.design import Design
+    >>> tunable_values("cfo", Design.paper())
+    {'observer.bandwidth': 450.0, 'bsmc.bandwidth': None}
+    >>> tunable_values("pid", Design.paper())
+    {'pid.bandwidth': None, 'pid.integral_ratio': None}
+    >>> tunable_values("ladrc", Design.paper())
+    {'ladrc.observer_bandwidth': 450.0, 'ladrc.bandwidth': 45.0}
+    """
+    controller = get(name)
+    values, provenance = {}, None
+    for tunable in controller.tunables:
+        value = design.table(tunable.table).get(tunable.name)
+        if tunable.provenance:
+            if provenance is None:
+                provenance = design.gains(controller).provenance
+            found = provenance
+            for part in tunable.provenance:
+                found = found.get(part) if isinstance(found, dict) else None
+            value = found if isinstance(found, (int, float)) and not isinstance(found, bool) else None
+        values[tunable.key] = value
+    return values
 
 
 # ----------------------------------------------------------------------------- tracing with sympy
