@@ -8,13 +8,14 @@ import subprocess
 
 import numpy as np
 import pytest
+
 from export_helpers import dc_step_function, python_class
 
 from ehss_design.design import Design, registry
 from ehss_design.design.discrete import discretize
 from ehss_design.design.registry import Controller
 from ehss_design.errors import InputError
-from ehss_design.export import export_controller
+from ehss_design.export import export_controller, stability
 from ehss_design.export.closed_loop import run_controller
 from ehss_design.model.scenarios import case
 
@@ -156,3 +157,10 @@ def test_clashing_names_are_refused(user_controllers):
             export_controller(user_controllers, "clash", TS, method="euler")
     finally:
         registry.unregister("clash")
+
+
+def test_a_nonlinear_controller_is_written_unchecked_and_says_so(user_controllers):
+    verdict = stability.check_export(user_controllers, "smooth_pi", 1e-4, "euler")
+    assert verdict.checked is False and not verdict.refused and "not linear" in verdict.reason
+    result = export_controller(user_controllers, "smooth_pi", 1e-4, method="euler", language="python")
+    assert "not checked" in next(iter(result.sources.values()))

@@ -180,8 +180,10 @@ def controller_system(controller, gains, model, *, u_max=math.inf, name: str = N
         return np.array([u, f_hat], dtype=float)
 
     inputs = (list(measurements) + REFERENCE_INPUTS) if measurements is not None else CONTROLLER_INPUTS
-    return control.nlsys(updfcn if c.states else None, outfcn, inputs=inputs, outputs=["u", "f_hat"],
-                         states=list(c.states) or 0, name=name or c.name)
+    if not c.states:    # a static controller: no update function (python-control refuses one with states=0)
+        return control.nlsys(None, outfcn, inputs=inputs, outputs=["u", "f_hat"], name=name or c.name)
+    return control.nlsys(updfcn, outfcn, inputs=inputs, outputs=["u", "f_hat"], states=list(c.states),
+                         name=name or c.name)
 
 
 def _blocks(design, controller, u_max, measurements=None):

@@ -25,12 +25,14 @@ from pathlib import Path
 from ehss_design.design import registry
 from ehss_design.errors import InputError
 from ehss_design.export import c_code, program as program_module, python_code
+from ehss_design.export.stability import ExportStability, UnstableExport, check_export
 from ehss_design.model.parameters import check_choice
 from ehss_design.model.schema import atomic_write_text
 from ehss_design.results import Result
 from ehss_design.threads import on_one_blas_thread
 
-__all__ = ["export_controller", "ExportResult", "LANGUAGES", "PRECISIONS"]
+__all__ = ["export_controller", "ExportResult", "LANGUAGES", "PRECISIONS", "check_export", "ExportStability",
+           "UnstableExport", "design_command_limit"]
 
 LANGUAGES = ("c", "python")
 PRECISIONS = c_code.PRECISIONS
@@ -66,8 +68,12 @@ class ExportResult(Result):
         Largest ``|discrete - exp(p Ts)|`` (0 for zoh; NaN when not linear).
     settings : dict
         Everything that determined the output: design, controller, sample
-        period, method, valve limit, language, precision, toolkit version,
-        gains and their provenance.
+        period, method, valve limit (and where it came from), language,
+        precision, toolkit version, gains and their provenance.
+    stability : ExportStability
+        The sampled-data check (:func:`~ehss_design.export.stability.check_export`);
+        ``stability.refused`` when the files were generated at an unstable
+        period with ``allow_unstable=True`` (their header says so).
     """
 
     controller: str
@@ -81,6 +87,7 @@ class ExportResult(Result):
     exact_poles: list
     pole_error: float
     settings: dict
+    stability: ExportStability
 
     @property
     def files(self) -> dict:
@@ -92,7 +99,8 @@ class ExportResult(Result):
 
 @on_one_blas_thread
 def export_controller(design, controller, sample_period: float, method: str = "zoh", language: str = "c",
-                      precision: str = "double", u_max: float = None, directory=None) -> ExportResult:
+                      precision: str = "double", u_max: float = None, directory=None, *,
+                      allow_unstable: bool = False) -> ExportResult:
     """Generate the discrete controller of ``design`` as C or Python code.
 
     Parameters
@@ -109,9 +117,18 @@ def export_controller(design, controller, sample_period: float, method: str = "z
     precision : {"double", "float"}
         The C arithmetic type; must be ``"double"`` for Python.
     u_max : float, optional
-        Valve command limit [V]; ``None`` (or ``inf``): no saturation.
+        Valve command limit [V] (``inf``: no saturation); ``None``: the
+        design's, ``[export] u_max`` when finite, else the ``[simulation]
+        u_max`` its simulations use.
     directory : str or Path, optional
         Where to write the files (atomically); ``None``: return the text only.
+    allow_unstable : bool
+        Generate (and write) the code even when the sampled loop is unstable
+        at ``sample_period``; the header then says so. Otherwise such a period
+        raises :class:`~ehss_design.export.stability.UnstableExport` and
+        nothing is written. The check is
+        :func:`~ehss_design.export.stability.check_export`, the one the CLI's
+        ``export`` and the report apply.
 
     Returns
     -------
@@ -122,14 +139,23 @@ def export_controller(design, controller, sample_period: float, method: str = "z
     InputError
         For a bad argument, an unknown controller, or a method that does not
         apply to the controller.
+    UnstableExport
+        The sampled loop is unstable at ``sample_period`` (a ComputationError;
+        its ``stability`` holds the verdict), unless ``allow_unstable``.
     """
     check_choice("language", language, LANGUAGES)
     check_choice("precision", precision, PRECISIONS)
     if language == "python" and precision != "double":
         raise InputError("precision", precision, "the Python module computes in double precision")
-    limit = math.inf if u_max is None else u_max
+    limit, limit_from = design_command_limit(design) if u_max is None else (u_max, "argument")
     c = registry.get(controller)
     prog = program_module.build(design, c, sample_period, method, limit)
+    stability = check_export(design, c, prog.discrete.sample_period, prog.discrete.method)
+    if stability.refused and not allow_unstable:
+        raise UnstableExport(stability.refusal(c.label) + "; nothing written (allow_unstable=True, or "
+                             "--allow-unstable, writes it anyway)", stability)
+    prog.record["u_max_from"] = limit_from
+    prog.record["stability"] = stability.to_dict()
     if language == "python":
         sources = {f"{python_code.module_name(prog)}.py": python_code.python_module(prog)}
     else:
@@ -151,6 +177,7 @@ def export_controller(design, controller, sample_period: float, method: str = "z
         "sample_period_s": d.sample_period,
         "method": d.method,
         "u_max_V": d.u_max,
+        "u_max_from": limit_from,
         "language": language,
         "precision": precision,
         "linear": d.linear,
@@ -165,4 +192,12 @@ def export_controller(design, controller, sample_period: float, method: str = "z
         controller=c.name, language=language, precision=precision, sources=sources, paths=paths,
         operations={"discrete": d.operations, "generated": prog.operations()},
         continuous_poles=list(d.continuous_poles), discrete_poles=list(d.discrete_poles),
-        exact_poles=list(d.exact_poles), pole_error=d.pole_error, settings=settings)
+        exact_poles=list(d.exact_poles), pole_error=d.pole_error, settings=settings, stability=stability)
+
+
+def design_command_limit(design) -> tuple:
+    """``(u_max, where)``: the valve limit [V] the design uses, ``[export] u_max`` when finite, else ``[simulation] u_max``."""
+    exported = design.table("export")["u_max"]
+    if math.isfinite(exported):
+        return float(exported), "export.u_max"
+    return float(design.table("simulation")["u_max"]), "simulation.u_max"

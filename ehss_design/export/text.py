@@ -57,6 +57,26 @@ def operation_summary(ops: dict) -> list:
     return out
 
 
+_LIMIT_FROM = {"export.u_max": " (the design's [export] u_max)",
+               "simulation.u_max": " (the design's [simulation] u_max, the limit of its simulations)",
+               "argument": " (given to the export, not the design's)"}
+
+
+def _stability_lines(stability) -> list:
+    """The sampled-data check in the header; a period it refuses is marked as UNSTABLE."""
+    if stability is None:
+        return []
+    if not stability["checked"]:
+        return [f"Sampled-data stability: not checked ({stability['reason']}); check the loop in simulation."]
+    line = (f"Sampled-data check ({stability['method']}, plant linearised at f_d0 = {stability['load']!r} N): "
+            f"spectral radius {stability['spectral_radius']:.6g}; stable for Ts up to "
+            f"{stability['max_stable_period_s']:.6g} s")
+    if stability["stable"]:
+        return [line + "."]
+    return ["WARNING: UNSTABLE at this sample period. " + line + ".",
+            "Written anyway on request (allow_unstable / --allow-unstable): do not run it on the machine."]
+
+
 def describe(program, precision: str = "double") -> list:
     """The design record of ``program`` as lines of text (no date: the output is reproducible)."""
     r = program.record
@@ -70,7 +90,11 @@ def describe(program, precision: str = "double") -> list:
         + ("" if program.linear else " (forward Euler of the traced rates: the equations are not linear)")
         + f"; arithmetic: {precision}.",
         "Valve command limit: " + (f"|u| <= {r['u_max']!r} V, with conditional-integration anti-windup"
-                                   if program.saturates else "none (no saturation)") + ".",
+                                   if program.saturates else "none (no saturation)")
+        + _LIMIT_FROM.get(r.get("u_max_from"), "") + ".",
+    ]
+    lines += _stability_lines(r.get("stability"))
+    lines += [
         "",
         "Plant parameters (SI):",
     ]

@@ -6,7 +6,7 @@ from ehss_design.cli.commands import (NEGATIVE_VALUE, Output, add_controller, ad
                                       complex_text,
                                       controllers_from_args, design_from_args)
 
-__all__ = ["Export", "COMMANDS", "stability_gate"]
+__all__ = ["Export", "COMMANDS"]
 
 _METHODS = ("zoh", "tustin", "euler")
 
@@ -31,51 +31,6 @@ def _controller(args, design) -> str:
     if len(names) != 1 or args.controller == "all":
         raise InputError("--controller", args.controller, "export one controller at a time")
     return names[0]
-
-
-def stability_gate(design, controller, sample_period: float, method: str) -> dict:
-    """The sampled-data check of the exported controller in closed loop with the linearised plant.
-
-    The plant is linearised at rest under the design's ``[analysis] load``
-    and sampled exactly for the held command; the controller is the exported
-    one (:func:`ehss_design.analysis.sampled.sampled_loop`). Returns numbers:
-    ``checked`` (False for a controller whose equations are not linear: no
-    linear check exists), ``stable`` (the spectral radius at ``Ts`` is below 1
-    and ``Ts`` is within the longest stable period of the scan from short
-    periods up), ``spectral_radius``, ``phase_margin_deg`` at ``Ts``,
-    ``max_stable_period_s``, ``max_period_for_phase_margin_s``,
-    ``min_phase_margin_deg``, ``load``, ``method``, ``sample_period_s``.
-    """
-    from ehss_design.analysis import linearize, sampled
-    from ehss_design.design import loops, registry
-
-    c = registry.get(controller)
-    out = {"checked": False, "method": method, "sample_period_s": float(sample_period)}
-    try:
-        registry.linear_part(c.name, design.gains(c), design.nominal_model())
-    except registry.NotLinear:
-        out["reason"] = "the controller's equations are not linear"
-        return out
-    options = design.table("analysis")
-    load = linearize.check_load(options["load"], design.plant)
-    op = linearize.operating_point(loops.closed_loop(design, c), design.plant, load)
-    loop = sampled.sampled_loop(design, c, op, method)
-    check = sampled.sampling_check(loop, options["min_phase_margin_deg"])
-    radius = loop.radius(sample_period)
-    stable = radius < 1.0 and sample_period <= check.max_stable_period_s
-    out.update(checked=True, stable=bool(stable), spectral_radius=radius,
-               phase_margin_deg=loop.phase_margin(sample_period) if radius < 1.0 else None,
-               max_stable_period_s=check.max_stable_period_s, limited_by_grid=check.limited_by_grid,
-               max_period_for_phase_margin_s=check.max_period_for_phase_margin_s,
-               min_phase_margin_deg=check.min_phase_margin_deg, load=load)
-    return out
-
-
-def _refusal(label, gate) -> str:
-    return (f"{label} sampled at Ts = {gate['sample_period_s']:g} s ({gate['method']}) is unstable in closed loop "
-            f"with the linearised plant (spectral radius {_fmt(gate['spectral_radius'])}"
-            + (" >= 1" if gate["spectral_radius"] >= 1 else "") + f"; stable for Ts up to "
-            f"{_fmt(gate['max_stable_period_s'])} s)")
 
 
 def _ops(counts: dict) -> str:
@@ -157,8 +112,8 @@ class Export:
         parser.add_argument("--precision", choices=("double", "float"), default=None,
                             help="floating-point type of the generated C (default: [export] precision, double)")
         parser.add_argument("--u-max", dest="u_max", default=None, metavar="V",
-                            help="valve command limit [V] of the exported controller (default: [export] u_max, "
-                                 "inf: none)")
+                            help="valve command limit [V] of the exported controller (default: [export] u_max when "
+                                 "finite, else the design's [simulation] u_max; inf: none)")
         parser.add_argument("-o", "--output", metavar="DIR", required=True, help="directory of the generated files")
         parser.add_argument("--allow-unstable", dest="allow_unstable", action="store_true",
                             help="write the code even when the sampled loop is unstable at Ts (a warning instead "
@@ -169,7 +124,7 @@ class Export:
     def run(args):
         from ehss_design.design import registry
         from ehss_design.errors import ComputationError, InputError
-        from ehss_design.export import export_controller
+        from ehss_design.export import UnstableExport, export_controller
         from ehss_design.model.schema import EXPORT
 
         check_output(args.output, "--output")
@@ -181,24 +136,27 @@ class Export:
         method = args.method or table["method"]
         language = args.language or table["language"]
         precision = args.precision or table["precision"]
-        u_max = table["u_max"] if args.u_max is None else EXPORT.key("u_max").check("--u-max", args.u_max)
+        u_max = None if args.u_max is None else EXPORT.key("u_max").check("--u-max", args.u_max)
         if language == "python" and precision != "double":
             raise InputError("--precision", precision, "the Python module computes in double precision")
-        gate = stability_gate(design, controller, period, method)
         label = registry.get(controller).label
-        if gate["checked"] and not gate["stable"]:
-            message = _refusal(label, gate)
-            if not args.allow_unstable:
-                raise ComputationError(message + "; nothing written (--allow-unstable writes it anyway)")
-            print(f"ehss-design: warning: {message}; written anyway (--allow-unstable)", file=sys.stderr)
-        result = export_controller(design, controller, period, method, language, precision, u_max, args.output)
+        try:
+            result = export_controller(design, controller, period, method, language, precision, u_max, args.output,
+                                       allow_unstable=args.allow_unstable)
+        except UnstableExport as exc:
+            raise ComputationError(exc.stability.refusal(label)
+                                   + "; nothing written (--allow-unstable writes it anyway)") from None
+        gate = result.stability.to_dict()
+        if result.stability.refused:
+            print(f"ehss-design: warning: {result.stability.refusal(label)}; written anyway (--allow-unstable)",
+                  file=sys.stderr)
         hint = _compile_hint(result)
         data = {
             "controller": result.controller, "language": result.language, "precision": result.precision,
             "files": list(result.paths), "operations": result.operations,
             "poles": {"continuous": result.continuous_poles, "discrete": result.discrete_poles,
                       "exact": result.exact_poles, "largest_difference": result.pole_error},
-            "stability": dict(gate, allowed_unstable=bool(gate.get("checked") and not gate["stable"])),
+            "stability": dict(gate, allowed_unstable=result.stability.refused),
             "settings": result.settings, "compile": hint,
         }
         return Output(data, _text(result, gate, hint))

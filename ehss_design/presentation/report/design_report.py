@@ -457,8 +457,7 @@ def implementation_section(ctx, directory=None) -> Section:
     outputs = {}
     for language in ("c", "python"):
         outputs[language] = export_controller(d, controller, period, method=method, language=language,
-                                              precision=table["precision"],
-                                              u_max=table["u_max"] if math.isfinite(table["u_max"]) else None)
+                                              precision=table["precision"], allow_unstable=True)
     ctx.results["export"] = outputs
     sec.p(f"{_label(controller)} as a discrete-time controller at Ts = {fmt(period)} s ({method}): the generated C99 "
           "(header and source, only <math.h>, no dynamic memory) and a dependency-free Python class are in "
@@ -475,12 +474,16 @@ def implementation_section(ctx, directory=None) -> Section:
               f"The controller's own poles, continuous and discretised ({method})")
     if analysis is not None and analysis.sampling:
         check = analysis.sampling.get(method)
-        stable = check is not None and check.max_stable_period_s is not None and period <= check.max_stable_period_s
         sec.table(["method", "longest stable Ts [s]", f"longest Ts with PM >= {fmt(check.min_phase_margin_deg)} deg [s]"],
                   [[m, fmt(s.max_stable_period_s, 4), fmt(s.max_period_for_phase_margin_s, 4)]
                    for m, s in analysis.sampling.items()], "Largest sampling period per discretisation")
-        sec.check(f"Exported {_label(controller)} stable at Ts = {fmt(period)} s ({method})", stable,
-                  f"longest stable Ts {fmt(check.max_stable_period_s if check else None, 4)} s", gate=False)
+    verdict = c.stability
+    if verdict.checked:
+        sec.check(f"Exported {_label(controller)} stable at Ts = {fmt(period)} s ({method})", verdict.stable,
+                  f"spectral radius {fmt(verdict.spectral_radius, 4)}; longest stable Ts "
+                  f"{fmt(verdict.max_stable_period_s, 4)} s"
+                  + ("" if verdict.stable else "; the files are written marked UNSTABLE in their header "
+                     "(`ehss-design export` refuses this period)"), gate=False)
     if directory is not None:
         for result in outputs.values():
             for name, text in result.sources.items():
