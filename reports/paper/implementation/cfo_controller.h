@@ -4,7 +4,8 @@
  * Do not edit: regenerate with ehss_design.export.export_controller().
  *
  * Sample period Ts = 0.0001 s; discretisation: zoh; arithmetic: double.
- * Valve command limit: none (no saturation).
+ * Valve command limit: none (no saturation) (the design's [simulation] u_max, the limit of its simulations).
+ * Sampled-data check (zoh, plant linearised at f_d0 = 0.0 N): spectral radius 0.996052; stable for Ts up to 0.000339058 s.
  *
  * Plant parameters (SI):
  *   m = 30.0 kg  (load mass)
@@ -38,8 +39,8 @@
  * Measurements used: x1, x2, x3 (of x1 [m], x2 [m/s], x3 [m/s^2]).
  * Reference used: xd, dxd, ddxd, dddxd (of xd [m], dxd [m/s], ddxd [m/s^2], dddxd [m/s^3]).
  * Estimate: f_hat, the lumped disturbance f_u [m/s^3].
- * Continuous controller poles [1/s]: -1800.000069, -1799.999931, -450.0000109, -449.9999891
- * Discrete controller poles: 0.8352702114-2.397602972e-08j, 0.8352702114+2.397602972e-08j, 0.9559974818-6.27692516e-09j, 0.9559974818+6.27692516e-09j
+ * Continuous controller poles [1/s]: -1800.000069, -1799.999931, -450.0000084, -449.9999916
+ * Discrete controller poles: 0.835270197, 0.8352702258, 0.9559974778, 0.9559974858
  * Operations per step:
  *   output: 17 multiplications, 16 additions
  *   state update: 32 multiplications, 28 additions
