@@ -22,7 +22,12 @@
     parameter distributions, on every core;
 ``report``
     ``report_cold_s`` (fresh caches) and ``report_warm_s``: ``ehss-design report`` in fresh
-    processes.
+    processes;
+``identify``
+    ``identify_s``: :func:`ehss_design.studies.identify.identify` of five parameters (``beta_e``,
+    ``B``, ``C_t``, ``k_t``, ``u_offset``) of the press (``examples/press.toml``'s plant) from a 5-s
+    log at 1 kHz (the plant driven by a multisine command, position and load pressure with sensor
+    noise), with 20 bootstrap refits on every core, the compiled plant warm.
 
 Every measurement records the load average and the CPU count around it, and
 :data:`TARGETS` says what each key must reach; the result says met or missed.
@@ -56,6 +61,7 @@ TARGETS = {
     "monte_carlo_1000_s": ("<=", 15.0, "s"),
     "report_cold_s": ("<=", 20.0, "s"),
     "report_warm_s": ("<=", 10.0, "s"),
+    "identify_s": ("<=", 30.0, "s"),
 }
 
 #: The Monte Carlo benchmark's plant distributions (seed 0).
@@ -224,8 +230,38 @@ def _report() -> dict:
     return {"report_cold_s": cold, "report_warm_s": warm, "report": c.data()}
 
 
+def _identify() -> dict:
+    import numpy as np
+
+    from ehss_design.design import Design
+    from ehss_design.model.bench_log import BenchLog
+    from ehss_design.simulation.driven import driven_response
+    from ehss_design.studies.identify import identify
+
+    design = Design.from_dict({"design": {"name": "press"}, "plant": IDENTIFY_PLANT})
+    hidden = design.plant.replace(beta_e=0.82e9, B=6.5e3, C_t=6e-12, k_t=4.3e-8)
+    t = np.arange(5001) * 1e-3
+    f = np.geomspace(0.4, 150.0, 20)
+    u = 0.15 + 2.0 * np.sum(np.sin(2 * np.pi * f[:, None] * t - np.pi * np.arange(20)[:, None] ** 2 / 20), axis=0) / 20
+    response = driven_response(hidden, t, u)
+    rng = np.random.default_rng(0)
+    log = BenchLog(t, {"u": u, "x_p": response["x_p"] + rng.normal(0, 2e-6, t.size),
+                       "P_L": response["P_L"] + rng.normal(0, 3e4, t.size)}, "bench")
+    identify(design, log, ("beta_e", "k_t"), bootstrap=0)              # compiled before timing
+    with _Conditions() as c:
+        start = time.perf_counter()
+        result = identify(design, log, ("beta_e", "B", "C_t", "k_t", "u_offset"), bootstrap=20,
+                          workers=os.cpu_count() or 1)
+        seconds = time.perf_counter() - start
+    return {"identify_s": seconds, "identify_simulations": result.evaluations, "identify": c.data()}
+
+
+#: The plant of the identification benchmark: examples/press.toml's.
+IDENTIFY_PLANT = {"m": 500.0, "A": 2.5e-3, "P_s": 21e6, "V_t": 1.2e-4, "beta_e": 1e9, "k_t": 4e-8, "C_t": 2e-12,
+                  "B": 5e3, "stroke": 0.5}
+
 #: Benchmark groups in the order they run.
-GROUPS = ("cli", "compile", "engine", "python_control", "monte_carlo", "report")
+GROUPS = ("cli", "compile", "engine", "python_control", "monte_carlo", "report", "identify")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -280,6 +316,8 @@ def run_benchmarks(groups=None, *, repeat: int = 9) -> BenchReport:
                 found = _python_control(results)
             elif group == "monte_carlo":
                 found = _monte_carlo(results)
+            elif group == "identify":
+                found = _identify()
             else:
                 found = _report()
         except (RuntimeError, subprocess.TimeoutExpired) as exc:

@@ -8,6 +8,8 @@ from ehss_design.presentation.plots.base import axes_for, controller_style, obse
 from ehss_design.presentation.plots.closed_loop import (CLOSED_LOOP_PLOTS, closed_loop_response_plot, eigenvalue_plot,
                                                         loop_bode_plot, loop_nyquist_plot, sampling_plot,
                                                         save_closed_loop_figures)
+from ehss_design.presentation.plots.identification import (experiment_plot, identification_plot,
+                                                           save_identification_figures)
 from ehss_design.presentation.plots.observers import observer_poles_plot
 from ehss_design.presentation.plots.simulation import (SIMULATION_PLOTS, control_plot, error_plot, estimation_plot,
                                                        save_simulation_figures, tracking_plot)
@@ -24,4 +26,5 @@ __all__ = ["axes_for", "controller_style", "observer_style", "save_figure",
            "CLOSED_LOOP_PLOTS", "eigenvalue_plot", "loop_bode_plot", "loop_nyquist_plot", "closed_loop_response_plot",
            "sampling_plot", "save_closed_loop_figures",
            "observer_poles_plot",
+           "identification_plot", "experiment_plot", "save_identification_figures",
            "sweep_metric_plot", "metric_histogram_plot", "save_sweep_figures"]
