@@ -37,7 +37,7 @@ import sympy as sp
 from ehss_design.analysis import linearize as lin_
 from ehss_design.analysis import margins as margins_
 from ehss_design.analysis import sampled as sampled_
-from ehss_design.analysis.transfer import evaluate
+from ehss_design.analysis.transfer import evaluate, statespace_response
 from ehss_design.design import loops, registry
 from ehss_design.errors import InputError
 from ehss_design.model import plant as plant_equations
@@ -49,7 +49,7 @@ from ehss_design.threads import on_one_blas_thread
 
 __all__ = [
     "LumpedDisturbance", "FrequencyCurves", "ClosedLoopAnalysis", "designed_eigenvalues", "lumped_disturbance",
-    "analyze_closed_loop", "analyze_all",
+    "analyze_closed_loop", "with_sampling_check", "analyze_all",
 ]
 
 
@@ -160,7 +160,7 @@ def _curves(closed: control.StateSpace, loop_tf, w) -> FrequencyCurves:
     names = list(loops.REFERENCE_INPUTS) + ["f_d"]
     # one frequency response of the 1 x 5 subsystem: a single solve per frequency for all inputs
     sub = closed[[i], [ins.index(n) for n in names]]
-    response = np.asarray(control.frequency_response(sub, w).complex, dtype=complex).reshape(len(names), w.size)
+    response = statespace_response(sub, 1j * w).reshape(len(names), w.size)
     s = 1j * w
     ref = sum(s ** k * response[k] for k in range(len(loops.REFERENCE_INPUTS)))
     Ljw = evaluate(loop_tf, s)
@@ -325,7 +325,7 @@ def _noise_gain(design, c, op, scale, w):
     lin = lin_.linearize_scaled(noisy, op.xeq, ueq, scale=scale)
     i, j = list(noisy.output_labels).index("u"), list(noisy.input_labels).index("n1")
     sys = control.ss(lin.A, lin.B[:, j:j + 1], lin.C[i:i + 1], lin.D[i:i + 1, j:j + 1])
-    response = np.abs(np.asarray(sys(1j * w)).reshape(-1))
+    response = np.abs(statespace_response(sys, 1j * w).reshape(-1))
     k = int(np.argmax(response))
     return float(response[k]), float(w[k])
 
@@ -380,12 +380,6 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     noise_gain, noise_frequency = _noise_gain(design, c, op, scale, w)
     linear = _is_linear(c, design)
     primary = design.table("simulation")["discretization"]
-    checks = None
-    if methods and linear:
-        checks = {}
-        for method in methods:
-            loop_k = sampled_.sampled_loop(design, c, op, method)
-            checks[method] = sampled_.sampling_check(loop_k, min_pm, continuous_pm=margins.phase_margin_deg)
     settings = {
         "controller": c.name, "label": c.label, "design": design.name, "load": load,
         "plant": design.plant.to_dict(), "nominal_model": design.nominal_model()._asdict(),
@@ -395,20 +389,53 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
         "frequency_grid": margins.frequency_grid,
         "sampling_grid": {"min": sampled_.PERIOD_RANGE[0], "max": sampled_.PERIOD_RANGE[1],
                           "points": sampled_.PERIOD_POINTS, "bisection_rtol": sampled_.BISECTION_RTOL},
-        "sampling_methods": list(methods) if linear else [], "controller_linear": linear,
+        "sampling_methods": [], "controller_linear": linear,
         "min_phase_margin_deg": min_pm, "python_control": control.__version__,
     }
-    return ClosedLoopAnalysis(
+    analysis = ClosedLoopAnalysis(
         controller=c.name, settings=settings, operating_point=op, eigenvalues=eig,
         stable=all(z.real < 0 for z in eig), designed_eigenvalues=designed,
         designed_stable=all(z.real < 0 for z in designed), eigenvalue_pairs=pairs,
         worst_shift=max(pairs, key=lambda p: p["relative_shift"]) if pairs else {},
         checks=dict(c.checks(gains)) if c.checks is not None else {},
         lumped_disturbance=lumped_disturbance(design.plant, op), margins=margins,
-        sampling=checks, sampling_method=primary, noise_gain=noise_gain, noise_gain_frequency=noise_frequency,
-        max_sampling_period_s=checks[primary].max_stable_period_s if checks and primary in checks else None,
-        curves=curves, loop=loop, closed=closed,
+        sampling=None, sampling_method=primary, noise_gain=noise_gain, noise_gain_frequency=noise_frequency,
+        max_sampling_period_s=None, curves=curves, loop=loop, closed=closed,
     )
+    return with_sampling_check(design, analysis, methods) if methods else analysis
+
+
+@on_one_blas_thread
+def with_sampling_check(design, analysis: ClosedLoopAnalysis, sampling=True) -> ClosedLoopAnalysis:
+    """``analysis`` (of ``design``, run with ``sampling=False``) with the sampled-data check of step 5 added.
+
+    What :func:`analyze_closed_loop` returns with the same ``sampling``, in two
+    steps: the interactive page shows the continuous loop first and adds the
+    slower sampled-data check after it. The check uses the analysis's own
+    operating point and ``min_phase_margin_deg``; a controller whose equations
+    are not linear gets none (``sampling`` stays None).
+
+    Parameters
+    ----------
+    design : Design
+        The design ``analysis`` was computed for.
+    analysis : ClosedLoopAnalysis
+    sampling : bool or sequence of str
+        As in :func:`analyze_closed_loop`.
+    """
+    methods = _methods(sampling)
+    if not methods or not analysis.settings["controller_linear"]:
+        return analysis
+    c = registry.get(analysis.controller)
+    min_pm = analysis.settings["min_phase_margin_deg"]
+    checks = {}
+    for method in methods:
+        loop_k = sampled_.sampled_loop(design, c, analysis.operating_point, method)
+        checks[method] = sampled_.sampling_check(loop_k, min_pm, continuous_pm=analysis.margins.phase_margin_deg)
+    primary = analysis.sampling_method
+    return dataclasses.replace(
+        analysis, settings={**analysis.settings, "sampling_methods": list(methods)}, sampling=checks,
+        max_sampling_period_s=checks[primary].max_stable_period_s if primary in checks else None)
 
 
 @on_one_blas_thread

@@ -10,7 +10,7 @@ import math
 import control
 import numpy as np
 
-__all__ = ["numerator", "denominator", "evaluate", "feedthrough", "tf_dict", "make_tf"]
+__all__ = ["numerator", "denominator", "evaluate", "statespace_response", "feedthrough", "tf_dict", "make_tf"]
 
 
 def numerator(tf) -> np.ndarray:
@@ -35,6 +35,28 @@ def evaluate(tf, s) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore", under="ignore"):
         values = np.asarray(tf(flat, warn_infinite=False), dtype=complex).reshape(flat.shape)
     return values.reshape(s.shape)
+
+
+def statespace_response(sys, s) -> np.ndarray:
+    """``C (sI - A)^-1 B + D`` of a :class:`control.StateSpace` at the complex points ``s``: ``(outputs, inputs, len(s))``.
+
+    The same arithmetic as python-control's evaluation without Slycot (one LU
+    solve of ``sI - A`` per point, then ``C x + D``), as one batched
+    :func:`numpy.linalg.solve`: the numbers are python-control's (the tests
+    compare them exactly), about five times faster on the frequency grid of the
+    margins. A grid that hits a pole is handed to python-control, which
+    returns ``inf`` there.
+    """
+    s = np.atleast_1d(np.asarray(s, dtype=complex))
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    if A.shape[0] < 2:
+        return np.asarray(sys.horner(s), dtype=complex)
+    shifted = s[:, None, None] * np.eye(A.shape[0]) - A
+    try:
+        x = np.linalg.solve(shifted, np.broadcast_to(B, (s.size,) + B.shape))
+    except np.linalg.LinAlgError:
+        return np.asarray(sys.horner(s), dtype=complex)
+    return np.moveaxis(C @ x + D, 0, -1)
 
 
 def feedthrough(tf) -> float:

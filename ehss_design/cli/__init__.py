@@ -35,7 +35,7 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 #: Command modules, in the order ``--help`` lists them.
 COMMAND_MODULES = ("design", "analyze_observers", "analyze_closed_loop", "simulate", "sweep", "report",
-                   "export", "bench", "schema", "identify")
+                   "export", "bench", "schema", "identify", "app")
 
 
 class UsageError(Exception):

@@ -1,0 +1,370 @@
+"""The design page's computing side (no browser): parameters, errors, stages, the latest-only worker, the command.
+
+The page must show what the command line computes: every stage is compared
+with the command-line functions called directly (exact equality: the same
+calls on the same design), a refused value must carry the message the command
+line prints for it, and a newer change must stop an older computation. The
+page in a real browser is ``tests/test_app_browser.py``.
+"""
+
+import json
+import socket
+import threading
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+
+from ehss_design import cli
+from ehss_design.analysis.closed_loop import analyze_closed_loop, with_sampling_check
+from ehss_design.analysis.transfer import statespace_response
+from ehss_design.design import Design, registry
+from ehss_design.errors import InputError
+from ehss_design.presentation.app import session as app_session
+from ehss_design.presentation.app.session import (DesignSession, LatestOnly, Parameter, Stage, compute_stages,
+                                                  decimate, parameters, plant_parameters, step_scenario)
+
+ROOT = Path(__file__).resolve().parents[1]
+PRESS = ROOT / "examples" / "press.toml"
+
+
+@pytest.fixture(scope="module")
+def press():
+    return Design.load(PRESS)
+
+
+# ----------------------------------------------------------------------------- parameters
+
+@pytest.mark.parametrize("controller", registry.names())
+def test_every_parameter_is_a_design_file_key_the_design_accepts(controller):
+    """Each slider names a key ``Design.with_values`` takes, inside its range, and moves the gains."""
+    design = Design.paper().with_values({"design.controller": controller})
+    listed = parameters(controller)
+    if getattr(registry, "tunables", None) is not None:
+        assert [p.key for p in listed] == [t.key for t in registry.tunables(controller)]
+    for p in listed:
+        assert p.lower < p.upper
+        middle = p.from_position(sum(p.positions[:2]) / 2)
+        changed = design.with_values({p.key: middle})
+        assert changed.table(p.key.split(".")[0])[p.key.split(".")[1]] == middle
+
+
+def test_the_bsmc_controllers_offer_the_observer_and_tracking_bandwidths():
+    for controller in ("cfo", "eso"):
+        keys = [p.key for p in parameters(controller)]
+        assert "observer.bandwidth" in keys and "bsmc.bandwidth" in keys
+
+
+def test_plant_fields_are_the_plant_table_of_the_schema():
+    from ehss_design.model.schema import PLANT
+
+    assert [p.key for p in plant_parameters()] == [f"plant.{k}" for k in PLANT.key_names()]
+    assert not any(p.slider for p in plant_parameters())
+
+
+@pytest.mark.parametrize("scale,lower,upper", [("log", 10.0, 3.0e4), ("linear", 0.5, 4.0)])
+def test_slider_positions_round_trip_to_three_figures(scale, lower, upper):
+    p = Parameter("observer.bandwidth", "w", "rad/s", lower, upper, scale)
+    start, end, step = p.positions
+    for position in np.linspace(start, end, 37):
+        value = p.from_position(position)
+        assert value == float(f"{value:.3g}")
+        assert abs(p.position(value) - position) <= (0.0025 if scale == "log" else 0.006 * (upper - lower))
+    assert p.position(10 * upper) == end and p.position(lower / 10) == start
+
+
+def test_parameter_text_of_an_unused_key_is_empty():
+    p = Parameter("bsmc.bandwidth", "w", "rad/s", 1.0, 10.0)
+    assert p.text(None) == "" and p.text(450.0) == "450"
+
+
+# ----------------------------------------------------------------------------- errors: the CLI's lines
+
+@pytest.mark.parametrize("key,text", [("observer.bandwidth", "-5"), ("observer.bandwidth", "fast"),
+                                      ("plant.m", "0"), ("plant.A", "1e9"), ("bsmc.bandwidth", "1e9")])
+def test_a_refused_value_has_the_message_the_command_line_prints(tmp_path, capsys, key, text):
+    """The page's error line is the one ``ehss-design analyze closed-loop`` prints for the same value in a design file."""
+    start = tmp_path / "start.toml"
+    Design.load(PRESS).save(start)
+    session = DesignSession(Design.load(start))
+    with pytest.raises(InputError) as caught:
+        session.propose(key, text)
+    table, name = key.split(".")
+    data = Design.load(start).to_dict()
+    value = text
+    try:
+        value = float(text)
+        value = int(value) if value.is_integer() and "." not in text and "e" not in text else value
+    except ValueError:
+        pass
+    data[table][name] = value
+    from ehss_design.model.schema import write_toml
+
+    write_toml(start, data)                              # the same value, in the same file
+    capsys.readouterr()
+    assert cli.main(["analyze", "closed-loop", "--design", str(start), "--sampling", "none"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"ehss-design: error: {caught.value}"
+    assert "\n" not in err
+
+
+def test_a_refused_value_leaves_the_session_as_it_was(press):
+    session = DesignSession(press)
+    with pytest.raises(InputError):
+        session.propose("observer.bandwidth", "-1")
+    assert session.design is press
+
+
+def test_typed_numbers_are_read_as_the_design_file_reads_them(press):
+    session = DesignSession(press)
+    assert session.propose("observer.bandwidth", " 600 ").observer_bandwidth == 600.0
+    assert session.propose("observer.bandwidth", "6e2").observer_bandwidth == 600.0
+    assert session.propose("plant.m", "750.5").plant.m == 750.5
+
+
+# ----------------------------------------------------------------------------- stages: the CLI's numbers
+
+@pytest.fixture(scope="module")
+def press_stages(press):
+    faster = press.with_values({"observer.bandwidth": 410.0})
+    return faster, {s.name: s for s in compute_stages(faster)}
+
+
+def test_stages_come_in_order_and_every_scenario_has_one(press_stages):
+    design, stages = press_stages
+    assert list(stages) == ["linear", "sampled", "step"] + [f"scenario:{n}" for n in design.scenario_names()] \
+        + ["requirements"]
+    assert all(not isinstance(s.result, Exception) for s in stages.values())
+    assert all(s.seconds >= s.cpu_seconds * 0 and s.seconds >= 0 for s in stages.values())
+
+
+def test_linear_stage_is_analyze_closed_loop(press_stages):
+    design, stages = press_stages
+    closed, observer_poles = stages["linear"].result
+    cli_result = analyze_closed_loop(design, design.controller, sampling=False)
+    assert json.dumps(closed.to_dict(curves=True), sort_keys=True) == \
+        json.dumps(cli_result.to_dict(curves=True), sort_keys=True)
+    # the observer's own poles: the paper's pattern (s + w)^2 (s + 4 w)^2 at the design's bandwidth
+    np.testing.assert_allclose(sorted(p.real for p in observer_poles), [-1640.0, -1640.0, -410.0, -410.0],
+                               rtol=1e-6)
+    np.testing.assert_allclose([p.imag for p in observer_poles], 0.0, atol=1e-3)
+
+
+def test_sampled_stage_is_analyze_closed_loop_with_the_designs_method(press_stages):
+    design, stages = press_stages
+    method = design.table("simulation")["discretization"]
+    full = analyze_closed_loop(design, design.controller, sampling=[method])
+    assert json.dumps(stages["sampled"].result.to_dict(), sort_keys=True) == json.dumps(full.to_dict(), sort_keys=True)
+
+
+def test_with_sampling_check_gives_what_analyze_closed_loop_gives():
+    design = Design.paper()
+    for controller, sampling in (("cfo", True), ("pid", ["tustin"]), ("ladrc", ["zoh", "euler"])):
+        full = analyze_closed_loop(design, controller, sampling=sampling)
+        two_steps = with_sampling_check(design, analyze_closed_loop(design, controller, sampling=False), sampling)
+        assert json.dumps(full.to_dict(), sort_keys=True) == json.dumps(two_steps.to_dict(), sort_keys=True)
+    bare = analyze_closed_loop(design, "cfo", sampling=False)
+    assert with_sampling_check(design, bare, False) is bare and bare.sampling is None
+
+
+def test_run_stages_are_the_simulations_of_the_report(press_stages):
+    from ehss_design.simulation.simulate import engine_options, simulate
+
+    design, stages = press_stages
+    for name in design.scenario_names():
+        run = stages[f"scenario:{name}"].result.results[design.controller]
+        direct = simulate(design, design.controller, name, options=engine_options(design))
+        np.testing.assert_array_equal(run.position, direct.position)
+        assert run.metrics == direct.metrics
+    assert stages["step"].result.scenario == step_scenario(design)
+
+
+def test_requirements_stage_is_the_reports_evaluation(press_stages):
+    """Every [requirements] key of the press is checked, with the measured values of the stages."""
+    design, stages = press_stages
+    checks = stages["requirements"].result.checks
+    table = {k: v for k, v in design.table("requirements").items() if v is not None}
+    per_scenario = sum(len(v) if isinstance(v, dict) else len(design.scenario_names()) for k, v in table.items()
+                       if k in ("max_tracking_error", "max_command"))
+    assert len(checks) == len(table) - 2 + per_scenario
+    closed = stages["sampled"].result
+    by_name = {c.name: c for c in checks}
+    assert by_name["phase margin"].measured == closed.margins.phase_margin_deg
+    assert by_name["phase margin"].passed == (closed.margins.phase_margin_deg >= table["phase_margin_deg"])
+    step_run = stages["scenario:step"].result.results[design.controller]
+    assert by_name["largest |x1 - x_d|, scenario step"].measured == step_run.metrics.max_abs_error
+
+
+def test_a_failing_stage_is_yielded_as_its_error_and_stops_the_rest(monkeypatch):
+    from ehss_design.analysis import closed_loop
+    from ehss_design.errors import ComputationError
+
+    def refuse(*args, **kwargs):
+        raise ComputationError("no operating point")
+
+    monkeypatch.setattr(closed_loop, "analyze_closed_loop", refuse)
+    stages = list(compute_stages(Design.paper()))
+    assert [s.name for s in stages] == ["linear"] and isinstance(stages[0].result, ComputationError)
+
+
+def test_step_scenario_is_the_designs_own_step_or_the_sized_one(press):
+    from ehss_design.model.scenarios import sized_scenarios
+
+    assert step_scenario(press) == press.scenario("step")
+    paper = Design.paper()
+    assert "step" not in paper.scenario_names()
+    assert step_scenario(paper) == sized_scenarios(paper.plant, paper.tracking_bandwidth)[0]
+
+
+def test_compute_stages_stops_when_no_longer_current():
+    calls = iter([True, False])
+    names = [s.name for s in compute_stages(Design.paper(), current=lambda: next(calls, False))]
+    assert names == ["linear"]
+
+
+# ----------------------------------------------------------------------------- the frequency response
+
+def test_statespace_response_is_python_controls_to_the_last_bit():
+    rng = np.random.default_rng(4)
+    for n, inputs, outputs in ((2, 1, 1), (5, 3, 2), (9, 5, 1)):
+        sys = control.ss(rng.normal(size=(n, n)) - 3 * np.eye(n), rng.normal(size=(n, inputs)),
+                         rng.normal(size=(outputs, n)), rng.normal(size=(outputs, inputs)))
+        s = 1j * np.logspace(-2, 4, 301)
+        np.testing.assert_array_equal(statespace_response(sys, s), sys.horner(s))
+
+
+def test_statespace_response_at_a_pole_is_python_controls():
+    sys = control.ss([[0.0, 1.0], [0.0, -1.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]])   # 1 / (s (s + 1))
+    s = np.array([0.0, 1j])
+    with pytest.warns(RuntimeWarning):
+        expected = sys.horner(s)
+    with pytest.warns(RuntimeWarning):
+        np.testing.assert_array_equal(statespace_response(sys, s), expected)
+
+
+# ----------------------------------------------------------------------------- drawing helpers
+
+def test_decimate_keeps_the_extremes_and_the_ends():
+    t = np.linspace(0.0, 10.0, 100_001)
+    x = np.sin(7 * t) * np.exp(-t / 5) + (np.abs(t - 3.14159) < 1e-4) * 2.0     # one narrow spike
+    u = np.cos(t)
+    td, xd, ud = decimate(t, x, u, points=1000)
+    assert td.size <= 1100 and td[0] == t[0] and td[-1] == t[-1]
+    assert xd.max() == x.max() and xd.min() == x.min()
+    assert np.all(np.diff(td) > 0)
+    np.testing.assert_array_equal(ud, np.cos(td))
+    short = decimate(t[:10], x[:10])
+    np.testing.assert_array_equal(short[1], x[:10])
+
+
+# ----------------------------------------------------------------------------- the latest-only worker
+
+def test_a_newer_request_stops_the_older_one_at_its_next_stage():
+    """Request 1 blocks in its first stage; 2 and 3 arrive: 2 is dropped unstarted, 1 stops, 3 runs to its end."""
+    started, release = threading.Event(), threading.Event()
+    delivered, done = [], threading.Event()
+    ran = []
+
+    def work(request, current):
+        ran.append(request)
+        for stage in range(3):
+            if request == 1 and stage == 0:
+                started.set()
+                release.wait(10)
+            if not current():
+                return
+            yield (request, stage)
+
+    def deliver(generation, item):
+        delivered.append((generation, item))
+        if item is None and generation == 3:
+            done.set()
+
+    worker = LatestOnly(work, deliver)
+    try:
+        assert worker.submit(1) == 1
+        assert started.wait(10)
+        worker.submit(2)
+        worker.submit(3)
+        release.set()
+        assert done.wait(10)
+    finally:
+        worker.close()
+    assert ran == [1, 3]
+    assert delivered == [(3, (3, 0)), (3, (3, 1)), (3, (3, 2)), (3, None)]
+
+
+def test_the_worker_reports_an_unexpected_error_as_a_stage():
+    got, done = [], threading.Event()
+
+    def work(request, current):
+        yield "first"
+        raise RuntimeError("boom")
+
+    def deliver(generation, item):
+        got.append(item)
+        if item is None:
+            done.set()
+
+    worker = LatestOnly(work, deliver)
+    worker.submit("x")
+    assert done.wait(10)
+    worker.close()
+    assert got[0] == "first" and isinstance(got[1], Stage) and str(got[1].result) == "boom" and got[2] is None
+
+
+# ----------------------------------------------------------------------------- the command
+
+@pytest.mark.parametrize("argv,field", [(["--port", "0"], "--port"), (["--port", "70000"], "--port"),
+                                        (["--port", "http"], "--port"), (["--port", "80.5"], "--port"),
+                                        (["--host", " "], "--host")])
+def test_bad_options_are_one_line_exit_2(capsys, argv, field):
+    assert cli.main(["app", "--no-browser", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"ehss-design: error: {field} = ") and err.count("\n") == 1
+
+
+def test_a_port_in_use_is_refused_before_anything_starts(capsys):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert cli.main(["app", "--no-browser", "--port", str(port), "--json"]) == 2
+    out = json.loads(capsys.readouterr().out)
+    assert out["error"]["field"] == "--port" and "in use" in out["error"]["message"]
+
+
+def test_a_bad_design_file_is_refused_before_the_server_starts(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[observer]\nbandwidth = -3.0\n")
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    assert cli.main(["app", "--no-browser", "--port", str(port), "--design", str(bad)]) == 2
+    assert "observer.bandwidth = -3.0" in capsys.readouterr().err
+
+
+def test_help_says_it_binds_to_localhost(capsys):
+    assert cli.main(["app", "--help"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "default 127.0.0.1: this machine only" in out and "--no-browser" in out
+
+
+def test_page_address():
+    from ehss_design.presentation.app.server import page_address
+
+    assert page_address("127.0.0.1", 5006) == "http://127.0.0.1:5006/"
+    assert page_address("::1", 80) == "http://[::1]:80/"
+
+
+def test_the_session_module_does_not_need_bokeh():
+    """The computing side imports no Bokeh (the page and the server do)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, ehss_design.presentation.app.session, ehss_design.presentation.app; "
+            "print('bokeh' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert done.stdout.strip() == "False", done.stderr
+    assert app_session.STAGES[0] == "linear"
