@@ -41,8 +41,8 @@ def test_every_parameter_is_a_design_file_key_the_design_accepts(controller):
     """Each slider names a key ``Design.with_values`` takes, inside its range, and moves the gains."""
     design = Design.paper().with_values({"design.controller": controller})
     listed = parameters(controller)
-    if getattr(registry, "tunables", None) is not None:
-        assert [p.key for p in listed] == [t.key for t in registry.tunables(controller)]
+    assert [(p.key, p.lower, p.upper, p.scale, p.kind) for p in listed] == \
+        [(t.key, t.lower, t.upper, t.scale, t.kind) for t in registry.tunables(controller)]
     for p in listed:
         assert p.lower < p.upper
         middle = p.from_position(sum(p.positions[:2]) / 2)
@@ -368,3 +368,17 @@ def test_the_session_module_does_not_need_bokeh():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert done.stdout.strip() == "False", done.stderr
     assert app_session.STAGES[0] == "linear"
+
+
+def test_the_latency_measure_times_the_stages(monkeypatch):
+    """``bench --only app`` reads these keys; each time is positive and the linear views come first."""
+    from ehss_design.presentation.app import latency
+    from ehss_design.studies import bench
+
+    found = latency.measure(Design.load(PRESS), bandwidths=(350.0, 420.0))
+    assert found["changes"] == 2 and found["warm_up_s"] > 0
+    assert 0 < found["app_linear_ms"] <= found["app_all_views_ms"]
+    assert 0 < found["app_linear_cpu_ms"] <= found["app_all_views_cpu_ms"]
+    assert bench.TARGETS["app_linear_ms"] == ("<=", 300.0, "ms")
+    assert bench.TARGETS["app_all_views_ms"] == ("<=", 1000.0, "ms")
+    assert "app" in bench.GROUPS

@@ -381,8 +381,9 @@ def _commands():
     return out
 
 
-#: Left out of the random search: they run for seconds to minutes by design (tested above with cases).
-SLOW_COMMANDS = {("report",), ("sweep",), ("bench",)}
+#: Left out of the random search: they run for seconds to minutes by design (tested above with cases), or
+#: serve until interrupted (``app``: its bad input is tested in tests/test_app.py).
+SLOW_COMMANDS = {("report",), ("sweep",), ("bench",), ("app",)}
 CHEAP = [c for c in _commands() if tuple(c[0]) not in SLOW_COMMANDS]
 
 

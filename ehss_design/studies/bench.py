@@ -27,7 +27,12 @@
     ``identify_s``: :func:`ehss_design.studies.identify.identify` of five parameters (``beta_e``,
     ``B``, ``C_t``, ``k_t``, ``u_offset``) of the press (``examples/press.toml``'s plant) from a 5-s
     log at 1 kHz (the plant driven by a multisine command, position and load pressure with sensor
-    noise), with 20 bootstrap refits on every core, the compiled plant warm.
+    noise), with 20 bootstrap refits on every core, the compiled plant warm;
+``app``
+    ``app_linear_ms`` and ``app_all_views_ms``: the design page's stages after a change of the
+    observer bandwidth of the paper's design, median of seven changes, in a fresh process
+    (``python -m ehss_design.presentation.app.latency``: the server side, without the
+    browser's drawing); skipped without Bokeh.
 
 Every measurement records the load average and the CPU count around it, and
 :data:`TARGETS` says what each key must reach; the result says met or missed.
@@ -62,6 +67,8 @@ TARGETS = {
     "report_cold_s": ("<=", 20.0, "s"),
     "report_warm_s": ("<=", 10.0, "s"),
     "identify_s": ("<=", 30.0, "s"),
+    "app_linear_ms": ("<=", 300.0, "ms"),
+    "app_all_views_ms": ("<=", 1000.0, "ms"),
 }
 
 #: The Monte Carlo benchmark's plant distributions (seed 0).
@@ -230,6 +237,22 @@ def _report() -> dict:
     return {"report_cold_s": cold, "report_warm_s": warm, "report": c.data()}
 
 
+def _app() -> dict:
+    import importlib.util
+
+    if importlib.util.find_spec("bokeh") is None:
+        raise RuntimeError("the design page needs Bokeh (pip install \"ehss-design[app]\")")
+    with _Conditions() as c:
+        done = subprocess.run([sys.executable, "-m", "ehss_design.presentation.app.latency"], capture_output=True,
+                              text=True, timeout=900, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"the page's latency process failed: {done.stderr.strip().splitlines()[-1:]}")
+    found = json.loads(done.stdout.strip().splitlines()[-1])
+    return {key: found[key] for key in ("app_linear_ms", "app_all_views_ms", "app_linear_cpu_ms",
+                                        "app_all_views_cpu_ms")} | {"app": dict(c.data(), warm_up_s=found["warm_up_s"])}
+
+
+
 def _identify() -> dict:
     import numpy as np
 
@@ -261,7 +284,7 @@ IDENTIFY_PLANT = {"m": 500.0, "A": 2.5e-3, "P_s": 21e6, "V_t": 1.2e-4, "beta_e":
                   "B": 5e3, "stroke": 0.5}
 
 #: Benchmark groups in the order they run.
-GROUPS = ("cli", "compile", "engine", "python_control", "monte_carlo", "report", "identify")
+GROUPS = ("cli", "compile", "engine", "python_control", "monte_carlo", "report", "identify", "app")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -318,8 +341,10 @@ def run_benchmarks(groups=None, *, repeat: int = 9) -> BenchReport:
                 found = _monte_carlo(results)
             elif group == "identify":
                 found = _identify()
-            else:
+            elif group == "report":
                 found = _report()
+            else:
+                found = _app()
         except (RuntimeError, subprocess.TimeoutExpired) as exc:
             skipped[group] = str(exc)
             continue

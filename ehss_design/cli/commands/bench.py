@@ -29,13 +29,13 @@ def _text(report) -> str:
 class Bench:
     COMMAND = ("bench",)
     HELP = ("benchmarks with targets: CLI start, compile and cache, engine vs minimal and python-control, Monte Carlo, "
-            "report, identification")
+            "report, identification, the design page's latency")
 
     @staticmethod
     def add_arguments(parser):
         parser.add_argument("--only", metavar="GROUPS", default=None,
-                            help="comma list of cli, compile, engine, python_control, monte_carlo, report, identify "
-                                 "(default all)")
+                            help="comma list of cli, compile, engine, python_control, monte_carlo, report, identify, "
+                                 "app (default all)")
         parser.add_argument("--repeat", type=int, default=9, metavar="N", help="repetitions of timed runs (default 9)")
         add_json(parser)
 

@@ -5,7 +5,7 @@ thread). A change of a field is checked at once (a bad value: the
 command line's one-line error beside the field, the views stay); a valid one
 is sent to the worker (:class:`~ehss_design.presentation.app.session.LatestOnly`),
 whose stages replace the views one by one as they arrive. Until then the
-views being recomputed say so in their titles, and the status line names the
+views being recomputed are outlined in orange, and the status line names the
 change and the stages done, with their times.
 """
 
@@ -33,7 +33,7 @@ __all__ = ["DesignPage", "css_class", "NYQUIST_LIMIT", "DRAWN_EVERY", "TUNE_AVAI
 
 log = logging.getLogger("ehss_design.app")
 
-#: Beyond this |L| the Nyquist curve is drawn compressed, at ``limit (1 + ln(|L| / limit))``.
+#: Beyond this ``|L|`` the Nyquist curve is drawn compressed, at ``limit (1 + ln(|L| / limit))``.
 NYQUIST_LIMIT = 3.0
 #: The loop's curves are drawn at every 4th point of the margins' grid (750 of 3000, about 94 a decade).
 DRAWN_EVERY = 4
@@ -110,7 +110,7 @@ class DesignPage:
 
     def _build(self):
         d = self.session.design
-        self.header = Div(text=self._header_text(), sizing_mode="stretch_width")
+        self.header = Div(text=self._header_text(), css_classes=["ehss-header"], sizing_mode="stretch_width")
         self.status = Div(text="", css_classes=["ehss-status"], sizing_mode="stretch_width", height=22)
         self.sliders, self.fields, self.errors = {}, {}, {}
         parameter_rows = [Div(text="<b>Design parameters</b> (the controller's free parameters)")]

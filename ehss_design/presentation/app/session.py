@@ -95,23 +95,13 @@ class Parameter:
 
 
 def parameters(controller) -> tuple:
-    """The free design parameters of ``controller``: the registry's declaration (:func:`registry.tunables`).
+    """The free design parameters of ``controller``, from the registry's one declaration.
 
-    The same set ``ehss-design tune`` searches. Before the registry declared
-    them (``registry.tunables``), the observer and tracking bandwidths of the
-    BSMC controllers.
+    :func:`ehss_design.design.registry.tunables` (:attr:`Controller.tunables`):
+    the set ``ehss-design tune`` searches, with the same ranges and scales.
     """
-    c = registry.get(controller)
-    declared = getattr(registry, "tunables", None)
-    if declared is not None:
-        return tuple(Parameter(t.key, t.label, t.unit, t.lower, t.upper, t.scale, t.kind)
-                     for t in declared(c.name))
-    out = []
-    if "observer" in {t.name for t in c.tables}:
-        out.append(Parameter("observer.bandwidth", "observer bandwidth omega_o", "rad/s", 10.0, 3.0e4))
-    if "bsmc" in {t.name for t in c.tables}:
-        out.append(Parameter("bsmc.bandwidth", "tracking bandwidth omega_c", "rad/s", 1.0, 3.0e3))
-    return tuple(out)
+    return tuple(Parameter(t.key, t.label, t.unit, t.lower, t.upper, t.scale, t.kind)
+                 for t in registry.tunables(registry.get(controller).name))
 
 
 def plant_parameters() -> tuple:
@@ -123,17 +113,16 @@ def plant_parameters() -> tuple:
 
 
 def _parameter_values(design, controller, listed) -> dict:
-    """``{key: value}`` of the listed parameters in ``design`` (None where the design does not use one)."""
-    declared = getattr(registry, "tunable_values", None)
-    values = dict(declared(controller, design)) if declared is not None else {}
+    """``{key: value}`` of the listed parameters in ``design`` (None where the design does not use one).
+
+    The tunables' values are :func:`ehss_design.design.registry.tunable_values`
+    (the bandwidth the gains were placed with); the plant's, its ``[plant]`` table.
+    """
+    values = dict(registry.tunable_values(controller, design))
     for p in listed:
         if p.key not in values:
             table, name = p.key.split(".", 1)
             values[p.key] = design.table(table).get(name)
-    if getattr(registry, "tunable_values", None) is None and "bsmc.bandwidth" in values \
-            and values["bsmc.bandwidth"] is None:
-        provenance = design.gains(controller).provenance.get("law", {})
-        values["bsmc.bandwidth"] = provenance.get("bandwidth") if isinstance(provenance, dict) else None
     return values
 
 
