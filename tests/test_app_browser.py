@@ -217,3 +217,16 @@ def test_a_bad_value_shows_the_command_lines_error_and_keeps_the_views(app, page
         for (const m of d.all_models) { if (m.type === 'ColumnDataSource' && m.data.db) return Array.from(m.data.db).slice(0, 50); } }""")
     assert after == bode
     assert not page.errors, page.errors
+
+
+def test_another_controller_brings_its_own_parameters_and_loop(app, page):
+    """Choosing LADRC: its two bandwidths replace the BSMC sliders, and the phase margin is analyze closed-loop's."""
+    page.locator(".ehss-controller select").select_option("ladrc")
+    page.locator(".ehss-ladrc-observer-bandwidth-slider .noUi-handle").wait_for(timeout=30000)
+    assert page.locator(".ehss-bsmc-bandwidth-slider").count() == 0
+    _wait_updated(page)
+    done, cli = _cli_json("analyze", "closed-loop", "--design", str(app["design"]), "--controller", "ladrc",
+                          "--sampling", "none", cwd=app["folder"])
+    assert done.returncode == 0, done.stderr
+    assert _number(page, "phase_margin_deg") == cli["controllers"]["ladrc"]["margins"]["phase_margin_deg"]
+    assert "LADRC" in _text(page, "ehss-header")

@@ -113,10 +113,16 @@ class DesignPage:
         self.header = Div(text=self._header_text(), css_classes=["ehss-header"], sizing_mode="stretch_width")
         self.status = Div(text="", css_classes=["ehss-status"], sizing_mode="stretch_width", height=22)
         self.sliders, self.fields, self.errors = {}, {}, {}
-        parameter_rows = [Div(text="<b>Design parameters</b> (the controller's free parameters)")]
         values = self.session.values()
-        for p in self.session.parameters:
-            parameter_rows.append(self._field(p, values.get(p.key)))
+        self.controller_select = Select(title="controller (design.controller)", value=self.session.controller,
+                                        options=[(c.name, c.label) for c in registry.controllers()],
+                                        css_classes=["ehss-controller"], width=300)
+        self.controller_select.on_change("value", lambda attr, old, new: None if self._syncing
+                                         else self.change("design.controller", new))
+        self.errors["design.controller"] = Div(text="", width=300, styles={"color": "#b2182b"})
+        self.parameter_column = column(*self._parameter_rows(values))
+        parameter_rows = [Div(text="<b>Design parameters</b> (the controller's free parameters)"),
+                          self.controller_select, self.errors["design.controller"], self.parameter_column]
         plant_rows = [Div(text="<b>Plant</b> [plant], SI units")]
         for p in plant_parameters():
             plant_rows.append(self._field(p, values.get(p.key)))
@@ -221,6 +227,22 @@ class DesignPage:
         self.doc.add_root(column(self.header, self.status, row(controls, views)))
         self.doc.title = f"ehss-design: {d.name}"
 
+    def _parameter_rows(self, values) -> list:
+        """The slider, field and error line of each of the controller's free parameters."""
+        for key in [k for k in self.sliders if not k.startswith("plant.")]:
+            del self.sliders[key], self.fields[key], self.errors[key]
+        return [self._field(p, values.get(p.key)) for p in self.session.parameters]
+
+    def _controller_changed(self):
+        """Another controller: its own parameters replace the sliders, the header names it."""
+        self._syncing = True
+        try:
+            self.controller_select.value = self.session.controller
+        finally:
+            self._syncing = False
+        self.parameter_column.children = self._parameter_rows(self.session.values())
+        self.header.text = self._header_text()
+
     def _header_text(self) -> str:
         d = self.session.design
         c = registry.get(self.session.controller)
@@ -288,7 +310,10 @@ class DesignPage:
                 log.info("change %s = %r refused: %s", key, value, exc)
                 return
             self.errors[key].text = ""
+            controller = self.session.controller
             self.session.accept(design)
+            if design.controller != controller:
+                self._controller_changed()
             p = next((q for q in self.session.parameters if q.key == key), None)
             if p is not None and key in self.sliders:
                 new = self.session.values(design).get(key)
@@ -303,7 +328,7 @@ class DesignPage:
     # -------------------------------------------------------------------------------- worker side
 
     def _work(self, design, current):
-        return compute_stages(design, self.session.controller, current)
+        return compute_stages(design, design.controller, current)
 
     def _deliver(self, generation, stage):
         """From the worker thread: hand the stage to the page's own thread."""
@@ -342,7 +367,10 @@ class DesignPage:
         exc = stage.result
         message = html.escape(str(exc))
         if stage.name == "linear":          # the views keep the last good design
+            controller = self.session.controller
             self.session.accept(self.good)
+            if self.good.controller != controller:
+                self._controller_changed()
             if key is not None and key in self.errors:
                 self.errors[key].text = _error(exc)
             self._stale(self.linear_figures + self.run_figures, False)

@@ -137,7 +137,11 @@ class DesignSession:
 
     def __init__(self, design: Design):
         self.design = design
-        self.controller = design.controller
+
+    @property
+    def controller(self) -> str:
+        """The design's controller (``[design] controller``), whose parameters the page offers."""
+        return self.design.controller
 
     @property
     def parameters(self) -> tuple:
