@@ -164,6 +164,12 @@ def test_moving_the_observer_bandwidth_slider_gives_the_command_lines_phase_marg
     assert new_bandwidth is not None and new_bandwidth > old_bandwidth
     _wait_updated(page)
     every = time.perf_counter() - start
+    while True:           # the drag may send several values: the one shown once the page stays updated
+        new_bandwidth = float(page.locator(".ehss-observer-bandwidth input").input_value())
+        page.wait_for_timeout(1000)
+        _wait_updated(page)
+        if float(page.locator(".ehss-observer-bandwidth input").input_value()) == new_bandwidth:
+            break
     done, cli = _cli_json("analyze", "closed-loop", "--design", str(app["design"]), "--bandwidth", repr(new_bandwidth),
                           "--controller", "cfo", "--sampling", "none", cwd=app["folder"])
     assert done.returncode == 0, done.stderr
@@ -221,7 +227,9 @@ def test_a_bad_value_shows_the_command_lines_error_and_keeps_the_views(app, page
 
 def test_another_controller_brings_its_own_parameters_and_loop(app, page):
     """Choosing LADRC: its two bandwidths replace the BSMC sliders, and the phase margin is analyze closed-loop's."""
-    page.locator(".ehss-controller select").select_option("ladrc")
+    from ehss_design.design import registry
+
+    page.locator(".ehss-controller select").select_option(label=registry.get("ladrc").label)
     page.locator(".ehss-ladrc-observer-bandwidth-slider .noUi-handle").wait_for(timeout=30000)
     assert page.locator(".ehss-bsmc-bandwidth-slider").count() == 0
     _wait_updated(page)

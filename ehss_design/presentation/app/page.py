@@ -165,6 +165,7 @@ class DesignPage:
         self.phase.segment("x0", "y0", "x1", "y1", source=self.margin_source, line_width=3, color="#333333")
         self.phase.xaxis.axis_label = "frequency [rad/s]"
         self.phase.yaxis.axis_label = "phase [deg]"
+        self.phase.add_layout(Span(location=-180.0, dimension="width", line_color="#888888"))
         self.crossover = [Span(location=1.0, dimension="height", line_dash="dotted", line_color="#333333",
                                visible=False) for _ in range(2)]
         self.mag.add_layout(self.crossover[0])
@@ -204,7 +205,9 @@ class DesignPage:
         for fig, source in ((self.step, self.time_sources["step"]), (self.scenario, self.time_sources["scenario"])):
             fig.line("t", "xd", source=source, color="#777777", line_dash="dashed", legend_label="x_d")
             fig.line("t", "x1", source=source, color="#d62728", line_width=2, legend_label="x1")
-            fig.legend.location = "bottom_right"
+            fig.legend.location = "top_left"
+            fig.legend.label_text_font_size = "8pt"
+            fig.legend.background_fill_alpha = 0.6
             fig.xaxis.axis_label = "time [s]"
             fig.yaxis.axis_label = "position [m]"
         self.command = _figure("Command u", height=230, width=520)
@@ -398,10 +401,15 @@ class DesignPage:
         with np.errstate(divide="ignore"):
             db = 20.0 * np.log10(np.abs(L))
         phase = np.degrees(np.unwrap(np.angle(L)))
+        wc, pm = m.gain_crossover_frequency, m.phase_margin_deg
+        if math.isfinite(wc) and wc > 0:
+            # the whole curve moved by turns so that the phase at the crossover lies in (-360, 0] deg:
+            # the phase margin is then the distance of that point above the -180 deg line
+            at = float(np.interp(math.log(wc), np.log(w), phase))
+            phase = phase - 360.0 * math.ceil(at / 360.0)
         self._show_numbers(closed)        # the numbers first: the browser draws them before the curves
         shown = slice(None, None, DRAWN_EVERY)
         self.bode_source.data = {"w": w[shown], "db": db[shown], "phase": phase[shown]}
-        wc, pm = m.gain_crossover_frequency, m.phase_margin_deg
         if math.isfinite(wc) and math.isfinite(pm) and wc > 0:
             at = float(np.interp(math.log(wc), np.log(w), phase))
             self.margin_source.data = {"x0": [wc], "y0": [at - pm], "x1": [wc], "y1": [at]}
