@@ -252,7 +252,6 @@ def _app() -> dict:
                                         "app_all_views_cpu_ms")} | {"app": dict(c.data(), warm_up_s=found["warm_up_s"])}
 
 
-
 def _identify() -> dict:
     import numpy as np
 
