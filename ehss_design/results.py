@@ -5,13 +5,16 @@ import math
 
 import numpy as np
 
+from ehss_design.numerics import clean_complex
+
 __all__ = ["jsonable", "Result", "attached", "data_fields"]
 
 
 def jsonable(value):
     """Convert a value to something ``json.dumps`` accepts without loss of meaning.
 
-    Complex numbers become ``[re, im]``, non-finite floats become the strings
+    Complex numbers become ``[re, im]`` (a part below
+    :data:`~ehss_design.numerics.ROUNDOFF_FLOOR` times the modulus written as 0), non-finite floats become the strings
     ``"inf"``, ``"-inf"`` or ``"nan"``, numpy arrays become (nested) lists,
     dataclasses and objects with ``to_dict()`` become dictionaries, and sympy
     expressions become strings that ``sympy.sympify`` parses back.
@@ -31,6 +34,7 @@ def jsonable(value):
     if isinstance(value, (int, np.integer)):
         return int(value)
     if isinstance(value, (complex, np.complexfloating)):
+        value = clean_complex(value)
         return [jsonable(float(value.real)), jsonable(float(value.imag))]
     if isinstance(value, (float, np.floating)):
         value = float(value)

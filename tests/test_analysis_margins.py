@@ -56,31 +56,28 @@ def test_transfer_function_evaluation_matches_40_digit_state_space(results, case
 
 
 @pytest.mark.slow
-def test_state_space_frequency_response_fails_below_one_rad_s_for_the_cfo_loop(results):
-    """python-control's (jw I - A)^-1 B at 0.01 rad/s is off by 30 % (5 poles at the origin); for m = 3000 kg
-    even the sign of Im L is lost there."""
-    r = results["cfo"]
+def test_loop_transfer_function_is_exact_below_one_rad_s(results):
+    """At 0.01 and 0.1 rad/s (five poles at the origin, where a double-precision ``(jw I - A)^-1 B``
+    loses digits) the loop's transfer function matches the 40-digit reference, the sign of Im L
+    included, for the paper's plant and for m = 3000 kg.
+
+    Whether python-control's own state-space evaluation happens to get these values right depends on
+    the BLAS kernel, so nothing here asserts what it returns."""
     w = np.array([1e-2, 1e-1])
-    reference = _reference(r.loop, w)
-    ss = np.squeeze(control.frequency_response(r.loop, w).complex)
-    assert np.abs(ss[0] / reference[0] - 1) > 0.1
-    assert_allclose(evaluate(r.margins.loop, 1j * w), reference, rtol=1e-8)
-    heavy = results["cfo_heavy"]
-    reference = _reference(heavy.loop, w[:1])
-    ss = np.squeeze(control.frequency_response(heavy.loop, w[:1]).complex)
-    assert np.sign(ss.imag) != np.sign(reference[0].imag)
+    for case in ("cfo", "cfo_heavy"):
+        r = results[case]
+        reference = _reference(r.loop, w)
+        value = evaluate(r.margins.loop, 1j * w)
+        assert_allclose(value, reference, rtol=1e-8)
+        assert np.all(np.sign(value.imag) == np.sign(reference.imag)), case
 
 
 @pytest.mark.slow
-def test_nyquist_count_on_the_transfer_function_not_the_state_space(results):
-    """Nyquist: N + P = Z = 0 for every stable loop here; the state-space evaluation miscounts the CFO's."""
+def test_nyquist_count_on_the_transfer_function(results):
+    """Nyquist: N + P = Z = 0 for every stable loop here, counted on the loop's transfer function."""
     for case, r in results.items():
         assert r.stable and r.margins.open_loop_rhp_poles == 0
         assert r.margins.nyquist_encirclements == 0, case
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        on_ss = control.nyquist_response(results["cfo"].loop, warn_encirclements=False, warn_nyquist=False).count
-    assert on_ss != 0
 
 
 @pytest.mark.slow

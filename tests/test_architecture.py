@@ -102,13 +102,13 @@ def test_readme_python_example_is_the_tested_script():
 
 
 def test_readme_audit_counts_are_the_committed_reports():
-    """The README's paper-audit paragraph quotes reports/paper/results.json, not numbers typed once."""
+    """The README's paper-audit paragraph quotes examples/paper-report/results.json, not numbers typed once."""
     import json
     import re
 
     root = Path(__file__).resolve().parents[1]
     readme = (root / "README.md").read_text(encoding="utf-8")
-    summary = json.loads((root / "reports" / "paper" / "results.json").read_text())["audit"]["audit_summary"]
+    summary = json.loads((root / "examples" / "paper-report" / "results.json").read_text())["audit"]["audit_summary"]
     counts = summary["summary"]
     text = " ".join(readme.split())
     head = re.search(r"Of the (\d+) items, (\d+) agree and (\d+) are errors", text)

@@ -1,6 +1,6 @@
 """The HTML report in a real browser (headless Chromium).
 
-Checks the committed example ``reports/paper/report.html`` and a freshly built
+Checks the committed example ``examples/paper-report/report.html`` and a freshly built
 report: every figure decodes to a non-zero natural size, nothing is fetched
 from the network (a Content-Security-Policy that allows only inline styles and
 data URIs reports any attempt), the console has no errors, and a screenshot is
@@ -21,7 +21,7 @@ import pytest
 pytestmark = pytest.mark.browser
 
 ROOT = Path(__file__).resolve().parents[1]
-PAPER_REPORT = ROOT / "reports" / "paper" / "report.html"
+PAPER_REPORT = ROOT / "examples" / "paper-report" / "report.html"
 
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]

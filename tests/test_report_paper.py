@@ -1,4 +1,4 @@
-"""The committed example ``reports/paper/`` is current: regenerating it gives the same numbers.
+"""The committed example ``examples/paper-report/`` is current: regenerating it gives the same numbers.
 
 The full pipeline runs once (module fixture) for the paper's design; its
 ``results.json`` is compared with the committed one (numbers within a relative
@@ -18,9 +18,17 @@ import pytest
 from ehss_design.presentation.report import is_report_directory
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMITTED = ROOT / "reports" / "paper"
+COMMITTED = ROOT / "examples" / "paper-report"  # not where `ehss-design report` writes (reports/paper)
+#: Why these tolerances: the committed report must hold on any BLAS kernel. Between OpenBLAS's
+#: Haswell and SkylakeX kernels (same machine, same code) 924 numbers of results.json differ in
+#: their last digits. Of those larger than ATOL in absolute terms, the largest difference relative to
+#: its list (see _differences) is 3.1e-8 (the shift of a CFO eigenvalue from its designed double
+#: root, a difference of two nearly equal numbers); all others are below 3.1e-10. RTOL leaves a
+#: factor of 30 above that, and is still far below any digit the report prints (4 to 7).
 RTOL = 1e-6
-ATOL = 1e-12  # absolute floor for values that are zero up to rounding (e.g. imaginary parts)
+#: Absolute floor for values that are zero up to rounding: simulated steady-state errors of exactly
+#: cancelling disturbances (1e-26 to 1e-20 m, kernel-dependent), a pole error of 4e-16 against 2e-15.
+ATOL = 1e-12
 VERSION_KEYS = {"python_control", "numpy", "scipy", "sympy", "numba", "matplotlib", "toolkit_version",
                 "dynamics_hash"}  # versions of packages and of the engine source, recorded in settings
 
@@ -96,7 +104,8 @@ def test_committed_report_is_current(fresh):
     committed = json.loads((COMMITTED / "results.json").read_text())
     regenerated = json.loads((fresh / "results.json").read_text())
     diffs = _differences(_comparable(regenerated), _comparable(committed))
-    assert not diffs, ("reports/paper/ is stale; regenerate with `PYTHONHASHSEED=0 ehss-design report`:\n"
+    assert not diffs, ("examples/paper-report/ is stale; regenerate with "
+                       "`PYTHONHASHSEED=0 ehss-design report -o examples/paper-report`:\n"
                        + "\n".join(diffs[:30]))
     committed_files = set(json.loads((COMMITTED / "manifest.json").read_text())["files"])
     fresh_files = set(json.loads((fresh / "manifest.json").read_text())["files"])

@@ -44,6 +44,7 @@ from ehss_design.model import plant as plant_equations
 from ehss_design.model import symbolic
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, check_range
+from ehss_design.numerics import canonical_roots
 from ehss_design.results import Result, attached, jsonable
 from ehss_design.threads import on_one_blas_thread
 
@@ -265,7 +266,7 @@ class ClosedLoopAnalysis(Result):
 
 
 def _sorted(values):
-    return sorted((complex(v) for v in values), key=lambda z: (z.real, z.imag))
+    return [complex(v) for v in canonical_roots(values)]
 
 
 def _pairs(designed, actual):
@@ -273,7 +274,8 @@ def _pairs(designed, actual):
     cost = np.abs(d[:, None] - a[None, :]) / np.maximum(np.abs(d)[:, None], 1.0)
     rows, cols = scipy.optimize.linear_sum_assignment(cost)
     out = []
-    for i, j in sorted(zip(rows, cols), key=lambda rc: (d[rc[0]].real, d[rc[0]].imag)):
+    key = (lambda rc: (d[rc[0]].real, d[rc[0]].imag, a[rc[1]].real, a[rc[1]].imag))  # repeated designed roots too
+    for i, j in sorted(zip(rows, cols), key=key):
         out.append({"designed": complex(d[i]), "linearised": complex(a[j]),
                     "shift": complex(a[j] - d[i]), "relative_shift": float(cost[i, j])})
     return out

@@ -42,6 +42,7 @@ from ehss_design.model import symbolic
 from ehss_design.model.cache import disk_cached
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, parse_number
+from ehss_design.numerics import canonical_roots
 from ehss_design.results import Result
 
 __all__ = [
@@ -282,7 +283,7 @@ def noise_tfs(gains, plant: PlantParameters = PlantParameters()) -> dict:
 
 def error_poles(gains) -> np.ndarray:
     """Poles of the error system (roots of the characteristic polynomial) [rad/s]."""
-    return np.asarray(error_tf(gains).poles(), dtype=complex)
+    return canonical_roots(error_tf(gains).poles())
 
 
 def require_stable(gains) -> None:

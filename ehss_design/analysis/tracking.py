@@ -63,6 +63,7 @@ from ehss_design.design.observers import OBSERVERS, check_bandwidth, gain_values
 from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import MAX_BANDWIDTH, MIN_BANDWIDTH, PlantParameters, check_range
+from ehss_design.numerics import canonical_roots
 from ehss_design.results import Result, attached, data_fields, jsonable
 from ehss_design.threads import on_one_blas_thread
 
@@ -182,7 +183,7 @@ def analyze_observer(gains, frequency: float = math.pi, plant: PlantParameters =
         system_type=system_type(gains), static_error_constants=static_error_constants(gains),
         steady_state_error=steady_state_errors(gains),
         steady_state_error_symbolic=tuple(sp.sstr(e) for e in derived.steady_state_errors),
-        poles=np.asarray(err.poles(), dtype=complex), zeros=np.asarray(err.zeros(), dtype=complex),
+        poles=canonical_roots(err.poles()), zeros=canonical_roots(err.zeros()),
         frequency=w, error_gain_at_frequency=error_gain(err, w), phase_lag_deg_at_frequency=phase_lag_deg(est, w),
         noise=noise_analysis(gains, plant, intensity, sensor_bandwidth),
         time_domain=time_domain_checks(gains, plant=plant) if simulate else (),

@@ -46,6 +46,7 @@ from ehss_design.design.registry import Tunable
 from ehss_design.errors import InputError
 from ehss_design.model.cache import disk_cached
 from ehss_design.model.parameters import Validated, check_bandwidth, check_range, field
+from ehss_design.numerics import canonical_roots
 from ehss_design.model.schema import BANDWIDTH_RANGE, Key, Table
 from ehss_design.results import Result
 
@@ -289,9 +290,8 @@ def error_dynamics_matrix(gains: BSMCGains) -> np.ndarray:
 
 
 def tracking_poles(gains: BSMCGains) -> list:
-    """Eigenvalues of :func:`error_dynamics_matrix`, sorted by real part [1/s]."""
-    eig = np.linalg.eigvals(error_dynamics_matrix(gains))
-    return sorted((complex(z) for z in eig), key=lambda z: (z.real, z.imag))
+    """Eigenvalues of :func:`error_dynamics_matrix` in canonical order (:func:`~ehss_design.numerics.canonical_roots`) [1/s]."""
+    return [complex(z) for z in canonical_roots(np.linalg.eigvals(error_dynamics_matrix(gains)))]
 
 
 # ----------------------------------------------------------------------------- Theorem 2

@@ -33,6 +33,7 @@ import numpy as np
 from ehss_design.design import registry
 from ehss_design.errors import InputError
 from ehss_design.model.parameters import check_choice, check_range
+from ehss_design.numerics import canonical_roots
 from ehss_design.results import Result
 from ehss_design.threads import on_one_blas_thread
 
@@ -259,8 +260,8 @@ def discretize(controller, gains, model, sample_period, method: str = "zoh", u_m
             raise InputError("method", method, f"controller {controller.name} is not linear: only euler applies")
     if lin is not None:
         Ad, Bd = _matrices(lin.A, lin.B, period, method)
-        continuous = np.linalg.eigvals(lin.A) if lin.A.size else np.zeros(0)
-        discrete = np.linalg.eigvals(Ad) if Ad.size else np.zeros(0)
+        continuous = canonical_roots(np.linalg.eigvals(lin.A)) if lin.A.size else np.zeros(0)
+        discrete = canonical_roots(np.linalg.eigvals(Ad)) if Ad.size else np.zeros(0)
         exact = np.exp(continuous * period)
         error = _matched_error(discrete, exact)
         ops = _operations(Ad, Bd, lin.C, lin.D)
@@ -269,14 +270,12 @@ def discretize(controller, gains, model, sample_period, method: str = "zoh", u_m
         Ad = Bd = C = D = None
         continuous, discrete, exact, error = np.zeros(0), np.zeros(0), np.zeros(0), math.nan
         ops = {"state_update": None, "output": None, "total": None}
-    order = (lambda z: (round(z.real, 9), round(z.imag, 9)))
     return DiscreteController(
         controller=controller.name, method=method, sample_period=period, gains=dict(values),
         model={"R1": float(model.R1), "R2": float(model.R2)}, u_max=limit, linear=lin is not None,
         Ad=Ad, Bd=Bd, C=C, D=D,
-        continuous_poles=sorted((complex(z) for z in continuous), key=order),
-        discrete_poles=sorted((complex(z) for z in discrete), key=order),
-        exact_poles=sorted((complex(z) for z in exact), key=order),
+        continuous_poles=[complex(z) for z in continuous], discrete_poles=[complex(z) for z in discrete],
+        exact_poles=[complex(z) for z in canonical_roots(exact)],
         pole_error=float(error), windup=windup_signs(controller, lin), operations=ops)
 
 

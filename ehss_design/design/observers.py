@@ -18,6 +18,7 @@ import numpy as np
 import sympy as sp
 
 from ehss_design.errors import InputError
+from ehss_design.numerics import canonical_roots
 from ehss_design.model import symbolic
 from ehss_design.model.cache import disk_cached
 from ehss_design.model.parameters import (MAX_BANDWIDTH, MIN_BANDWIDTH, Validated, check_choice,
@@ -587,8 +588,9 @@ def check_stability(gains) -> StabilityCheck:
     for expr in stability_conditions(observer):
         value = expr.subs(exact)
         conditions.append({"expression": sp.sstr(expr), "value": float(value), "satisfied": bool(value > 0)})
-    roots = np.roots(np.array([float(c) for c in coefficients]))
-    roots_stable = bool(np.all(roots.real < 0))
+    raw = np.roots(np.array([float(c) for c in coefficients]))
+    roots_stable = bool(np.all(raw.real < 0))  # on the computed roots: the canonical form rounds at the boundary
+    roots = canonical_roots(raw)
     first = [float(v) for v in routh.first_column_limit()]
     return StabilityCheck(observer, gains.to_dict(), [float(c) for c in coefficients],
                           bool(routh.stable), first, conditions, roots, roots_stable,

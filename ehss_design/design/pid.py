@@ -184,4 +184,6 @@ def loop_poles(gains: PIDGains, plant) -> list:
     model = plant_velocity_model(plant)
     w, z, k = model["natural_frequency"], model["damping_ratio"], model["velocity_gain"]
     poly = np.array([1 / w ** 2, 2 * z / w, 1.0 + k * gains.kd, k * gains.kp, k * gains.ki])
-    return sorted((complex(r) for r in np.roots(poly)), key=lambda p: (p.real, p.imag))
+    from ehss_design.numerics import canonical_roots
+
+    return [complex(r) for r in canonical_roots(np.roots(poly))]

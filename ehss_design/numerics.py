@@ -1,0 +1,122 @@
+"""Numbers that are the same on every machine: canonical roots and round-off cleaning.
+
+Eigenvalues and polynomial roots come out of LAPACK in an order, and with last
+digits, that depend on the BLAS kernel (OpenBLAS picks one per processor, or
+``OPENBLAS_CORETYPE``). Everything the toolkit reports passes through
+:func:`canonical_roots`, so that two machines give the same list in the same order,
+and every written complex number through :func:`clean_complex`.
+
+The floors, and why:
+
+* :data:`ROUNDOFF_FLOOR` = 1e-12: a part of a complex number smaller than this
+  times its modulus is round-off (the matrices here are at most about 20 x 20
+  and scaled, so the round-off of a well-conditioned eigenvalue is about
+  1e-15 relative; the floor leaves a factor of 1000), and is written as 0;
+* :data:`CLUSTER_RTOL` = 1e-5: roots closer than this, relative to their
+  modulus, are one multiple root and are reported as their mean. A root of
+  multiplicity k of a defective matrix is computed split by about
+  ``eps**(1/k)`` times its conditioning: the paper's double observer poles come
+  out 1.6e-7 to 2.4e-7 apart (relative), on one kernel as a real pair, on
+  another as a complex pair, while their mean (a symmetric function of the
+  roots) is accurate to round-off. Distinct roots that close cannot be told
+  apart in double precision anyway.
+"""
+
+import numpy as np
+
+__all__ = ["ROUNDOFF_FLOOR", "CLUSTER_RTOL", "canonical_roots", "clean_complex"]
+
+#: Relative floor below which a real or imaginary part is round-off (see the module docstring).
+ROUNDOFF_FLOOR = 1e-12
+#: Relative distance below which roots are one multiple root (see the module docstring).
+CLUSTER_RTOL = 1e-5
+
+
+def clean_complex(value: complex, floor: float = ROUNDOFF_FLOOR) -> complex:
+    """``value`` with a real or imaginary part below ``floor * |value|`` set to zero.
+
+    Parameters
+    ----------
+    value : complex
+    floor : float
+        Relative floor, :data:`ROUNDOFF_FLOOR` by default.
+
+    Returns
+    -------
+    complex
+
+    Examples
+    --------
+    >>> clean_complex(complex(-450.0, 2e-14))
+    (-450+0j)
+    """
+    z = complex(value)
+    limit = floor * abs(z)
+    return complex(0.0 if abs(z.real) <= limit else z.real, 0.0 if abs(z.imag) <= limit else z.imag)
+
+
+def _clusters(z, rtol):
+    """Groups of indices of ``z`` closer than ``rtol`` (relative), single linkage."""
+    parent = list(range(len(z)))
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(len(z)):
+        for j in range(i + 1, len(z)):
+            if abs(z[i] - z[j]) <= rtol * max(abs(z[i]), abs(z[j])):
+                parent[root(j)] = root(i)
+    groups = {}
+    for i in range(len(z)):
+        groups.setdefault(root(i), []).append(i)
+    return list(groups.values())
+
+
+def canonical_roots(values, rtol: float = CLUSTER_RTOL, floor: float = ROUNDOFF_FLOOR) -> np.ndarray:
+    """Roots or eigenvalues in one form and one order on every machine.
+
+    1. Roots within ``rtol`` of each other (relative to their modulus) are one
+       multiple root and each is replaced by the group's mean;
+    2. parts below ``floor`` times the largest modulus are set to zero, and
+       conjugate pairs are made exact (a list closed under conjugation stays so);
+    3. the roots are sorted by real part, then by imaginary part (the negative
+       one of a pair first).
+
+    Parameters
+    ----------
+    values : array_like of complex
+        Eigenvalues, poles or zeros.
+    rtol : float
+        :data:`CLUSTER_RTOL` by default.
+    floor : float
+        :data:`ROUNDOFF_FLOOR` by default.
+
+    Returns
+    -------
+    numpy.ndarray of complex
+
+    Examples
+    --------
+    >>> canonical_roots([-450.0 + 2e-8j, -3.0, -450.0 - 2e-8j, -1800.0000001, -1799.9999999])
+    array([-1800.+0.j, -1800.+0.j,  -450.+0.j,  -450.+0.j,    -3.+0.j])
+    """
+    z = np.asarray(values, dtype=complex).ravel().copy()
+    if z.size == 0:
+        return z
+    for group in _clusters(z, rtol):
+        if len(group) > 1:
+            members = sorted(z[group], key=lambda v: (v.real, abs(v.imag), v.imag))
+            z[group] = complex(sum(v.real for v in members) / len(members),
+                               sum(v.imag for v in members) / len(members))
+    limit = floor * float(np.max(np.abs(z)))
+    z = np.array([complex(0.0 if abs(v.real) <= limit else v.real, 0.0 if abs(v.imag) <= limit else v.imag)
+                  for v in z])
+    upper = sorted((v for v in z if v.imag > 0), key=lambda v: (v.real, v.imag))
+    lower = sorted((v.conjugate() for v in z if v.imag < 0), key=lambda v: (v.real, v.imag))
+    if len(upper) == len(lower):  # a real matrix's spectrum: make each pair exactly conjugate
+        pairs = [complex((a.real + b.real) / 2, (a.imag + b.imag) / 2) for a, b in zip(upper, lower)]
+        z = np.array([v for v in z if v.imag == 0] + pairs + [p.conjugate() for p in pairs])
+    return np.array(sorted(z, key=lambda v: (v.real, v.imag)), dtype=complex)
