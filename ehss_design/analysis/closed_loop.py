@@ -366,7 +366,8 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     rough = control.linearize(cl, x0, w0)
     scale = lin_.state_scale(rough.A, rough.B, lin_.input_scale(cl.input_labels, w0), x0)
     closed = lin_.linearize_scaled(cl, x0, w0, scale=scale)
-    eig = _sorted(np.linalg.eigvals(closed.A))
+    computed = np.linalg.eigvals(closed.A)
+    eig = _sorted(computed)  # reported in canonical form; the verdict is on the computed values
     designed = designed_eigenvalues(design, c)
     pairs = _pairs(designed, eig)
 
@@ -396,7 +397,7 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     }
     analysis = ClosedLoopAnalysis(
         controller=c.name, settings=settings, operating_point=op, eigenvalues=eig,
-        stable=all(z.real < 0 for z in eig), designed_eigenvalues=designed,
+        stable=bool(np.all(computed.real < 0)), designed_eigenvalues=designed,
         designed_stable=all(z.real < 0 for z in designed), eigenvalue_pairs=pairs,
         worst_shift=max(pairs, key=lambda p: p["relative_shift"]) if pairs else {},
         checks=dict(c.checks(gains)) if c.checks is not None else {},
