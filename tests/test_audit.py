@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from ehss_design.design import bsmc
 from ehss_design.errors import InputError
 from ehss_design.studies import audit as A
+from ehss_design.studies.audit import common, coverage_summary, indices
 from ehss_design.studies.printed import AUDIT, PRINTED
 
 BY_ID = {a["id"]: a for a in AUDIT}
@@ -226,7 +228,7 @@ def test_alpha0_is_conservative_valid_and_twice_as_sharp_is_available():
     assert c.data["valid_at_section4"] and c.data["sharper_at_section4"]
     assert c.data["samples"] == c.data["valid_samples"] == c.data["sharper_samples"] == 300
     k1, k2, k3, c1, c2 = (A.NAMES[n] for n in ("k1", "k2", "k3", "c1", "c2"))
-    assert A._same(A.parse(c.derived), 2 * sp.Min(k1 - c1 / 2, k2 + c2 - (c1 + 1) / 2, k3 - sp.Rational(1, 2)))
+    assert common._same(A.parse(c.derived), 2 * sp.Min(k1 - c1 / 2, k2 + c2 - (c1 + 1) / 2, k3 - sp.Rational(1, 2)))
     decay = A.compare("eq43_decay")
     assert decay.kind == "conservative" and decay.agrees is False
     assert decay.data["derived_over_printed_rate"] == "2"
@@ -333,40 +335,40 @@ def test_uniqueness_of_eq22():
 # ----------------------------------------------------------------------------- the helpers
 
 def test_nonnegative_prover():
-    e1, e2, S = A.bsmc.e1, A.bsmc.e2, A.bsmc.S
-    c1 = A.bsmc.c1
-    assert A._nonnegative(e2 ** 2 / 2 + S ** 2 / 2 - sp.Abs(e2 * S), (e2, S))
-    assert A._nonnegative(sp.Abs(e1 * e2) - e1 * e2, (e1, e2))
-    assert A._nonnegative(c1 * (e1 - e2) ** 2, (e1, e2))
-    assert not A._nonnegative(e2 ** 2 / 4 + S ** 2 / 4 - sp.Abs(e2 * S), (e2, S))
-    assert not A._nonnegative(e1 * e2, (e1, e2))
+    e1, e2, S = bsmc.e1, bsmc.e2, bsmc.S
+    c1 = bsmc.c1
+    assert common._nonnegative(e2 ** 2 / 2 + S ** 2 / 2 - sp.Abs(e2 * S), (e2, S))
+    assert common._nonnegative(sp.Abs(e1 * e2) - e1 * e2, (e1, e2))
+    assert common._nonnegative(c1 * (e1 - e2) ** 2, (e1, e2))
+    assert not common._nonnegative(e2 ** 2 / 4 + S ** 2 / 4 - sp.Abs(e2 * S), (e2, S))
+    assert not common._nonnegative(e1 * e2, (e1, e2))
 
 
 def test_zero_test_is_exact_for_non_rational_expressions():
     x = sp.Symbol("x", positive=True)
-    assert A._zero(sp.sqrt(x) ** 2 - x)
-    assert not A._zero(sp.sqrt(x) - x)
-    assert not A._zero(sp.Min(x, 1) - x)
+    assert common._zero(sp.sqrt(x) ** 2 - x)
+    assert not common._zero(sp.sqrt(x) - x)
+    assert not common._zero(sp.Min(x, 1) - x)
 
 
 def test_jump_detector():
     t = np.linspace(0, 1, 1001)
     smooth = np.sin(2 * np.pi * t)
-    assert A._jumps(smooth) == 0
+    assert indices._jumps(smooth) == 0
     stepped = smooth.copy()
     stepped[500:] += 0.5
-    assert A._jumps(stepped) == 1
+    assert indices._jumps(stepped) == 1
 
 
 def test_lag_estimator():
     t = np.arange(0, 3, 1e-4)
     truth = np.sin(np.pi * t)
-    assert A._lag(t, truth, np.sin(np.pi * (t - 0.0055))) == pytest.approx(0.0055, abs=1e-4)
-    assert A._lag(t, truth, truth) == 0.0
+    assert indices._lag(t, truth, np.sin(np.pi * (t - 0.0055))) == pytest.approx(0.0055, abs=1e-4)
+    assert indices._lag(t, truth, truth) == 0.0
 
 
 def test_numbers_in_printed_values():
-    assert 0.005 in A._numbers_in("0.005*(1 - exp(-50*t))")
-    assert math.pi in A._numbers_in("350*sin(pi*t)")
-    assert 4.0 in A._numbers_in("a fourth-order observer")
-    assert 1e-8 in A._numbers_in({"k_t": 1e-8})
+    assert 0.005 in coverage_summary._numbers_in("0.005*(1 - exp(-50*t))")
+    assert math.pi in coverage_summary._numbers_in("350*sin(pi*t)")
+    assert 4.0 in coverage_summary._numbers_in("a fourth-order observer")
+    assert 1e-8 in coverage_summary._numbers_in({"k_t": 1e-8})

@@ -8,6 +8,7 @@ from ehss_design.design import Design
 from ehss_design.errors import InputError
 from ehss_design.simulation import simulate_all
 from ehss_design.studies import audit as A
+from ehss_design.studies.audit import indices
 from ehss_design.studies.printed import PRINTED
 
 pytestmark = pytest.mark.slow
@@ -57,14 +58,14 @@ def test_percentages_agree_from_the_printed_table_and_differ_from_the_run(run_au
     whole = run_audit.comparison("table2_whole")
     assert whole.agrees is False
     by_claim = {p["claim"]: p for p in whole.data["percentages"]}
-    for metric, base, key in A._CLAIMS:
+    for metric, base, key in indices._CLAIMS:
         p = by_claim[key]
         rows = case2.table.rows
         assert p["run"] == pytest.approx(100 * (1 - rows["cfo"][metric] / rows[base][metric]))
         t = {c: PRINTED[f"Table 2: {c}"] for c in ("cfo", base)}
         assert p["from_printed_table"] == pytest.approx(100 * (1 - t["cfo"][metric] / t[base][metric]))
     # the ESO-BSMC row is where the reproduction fails: its percentages move by more than a point
-    assert abs(by_claim[A._CLAIMS[1][2]]["run"] - 99.76) > 1.0
+    assert abs(by_claim[indices._CLAIMS[1][2]]["run"] - 99.76) > 1.0
     for item_id in ("sec4_mae_pct_vs_eso", "sec4_rmse_pct_vs_pid", "sec4_rmse_pct_vs_eso"):
         assert run_audit.comparison(item_id).agrees is True
 

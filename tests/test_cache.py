@@ -78,7 +78,7 @@ def test_the_digest_covers_every_source_file(tmp_path):
 
 @pytest.mark.parametrize("item", ["eq5_F", "eq15_second_inequality", "eq22_solution", "eq44_alpha0"])
 def test_cached_audit_checks_equal_fresh_ones(cache_dir, monkeypatch, item):
-    from ehss_design.studies import audit
+    from ehss_design.studies.audit import checks as audit
 
     cached = audit.compare(item).to_dict()
     audit._static_check.cache_clear()
