@@ -39,8 +39,8 @@
  * Measurements used: x1, x2, x3 (of x1 [m], x2 [m/s], x3 [m/s^2]).
  * Reference used: xd, dxd, ddxd, dddxd (of xd [m], dxd [m/s], ddxd [m/s^2], dddxd [m/s^3]).
  * Estimate: f_hat, the lumped disturbance f_u [m/s^3].
- * Continuous controller poles [1/s]: -1800.000069, -1799.999931, -450.0000084, -449.9999916
- * Discrete controller poles: 0.835270197, 0.8352702258, 0.9559974778, 0.9559974858
+ * Continuous controller poles [1/s]: -1800, -1800, -450, -450
+ * Discrete controller poles: 0.8352702114, 0.8352702114, 0.9559974818, 0.9559974818
  * Operations per step:
  *   output: 17 multiplications, 16 additions
  *   state update: 32 multiplications, 28 additions
