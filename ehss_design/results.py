@@ -74,4 +74,5 @@ class Result:
     """Mixin for frozen result dataclasses: ``to_dict()`` gives a JSON-safe dict of the data fields."""
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary of the data fields (:func:`jsonable`; attached objects left out)."""
         return {f.name: jsonable(getattr(self, f.name)) for f in data_fields(self)}

@@ -11,8 +11,7 @@ from ehss_design.analysis.closed_loop import analyze_closed_loop
 from ehss_design.design import Design
 from ehss_design.design.observers import cfo_gains, check_stability
 from ehss_design.presentation.report import build_report
-from ehss_design.simulation import simulate
-from ehss_design.simulation.simulate import engine_options
+from ehss_design.simulation import engine_options, simulate
 
 
 def main(outdir):

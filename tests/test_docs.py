@@ -117,3 +117,19 @@ def test_the_pages_exist(site):
     html = (out / "design-file.html").read_text(encoding="utf-8")
     for table in schema():
         assert f"[{table.name}" in html, table.name
+
+
+@pytest.mark.slow
+def test_the_maths_is_served_from_the_site_not_a_cdn(site):
+    """Every page that typesets maths loads MathJax from the site's own ``_static/mathjax`` (offline)."""
+    _, out = site
+    pages = [p for p in out.rglob("*.html") if "mathjax" in p.read_text(encoding="utf-8").lower()]
+    assert pages, "no page loads MathJax"
+    for page in pages:
+        html = page.read_text(encoding="utf-8")
+        sources = re.findall(r'<script[^>]*src="([^"]*mathjax[^"]*)"', html, re.I)
+        assert sources, page
+        for src in sources:
+            assert "://" not in src and not src.startswith("//"), (page, src)
+            assert (page.parent / src.split("?")[0]).resolve().is_file(), (page, src)
+    assert (out / "_static" / "mathjax" / "tex-chtml.js").is_file()

@@ -144,6 +144,7 @@ class NoiseChannel(Result):
     rms_band_limited: float
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary, the transfer function as numerator and denominator coefficients."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["tf"] = tf_dict(self.tf)
         return jsonable(out)

@@ -142,6 +142,7 @@ class ObserverTracking(Result):
     response: FrequencyResponse = attached()
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary, the transfer functions as numerator and denominator coefficients."""
         out = {f.name: getattr(self, f.name) for f in data_fields(self)}
         out["type"] = out.pop("system_type")
         out["error_tf"], out["estimate_tf"] = tf_dict(self.error_tf), tf_dict(self.estimate_tf)
@@ -305,6 +306,7 @@ class ObserverComparison(Result):
     sweep: object = None
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary of both observers' analyses and their comparison."""
         out = {"settings": self.settings, "cfo": self.cfo.to_dict(), "eso": self.eso.to_dict(),
                "doubling": self.doubling, "peak_gain_ratio": self.peak_gain_ratio,
                "largest_gain_ratio": self.largest_gain_ratio}

@@ -183,6 +183,7 @@ class Design:
 
     @property
     def name(self) -> str:
+        """The design's name (``[design] name``; also its report directory, ``reports/NAME``)."""
         return self.tables["design"]["name"]
 
     def table(self, name: str) -> dict:

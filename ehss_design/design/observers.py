@@ -467,6 +467,7 @@ class ObserverDesign(Result):
     stability: object
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary: observer, bandwidth, poles, gains and every solution found."""
         return {
             "observer": self.observer,
             "bandwidth": self.bandwidth,

@@ -65,6 +65,7 @@ class CPrinter(C99CodePrinter):
 
 
 def file_names(program) -> tuple:
+    """The header's and the source's file names of ``program``: ``(NAME_controller.h, NAME_controller.c)``."""
     stem = f"{program.controller}_controller"
     return f"{stem}.h", f"{stem}.c"
 

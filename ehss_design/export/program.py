@@ -113,10 +113,12 @@ class ControllerProgram:
 
     @property
     def n_states(self) -> int:
+        """Number of controller states."""
         return len(self.states)
 
     @property
     def saturates(self) -> bool:
+        """True when the output is clipped (finite, positive ``u_max``)."""
         return math.isfinite(self.u_max) and self.u_max > 0
 
     def operations(self) -> dict:

@@ -41,6 +41,7 @@ def _print(printer, expr) -> str:
 
 
 def module_name(program) -> str:
+    """The Python module name of ``program``'s exported class (``NAME_controller``)."""
     return f"{program.controller}_controller"
 
 

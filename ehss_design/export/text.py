@@ -29,6 +29,7 @@ def class_name(controller: str) -> str:
 
 
 def format_pole(p) -> str:
+    """A pole as text with 10 significant digits: ``-1800`` or ``0.83-0.01j``."""
     p = complex(p)
     if p.imag == 0:
         return f"{p.real:.10g}"
@@ -46,6 +47,7 @@ def _value(v) -> str:
 
 
 def operation_summary(ops: dict) -> list:
+    """Lines counting the multiplications, additions and comparisons of each part of a step (``ops`` by part)."""
     out = []
     for part in ("output", "state_update", "anti_windup"):
         counts = ops[part]

@@ -196,6 +196,7 @@ class logcosh(sp.Function):  # named like sympy's functions: it prints as logcos
         return None
 
     def fdiff(self, argindex=1):
+        """d/dx log(cosh x) = tanh x (sympy's derivative hook)."""
         if argindex != 1:
             raise sp.ArgumentIndexError(self, argindex)
         return sp.tanh(self.args[0])

@@ -103,6 +103,7 @@ class Validated:
             object.__setattr__(self, f.name, value)
 
     def to_dict(self) -> dict:
+        """The fields as a dictionary (:func:`dataclasses.asdict`)."""
         return dataclasses.asdict(self)
 
     def replace(self, **changes):

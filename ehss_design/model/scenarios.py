@@ -163,6 +163,7 @@ class Scenario(Result):
         return (*derived, *functions[5:])
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary: the name, the expressions of x_d, f_d and the perturbation, and the trajectory."""
         out = {"name": self.name, "x_d": self.x_d, "f_d": self.f_d, "perturbation": self.perturbation}
         if self.trajectory is not None:
             out["trajectory"] = self.trajectory.to_dict()

@@ -236,12 +236,14 @@ class Table:
     exclusive: tuple = ()
 
     def key(self, name: str) -> Key:
+        """The key named ``name`` of this table."""
         for k in self.keys:
             if k.name == name:
                 return k
         raise KeyError(name)
 
     def key_names(self) -> tuple:
+        """The names of the table's keys, in schema order."""
         return tuple(k.name for k in self.keys)
 
     def parse(self, mapping, source: str = "", complete: bool = True) -> dict:
@@ -286,6 +288,7 @@ class Table:
         return out
 
     def describe(self) -> dict:
+        """JSON-safe description of the table and its keys (for the design-file reference)."""
         return {"name": self.name, "doc": self.doc, "named": self.named, "owner": self.owner,
                 "keys": [k.describe() for k in self.keys],
                 "open_keys": self.open_keys.describe() if self.open_keys else None,

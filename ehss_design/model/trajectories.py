@@ -166,6 +166,7 @@ class Limits:
     jerk: float
 
     def to_dict(self) -> dict:
+        """The limits as a dictionary (:func:`dataclasses.asdict`)."""
         return dataclasses.asdict(self)
 
 

@@ -75,6 +75,7 @@ class Distribution:
         return f"{self.kind}:{self.spread:g}{unit}"
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary: the distribution and its spread (``percent`` or ``sd``)."""
         return {"distribution": self.kind,
                 ("percent" if self.relative else "sd"): self.spread}
 
@@ -176,5 +177,6 @@ class Uncertainty:
         return out
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary: the seed, the number of draws and each parameter's distribution."""
         return {"seed": self.seed, "draws": self.draws,
                 "distributions": {d.parameter: d.to_dict() for d in self.distributions}}

@@ -246,6 +246,7 @@ class EngineOptions(Result):
         return int(math.floor(self.duration / self.output_period + 1e-9)) * self.out_every
 
     def replace(self, **changes) -> "EngineOptions":
+        """A copy with ``changes`` (field name -> value)."""
         return dataclasses.replace(self, **changes)
 
     def settings(self) -> dict:

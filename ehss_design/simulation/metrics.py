@@ -89,6 +89,7 @@ class TrackingMetrics(Result):
     sample_period: float
 
     def units(self) -> dict:
+        """Unit of each index."""
         return {"mae": "m", "rmse_eq47": "m", "rmse": "m", "itae_eq48": "m s", "itae": "m s^2",
                 "max_abs_error": "m"}
 
@@ -231,6 +232,7 @@ class PerformanceTable(Result):
     improvements: dict
 
     def value(self, controller: str, metric: str) -> float:
+        """The value of ``metric`` for ``controller``."""
         return self.rows[controller][metric]
 
 

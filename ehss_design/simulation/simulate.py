@@ -119,7 +119,14 @@ class SimulationResult(Result):
             plot_inputs=False)
 
     def to_pandas(self):
-        """The time histories as a :class:`pandas.DataFrame` (via :meth:`to_timeresponse`)."""
+        """The time histories as a :class:`pandas.DataFrame` (via :meth:`to_timeresponse`).
+
+        Needs pandas: ``pip install "ehss-design[pandas]"``.
+        """
+        try:
+            import pandas  # noqa: F401
+        except ImportError:
+            raise ImportError('to_pandas() needs pandas: pip install "ehss-design[pandas]"') from None
         return self.to_timeresponse().to_pandas()
 
     def plot(self, *args, **kwargs):
@@ -150,6 +157,7 @@ class SimulationSet(Result):
     diverged: dict = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary of every controller's run (without the time series)."""
         return {"scenario": self.scenario.to_dict(),
                 "controllers": {k: v.to_dict() for k, v in self.results.items()},
                 "table": None if self.table is None else self.table.to_dict(), "diverged": dict(self.diverged)}

@@ -308,6 +308,7 @@ class BenchReport(Result):
     machine: dict
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary of every measurement and target."""
         from ehss_design.results import jsonable
 
         flat = {k: v for k, v in self.results.items() if not k.startswith("_")}

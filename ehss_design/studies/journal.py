@@ -355,6 +355,7 @@ class Journal:
         os.fsync(self._fh.fileno())
 
     def close(self) -> None:
+        """Close the journal file (idempotent)."""
         if not self._fh.closed:
             self._fh.close()
 

@@ -151,10 +151,12 @@ class Axis(Result):
 
     @property
     def table(self) -> str:
+        """The design-file table of the swept key (``observer`` for ``observer.bandwidth``)."""
         return self.key.split(".", 1)[0]
 
     @property
     def name(self) -> str:
+        """The swept key's name within its table."""
         return self.key.split(".", 1)[1]
 
 
@@ -196,9 +198,11 @@ class Point(Result):
 
     @property
     def key(self) -> str:
+        """The point's key in the journal (controller and index)."""
         return point_key(self.controller, self.index)
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary: controller, point index, grid values, gains and their provenance."""
         return jsonable({"controller": self.controller, "point": self.index, "grid": self.grid,
                          "values": self.values, "gains": self.gains.values, "provenance": self.gains.provenance})
 

@@ -182,6 +182,7 @@ class SweepResult(Result):
     elapsed_s: float = 0.0
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary of the data fields, the rows under ``runs``."""
         out = super().to_dict()
         out["runs"] = out.pop("rows")
         return out

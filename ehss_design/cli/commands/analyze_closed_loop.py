@@ -134,6 +134,8 @@ def _text(results, settings) -> str:
 
 
 class AnalyzeClosedLoop:
+    """The ``ehss-design analyze closed-loop`` command."""
+
     COMMAND = ("analyze", "closed-loop")
     HELP = "linearised closed loops: eigenvalues, design conditions, margins at u, Nyquist, sampled-data check"
 

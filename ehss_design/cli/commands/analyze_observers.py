@@ -58,6 +58,8 @@ def _sweep(args):
 
 
 class AnalyzeObservers:
+    """The ``ehss-design analyze observers`` command."""
+
     COMMAND = ("analyze", "observers")
     HELP = "system type, steady-state errors, frequency response and noise of the CFO and the ESO"
 

@@ -27,6 +27,8 @@ def _text(report) -> str:
 
 
 class Bench:
+    """The ``ehss-design bench`` command."""
+
     COMMAND = ("bench",)
     HELP = ("benchmarks with targets: CLI start, compile and cache, engine vs minimal and python-control, Monte Carlo, "
             "report, identification, the design page's latency")

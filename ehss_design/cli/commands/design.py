@@ -26,6 +26,8 @@ def parse_poles(text: str) -> list:
 
 
 class Gains:
+    """The ``ehss-design gains`` command."""
+
     COMMAND = ("gains",)
     HELP = ("gains from a bandwidth: an observer's (--observer cfo|eso, pole placement, eq 21) or a law's "
             "(--controller bsmc|pid|ladrc), with the resulting poles")
@@ -164,6 +166,8 @@ def _law_gains(args, design):
 
 
 class Check:
+    """The ``ehss-design check`` command."""
+
     COMMAND = ("check",)
     HELP = "stability of an observer's error dynamics for given gains (Routh conditions and roots)"
 
@@ -209,6 +213,8 @@ class Check:
 
 
 class Derive:
+    """The ``ehss-design derive`` command."""
+
     COMMAND = ("derive",)
     HELP = "the symbolic derivation: jerk form, characteristic polynomials, Routh conditions, the paper audit"
 

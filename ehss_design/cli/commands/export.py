@@ -88,6 +88,8 @@ def _compile_hint(result) -> str:
 
 
 class Export:
+    """The ``ehss-design export`` command."""
+
     COMMAND = ("export",)
     HELP = ("generate the designed controller as C99 or Python code, refused when the sampled loop is unstable "
             "at the sample period")

@@ -6,6 +6,8 @@ __all__ = ["Report", "COMMANDS"]
 
 
 class Report:
+    """The ``ehss-design report`` command."""
+
     COMMAND = ("report",)
     HELP = ("the design report: plant, observers, gains, error tracking, closed loop, sampling, simulations, "
             "validity, implementation and your requirements (HTML, Markdown, JSON)")

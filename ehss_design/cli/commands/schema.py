@@ -6,6 +6,8 @@ __all__ = ["Schema", "COMMANDS"]
 
 
 class Schema:
+    """The ``ehss-design schema`` command."""
+
     COMMAND = ("schema",)
     HELP = "the design-file reference: every table and key with type, unit, default, range and meaning"
 

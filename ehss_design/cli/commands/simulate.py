@@ -66,6 +66,8 @@ def _text(results, failures, table) -> str:
 
 
 class Simulate:
+    """The ``ehss-design simulate`` command."""
+
     COMMAND = ("simulate",)
     HELP = "simulate the nonlinear closed loop of a design's controllers on one scenario"
 

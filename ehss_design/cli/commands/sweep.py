@@ -76,6 +76,8 @@ def _summary(result, metric="mae") -> str:
 
 
 class Sweep:
+    """The ``ehss-design sweep`` command."""
+
     COMMAND = ("sweep",)
     HELP = "sweep the observer bandwidth (and controller gains) with Monte Carlo plant uncertainty"
 

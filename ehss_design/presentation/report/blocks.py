@@ -128,6 +128,7 @@ class Math:
 
     @property
     def text(self) -> str:
+        """The expression as plain text (sympy ``sstr``)."""
         import sympy as sp
 
         body = sp.sstr(self.expr)
@@ -144,6 +145,7 @@ class Math:
         return f"<mfrac>{top}{bottom}</mfrac>" if mathml else rf"\frac{{{top}}}{{{bottom}}}"
 
     def latex(self) -> str:
+        """The expression as LaTeX."""
         import sympy as sp
 
         lhs, expr = self._parts()
@@ -151,6 +153,7 @@ class Math:
         return f"{sp.latex(lhs)} = {body}" if lhs is not None else body
 
     def mathml(self, display: bool = False) -> str:
+        """The expression as presentation MathML (for the HTML report)."""
         import sympy as sp
 
         def printer(e):
@@ -194,6 +197,7 @@ class Check:
     limit: object = None
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary of the check."""
         from ehss_design.results import jsonable
 
         return {"name": self.name, "passed": self.passed, "detail": self.detail, "section": self.section,
@@ -202,6 +206,7 @@ class Check:
 
     @property
     def label(self) -> str:
+        """``PASS``, ``FAIL`` or ``N/A``."""
         return {True: "PASS", False: "FAIL", None: "N/A"}[self.passed]
 
 
@@ -216,27 +221,34 @@ class Section:
     checks: list = dataclasses.field(default_factory=list)
 
     def p(self, text, style=None):
+        """Append a paragraph (``style``: optional CSS class)."""
         self.blocks.append({"kind": "p", "text": text, "style": style})
 
     def items(self, items):
+        """Append a bulleted list."""
         self.blocks.append({"kind": "list", "items": list(items)})
 
     def code(self, text):
+        """Append a code block."""
         self.blocks.append({"kind": "code", "text": text})
 
     def math(self, expr, lhs="", label: str = "", variable=None):
+        """Append a displayed formula."""
         self.blocks.append({"kind": "math", "math": expr if isinstance(expr, Math) else Math(expr, lhs, variable),
                             "label": label})
 
     def table(self, header, rows, caption=None):
+        """Append a table."""
         self.blocks.append({"kind": "table", "header": list(header),
                             "rows": [[c if isinstance(c, Math) else str(c) for c in r] for r in rows],
                             "caption": caption})
 
     def figure(self, name, figure, caption):
+        """Append a figure."""
         self.blocks.append({"kind": "figure", "name": name, "figure": figure, "caption": caption})
 
     def check(self, name, passed, detail="", gate=False, kind="design", measured=None, limit=None):
+        """Record a check of this section (name, verdict, detail; ``gate`` for a requirement)."""
         self.checks.append(Check(name, None if passed is None else bool(passed), detail, self.key, gate, kind,
                                  measured, limit))
 

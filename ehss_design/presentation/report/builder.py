@@ -65,6 +65,7 @@ class ReportResult:
     audit: bool
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary: directory, check counts, failed requirements, unstable loops, audit and summary."""
         return {"directory": str(self.directory), "checks_passed": self.checks_passed,
                 "checks_failed": self.checks_failed, "requirements_failed": self.requirements_failed,
                 "unstable": list(self.unstable), "audit": self.audit,

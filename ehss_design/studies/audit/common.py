@@ -106,6 +106,7 @@ class Runs(Result):
     observers: object = None
 
     def to_dict(self) -> dict:
+        """JSON-safe dictionary: a label for each run given (None for a run not given)."""
         return {"case2": _run_label(self.case2), "case1": _run_label(self.case1),
                 "observers": self.observers is not None}
 
@@ -128,12 +129,14 @@ class Audit(Result):
     inconsistent: tuple
 
     def comparison(self, item_id: str) -> Comparison:
+        """The comparison of audit item ``item_id``."""
         for c in self.comparisons:
             if c.id == item_id:
                 return c
         raise KeyError(item_id)
 
     def of_kind(self, kind: str) -> tuple:
+        """The comparisons whose audited kind is ``kind``."""
         return tuple(c for c in self.comparisons if c.kind == kind)
 
 
