@@ -121,15 +121,19 @@ def test_the_pages_exist(site):
 
 @pytest.mark.slow
 def test_the_maths_is_served_from_the_site_not_a_cdn(site):
-    """Every page that typesets maths loads MathJax from the site's own ``_static/mathjax`` (offline)."""
+    """Every page with maths (the notebooks) loads MathJax from the site's own ``_static/mathjax``, and no
+    page loads a script from another host: the maths renders offline."""
     _, out = site
-    pages = [p for p in out.rglob("*.html") if "mathjax" in p.read_text(encoding="utf-8").lower()]
-    assert pages, "no page loads MathJax"
+    pages = list(out.rglob("*.html"))
+    with_maths = [p for p in pages if 'class="math' in p.read_text(encoding="utf-8")]
+    assert len(with_maths) >= 4, with_maths   # the four notebooks
     for page in pages:
         html = page.read_text(encoding="utf-8")
-        sources = re.findall(r'<script[^>]*src="([^"]*mathjax[^"]*)"', html, re.I)
-        assert sources, page
-        for src in sources:
-            assert "://" not in src and not src.startswith("//"), (page, src)
+        sources = re.findall(r'<script[^>]*\bsrc="([^"]*)"', html)
+        assert not [s for s in sources if "://" in s or s.startswith("//")], (page, sources)
+        mathjax = [s for s in sources if "mathjax" in s.lower()]
+        if page in with_maths:
+            assert mathjax, f"{page} has maths but loads no MathJax"
+        for src in mathjax:
             assert (page.parent / src.split("?")[0]).resolve().is_file(), (page, src)
     assert (out / "_static" / "mathjax" / "tex-chtml.js").is_file()
