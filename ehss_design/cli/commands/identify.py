@@ -7,6 +7,8 @@ __all__ = ["Experiment", "Identify", "COMMANDS"]
 
 
 class Experiment:
+    """The ``ehss-design experiment`` command."""
+
     COMMAND = ("experiment",)
     HELP = "a bench test that identifies the actuator: steps and a multisine around a safe P controller"
 
@@ -57,6 +59,8 @@ class Experiment:
 
 
 class Identify:
+    """The ``ehss-design identify`` command."""
+
     COMMAND = ("identify",)
     HELP = "fit the actuator's parameters to a bench log, with confidence intervals, and write the design file"
 
