@@ -6,6 +6,8 @@ __all__ = ["App", "COMMANDS"]
 
 
 class App:
+    """The ``ehss-design app`` command."""
+
     COMMAND = ("app",)
     HELP = ("the interactive design page: move a bandwidth, see the Bode and Nyquist plots, the poles, the "
             "nonlinear responses and the requirements change (a local web page; Ctrl-C stops it)")
