@@ -88,7 +88,7 @@ def test_registered_pd_controller(pd):
 @pytest.mark.slow
 def test_registered_pd_designed_eigenvalues_by_hand(pd):
     """[x1, x2, x3, xf] around (7): dx3 = R1 x2 + R2 (-kp x1 - kd wf (x1 - xf)), dxf = wf (x1 - xf)."""
-    R1, R2 = PAPER.nominal_model()
+    R1, R2 = PAPER.nominal_model
     kp, kd, wf = PD_GAINS.values()
     A = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [-R2 * (kp + kd * wf), R1, 0, R2 * kd * wf], [wf, 0, 0, -wf]])
     assert_allclose(np.sort_complex(np.array(pd.designed_eigenvalues)), np.sort_complex(np.linalg.eigvals(A)),

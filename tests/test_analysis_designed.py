@@ -65,10 +65,10 @@ def test_paper_designed_eigenvalues_are_unchanged():
 
 def _ladrc_design_model_loop(design):
     """LADRC around its own design model dddx1 = b0 u (total disturbance 0), b0 = R2."""
-    R2 = design.nominal_model().R2
+    R2 = design.nominal_model.R2
     plant = control.ss([[0, 1, 0], [0, 0, 1], [0, 0, 0]], [[0, 0], [0, 0], [R2, 0]], np.eye(3), np.zeros((3, 2)),
                        inputs=["u", "f_d"], outputs=["x1", "x2", "x3"], states=["x1", "x2", "x3"], name="model")
-    block = loops.controller_system("ladrc", design.gains("ladrc"), design.nominal_model())
+    block = loops.controller_system("ladrc", design.gains("ladrc"), design.nominal_model)
     return control.interconnect([plant, block], inplist=loops.CLOSED_LOOP_INPUTS, outlist=["x1", "u", "f_hat"],
                                 inputs=loops.CLOSED_LOOP_INPUTS, outputs=["x1", "u", "f_hat"])
 
@@ -87,7 +87,7 @@ def test_ladrc_designed_eigenvalues_on_the_nominal_jerk_model():
     omega_o: the loop is not the designed one, and (like PID) unstable on (7); the physical plant's damping
     (phi P_L) makes it stable. The reported designed eigenvalues say so."""
     r = closed_loop.analyze_closed_loop(PAPER, "ladrc", sampling=False)
-    R1 = PAPER.nominal_model().R1
+    R1 = PAPER.nominal_model.R1
     assert not r.designed_stable and r.stable
     fast = max(r.designed_eigenvalues, key=lambda z: abs(z.imag))
     assert fast.real > 0 and abs(fast.imag) == pytest.approx(math.sqrt(-R1), rel=0.01)
@@ -98,7 +98,7 @@ def test_ladrc_designed_eigenvalues_on_the_nominal_jerk_model():
 def test_pid_designed_eigenvalues_by_hand():
     """[x1, x2, x3, integral]: dx3 = R1 x2 + R2 (kp (-x1) + ki int + kd (-x2)), d int = -x1."""
     g = PAPER.gains("pid").values
-    R1, R2 = PAPER.nominal_model()
+    R1, R2 = PAPER.nominal_model
     A = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [-R2 * g["kp"], R1 - R2 * g["kd"], 0, R2 * g["ki"]],
                   [-1, 0, 0, 0]], dtype=float)
     _polynomial_close(closed_loop.designed_eigenvalues(PAPER, "pid"), np.linalg.eigvals(A), rtol=1e-9)

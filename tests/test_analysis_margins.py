@@ -49,9 +49,9 @@ def _reference(loop, w, digits=40):
 def test_transfer_function_evaluation_matches_40_digit_state_space(results, case):
     r = results[case]
     w = np.logspace(-2, 6, 33)
-    reference = _reference(r.loop, w)
+    reference = _reference(r.loop_state_space, w)
     assert_allclose(evaluate(r.margins.loop, 1j * w), reference, rtol=1e-8)
-    assert_allclose(np.sort_complex(np.asarray(r.margins.loop.poles())), np.sort_complex(np.linalg.eigvals(r.loop.A)),
+    assert_allclose(np.sort_complex(np.asarray(r.margins.loop.poles())), np.sort_complex(np.linalg.eigvals(r.loop_state_space.A)),
                     rtol=1e-6, atol=1e-9)
 
 
@@ -66,10 +66,26 @@ def test_loop_transfer_function_is_exact_below_one_rad_s(results):
     w = np.array([1e-2, 1e-1])
     for case in ("cfo", "cfo_heavy"):
         r = results[case]
-        reference = _reference(r.loop, w)
+        reference = _reference(r.loop_state_space, w)
         value = evaluate(r.margins.loop, 1j * w)
         assert_allclose(value, reference, rtol=1e-8)
         assert np.all(np.sign(value.imag) == np.sign(reference.imag)), case
+
+
+@pytest.mark.slow
+def test_the_loop_users_get_is_the_exact_one(results):
+    """``ClosedLoopAnalysis.loop`` is the transfer function: python-control's own frequency response
+    of it matches the 40-digit reference at 0.01 rad/s, and its Nyquist count is 0 for these stable loops."""
+    w = np.array([1e-2, 1e-1, 1e3])
+    for case in ("cfo", "cfo_heavy", "eso"):
+        r = results[case]
+        assert isinstance(r.loop, control.TransferFunction) and r.loop is r.margins.loop
+        response = np.squeeze(control.frequency_response(r.loop, w).complex)
+        assert_allclose(response, _reference(r.loop_state_space, w), rtol=1e-8)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            count = control.nyquist_response(r.loop, warn_encirclements=False, warn_nyquist=False).count
+        assert count == 0, case
 
 
 @pytest.mark.slow

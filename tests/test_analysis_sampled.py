@@ -31,7 +31,7 @@ def points():
 
 
 def _continuous_controller(c):
-    lin = registry.linear_part(c, PAPER.gains(c), PAPER.nominal_model())
+    lin = registry.linear_part(c, PAPER.gains(c), PAPER.nominal_model)
     return lin, control.ss(lin.A, lin.B, np.eye(lin.A.shape[0]), np.zeros((lin.A.shape[0], lin.B.shape[1])))
 
 

@@ -4,6 +4,7 @@
 methods and properties of those classes that the module defines.
 """
 
+import functools
 import importlib
 import inspect
 import pkgutil
@@ -76,3 +77,69 @@ def test_to_pandas_gives_the_time_histories():
     np.testing.assert_array_equal(frame["time"].to_numpy(), run.time)
     np.testing.assert_array_equal(frame["x1"].to_numpy(), run.position)
     np.testing.assert_array_equal(frame["u"].to_numpy(), run.control)
+
+
+# ----------------------------------------------------------------------------- one API shape
+
+#: The computing entry points: what the README, the guides and the CLI call for a design. Each takes the
+#: Design first (plus explicit options). The lower-level functions of the layers take what they compute
+#: on (gains, a transfer function, a plant) and are listed in the API pages as such.
+ENTRY_POINTS = (
+    "ehss_design.analysis.closed_loop.analyze_closed_loop", "ehss_design.analysis.closed_loop.analyze_all",
+    "ehss_design.analysis.closed_loop.designed_eigenvalues", "ehss_design.analysis.closed_loop.linearized_plant",
+    "ehss_design.analysis.closed_loop.linearized_loop", "ehss_design.analysis.sampled.sampled_loop",
+    "ehss_design.analysis.tracking.analyze_observers", "ehss_design.simulation.simulate",
+    "ehss_design.simulation.simulate_all", "ehss_design.simulation.engine_options",
+    "ehss_design.design.discrete.discretize", "ehss_design.design.loops.closed_loop",
+    "ehss_design.design.loops.open_loop_at_input", "ehss_design.export.export_controller",
+    "ehss_design.presentation.report.build_report",
+)
+
+
+def _resolve(path):
+    module, _, name = path.rpartition(".")
+    return getattr(importlib.import_module(module), name)
+
+
+@pytest.mark.parametrize("path", ENTRY_POINTS)
+def test_every_entry_point_takes_a_design_first(path):
+    parameters = list(inspect.signature(_resolve(path)).parameters.values())
+    assert parameters and parameters[0].name == "design", path
+
+
+def test_design_data_are_properties_and_computations_methods():
+    from ehss_design.design import Design
+
+    for name in ("name", "plant", "controller", "observer_bandwidth", "nominal_model", "scenarios",
+                 "scenario_names", "tracking_bandwidth", "is_paper"):
+        assert isinstance(inspect.getattr_static(Design, name), (property, functools.cached_property)), name
+    for name in ("gains", "table", "scenario", "with_values", "save", "load", "paper"):
+        assert callable(getattr(Design, name)), name
+
+
+def test_old_names_keep_working_with_a_deprecation_warning():
+    from ehss_design.design import Design
+    from ehss_design.design.discrete import discretize
+
+    design = Design.paper()
+    with pytest.warns(DeprecationWarning, match="design.nominal_model"):
+        assert design.nominal_model() == design.nominal_model
+    with pytest.warns(DeprecationWarning, match="design.scenario_names"):
+        assert design.scenario_names() == design.scenario_names == ("case1", "case2")
+    new = discretize(design, "cfo", 1e-4, "zoh")
+    with pytest.warns(DeprecationWarning, match="discretize"):
+        old = discretize("cfo", design.gains("cfo"), design.nominal_model, 1e-4, "zoh")
+    np.testing.assert_array_equal(old.Ad, new.Ad)
+    np.testing.assert_array_equal(old.Bd, new.Bd)
+
+
+def test_the_closed_loop_exposes_the_exact_loop_as_loop():
+    """``res.loop`` is the transfer function python-control users should evaluate (no state-space trap)."""
+    import control
+
+    from ehss_design.analysis.closed_loop import analyze_closed_loop
+    from ehss_design.design import Design
+
+    result = analyze_closed_loop(Design.paper(), "pid", sampling=False)
+    assert isinstance(result.loop, control.TransferFunction) and result.loop is result.margins.loop
+    assert isinstance(result.loop_state_space, control.StateSpace)

@@ -133,7 +133,7 @@ def press_stages(press):
 
 def test_stages_come_in_order_and_every_scenario_has_one(press_stages):
     design, stages = press_stages
-    assert list(stages) == ["linear", "sampled", "step"] + [f"scenario:{n}" for n in design.scenario_names()] \
+    assert list(stages) == ["linear", "sampled", "step"] + [f"scenario:{n}" for n in design.scenario_names] \
         + ["requirements"]
     assert all(not isinstance(s.result, Exception) for s in stages.values())
     assert all(s.seconds >= s.cpu_seconds * 0 and s.seconds >= 0 for s in stages.values())
@@ -172,7 +172,7 @@ def test_run_stages_are_the_simulations_of_the_report(press_stages):
     from ehss_design.simulation.simulate import engine_options, simulate
 
     design, stages = press_stages
-    for name in design.scenario_names():
+    for name in design.scenario_names:
         run = stages[f"scenario:{name}"].result.results[design.controller]
         direct = simulate(design, design.controller, name, options=engine_options(design))
         np.testing.assert_array_equal(run.position, direct.position)
@@ -185,7 +185,7 @@ def test_requirements_stage_is_the_reports_evaluation(press_stages):
     design, stages = press_stages
     checks = stages["requirements"].result.checks
     table = {k: v for k, v in design.table("requirements").items() if v is not None}
-    per_scenario = sum(len(v) if isinstance(v, dict) else len(design.scenario_names()) for k, v in table.items()
+    per_scenario = sum(len(v) if isinstance(v, dict) else len(design.scenario_names) for k, v in table.items()
                        if k in ("max_tracking_error", "max_command"))
     assert len(checks) == len(table) - 2 + per_scenario
     closed = stages["sampled"].result
@@ -213,7 +213,7 @@ def test_step_scenario_is_the_designs_own_step_or_the_sized_one(press):
 
     assert step_scenario(press) == press.scenario("step")
     paper = Design.paper()
-    assert "step" not in paper.scenario_names()
+    assert "step" not in paper.scenario_names
     assert step_scenario(paper) == sized_scenarios(paper.plant, paper.tracking_bandwidth)[0]
 
 

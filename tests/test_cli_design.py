@@ -98,9 +98,21 @@ def test_law_gains_from_a_bandwidth(capsys):
     assert all(complex(*p).real < 0 for p in data["poles"])
 
 
+def test_check_still_reads_lambda_with_a_deprecation_line(capsys):
+    """``lambda=`` (0.2's spelling of filter_gain) works one more release: same result, one warning line."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", DeprecationWarning)
+        old = run(["check", "--gains", "l1=3,l2=1,l3=10,lambda=2", "--json"], capsys)
+    new = run(["check", "--gains", "l1=3,l2=1,l3=10,filter_gain=2", "--json"], capsys)
+    assert old[0] == new[0] == 1 and json.loads(old[1]) == json.loads(new[1])
+    assert "DeprecationWarning" in old[2] and "filter_gain=" in old[2] and new[2] == ""
+
+
 def test_check_keys_and_counterexample(capsys):
     """An unstable observer is a failed verdict: exit status 1, the data still printed."""
-    data = run_json(["check", "--observer", "cfo", "--gains", "l1=3,l2=1,l3=10,lambda=2"], capsys, status=1)
+    data = run_json(["check", "--observer", "cfo", "--gains", "l1=3,l2=1,l3=10,filter_gain=2"], capsys, status=1)
     assert set(data) >= {"stable", "routh_first_column", "conditions", "roots"}
     assert data["stable"] is False
     assert all(set(c) == {"expression", "value", "satisfied"} for c in data["conditions"])
@@ -111,10 +123,14 @@ def test_check_keys_and_counterexample(capsys):
 
 
 def test_check_eso_stable_and_lam_alias(capsys):
+    import warnings
+
     data = run_json(["check", "--observer", "eso", "--gains",
                      "le1=4500,le2=6.6825e6,le3=3.645e9,le4=6.561e11"], capsys)
     assert data["stable"] is True and all(c["satisfied"] for c in data["conditions"])
-    data = run_json(["check", "--gains", "l1=4500,l2=5.0625e6,l3=1.8225e9,lam=360"], capsys)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", DeprecationWarning)   # lam= is deprecated like lambda=
+        data = run_json(["check", "--gains", "l1=4500,l2=5.0625e6,l3=1.8225e9,lam=360"], capsys)
     assert data["stable"] is True and data["gains"]["filter_gain"] == 360.0
     status, _, err = run(["check", "--gains", "l1=4500,l2=5.0625e6,l3=1.8225e9,lam=360,filter_gain=360"], capsys)
     assert status == 2 and "not both" in err
@@ -157,10 +173,10 @@ def test_derive_with_design(tmp_path, capsys):
     (["gains", "--poles", "1,2,3,4", "--observer", "eso"], "--poles"),
     (["gains", "--poles", "-1,-2,-3,-4", "--bandwidth", "5"], "--poles"),
     (["check", "--gains", "l1=1,l2=2,l3=3"], "filter_gain"),
-    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=4,l4=5"], "l4"),
-    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=four"], "lambda"),
-    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=-4"], "filter_gain"),
-    (["check", "--gains", "l1=1,l2=2,l3=3,lambda=nan"], "filter_gain"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,filter_gain=4,l4=5"], "l4"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,filter_gain=four"], "filter_gain"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,filter_gain=-4"], "filter_gain"),
+    (["check", "--gains", "l1=1,l2=2,l3=3,filter_gain=nan"], "filter_gain"),
     (["check", "--observer", "eso", "--gains", "le1=1,le2=2,le3=3"], "le4"),
     (["check", "--gains", "l1"], "l1"),
     (["check"], "--gains"),

@@ -73,7 +73,7 @@ def _args(tmp_path, name, design):
     (["gains", "--controller", "bsmc", "--bandwidth", "1e300"], "--bandwidth"),
     (["gains", "--controller", "pid", "--bandwidth", "1e-300"], "--bandwidth"),
     (["gains", "--controller", "ladrc", "--bandwidth", "40", "--observer-bandwidth", "1e300"], "bandwidth"),
-    (["check", "--observer", "cfo", "--gains", "l1=1e300,l2=1,l3=1,lambda=1"], "l1"),
+    (["check", "--observer", "cfo", "--gains", "l1=1e300,l2=1,l3=1,filter_gain=1"], "l1"),
     (["check", "--observer", "eso", "--gains", "le1=1,le2=1e-300,le3=1,le4=1"], "le2"),
     (["analyze", "observers", "--bandwidth", "1e300"], "--bandwidth"),
     (["analyze", "observers", "--frequency", "1e300"], "--frequency"),
@@ -243,7 +243,7 @@ def test_resume_and_overwrite_together_are_refused(capsys, tmp_path):
     (["gains", "--bandwidth", "-5"], 2),
     (["simulate", "--duration", "abc"], 2),
     (["nonsense-command"], 2),
-    (["check", "--observer", "cfo", "--gains", "l1=1,l2=1,l3=1,lambda=100"], 1),
+    (["check", "--observer", "cfo", "--gains", "l1=1,l2=1,l3=1,filter_gain=100"], 1),
 ])
 def test_json_errors_are_json_on_stdout_too(capsys, argv, status):
     got, out, err = run(capsys, argv + ["--json"])
@@ -270,7 +270,7 @@ def test_an_interrupt_is_130_with_a_json_error(capsys, monkeypatch):
 # ----------------------------------------------------------------------------- 10. exit statuses
 
 def test_failed_verdicts_exit_1(capsys, tmp_path):
-    unstable = ["check", "--observer", "cfo", "--gains", "l1=1,l2=1,l3=1,lambda=100"]
+    unstable = ["check", "--observer", "cfo", "--gains", "l1=1,l2=1,l3=1,filter_gain=100"]
     assert run(capsys, unstable)[0] == 1
     design = tmp_path / "bad.toml"
     design.write_text("[pid]\nkp = 1e6\nki = 0.0\nkd = 0.0\n")     # a PID far too stiff for the actuator

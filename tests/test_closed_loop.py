@@ -122,7 +122,7 @@ def test_defaults_come_from_the_analysis_table():
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_loop_closes_to_the_linearised_closed_loop(analyses, controller):
     """Closing L (u_p = u) gives back the closed-loop eigenvalues: L is the loop of that closed loop."""
-    L = analyses[controller].loop
+    L = analyses[controller].loop_state_space
     A_closed = L.A - L.B @ L.C / (1 + L.D[0, 0])
     assert_allclose(np.sort_complex(np.linalg.eigvals(A_closed)),
                     np.sort_complex(np.array(analyses[controller].eigenvalues)), rtol=1e-6)

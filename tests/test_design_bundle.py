@@ -51,7 +51,7 @@ def test_round_trip_through_toml_is_exact(tables, tmp_path):
     for name in registry.names():
         assert loaded.gains(name).values == design.gains(name).values        # bit for bit
     assert loaded.scenarios == design.scenarios
-    assert loaded.plant == design.plant and loaded.nominal_model() == design.nominal_model()
+    assert loaded.plant == design.plant and loaded.nominal_model == design.nominal_model
 
 
 def test_the_paper_design_is_what_its_own_file_loads(tmp_path):
@@ -60,7 +60,7 @@ def test_the_paper_design_is_what_its_own_file_loads(tmp_path):
     paper.save(tmp_path / "saved.toml")
     loaded = Design.load(tmp_path / "saved.toml")
     assert loaded == paper and loaded.is_paper and loaded.name == "paper"    # the file's [design] name
-    assert loaded.scenario_names() == ("case1", "case2")
+    assert loaded.scenario_names == ("case1", "case2")
     assert loaded.scenario("case2") == scenario_model.case(2)
     assert loaded.gains("cfo").values == paper.gains("cfo").values
     assert loaded.gains("pid").values == PAPER_PID.to_dict()
@@ -72,7 +72,7 @@ def test_rich_design_values(tmp_path):
     assert d.controller == "eso" and d.plant.B == 0.0 and d.pattern == "butterworth"
     assert d.table("simulation")["noise_std"] == (1e-7, 0.0, 1e-3)
     assert d.table("sweep")["bandwidth"] == (100.0, 200.0, 300.0, 400.0, 500.0)
-    assert d.scenario_names() == ("sine", "move", "paper2")
+    assert d.scenario_names == ("sine", "move", "paper2")
     assert d.scenario("move").trajectory is not None and d.scenario("sine").duration == 1.25
     assert d.scenario("paper2").x_d == scenario_model.case(2).x_d and d.scenario("paper2").f_d == "0"
     assert d.scenario("case1") == scenario_model.case(1)          # the paper's cases, for any design
@@ -289,7 +289,7 @@ def test_sized_scenarios_scale_with_stroke_capacity_and_bandwidth(plant, law, ba
     design = Design.from_dict(tables)
     stroke, capacity = design.plant.stroke, design.plant.force_capacity
     assert design.tracking_bandwidth == pytest.approx(bandwidth, rel=1e-9)
-    assert design.scenario_names() == ("step", "sine")
+    assert design.scenario_names == ("step", "sine")
     step, sine = design.scenarios
     rise = SIZING["step_rise_times_bandwidth"] / bandwidth
     assert step.duration == pytest.approx(0.1 + 6 * rise)

@@ -86,7 +86,7 @@ def test_where_it_gives_the_paper_s_design_it_is_the_paper_s_design(loaded):
         {k: v for k, v in paper.table("design").items() if k != "name"}
     assert loaded.name == "paper_example"
     # explicit scenarios, equal to the paper's Cases 1 and 2
-    assert loaded.scenario_names() == ("case1", "case2") and loaded.scenarios == paper.scenarios
+    assert loaded.scenario_names == ("case1", "case2") and loaded.scenarios == paper.scenarios
     assert loaded.tables["scenario"]["case1"] != {"case": 1}
     for controller in ("pid", "eso", "cfo", "ladrc"):
         assert loaded.gains(controller).values == paper.gains(controller).values, controller

@@ -35,7 +35,7 @@ def same_poles(a, b, tol=1e-10) -> bool:
 
 
 def continuous_statespace(design, name):
-    lin = registry.linear_part(name, design.gains(name).values, design.nominal_model())
+    lin = registry.linear_part(name, design.gains(name).values, design.nominal_model)
     return control.ss(lin.A, lin.B, lin.C, np.hstack([lin.D, np.zeros((2, 1))]))
 
 

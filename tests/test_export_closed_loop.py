@@ -43,7 +43,7 @@ def test_discrete_plant_is_a_discrete_nonlinear_iosystem(design):
 def test_python_control_loop_reproduces_engine(design, name, step, u_max, record_property):
     """interconnect([discrete plant, DiscreteController.iosystem()]) vs the engine's sampled run, 0.2 s."""
     duration = 0.2
-    dc = discretize(name, design.gains(name), design.nominal_model(), TS, "zoh", u_max)
+    dc = discretize(design, name, TS, "zoh", u_max=u_max)
     loop, response = sampled_response(dc, design.plant, case(2), duration, step)
     assert isinstance(loop, control.InterconnectedSystem) and loop.dt == TS
     engine = engine_run(design, name, duration, step, u_max)
@@ -60,7 +60,7 @@ def test_python_control_loop_reproduces_engine(design, name, step, u_max, record
 
 
 def test_sampled_loop_signals(design):
-    dc = discretize("cfo", design.gains("cfo"), design.nominal_model(), TS)
+    dc = discretize(design, "cfo", TS)
     loop = sampled_loop(dc, design.plant, case(2))
     assert loop.input_labels == ["xd", "dxd", "ddxd", "dddxd"]
     assert loop.output_labels == ["x1", "x2", "x3", "P_L", "u", "f_hat"]

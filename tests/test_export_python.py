@@ -25,7 +25,7 @@ def design():
 
 
 def discrete(design, name, method="zoh", u_max=math.inf):
-    return discretize(name, design.gains(name), design.nominal_model(), TS, method, u_max)
+    return discretize(design, name, TS, method, u_max=u_max)
 
 
 def test_module_imports_only_math(design):

@@ -96,7 +96,7 @@ def test_the_spectral_radius_is_that_of_the_loop_assembled_here(design):
                          [op.control, op.load_force])
     rows = [list(psys.output_labels).index(n) for n in ("x1", "x2", "x3")]
     plant = control.sample_system(control.ss(lin.A, lin.B[:, :1], lin.C[rows], lin.D[rows][:, :1]), period)
-    dc = discretize("cfo", design.gains("cfo"), design.nominal_model(), period, "zoh")
+    dc = discretize(design, "cfo", period, "zoh")
     Ap, Bp, Cp = (np.asarray(m) for m in (plant.A, plant.B, plant.C))
     # u = C z + D y; z+ = Ad z + By y + Bu u  (reference zero)
     Cu, Dy, By, Bu = dc.C[:1], dc.D[:1, :3], dc.Bd[:, :3], dc.Bd[:, -1:]

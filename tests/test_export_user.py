@@ -88,8 +88,7 @@ def test_non_linear_export_is_the_euler_update_of_the_traced_rates(user_controll
     assert result.discrete_poles == [] and result.settings["linear"] is False
     assert result.operations["generated"]["output"]["functions"] == 1
     cls = python_class(result)
-    dc = discretize("smooth_pi", user_controllers.gains("smooth_pi"), user_controllers.nominal_model(), TS,
-                    "euler", 2.0)
+    dc = discretize(user_controllers, "smooth_pi", TS, "euler", u_max=2.0)
     a = run_controller(cls().step, user_controllers.plant, case(2), TS, 2.0)
     b = run_controller(dc_step_function(dc), user_controllers.plant, case(2), TS, 2.0)
     assert np.mean(np.abs(a.u) == 2.0) > 0.1                       # the limit and the anti-windup are exercised

@@ -177,9 +177,9 @@ def test_bad_input():
     with pytest.raises(InputError, match="pattern"):
         Design.from_dict({"observer": {"pattern": "bessel"}})
     with pytest.raises(InputError, match="u_max"):
-        loops.controller_system("cfo", DESIGN.gains("cfo"), DESIGN.nominal_model(), u_max=-1.0)
+        loops.controller_system("cfo", DESIGN.gains("cfo"), DESIGN.nominal_model, u_max=-1.0)
     with pytest.raises(InputError, match="gains"):
-        loops.controller_system("cfo", DESIGN.gains("eso"), DESIGN.nominal_model())
+        loops.controller_system("cfo", DESIGN.gains("eso"), DESIGN.nominal_model)
     with pytest.raises(InputError, match="plant_model"):
         loops.closed_loop(DESIGN, "cfo", plant_model="linear")
 

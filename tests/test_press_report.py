@@ -123,7 +123,7 @@ def test_the_press_is_a_heavier_actuator_with_sized_scenarios_and_bandwidth_gain
     assert design.plant.m >= 10 * paper.plant.m and design.plant.force_capacity > 5 * paper.plant.force_capacity
     assert not design.is_paper and design.controller == "cfo"
     # no scenario tables: the sized ones, from the file's stroke, P_s A and [bsmc] bandwidth
-    assert "scenario" not in raw and design.scenario_names() == ("step", "sine")
+    assert "scenario" not in raw and design.scenario_names == ("step", "sine")
     plant = raw["plant"]
     expected = _expected_scenarios(plant["stroke"], plant["P_s"] * plant["A"], raw["bsmc"]["bandwidth"])
     for scenario in design.scenarios:

@@ -227,7 +227,7 @@ def _call(controller, gains, model, point):
 @pytest.mark.parametrize("controller", BUILT_IN)
 def test_linear_part_matches_finite_differences_of_the_definition(controller):
     c = registry.get(controller)
-    gains, model = DESIGN.gains(controller).values, tuple(DESIGN.nominal_model())
+    gains, model = DESIGN.gains(controller).values, tuple(DESIGN.nominal_model)
     lin = registry.linear_part(controller, gains, model)
     nz = len(c.states)
     # d[rates, u, f_hat] / d[z, w]: rates from A, B; outputs from C, D (no dependence on the applied u)
@@ -301,7 +301,7 @@ def test_another_controllers_gains_are_refused_everywhere():
     options = engine.EngineOptions(duration=0.01)
     calls = [lambda: engine.run(case(2), "cfo", eso, DESIGN.plant, options=options),
              lambda: reference.reference_rhs(case(2), "cfo", eso, DESIGN.plant),
-             lambda: loops.controller_system("cfo", eso, DESIGN.nominal_model())]
+             lambda: loops.controller_system("cfo", eso, DESIGN.nominal_model)]
     for call in calls:
         with pytest.raises(InputError, match="gains") as info:
             call()

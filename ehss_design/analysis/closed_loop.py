@@ -50,7 +50,7 @@ from ehss_design.threads import on_one_blas_thread
 
 __all__ = [
     "LumpedDisturbance", "FrequencyCurves", "ClosedLoopAnalysis", "designed_eigenvalues", "lumped_disturbance",
-    "analyze_closed_loop", "with_sampling_check", "analyze_all",
+    "analyze_closed_loop", "with_sampling_check", "analyze_all", "linearized_plant", "linearized_loop",
 ]
 
 
@@ -215,10 +215,14 @@ class ClosedLoopAnalysis(Result):
         Where it peaks [rad/s].
     curves : FrequencyCurves
         Omitted from :meth:`to_dict` unless ``curves=True``.
-    loop : control.StateSpace
-        ``L`` broken at ``u`` (negative feedback), linearised in the closed loop's
-        state scales; not serialised. Evaluate it through
-        ``margins.loop`` (its transfer function) at low frequencies.
+    loop : control.TransferFunction
+        The loop transfer function ``L`` broken at ``u`` (negative feedback): the object to
+        give python-control (``control.bode_plot(res.loop)``, ``control.nyquist_response``,
+        ``res.loop(1j * w)``); the same object as ``margins.loop``. Not serialised.
+    loop_state_space : control.StateSpace
+        The same loop as a state space, linearised in the closed loop's state scales; not
+        serialised. Its five poles at the origin make ``(jw I - A)^-1 B`` lose digits below
+        about 1 rad/s, so evaluate ``loop`` instead.
     closed : control.StateSpace
         The linearised closed loop; not serialised.
     """
@@ -242,6 +246,7 @@ class ClosedLoopAnalysis(Result):
     noise_gain_frequency: float = None
     curves: FrequencyCurves = attached()
     loop: object = attached()
+    loop_state_space: object = attached()
     closed: object = attached()
 
     def to_dict(self, curves: bool = False) -> dict:
@@ -310,7 +315,7 @@ def _methods(sampling):
 
 def _is_linear(c, design) -> bool:
     try:
-        registry.linear_part(c.name, design.gains(c), design.nominal_model())
+        registry.linear_part(c.name, design.gains(c), design.nominal_model)
     except registry.NotLinear:
         return False
     return True
@@ -330,6 +335,82 @@ def _noise_gain(design, c, op, scale, w):
     response = np.abs(statespace_response(sys, 1j * w).reshape(-1))
     k = int(np.argmax(response))
     return float(response[k]), float(w[k])
+
+
+def _load(design, load) -> float:
+    return lin_.check_load(design.table("analysis")["load"] if load is None else load, design.plant)
+
+
+def _linearised(design, c, load):
+    """Operating point, state scales, linearised closed loop and loop state space of controller ``c``."""
+    cl = loops.closed_loop(design, c)
+    op = lin_.operating_point(cl, design.plant, load)
+    x0, w0 = op.xeq, op.ueq
+    rough = control.linearize(cl, x0, w0)
+    scale = lin_.state_scale(rough.A, rough.B, lin_.input_scale(cl.input_labels, w0), x0)
+    closed = lin_.linearize_scaled(cl, x0, w0, scale=scale)
+    ol = loops.open_loop_at_input(design, c)
+    ol_lin = lin_.linearize_scaled(ol, x0, np.concatenate([[op.control], w0]), scale=scale)
+    iu = list(ol.output_labels).index("u")
+    loop = control.ss(ol_lin.A, ol_lin.B[:, :1], -ol_lin.C[iu:iu + 1], -ol_lin.D[iu:iu + 1, :1],
+                      inputs=["u_p"], outputs=["-u"], states=list(ol.state_labels), name=f"{c.name}_loop")
+    return op, scale, closed, loop
+
+
+@on_one_blas_thread
+def linearized_plant(design, controller=None, *, load=None) -> control.StateSpace:
+    """The plant, eqs (1)-(3) with ``delta = 0``, linearised at the closed loop's operating point.
+
+    The operating point is the closed loop of ``controller`` at rest under the constant load
+    ``f_d0``: ``v = 0``, ``P_L = f_d0 / A`` and the valve command ``u0`` the controller holds
+    there (:func:`ehss_design.analysis.linearize.operating_point`), the same point
+    :func:`analyze_closed_loop` linearises at.
+
+    Parameters
+    ----------
+    design : Design
+    controller : str or Controller, optional
+        Whose closed loop sets the operating point (default the design's ``[design] controller``).
+    load : float, optional
+        ``f_d0`` [N] (default ``[analysis] load``).
+
+    Returns
+    -------
+    control.StateSpace
+        States ``x_p`` [m], ``v`` [m/s], ``P_L`` [Pa]; inputs ``u`` [V], ``f_d`` [N]; outputs
+        ``x1, x2, x3, P_L`` (SI).
+    """
+    c = registry.get(design.controller if controller is None else controller)
+    load = _load(design, load)
+    op = lin_.operating_point(loops.closed_loop(design, c), design.plant, load)
+    plant = loops.plant_system(design.plant)
+    x0 = np.array([op.states[f"plant_{name}"] for name in plant.state_labels])
+    u0 = np.array([op.control if name == "u" else load for name in plant.input_labels])
+    return lin_.linearize_scaled(plant, x0, u0)
+
+
+@on_one_blas_thread
+def linearized_loop(design, controller=None, *, load=None) -> control.TransferFunction:
+    """The loop transfer function ``L`` of ``controller``, broken at the valve input, at the operating point.
+
+    The same object as :attr:`ClosedLoopAnalysis.loop` (negative feedback: the closed loop is
+    ``1 / (1 + L)``), without the rest of the analysis.
+
+    Parameters
+    ----------
+    design : Design
+    controller : str or Controller, optional
+        Default the design's ``[design] controller``.
+    load : float, optional
+        ``f_d0`` [N] (default ``[analysis] load``).
+
+    Returns
+    -------
+    control.TransferFunction
+    """
+    c = registry.get(design.controller if controller is None else controller)
+    _, _, _, loop = _linearised(design, c, _load(design, load))
+    return margins_.as_transfer_function(loop)
 
 
 @on_one_blas_thread
@@ -355,27 +436,16 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     """
     c = registry.get(controller)
     options = design.table("analysis")
-    load = lin_.check_load(options["load"] if load is None else load, design.plant)
+    load = _load(design, load)
     min_pm = _check_min_pm(options["min_phase_margin_deg"] if min_phase_margin_deg is None
                            else min_phase_margin_deg)
     methods = _methods(sampling)
     gains = design.gains(c)
-    cl = loops.closed_loop(design, c)
-    op = lin_.operating_point(cl, design.plant, load)
-    x0, w0 = op.xeq, op.ueq
-    rough = control.linearize(cl, x0, w0)
-    scale = lin_.state_scale(rough.A, rough.B, lin_.input_scale(cl.input_labels, w0), x0)
-    closed = lin_.linearize_scaled(cl, x0, w0, scale=scale)
+    op, scale, closed, loop = _linearised(design, c, load)
     computed = np.linalg.eigvals(closed.A)
     eig = _sorted(computed)  # reported in canonical form; the verdict is on the computed values
     designed = designed_eigenvalues(design, c)
     pairs = _pairs(designed, eig)
-
-    ol = loops.open_loop_at_input(design, c)
-    ol_lin = lin_.linearize_scaled(ol, x0, np.concatenate([[op.control], w0]), scale=scale)
-    iu = list(ol.output_labels).index("u")
-    loop = control.ss(ol_lin.A, ol_lin.B[:, :1], -ol_lin.C[iu:iu + 1], -ol_lin.D[iu:iu + 1, :1],
-                      inputs=["u_p"], outputs=["-u"], states=list(ol.state_labels), name=f"{c.name}_loop")
     w = margins_.frequency_grid()
     margins = margins_.loop_margins(loop, w)
     curves = _curves(closed, margins.loop, w)
@@ -385,7 +455,7 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     primary = design.table("simulation")["discretization"]
     settings = {
         "controller": c.name, "label": c.label, "design": design.name, "load": load,
-        "plant": design.plant.to_dict(), "nominal_model": design.nominal_model()._asdict(),
+        "plant": design.plant.to_dict(), "nominal_model": design.nominal_model._asdict(),
         "gains": dict(gains.values), "provenance": gains.provenance,
         "plant_model": "physical", "perturbation": 0.0, "u_max": math.inf, "loop_broken_at": "u",
         "linearisation": {"eps": 1e-6, "roundoff": lin_.ROUNDOFF, "residual_tolerance": lin_.RESIDUAL_TOLERANCE},
@@ -403,7 +473,7 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
         checks=dict(c.checks(gains)) if c.checks is not None else {},
         lumped_disturbance=lumped_disturbance(design.plant, op), margins=margins,
         sampling=None, sampling_method=primary, noise_gain=noise_gain, noise_gain_frequency=noise_frequency,
-        max_sampling_period_s=None, curves=curves, loop=loop, closed=closed,
+        max_sampling_period_s=None, curves=curves, loop=margins.loop, loop_state_space=loop, closed=closed,
     )
     return with_sampling_check(design, analysis, methods) if methods else analysis
 

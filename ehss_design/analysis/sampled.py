@@ -97,7 +97,7 @@ class SampledLoop:
         Ts = float(Ts)
         if Ts not in self._cache:
             P = _sampled_plant(self._plant_key, Ts)
-            dc = discrete.discretize(self.controller, self.gains, self.model, Ts, self.method)
+            dc = discrete.discretize_with_gains(self.controller, self.gains, self.model, Ts, self.method)
             if not dc.linear:
                 raise InputError("controller", self.controller.name, "is not linear: no sampled-data check")
             self._cache[Ts] = (P, dc)
@@ -149,7 +149,7 @@ def sampled_loop(design, controller, op, method: str = "zoh") -> SampledLoop:
     outputs = list(psys.output_labels)
     rows = [outputs.index(n) for n in registry.MEASUREMENTS]
     plant = control.ss(lin.A, lin.B[:, :1], lin.C[rows], lin.D[rows][:, :1])
-    return SampledLoop(plant, c, design.gains(c), design.nominal_model(), method)
+    return SampledLoop(plant, c, design.gains(c), design.nominal_model, method)
 
 
 @dataclasses.dataclass(frozen=True)

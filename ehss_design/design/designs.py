@@ -60,6 +60,31 @@ def _paper_tables() -> dict:
     }
 
 
+def _deprecated_call(value, old: str, new: str):
+    import warnings
+
+    warnings.warn(f"{old} is deprecated: it is a property now, {new}", DeprecationWarning, stacklevel=3)
+    return value
+
+
+class _CallableNominalModel(registry.NominalModel):
+    """:class:`~ehss_design.design.registry.NominalModel` that the 0.2 form ``design.nominal_model()`` may call."""
+
+    __slots__ = ()
+
+    def __call__(self):
+        return _deprecated_call(registry.NominalModel(*self), "design.nominal_model()", "design.nominal_model")
+
+
+class _CallableNames(tuple):
+    """A tuple of names that the 0.2 form ``design.scenario_names()`` may call."""
+
+    __slots__ = ()
+
+    def __call__(self):
+        return _deprecated_call(tuple(self), "design.scenario_names()", "design.scenario_names")
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Design:
     """One complete design, checked against the design-file schema.
@@ -212,10 +237,15 @@ class Design:
         """``[observer] pattern``."""
         return self.tables["observer"]["pattern"]
 
+    @property
     def nominal_model(self) -> "registry.NominalModel":
-        """The model the controllers know: ``R1`` and ``R2`` at ``P_L = 0`` of the design's plant."""
+        """The model the controllers know: ``R1`` and ``R2`` at ``P_L = 0`` of the design's plant.
+
+        A property since 0.3 (data, like :attr:`plant`); calling it, the 0.2 form
+        ``design.nominal_model()``, still works with a :class:`DeprecationWarning`.
+        """
         jc = jerk_coefficients(self.plant)
-        return registry.NominalModel(jc.R1, jc.R2)
+        return _CallableNominalModel(jc.R1, jc.R2)
 
     def gains(self, controller) -> "registry.ControllerGains":
         """The gains of ``controller`` (a name or a Controller) for this design."""
@@ -232,11 +262,16 @@ class Design:
 
     # -- scenarios ------------------------------------------------------------------------
 
+    @property
     def scenario_names(self) -> tuple:
-        """The design's scenarios: its ``[scenario.NAME]`` tables, or the sized defaults."""
+        """The names of the design's scenarios: its ``[scenario.NAME]`` tables, or the sized defaults.
+
+        A property since 0.3 (data, like :attr:`scenarios`); calling it, the 0.2 form
+        ``design.scenario_names()``, still works with a :class:`DeprecationWarning`.
+        """
         if self.tables["scenario"]:
-            return tuple(self.tables["scenario"])
-        return tuple(s.name for s in self.scenarios)
+            return _CallableNames(self.tables["scenario"])
+        return _CallableNames(s.name for s in self.scenarios)
 
     def scenario(self, name: str) -> "scenario_model.Scenario":
         """Scenario ``name`` of the design (also ``case1``/``case2``, the paper's, for any design)."""
@@ -247,7 +282,7 @@ class Design:
             for s in self.scenarios:
                 if s.name == name:
                     return s
-            raise InputError("scenario", name, f"unknown scenario (known: {', '.join(self.scenario_names())})")
+            raise InputError("scenario", name, f"unknown scenario (known: {', '.join(self.scenario_names)})")
         return scenario_model.from_mapping(dict(table, name=name),
                                            source=f"{self.source + ': ' if self.source else ''}scenario.{name}")
 

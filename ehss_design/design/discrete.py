@@ -37,7 +37,7 @@ from ehss_design.numerics import canonical_roots
 from ehss_design.results import Result
 from ehss_design.threads import on_one_blas_thread
 
-__all__ = ["METHODS", "DiscreteController", "discretize", "windup_signs"]
+__all__ = ["METHODS", "DiscreteController", "discretize", "discretize_with_gains", "windup_signs"]
 
 #: Discretisation methods.
 METHODS = ("zoh", "tustin", "euler")
@@ -227,9 +227,55 @@ def _operations(Ad, Bd, C, D) -> dict:
 
 
 @on_one_blas_thread
-def discretize(controller, gains, model, sample_period, method: str = "zoh", u_max: float = math.inf
-               ) -> DiscreteController:
+def discretize(design, *args, **kwargs) -> DiscreteController:
+    """Discretise ``controller`` of ``design`` at ``sample_period``: its gains, its nominal model.
+
+    ``discretize(design, controller, sample_period, method="zoh", *, gains=None, u_max=inf)``.
+
+    Parameters
+    ----------
+    design : Design
+    controller : str or Controller
+    sample_period : float
+        ``Ts`` [s], > 0.
+    method : {"zoh", "tustin", "euler"}
+    gains : ControllerGains or mapping, optional
+        Default ``design.gains(controller)``.
+    u_max : float
+        Valve command limit [V] (``inf``: none).
+
+    Returns
+    -------
+    DiscreteController
+
+    Notes
+    -----
+    The form ``discretize(controller, gains, model, sample_period, ...)`` of version 0.2 still
+    works, with a :class:`DeprecationWarning`; it is :func:`discretize_with_gains`.
+    """
+    if not (hasattr(design, "gains") and hasattr(design, "tables")):
+        import warnings
+
+        warnings.warn("discretize(controller, gains, model, sample_period, ...) is deprecated: use "
+                      "discretize(design, controller, sample_period, method, gains=..., u_max=...) or "
+                      "discretize_with_gains(controller, gains, model, sample_period, ...)",
+                      DeprecationWarning, stacklevel=2)
+        return discretize_with_gains(design, *args, **kwargs)
+    return _discretize_design(design, *args, **kwargs)
+
+
+def _discretize_design(design, controller, sample_period, method: str = "zoh", *, gains=None,
+                       u_max: float = math.inf) -> DiscreteController:
+    gains = design.gains(controller) if gains is None else gains
+    return discretize_with_gains(controller, gains, design.nominal_model, sample_period, method, u_max)
+
+
+def discretize_with_gains(controller, gains, model, sample_period, method: str = "zoh", u_max: float = math.inf
+                          ) -> DiscreteController:
     """Discretise a registered controller with ``gains`` and nominal ``model`` at ``sample_period``.
+
+    The form of :func:`discretize` for callers that hold gains and a nominal model but no
+    :class:`~ehss_design.design.Design` (the engine, the sampled-data check).
 
     Parameters
     ----------

@@ -188,7 +188,7 @@ def controller_system(controller, gains, model, *, u_max=math.inf, name: str = N
 
 def _blocks(design, controller, u_max, measurements=None):
     c = registry.get(controller)
-    return c, controller_system(c, design.gains(c), design.nominal_model(), u_max=u_max, measurements=measurements)
+    return c, controller_system(c, design.gains(c), design.nominal_model, u_max=u_max, measurements=measurements)
 
 
 def closed_loop(design, controller, *, plant_model: str = "physical", perturbation=None, u_max=math.inf,
@@ -286,7 +286,7 @@ def scenario_response(design, controller, scenario, times, *, method: str = "LSO
     meas0 = registry.Measurement(0.0, 0.0, plant_equations.plant_acceleration(0.0, x0[2], f_d0, design.plant.m,
                                                                               design.plant.A, design.plant.B))
     ref0 = registry.Reference(*signals[:4, 0])
-    x0[3:] = c.initial_values(meas0, ref0, design.gains(c).as_tuple(c), design.nominal_model())
+    x0[3:] = c.initial_values(meas0, ref0, design.gains(c).as_tuple(c), design.nominal_model)
     response = control.input_output_response(loop, times, inputs, x0, solve_ivp_method=method,
                                              solve_ivp_kwargs={"rtol": rtol})
     return loop, response

@@ -262,8 +262,8 @@ def build(design, controller, sample_period: float, method: str = "zoh", u_max: 
     """
     controller = registry.get(controller)
     gains = design.gains(controller)
-    model = design.nominal_model()
-    discrete = discretize(controller, gains, model, sample_period, method, u_max)
+    model = design.nominal_model
+    discrete = discretize(design, controller, sample_period, method, gains=gains, u_max=u_max)
     eq = registry.symbolic_equations(controller.name)
     _check_names(controller, eq)
 

@@ -111,7 +111,7 @@ def check_export(design, controller, sample_period: float, method: str) -> Expor
     c = registry.get(controller)
     period = float(sample_period)
     try:
-        registry.linear_part(c.name, design.gains(c), design.nominal_model())
+        registry.linear_part(c.name, design.gains(c), design.nominal_model)
     except registry.NotLinear:
         return ExportStability(checked=False, stable=None, method=method, sample_period_s=period,
                                reason="the controller's equations are not linear")

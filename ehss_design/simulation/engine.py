@@ -56,7 +56,7 @@ import os
 import numpy as np
 
 from ehss_design.design import registry
-from ehss_design.design.discrete import discretize, windup_signs
+from ehss_design.design.discrete import discretize_with_gains, windup_signs
 from ehss_design.errors import ComputationError, InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, check_choice, parse_number
@@ -314,7 +314,7 @@ def _prepare(controller, gains, nominal, options):
         except registry.NotLinear:
             linear = None
     if options.sample_period:
-        sampled = discretize(controller, gains, model, options.sample_period,
+        sampled = discretize_with_gains(controller, gains, model, options.sample_period,
                              options.discretization if linear is not None else "euler", options.u_max)
         if sampled.linear:
             Ad[:nz, :nz], Bd[:nz, :] = sampled.Ad, sampled.Bd

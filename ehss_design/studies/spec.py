@@ -274,7 +274,7 @@ def _point_design(base: Design, values: dict) -> Design:
 def _default_scenario(design: Design) -> str:
     if design.tables["scenario"] == Design.paper().tables["scenario"]:
         return DEFAULT_SCENARIO
-    return design.scenario_names()[0]
+    return design.scenario_names[0]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

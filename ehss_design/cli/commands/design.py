@@ -175,7 +175,7 @@ class Check:
     def add_arguments(parser):
         parser.add_argument("--observer", choices=_OBSERVERS, default="cfo")
         parser.add_argument("--gains", required=True, metavar="NAME=VALUE,...",
-                            help="CFO: l1=..,l2=..,l3=..,filter_gain=.. (or lambda=..); ESO: le1=..,le2=..,le3=..,le4=..")
+                            help="CFO: l1=..,l2=..,l3=..,filter_gain=..; ESO: le1=..,le2=..,le3=..,le4=..")
         add_json(parser)
 
     @staticmethod
@@ -186,10 +186,14 @@ class Check:
         values = parse_assignments(args.gains, "--gains")
         cls = CFOGains if args.observer == "cfo" else ESOGains
         if args.observer == "cfo":
-            for alias in ("lambda", "lam"):
+            for alias in ("lambda", "lam"):   # the paper's symbol: 0.2's spelling, kept one release
                 if alias in values:
                     if "filter_gain" in values:
                         raise InputError("--gains", alias, "give filter_gain or lambda, not both")
+                    import warnings
+
+                    warnings.warn(f"--gains {alias}= is deprecated: write filter_gain= (the API's name)",
+                                  DeprecationWarning, stacklevel=2)
                     values["filter_gain"] = values.pop(alias)
         names = [n for n in cls.__dataclass_fields__]
         for key in values:

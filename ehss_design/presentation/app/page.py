@@ -126,9 +126,9 @@ class DesignPage:
         plant_rows = [Div(text="<b>Plant</b> [plant], SI units")]
         for p in plant_parameters():
             plant_rows.append(self._field(p, values.get(p.key)))
-        shown = [n for n in d.scenario_names() if n != "step"] or list(d.scenario_names())
+        shown = [n for n in d.scenario_names if n != "step"] or list(d.scenario_names)
         self.scenario_select = Select(title="scenario shown", value=shown[0],
-                                      options=list(d.scenario_names()), css_classes=["ehss-scenario"], width=200)
+                                      options=list(d.scenario_names), css_classes=["ehss-scenario"], width=200)
         self.scenario_select.on_change("value", lambda attr, old, new: self._show_scenario())
         self.save_path = TextInput(title="design file", value=str(Path.cwd() / f"{d.name}-app.toml"),
                                    css_classes=["ehss-save-path"], width=300)

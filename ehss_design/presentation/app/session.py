@@ -197,7 +197,7 @@ def step_scenario(design: Design):
     """
     from ehss_design.model.scenarios import sized_scenarios
 
-    if "step" in design.scenario_names():
+    if "step" in design.scenario_names:
         return design.scenario("step")
     return sized_scenarios(design.plant, design.tracking_bandwidth)[0]
 
@@ -256,7 +256,7 @@ def compute_stages(design: Design, controller: str = None, current=lambda: True)
     options = engine_options(design)
     runs = {}
     scenarios = [("step", lambda: step_scenario(design))] + \
-        [(f"scenario:{name}", lambda name=name: design.scenario(name)) for name in design.scenario_names()]
+        [(f"scenario:{name}", lambda name=name: design.scenario(name)) for name in design.scenario_names]
     for name, scenario in scenarios:
         if not current():
             return

@@ -28,7 +28,7 @@ REQUIREMENTS = {
 def check_requirement_tables(design) -> None:
     """Refuse per-scenario requirements that name a scenario the design does not have (before any work)."""
     table = design.table("requirements")
-    names = set(design.scenario_names())
+    names = set(design.scenario_names)
     for key in ("max_tracking_error", "max_command"):
         value = table.get(key)
         if isinstance(value, dict):
