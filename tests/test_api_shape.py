@@ -143,3 +143,20 @@ def test_the_closed_loop_exposes_the_exact_loop_as_loop():
     result = analyze_closed_loop(Design.paper(), "pid", sampling=False)
     assert isinstance(result.loop, control.TransferFunction) and result.loop is result.margins.loop
     assert isinstance(result.loop_state_space, control.StateSpace)
+
+
+def test_gains_from_a_bandwidth_are_one_type_for_every_controller():
+    """``gains_from_bandwidth(design, controller, w)``: ControllerGains for each registered controller, with
+    the values of that controller's own rule (bsmc, pid and ladrc modules, called directly)."""
+    from ehss_design.design import ControllerGains, Design, bsmc, gains_from_bandwidth, ladrc, pid, registry
+
+    design = Design.paper()
+    for name in registry.names():
+        gains = gains_from_bandwidth(design, name, 40.0)
+        assert type(gains) is ControllerGains and gains.controller == name, name
+        assert gains.provenance["law"]["bandwidth"] == 40.0, name
+    for name in ("cfo", "eso"):
+        law = gains_from_bandwidth(design, name, 40.0).values
+        assert {k: law[k] for k in bsmc.BSMCGains.__dataclass_fields__} == bsmc.gains_from_bandwidth(40.0).to_dict()
+    assert gains_from_bandwidth(design, "pid", 40.0).values == pid.gains_from_bandwidth(40.0, design.plant)[0].to_dict()
+    assert gains_from_bandwidth(design, "ladrc", 40.0).values == ladrc.gains(design.observer_bandwidth, 40.0)

@@ -7,7 +7,7 @@ Importing this package registers the built-in controllers (one module each):
 """
 
 from ehss_design.design import cfo_bsmc, eso_bsmc, ladrc, pid  # noqa: F401  (registration)
-from ehss_design.design.designs import Design, schema
+from ehss_design.design.designs import Design, gains_from_bandwidth, schema
 from ehss_design.design.registry import Controller, ControllerGains, get, names, register
 
-__all__ = ["Controller", "ControllerGains", "Design", "get", "names", "register", "schema"]
+__all__ = ["Controller", "ControllerGains", "Design", "gains_from_bandwidth", "get", "names", "register", "schema"]

@@ -27,7 +27,7 @@ from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters
 from ehss_design.model.schema import FIXED_TABLES, _check_name, read_toml, write_toml
 
-__all__ = ["Design", "schema", "PAPER_NAME", "DEFAULT_SCENARIO"]
+__all__ = ["Design", "schema", "gains_from_bandwidth", "bandwidth_key", "PAPER_NAME", "DEFAULT_SCENARIO"]
 
 #: Name of the paper's design (and of its report directory, ``reports/paper``).
 PAPER_NAME = "paper"
@@ -327,4 +327,50 @@ def _gains(design, name, controller):
         return _gains_cached((design, controller), name)
     except TypeError:  # an unhashable user definition
         return controller.gains(design)
+
+
+def bandwidth_key(controller) -> str:
+    """The design-file key of ``controller``'s tracking bandwidth: ``TABLE.bandwidth`` of its own table.
+
+    ``bsmc.bandwidth`` for CFO-BSMC and ESO-BSMC, ``pid.bandwidth``, ``ladrc.bandwidth``.
+
+    Raises
+    ------
+    InputError
+        For a controller whose tables (other than ``[observer]``) have no ``bandwidth`` key.
+    """
+    c = registry.get(controller)
+    for table in c.tables:
+        if table.name != "observer" and "bandwidth" in table.key_names():
+            return f"{table.name}.bandwidth"
+    raise InputError("controller", c.name, "has no tracking bandwidth key (no [TABLE] bandwidth)")
+
+
+def gains_from_bandwidth(design: Design, controller, bandwidth: float) -> "registry.ControllerGains":
+    """The gains of ``controller`` for ``design`` with its tracking bandwidth set to ``bandwidth``.
+
+    One type for every controller: the :class:`~ehss_design.design.registry.ControllerGains`
+    that ``design.gains`` gives (values and provenance), from ``design`` with
+    :func:`bandwidth_key` set (``design.with_values({key: bandwidth}).gains(controller)``), so each
+    controller's own rule places the poles (eq 37 for the BSMC law, the velocity-gain rule for
+    the PID, Gao's bandwidths for LADRC) and the observer keeps the design's bandwidth.
+
+    Parameters
+    ----------
+    design : Design
+    controller : str or Controller
+    bandwidth : float
+        The tracking bandwidth omega_c [rad/s].
+
+    Returns
+    -------
+    ControllerGains
+
+    Examples
+    --------
+    >>> g = gains_from_bandwidth(Design.paper(), "cfo", 40.0)
+    >>> g.values["k3"], g.provenance["law"]["bandwidth"]
+    (160.0, 40.0)
+    """
+    return design.with_values({bandwidth_key(controller): bandwidth}).gains(controller)
 
