@@ -146,6 +146,15 @@ def test_full_report_sections_and_checks(fresh):
     assert (fresh / "audit.html").exists() and (fresh / "audit.md").exists()
 
 
+def test_simulation_settings_name_every_simulated_controller(fresh):
+    """"Settings: simulation" lists the controllers that ran, not the first run's controller as if it were all."""
+    md = (fresh / "report.md").read_text()
+    table = md.split("**Settings: simulation**", 1)[1].split("**Settings:", 1)[0]
+    rows = dict(re.findall(r"^\| ([^|]+?) \| ([^|]+?) \|$", table, re.M))
+    assert "controller" not in rows
+    assert set(rows["controllers"].split(", ")) == {"pid", "eso", "cfo", "ladrc"}, rows.get("controllers")
+
+
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?"
 _CELL = re.compile(rf"^(?P<re>{_NUMBER})(?: [-+] (?P<im>{_NUMBER})j)?$")
 

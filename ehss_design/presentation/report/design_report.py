@@ -525,9 +525,13 @@ def settings_section(ctx) -> Section:
     settings = {}
     sim = ctx.results.get("simulation", {})
     if sim:
-        first = next(iter(next(iter(sim.values())).results.values()))
-        settings["simulation"] = {k: v for k, v in first.settings.items()
-                                  if k not in ("plant", "nominal_plant", "scenario", "gains", "gains_provenance")}
+        runs = next(iter(sim.values())).results
+        first = next(iter(runs.values()))
+        # what every run shares (the first run's, without what is its controller's own), and which ran
+        settings["simulation"] = {"controllers": ", ".join(runs),
+                                  **{k: v for k, v in first.settings.items()
+                                     if k not in ("plant", "nominal_plant", "scenario", "gains", "gains_provenance",
+                                                  "controller")}}
     closed = ctx.results.get("closed_loop", {})
     if closed:
         first = next(iter(closed.values()))
