@@ -243,9 +243,16 @@ def tracking_section(ctx) -> Section:
               "Measurement noise to the disturbance estimate (unit-intensity white noise per sensor)")
     sims = [c for o in (result.cfo, result.eso) for c in o.time_domain]
     if sims:
-        sec.table(["observer", "disturbance", "analytic", "simulated", "agrees"],
-                  [[c.observer.upper(), c.profile.name, fmt(c.analytic, 4), fmt(c.simulated, 4), fmt(c.agrees)]
-                   for c in sims], "Time-domain confirmation of the steady-state errors")
+        # the simulation ends at a finite t = T: it is compared with the error expected at T, which for an
+        # unbounded steady state (analytic inf, the ESO for k >= 2) is finite and growing, never with inf itself
+        sec.table(["observer", "disturbance", "steady state (t -> inf)", "expected", "simulated",
+                   "simulated = expected"],
+                  [[c.observer.upper(), c.profile.name,
+                    "inf (grows without bound)" if math.isinf(c.analytic) else fmt(c.analytic, 4),
+                    fmt(c.expected_end if c.profile.order >= 0 else c.analytic, 4), fmt(c.simulated, 4),
+                    fmt(c.agrees)] for c in sims],
+                  "Time-domain confirmation of the steady-state errors: for f_u = t^k/k! the error at the end "
+                  "of the run t = T, for the cases the amplitude over its last period")
         sec.check("Error tracking: simulation confirms the analysis", all(c.agrees for c in sims),
                   f"{sum(c.agrees for c in sims)} of {len(sims)} disturbance profiles agree")
     sec.figure("tracking_bode", tplots.tracking_bode_plot(result),
