@@ -233,6 +233,25 @@ def test_too_complex_derivatives_are_input_errors():
     assert parse_expression(FIELD, product) is not None  # fine without derivatives
 
 
+def test_time_limit_counts_the_workers_cpu_not_the_machines_load(monkeypatch):
+    """A parse that waits (as its thread does on a loaded machine) but computes little is not rejected;
+    one that waits past WALL_LIMIT is."""
+    real = expressions._process
+
+    def waiting(seconds):
+        def process(*args):
+            time.sleep(seconds)            # wall time without CPU time
+            return real(*args)
+        return process
+
+    monkeypatch.setattr(expressions, "TIME_LIMIT", 0.1)
+    monkeypatch.setattr(expressions, "_process", waiting(0.4))
+    assert parse_expression(FIELD, "0.0123*sin(pi*t)") == sp.Float("0.0123") * sp.sin(sp.pi * T)
+    monkeypatch.setattr(expressions, "WALL_LIMIT", 0.3)
+    monkeypatch.setattr(expressions, "_process", waiting(1.0))
+    assert "too complex" in rejected("0.0124*sin(pi*t)").reason
+
+
 def test_time_limit(monkeypatch):
     monkeypatch.setattr(expressions, "TIME_LIMIT", 1e-4)
     text = "0.1*sin(pi*t)*exp(-t/7)*cos(3*t)*tanh(t - 1)*atan(t + 2) + 0.000123*t"

@@ -46,7 +46,7 @@ limit                       value        reason
                                          references (minimum-jerk/snap of degree 5..9) and
                                          roots; ``t**(10**9)`` is rejected
 :data:`MAX_DERIVATIVES`     4            the control law needs ``x_d'''``, the engine ``x_d''''``
-:data:`TIME_LIMIT`          2 s          building, checking and differentiating together
+:data:`TIME_LIMIT`          2 s of CPU   building, checking and differentiating together
 :data:`MAX_TREE`            5000 nodes   size of each derivative: stops product-rule blow-up
                                          between two differentiations
 ==========================  ===========  ======================================================
@@ -81,6 +81,7 @@ import functools
 import math
 import numbers
 import threading
+import time
 
 import numpy as np
 import sympy as sp
@@ -91,7 +92,7 @@ __all__ = [
     "parse_expression", "smooth_step", "smooth_ramp", "logcosh", "T",
     "FUNCTIONS", "HELPERS", "NON_SMOOTH", "CONSTANTS",
     "MAX_LENGTH", "MAX_NODES", "MAX_DEPTH", "MAX_CONSTANT", "MAX_DIGITS", "MAX_EXPONENT",
-    "MAX_DERIVATIVES", "TIME_LIMIT", "MAX_TREE",
+    "MAX_DERIVATIVES", "TIME_LIMIT", "WALL_LIMIT", "MAX_TREE",
     "STEP_RESIDUAL", "MIN_DURATION", "MAX_DURATION", "MAX_START",
 ]
 
@@ -112,8 +113,13 @@ MAX_DIGITS = 100
 MAX_EXPONENT = 20
 #: Most derivatives :func:`parse_expression` computes and checks.
 MAX_DERIVATIVES = 4
-#: Wall-clock limit for building, checking and differentiating one expression [s].
+#: Limit for building, checking and differentiating one expression [s], in the worker thread's CPU time
+#: where the platform gives it (so that the verdict does not depend on how loaded the machine is: as
+#: wall-clock time it rejected the paper's Case 1 reference on a machine running 20 processes on 2
+#: cores), else in wall-clock time.
 TIME_LIMIT = 2.0
+#: Wall-clock backstop [s]: a parse ends even when its thread gets almost no CPU.
+WALL_LIMIT = 30.0
 #: Largest expression tree (in sympy nodes) that is differentiated further.
 MAX_TREE = 5000
 
@@ -723,8 +729,25 @@ def _process(tree: ast.Expression, source: str, derivatives: int, cancel: thread
     return expr
 
 
+def _cpu_seconds(thread):
+    """A function giving ``thread``'s CPU time [s] (infinity once it has ended; its wall time where the
+    platform has no per-thread clock, so that the limit is then the wall-clock one)."""
+    started = time.monotonic() - TIME_LIMIT   # called after the first join of TIME_LIMIT
+    try:
+        clock = time.pthread_getcpuclockid(thread.ident)
+    except (AttributeError, OSError, TypeError):
+        return lambda: time.monotonic() - started
+
+    def seconds():
+        try:
+            return time.clock_gettime(clock)
+        except OSError:                        # the thread has just ended
+            return math.inf
+    return seconds
+
+
 def _run_limited(tree, source: str, derivatives: int) -> sp.Expr:
-    """:func:`_process` in a daemon thread, abandoned after :data:`TIME_LIMIT` seconds."""
+    """:func:`_process` in a daemon thread, abandoned after :data:`TIME_LIMIT` s of its CPU time (:data:`WALL_LIMIT` at most)."""
     outcome = {}
     cancel = threading.Event()
 
@@ -741,8 +764,12 @@ def _run_limited(tree, source: str, derivatives: int) -> sp.Expr:
             outcome["reject"] = _Reject(f"could not be processed ({type(exc).__name__})")
 
     worker = threading.Thread(target=work, name="ehss-expression", daemon=True)
+    started = time.monotonic()
     worker.start()
-    worker.join(TIME_LIMIT)
+    worker.join(TIME_LIMIT)      # most parses end here; a slow one is judged by its own CPU time
+    cpu = _cpu_seconds(worker)
+    while worker.is_alive() and cpu() < TIME_LIMIT and time.monotonic() - started < WALL_LIMIT:
+        worker.join(0.05)
     if worker.is_alive():
         cancel.set()
         raise _Reject(f"is too complex: building and differentiating it took longer than "
