@@ -63,6 +63,32 @@ def test_plant_fields_are_the_plant_table_of_the_schema():
     assert not any(p.slider for p in plant_parameters())
 
 
+def test_settings_are_schema_keys_the_design_accepts():
+    """Each settings field is a number or choice key of the schema, and its default is accepted back."""
+    from ehss_design.design import schema
+    from ehss_design.presentation.app.session import SETTINGS, setting_parameters
+
+    tables = {t.name: t for t in schema()}
+    listed = setting_parameters()
+    keys = [p.key for p in listed]
+    assert "observer.pattern" in keys and "simulation.sample_period" in keys
+    for spec in SETTINGS:
+        table, name = spec.split(".")
+        if table in tables and name != "*":
+            assert spec in keys
+    design = Design.paper()
+    for p in listed:
+        table, name = p.key.split(".")
+        key = tables[table].key(name)
+        assert p.choices == (tuple(key.choices) if key.kind == "choice" else ())
+        value = design.table(table).get(name)
+        if value is not None:
+            assert design.with_values({p.key: value}).table(table)[name] == value
+    pattern = next(p for p in listed if p.key == "observer.pattern")
+    assert DesignSession(design).propose("observer.pattern", "equal").pattern == "equal"
+    assert pattern.text("paper") == "paper"
+
+
 @pytest.mark.parametrize("scale,lower,upper", [("log", 10.0, 3.0e4), ("linear", 0.5, 4.0)])
 def test_slider_positions_round_trip_to_three_figures(scale, lower, upper):
     p = Parameter("observer.bandwidth", "w", "rad/s", lower, upper, scale)

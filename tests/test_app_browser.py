@@ -107,9 +107,13 @@ def page(app):
             browser.close()
 
 
-def _wait_updated(tab, timeout_s=120):
-    """Until the status line says the latest change's stages are all shown."""
+def _wait_updated(tab, timeout_s=120, change=None):
+    """Until the status line says the latest change's stages (of ``change``, ``"key = value"``) are all shown."""
     tab.locator(".ehss-status b", has_text="updated").wait_for(timeout=timeout_s * 1000)
+    deadline = time.monotonic() + timeout_s
+    while change is not None and f"updated {change}:" not in _text(tab, "ehss-status"):
+        assert time.monotonic() < deadline, _text(tab, "ehss-status")[-300:]
+        tab.wait_for_timeout(50)
 
 
 def _number(tab, key) -> float:
@@ -225,6 +229,17 @@ def test_a_bad_value_shows_the_command_lines_error_and_keeps_the_views(app, page
     assert not page.errors, page.errors
 
 
+def test_a_setting_changes_the_loop_as_on_the_command_line(app, page):
+    """The observer pole pattern (a selector): the phase margin is ``analyze closed-loop --pattern``'s."""
+    bandwidth = Design.load(app["folder"] / "saved" / "explored.toml").observer_bandwidth   # the last good one
+    page.locator(".ehss-observer-pattern select").select_option("equal")
+    _wait_updated(page, change="observer.pattern = equal")
+    done, cli = _cli_json("analyze", "closed-loop", "--design", str(app["design"]), "--bandwidth", repr(bandwidth),
+                          "--pattern", "equal", "--controller", "cfo", "--sampling", "none", cwd=app["folder"])
+    assert done.returncode == 0, done.stderr
+    assert _number(page, "phase_margin_deg") == cli["controllers"]["cfo"]["margins"]["phase_margin_deg"]
+
+
 def test_another_controller_brings_its_own_parameters_and_loop(app, page):
     """Choosing LADRC: its two bandwidths replace the BSMC sliders, and the phase margin is analyze closed-loop's."""
     from ehss_design.design import registry
@@ -232,7 +247,7 @@ def test_another_controller_brings_its_own_parameters_and_loop(app, page):
     page.locator(".ehss-controller select").select_option(label=registry.get("ladrc").label)
     page.locator(".ehss-ladrc-observer-bandwidth-slider .noUi-handle").wait_for(timeout=30000)
     assert page.locator(".ehss-bsmc-bandwidth-slider").count() == 0
-    _wait_updated(page)
+    _wait_updated(page, change="design.controller = ladrc")
     done, cli = _cli_json("analyze", "closed-loop", "--design", str(app["design"]), "--controller", "ladrc",
                           "--sampling", "none", cwd=app["folder"])
     assert done.returncode == 0, done.stderr

@@ -27,7 +27,7 @@ from bokeh.plotting import figure
 from ehss_design.design import registry
 from ehss_design.errors import InputError
 from ehss_design.presentation.app.session import (DesignSession, LatestOnly, compute_stages, decimate,
-                                                  plant_parameters)
+                                                  plant_parameters, setting_parameters)
 
 __all__ = ["DesignPage", "css_class", "NYQUIST_LIMIT", "DRAWN_EVERY", "TUNE_AVAILABLE"]
 
@@ -125,6 +125,9 @@ class DesignPage:
                           self.controller_select, self.errors["design.controller"], self.parameter_column]
         plant_rows = [Div(text="<b>Plant</b> [plant], SI units")]
         for p in plant_parameters():
+            plant_rows.append(self._field(p, values.get(p.key)))
+        plant_rows += [_rule(), Div(text="<b>Settings</b> (simulation, analysis, actuator)")]
+        for p in setting_parameters():
             plant_rows.append(self._field(p, values.get(p.key)))
         shown = [n for n in d.scenario_names if n != "step"] or list(d.scenario_names)
         self.scenario_select = Select(title="scenario shown", value=shown[0],
@@ -257,8 +260,12 @@ class DesignPage:
     def _field(self, p, value):
         """Label, slider (for a design parameter), exact-value field and error line of parameter ``p``."""
         unit = f" [{p.unit}]" if p.unit else ""
-        text = TextInput(value=p.text(value), title=f"{p.label}{unit}  ({p.key})", css_classes=[css_class(p.key)],
-                         width=300)
+        if p.choices:
+            text = Select(value=p.text(value), options=list(p.choices), title=f"{p.label}  ({p.key})",
+                          css_classes=[css_class(p.key)], width=300)
+        else:
+            text = TextInput(value=p.text(value), title=f"{p.label}{unit}  ({p.key})",
+                             css_classes=[css_class(p.key)], width=300)
         text.on_change("value", functools.partial(self._on_text, p))
         self.fields[p.key] = text
         error = Div(text="", css_classes=[css_class(p.key) + "-error"], width=300,

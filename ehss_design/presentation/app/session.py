@@ -34,7 +34,7 @@ from ehss_design.design import Design, registry
 from ehss_design.errors import ComputationError, InputError
 from ehss_design.model.parameters import check_range
 
-__all__ = ["Parameter", "parameters", "plant_parameters", "DesignSession", "Stage", "compute_stages",
+__all__ = ["Parameter", "parameters", "plant_parameters", "setting_parameters", "SETTINGS", "DesignSession", "Stage", "compute_stages",
            "LatestOnly", "step_scenario", "decimate", "STAGES"]
 
 #: The stages of :func:`compute_stages`, in order (``scenario:NAME`` stands for one stage per scenario).
@@ -55,7 +55,9 @@ class Parameter:
     scale : {"log", "linear"}
     kind : {"float", "int"}
     slider : bool
-        False for a plain number field (the plant's parameters).
+        False for a plain field (the plant's parameters, the settings).
+    choices : tuple of str
+        For a key with a fixed set of values (a selector instead of a field).
     """
 
     key: str
@@ -66,11 +68,14 @@ class Parameter:
     scale: str = "log"
     kind: str = "float"
     slider: bool = True
+    choices: tuple = ()
 
     def text(self, value) -> str:
         """``value`` as the page shows it (``""`` for None: the design does not use the key)."""
         if value is None:
             return ""
+        if self.choices or isinstance(value, str):
+            return str(value)
         return str(int(value)) if self.kind == "int" else f"{float(value):.6g}"
 
     def from_position(self, position: float):
@@ -112,6 +117,32 @@ def plant_parameters() -> tuple:
                  for k in PLANT.keys)
 
 
+#: Further design-file keys the page offers as fields, when the design's schema has their table
+#: (``TABLE.*``: every number and choice key of the table, e.g. a valve model's).
+SETTINGS = ("observer.pattern", "simulation.sample_period", "simulation.discretization", "simulation.u_max",
+            "analysis.load", "actuator.*", "valve.*")
+
+
+def setting_parameters() -> tuple:
+    """The :data:`SETTINGS` keys of the design-file schema (:func:`ehss_design.design.schema`) as fields."""
+    from ehss_design.design import schema
+
+    tables = {t.name: t for t in schema()}
+    out = []
+    for spec in SETTINGS:
+        table, name = spec.split(".")
+        if table not in tables or tables[table].named:
+            continue
+        keys = tables[table].keys if name == "*" else [tables[table].key(name)]
+        for k in keys:
+            if k.kind not in ("number", "integer", "choice"):
+                continue
+            out.append(Parameter(f"{table}.{k.name}", f"{k.name}: {k.doc}", k.unit, k.low, k.high, "linear",
+                                 kind="int" if k.kind == "integer" else "float", slider=False,
+                                 choices=tuple(k.choices) if k.kind == "choice" else ()))
+    return tuple(out)
+
+
 def _parameter_values(design, controller, listed) -> dict:
     """``{key: value}`` of the listed parameters in ``design`` (None where the design does not use one).
 
@@ -151,7 +182,7 @@ class DesignSession:
     def values(self, design: Design = None) -> dict:
         """``{key: value}`` of :attr:`parameters` and the plant's in ``design`` (default the current one)."""
         design = design or self.design
-        listed = self.parameters + plant_parameters()
+        listed = self.parameters + plant_parameters() + setting_parameters()
         return _parameter_values(design, self.controller, listed)
 
     def propose(self, key: str, text) -> Design:
