@@ -253,3 +253,24 @@ def test_another_controller_brings_its_own_parameters_and_loop(app, page):
     assert done.returncode == 0, done.stderr
     assert _number(page, "phase_margin_deg") == cli["controllers"]["ladrc"]["margins"]["phase_margin_deg"]
     assert "LADRC" in _text(page, "ehss-header")
+
+
+def test_the_report_button_writes_the_report_of_the_shown_design(app, page):
+    """``Write the report``: ``ehss-design report`` of the design the views show, into the directory field's folder."""
+    from ehss_design.presentation.app.page import TUNE_AVAILABLE
+
+    target = app["folder"] / "report-from-page"
+    field = page.locator(".ehss-report-path input")
+    field.fill(str(target))
+    field.press("Enter")
+    page.locator(".ehss-report button").click()
+    deadline = time.monotonic() + 600
+    while "report (exit" not in _text(page, "ehss-message"):
+        assert time.monotonic() < deadline, _text(page, "ehss-message")[-300:]
+        page.wait_for_timeout(200)
+    message = _text(page, "ehss-message")
+    assert "report (exit 0)" in message or "report (exit 1)" in message, message[-300:]   # 1: a requirement missed
+    assert (target / "report.html").is_file()
+    shown = json.loads((target / "results.json").read_text())
+    assert json.dumps(shown)                      # the report of the page's design, written by the command line
+    assert (page.locator(".ehss-tune").count() == 1) == TUNE_AVAILABLE

@@ -112,7 +112,7 @@ class DesignPage:
         d = self.session.design
         self.header = Div(text=self._header_text(), css_classes=["ehss-header"], sizing_mode="stretch_width")
         self.status = Div(text="", css_classes=["ehss-status"], sizing_mode="stretch_width", height=22)
-        self.sliders, self.fields, self.errors = {}, {}, {}
+        self.sliders, self.fields, self.errors, self.params = {}, {}, {}, {}
         values = self.session.values()
         self.controller_select = Select(title="controller (design.controller)", value=self.session.controller,
                                         options=[(c.name, c.label) for c in registry.controllers()],
@@ -268,6 +268,7 @@ class DesignPage:
                              css_classes=[css_class(p.key)], width=300)
         text.on_change("value", functools.partial(self._on_text, p))
         self.fields[p.key] = text
+        self.params[p.key] = p
         error = Div(text="", css_classes=[css_class(p.key) + "-error"], width=300,
                     styles={"color": "#b2182b", "font-size": "90%"})
         self.errors[p.key] = error
@@ -525,8 +526,23 @@ class DesignPage:
         self.message.text = f"saved <code class='ehss-saved'>{html.escape(path)}</code>"
         log.info("saved the design to %s", path)
 
-    def _run_command(self, label, argv_for, button):
-        """Run an ``ehss-design`` command on the shown design in a subprocess; its last line goes to the page."""
+    def _replace_design(self, design):
+        """Show ``design`` (a tuned one): every field and slider takes its values, then its views are computed."""
+        self.session.accept(design)
+        self._controller_changed()
+        values = self.session.values()
+        for key, field in self.fields.items():
+            p = self.params[key]
+            value = values.get(key)
+            self._sync(key, text=p.text(value),
+                       position=p.position(value) if p.slider and value is not None else None)
+        self.change(None, None)
+
+    def _run_command(self, label, argv_for, button, done=None):
+        """Run an ``ehss-design`` command on the shown design in a subprocess; its last line goes to the page.
+
+        ``done()`` is called on the page's thread when the command exits with status 0.
+        """
         design = self.good
         folder = Path(design.source).parent if design.source else None
         handle = tempfile.NamedTemporaryFile("w", suffix=".toml", prefix=".ehss-app-", dir=folder, delete=False)
@@ -537,16 +553,20 @@ class DesignPage:
 
         def run():
             try:
-                done = subprocess.run([sys.executable, "-m", "ehss_design", *argv_for(handle.name)],
-                                      capture_output=True, text=True)
-                lines = (done.stdout.strip() or done.stderr.strip() or f"exit status {done.returncode}").splitlines()
-                text = f"{label} (exit {done.returncode}): " + "<br>".join(html.escape(x) for x in lines[-4:])
+                finished = subprocess.run([sys.executable, "-m", "ehss_design", *argv_for(handle.name)],
+                                          capture_output=True, text=True)
+                lines = (finished.stdout.strip() or finished.stderr.strip()
+                         or f"exit status {finished.returncode}").splitlines()
+                text = f"{label} (exit {finished.returncode}): " + "<br>".join(html.escape(x) for x in lines[-4:])
+                status = finished.returncode
             finally:
                 Path(handle.name).unlink(missing_ok=True)
 
             def show():
                 button.disabled = False
                 self.message.text = text
+                if done is not None and status == 0:
+                    done()
             self.doc.add_next_tick_callback(show)
 
         import threading
@@ -560,5 +580,16 @@ class DesignPage:
                           self.report_button)
 
     def tune(self):
-        """``ehss-design tune`` from the shown design (only when the toolkit has the command)."""
-        self._run_command("tune", lambda path: ["tune", "--design", path], self.tune_button)
+        """``ehss-design tune`` from the shown design; the tuned design then replaces it on the page.
+
+        The tuned design file is written beside the design-file field's path,
+        as ``NAME-tuned.toml``.
+        """
+        from ehss_design.design import Design
+
+        target = Path(self.save_path.value.strip() or Path.cwd() / "design.toml").with_name(
+            f"{self.good.name}-tuned.toml")
+        controller = self.good.controller
+        self._run_command("tune", lambda path: ["tune", "--design", path, "--controller", controller, "-o",
+                                                str(target), "--quiet"], self.tune_button,
+                          done=lambda: self._replace_design(Design.load(target)))
