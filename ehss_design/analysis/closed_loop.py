@@ -338,13 +338,13 @@ def _noise_gain(design, c, op, scale, w):
 
 
 def _load(design, load) -> float:
-    return lin_.check_load(design.table("analysis")["load"] if load is None else load, design.plant)
+    return lin_.check_load(design.table("analysis")["load"] if load is None else load, design.true_plant)
 
 
 def _linearised(design, c, load):
     """Operating point, state scales, linearised closed loop and loop state space of controller ``c``."""
     cl = loops.closed_loop(design, c)
-    op = lin_.operating_point(cl, design.plant, load)
+    op = lin_.operating_point(cl, design.true_plant, load)
     x0, w0 = op.xeq, op.ueq
     rough = control.linearize(cl, x0, w0)
     scale = lin_.state_scale(rough.A, rough.B, lin_.input_scale(cl.input_labels, w0), x0)
@@ -382,8 +382,8 @@ def linearized_plant(design, controller=None, *, load=None) -> control.StateSpac
     """
     c = registry.get(design.controller if controller is None else controller)
     load = _load(design, load)
-    op = lin_.operating_point(loops.closed_loop(design, c), design.plant, load)
-    plant = loops.plant_system(design.plant)
+    op = lin_.operating_point(loops.closed_loop(design, c), design.true_plant, load)
+    plant = loops.plant_system(design.true_plant)
     x0 = np.array([op.states[f"plant_{name}"] for name in plant.state_labels])
     u0 = np.array([op.control if name == "u" else load for name in plant.input_labels])
     return lin_.linearize_scaled(plant, x0, u0)
@@ -465,6 +465,8 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
         "sampling_methods": [], "controller_linear": linear,
         "min_phase_margin_deg": min_pm, "python_control": control.__version__,
     }
+    if design.true_plant != design.plant:     # verified on another plant than the one designed on
+        settings["true_plant"] = design.true_plant.to_dict()
     analysis = ClosedLoopAnalysis(
         controller=c.name, settings=settings, operating_point=op, eigenvalues=eig,
         stable=bool(np.all(computed.real < 0)), designed_eigenvalues=designed,

@@ -144,7 +144,7 @@ def sampled_loop(design, controller, op, method: str = "zoh") -> SampledLoop:
     """The :class:`SampledLoop` of ``controller`` of ``design`` at the operating point ``op``."""
     c = registry.get(controller)
     xp = [op.states["plant_x_p"], op.states["plant_v"], op.states["plant_P_L"]]
-    psys = plant_system(design.plant)
+    psys = plant_system(design.true_plant)
     lin = linearize_scaled(psys, xp, [op.control, op.load_force])
     outputs = list(psys.output_labels)
     rows = [outputs.index(n) for n in registry.MEASUREMENTS]

@@ -34,7 +34,7 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES", "EXIT_OK", "EXIT_FAILED", 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 #: Command modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("design", "analyze_observers", "analyze_closed_loop", "simulate", "sweep", "report",
+COMMAND_MODULES = ("design", "analyze_observers", "analyze_closed_loop", "simulate", "sweep", "tune", "report",
                    "export", "bench", "schema", "identify", "app")
 
 

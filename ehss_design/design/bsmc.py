@@ -409,6 +409,19 @@ def _placement_solution():
     return (w, a, b, r), solutions
 
 
+@functools.cache
+def _placement_functions() -> tuple:
+    """:func:`_placement_solution`'s solutions as numeric functions ``(omega_c, a, b, r, c1) -> (k1, k2, k3)``.
+
+    Evaluated in complex arithmetic (a solution may pass through the square
+    root of a negative number); a sympy substitution per call cost a third of
+    a second, which a tuner searching over bandwidths pays at every point.
+    """
+    (W, A_, B_, R_), solutions = _placement_solution()
+    return tuple(sp.lambdify((W, A_, B_, R_, c1), [sol[k1], sol[k2], sol[k3]], modules="cmath", cse=True)
+                 for sol in solutions)
+
+
 def gains_from_bandwidth(bandwidth, *, surface_ratio=40.0, reaching_ratio=4.0, c1_ratio=0.4,
                          c2_ratio=20.0, field: str = "bsmc.bandwidth") -> BSMCGains:
     """BSMC gains that place the tracking poles at ``-omega_c``, ``-surface_ratio omega_c``, ``-reaching_ratio omega_c``.
@@ -443,11 +456,9 @@ def gains_from_bandwidth(bandwidth, *, surface_ratio=40.0, reaching_ratio=4.0, c
     b = check_range(f"{table}.reaching_ratio", reaching_ratio, 0.0, 1e4)
     gamma = check_range(f"{table}.c1_ratio", c1_ratio, 0.0, 1e4)
     r = check_range(f"{table}.c2_ratio", c2_ratio, 0.0, 1e4)
-    (W, A_, B_, R_), solutions = _placement_solution()
-    values = {W: w, A_: a, B_: b, R_: r, c1: gamma * w}
     found = []
-    for sol in solutions:
-        gains = {name: complex(sp.N(sol[sym].subs(values), 17)) for name, sym in (("k1", k1), ("k2", k2), ("k3", k3))}
+    for solution in _placement_functions():
+        gains = dict(zip(("k1", "k2", "k3"), (complex(v) for v in solution(complex(w), a, b, r, gamma * w))))
         if all(abs(v.imag) <= 1e-9 * max(1.0, abs(v.real)) and v.real > 0 for v in gains.values()):
             found.append({k: v.real for k, v in gains.items()})
     if not found:
@@ -484,8 +495,9 @@ TABLE = Table("bsmc", "Gains of the backstepping sliding mode law (eqs 26-37) of
 #: ratios keep their values. The ranges span the actuators the toolkit is used on (the paper's
 #: hydraulic resonance is 1.8 krad/s; the observer must stay well inside a 1e-4 s sampling rate).
 TUNABLES = (
-    Tunable("observer.bandwidth", "observer bandwidth omega_o", "rad/s", 10.0, 3.0e4),
-    Tunable("bsmc.bandwidth", "tracking bandwidth omega_c", "rad/s", 1.0, 3.0e3, provenance=("law", "bandwidth")),
+    Tunable("observer.bandwidth", "observer bandwidth omega_o", "rad/s", 10.0, 3.0e4, role="observer_bandwidth"),
+    Tunable("bsmc.bandwidth", "tracking bandwidth omega_c", "rad/s", 1.0, 3.0e3, provenance=("law", "bandwidth"),
+            role="tracking_bandwidth"),
 )
 
 #: Tracking bandwidth of a design that gives neither gains nor a bandwidth: a tenth of the

@@ -137,6 +137,7 @@ class Design:
                              f"must be a registered controller ({', '.join(registry.names())})")
         object.__setattr__(self, "tables", complete)
         PlantParameters(**{k: v for k, v in complete["plant"].items()})   # the plant's own checks
+        self.true_plant                                                    # and the true plant's
         for name in complete["scenario"]:                                  # every scenario parses
             self.scenario(name)
 
@@ -221,6 +222,29 @@ class Design:
     def plant(self) -> PlantParameters:
         """The plant parameters [SI]."""
         return PlantParameters(**self.tables["plant"])
+
+    @functools.cached_property
+    def true_plant(self) -> PlantParameters:
+        """The plant the loop is verified on [SI]: :attr:`plant` with ``[true_plant]``'s values.
+
+        The controllers are designed on :attr:`plant` and know only it
+        (:meth:`nominal_model`); simulations and the linearised and sampled
+        analyses run on this one. Without ``[true_plant]`` it is :attr:`plant`.
+
+        Examples
+        --------
+        >>> corner = Design.paper().with_values({"true_plant.m": 36.0})
+        >>> corner.true_plant.m, corner.plant.m, corner.nominal_model == Design.paper().nominal_model
+        (36.0, 30.0, True)
+        """
+        values = self.tables["true_plant"]
+        if not values:
+            return self.plant
+        try:
+            return self.plant.replace(**values)
+        except InputError as exc:
+            raise InputError(f"{self.source + ': ' if self.source else ''}true_plant.{exc.field.rsplit('.', 1)[-1]}",
+                             exc.value, exc.reason) from None
 
     @property
     def controller(self) -> str:

@@ -158,9 +158,9 @@ TABLE = Table("ladrc", "Linear ADRC (Gao's bandwidth parameterisation): ESO pole
 #: Gao's two bandwidths, the tracking one below the observer's (:func:`design_gains` refuses others).
 TUNABLES = (
     Tunable("ladrc.observer_bandwidth", "ESO bandwidth omega_o", "rad/s", 10.0, 3.0e4,
-            provenance=("observer", "bandwidth")),
+            provenance=("observer", "bandwidth"), role="observer_bandwidth"),
     Tunable("ladrc.bandwidth", "tracking bandwidth omega_c", "rad/s", 1.0, 3.0e3, below="ladrc.observer_bandwidth",
-            provenance=("law", "bandwidth")),
+            provenance=("law", "bandwidth"), role="tracking_bandwidth"),
 )
 
 #: Tracking bandwidth / observer bandwidth when ``[ladrc] bandwidth`` is not given.

@@ -222,7 +222,7 @@ def closed_loop(design, controller, *, plant_model: str = "physical", perturbati
     noisy = ["y1", "y2", "y3"] if measurement_noise else None
     c, block = _blocks(design, controller, u_max, measurements=noisy)
     if plant_model == "physical":
-        plant_block = plant_system(design.plant, perturbation=perturbation)
+        plant_block = plant_system(design.true_plant, perturbation=perturbation)
         outputs = CLOSED_LOOP_OUTPUTS
     elif plant_model == "nominal":
         plant_block = nominal_plant_system(design.plant)
@@ -250,7 +250,7 @@ def open_loop_at_input(design, controller, *, u_max=math.inf):
     import control
 
     c, block = _blocks(design, controller, u_max)
-    plant_block = plant_system(design.plant, u_name="u_p")
+    plant_block = plant_system(design.true_plant, u_name="u_p")
     outputs = ["u", "x1", "x2", "x3", "f_hat", "P_L"]
     inputs = ["u_p"] + CLOSED_LOOP_INPUTS
     return control.interconnect([plant_block, block], inplist=inputs, outlist=outputs, inputs=inputs,
@@ -282,9 +282,9 @@ def scenario_response(design, controller, scenario, times, *, method: str = "LSO
     c = registry.get(controller)
     x0 = np.zeros(loop.nstates)
     f_d0 = signals[SIGNALS.index("f_d"), 0]
-    x0[2] = plant_equations.load_pressure_at_rest(f_d0, design.plant.A)
-    meas0 = registry.Measurement(0.0, 0.0, plant_equations.plant_acceleration(0.0, x0[2], f_d0, design.plant.m,
-                                                                              design.plant.A, design.plant.B))
+    true = design.true_plant
+    x0[2] = plant_equations.load_pressure_at_rest(f_d0, true.A)
+    meas0 = registry.Measurement(0.0, 0.0, plant_equations.plant_acceleration(0.0, x0[2], f_d0, true.m, true.A, true.B))
     ref0 = registry.Reference(*signals[:4, 0])
     x0[3:] = c.initial_values(meas0, ref0, design.gains(c).as_tuple(c), design.nominal_model)
     response = control.input_output_response(loop, times, inputs, x0, solve_ivp_method=method,

@@ -120,7 +120,8 @@ TABLE = Table("pid", "Gains of the PID baseline: all three explicitly, or from a
 #: The free parameters of the velocity-gain rule: the tracking bandwidth (the loop gain until the
 #: cap zeta_h w_h) and the crossover / integral-zero ratio.
 TUNABLES = (
-    Tunable("pid.bandwidth", "tracking bandwidth omega_c", "rad/s", 1.0, 3.0e3, provenance=("law", "bandwidth")),
+    Tunable("pid.bandwidth", "tracking bandwidth omega_c", "rad/s", 1.0, 3.0e3, provenance=("law", "bandwidth"),
+            role="tracking_bandwidth"),
     Tunable("pid.integral_ratio", "crossover / integral zero", "", 1.0, 100.0, provenance=("law", "integral_ratio")),
 )
 

@@ -93,6 +93,7 @@ REFERENCES = Reference._fields
 
 _SCALES = ("log", "linear")
 _KINDS = ("float", "int")
+_ROLES = (None, "tracking_bandwidth", "observer_bandwidth")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,6 +125,10 @@ class Tunable(Result):
         Where the value is found in the gains' provenance when the design file
         leaves the key out (e.g. ``("law", "bandwidth")`` for a tracking
         bandwidth derived as a tenth of the observer's); see :func:`tunable_values`.
+    role : str, optional
+        What the parameter is, for a tuner's objective: ``"tracking_bandwidth"``
+        (the one ``ehss-design tune`` maximises by default; at most one per
+        controller), ``"observer_bandwidth"``, or None.
 
     Examples
     --------
@@ -141,6 +146,7 @@ class Tunable(Result):
     kind: str = "float"
     below: str = None
     provenance: tuple = ()
+    role: str = None
 
     def __post_init__(self):
         field = f"tunable {self.key}"
@@ -158,6 +164,8 @@ class Tunable(Result):
             if self.scale == "log" and value <= 0:
                 raise InputError(f"{field}.{name}", value, "must be positive on a log scale")
             object.__setattr__(self, name, int(value) if self.kind == "int" else float(value))
+        if self.role not in _ROLES:
+            raise InputError(f"{field}.role", self.role, f"must be one of {', '.join(map(str, _ROLES))}")
         if not self.lower < self.upper:
             raise InputError(f"{field}.upper", self.upper, f"must exceed the lower bound {self.lower:g}")
         object.__setattr__(self, "provenance", tuple(self.provenance))
@@ -297,6 +305,8 @@ class Controller:
                                  f"({tunable.key} below) must be another tunable of the controller")
         if len(set(keys)) != len(keys):
             raise InputError(f"controller {self.name}.tunables", keys, "name a key twice")
+        if sum(t.role == "tracking_bandwidth" for t in self.tunables) > 1:
+            raise InputError(f"controller {self.name}.tunables", keys, "declare at most one tracking bandwidth")
 
     @functools.cached_property
     def gains_type(self):

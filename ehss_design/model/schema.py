@@ -393,6 +393,13 @@ DESIGN = Table("design", "The design's name, its controller, and Python files th
 PLANT = Table("plant", "Physical parameters of the actuator (the paper's Table 1 by default), SI units.",
               _plant_keys(), owner="model")
 
+TRUE_PLANT = Table("true_plant", "The plant the loop is verified on (simulations, linearised and sampled "
+                   "analyses) where it differs from [plant], which the controllers are designed on and know: e.g. "
+                   "a corner of [uncertainty], m = 600.0. ehss-design tune writes one design file per corner this "
+                   "way.", (), open_keys=Key("parameter", "number", "true value of a [plant] parameter (SI; its "
+                                              "range is [plant]'s)"),
+                   open_names=tuple(f["name"] for f in PlantParameters.describe()), owner="design")
+
 OBSERVER = Table("observer", "The observers (CFO of eq 9 and linear ESO): poles on a pattern scaled by a "
                  "bandwidth (Remark 1).", (
     Key("bandwidth", "number", "observer bandwidth omega_o", default=450.0, **BANDWIDTH_RANGE),
@@ -481,6 +488,35 @@ SWEEP = Table("sweep", "A bandwidth/gain sweep with Monte Carlo draws (`ehss-des
     Key("margins", "boolean", "compute the linearised margins once per grid point", default=True),
 ), owner="studies.sweep")
 
+TUNE = Table("tune", "What `ehss-design tune` chooses and how: the controller's free design parameters "
+             "(its tunables: bandwidths, ratios), the objective among the designs that meet every "
+             "[requirements] entry at every corner of [uncertainty], and the search's bounds.", (
+    Key("objective", "choice", "tracking_bandwidth: the largest tracking bandwidth; scenario_error: the smallest "
+        "largest |x1 - x_d| of the scenarios (relative to its requirement); noise_gain: the smallest noise gain "
+        "to u", default=None, default_doc="tracking_bandwidth",
+        choices=("tracking_bandwidth", "scenario_error", "noise_gain")),
+    Key("parameters", "names", "the tunables chosen (design-file keys, e.g. [\"observer.bandwidth\", "
+        "\"bsmc.bandwidth\"]); the others keep the design's values", default=None,
+        default_doc="every tunable of the controller"),
+    Key("bounds", "table", "search range per tunable, {\"bsmc.bandwidth\" = [10, 200]} (within the tunable's "
+        "declared range)", default=None, default_doc="each tunable's declared range"),
+    Key("tolerance", "number", "relative resolution of the search (the tuned values lie on a log grid of this "
+        "step)", "", None, 1e-4, 0.5, True, default_doc="0.01"),
+    Key("worst_case", "boolean", "after the corners, search inside the uncertainty box for the worst margin "
+        "and the worst scenario error", default=None, default_doc="true"),
+    Key("monte_carlo_draws", "integer", "plants drawn from [uncertainty] to confirm the tuned design "
+        "(0: none)", "", None, 0, 100_000, True, default_doc="16"),
+    Key("max_rounds", "integer", "rounds of search -> check at every corner -> add the worst corner", "", None,
+        1, 20, True, default_doc="4"),
+    Key("record", "string", "the JSON result of the tune run that chose this design (written by tune, "
+        "relative to the design file); the report's 'How the gains were chosen' section reads it",
+        default=None, default_doc="none"),
+), owner="studies.tune")
+
+#: The defaults of ``[tune]`` (its keys are left out of a design that does not set them).
+TUNE_DEFAULTS = {"objective": "tracking_bandwidth", "parameters": None, "bounds": None, "tolerance": 0.01,
+                 "worst_case": True, "monte_carlo_draws": 16, "max_rounds": 4, "record": None}
+
 UNCERTAINTY = Table("uncertainty", "Monte Carlo distributions of plant parameters, e.g. m = \"uniform:20%\", "
                     "beta_e = \"normal:10%\", or {distribution = \"normal\", sd = 3.5e7}.", (
     Key("seed", "integer", "root seed of numpy.random.SeedSequence", "", 0, 0, 2**63 - 1, True),
@@ -505,7 +541,7 @@ EXPORT = Table("export", "The designed controller exported for hardware (`ehss-d
 ), owner="export")
 
 #: The tables that are not a controller's, in the order the reference lists them.
-FIXED_TABLES = (DESIGN, PLANT, OBSERVER, SCENARIO, SIMULATION, ANALYSIS, REQUIREMENTS, SWEEP, UNCERTAINTY, EXPORT)
+FIXED_TABLES = (DESIGN, PLANT, TRUE_PLANT, OBSERVER, SCENARIO, SIMULATION, ANALYSIS, REQUIREMENTS, TUNE, SWEEP, UNCERTAINTY, EXPORT)
 
 
 # ----------------------------------------------------------------------------- files

@@ -8,6 +8,7 @@ used at every grid point and for every controller (common random numbers).
 """
 
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -15,12 +16,17 @@ import numpy as np
 from ehss_design.errors import InputError
 from ehss_design.model.parameters import PlantParameters, parse_number
 
-__all__ = ["Distribution", "Uncertainty", "parse_distribution", "MAX_DRAWS"]
+__all__ = ["Distribution", "Uncertainty", "parse_distribution", "MAX_DRAWS", "NORMAL_CORNER_SD",
+           "MAX_CORNER_PARAMETERS"]
 
 _PLANT_NAMES = tuple(f.name for f in dataclasses.fields(PlantParameters))
 
 #: Largest number of draws per grid point.
 MAX_DRAWS = 1_000_000
+#: The box of a normal distribution: this many standard deviations either side of the nominal value.
+NORMAL_CORNER_SD = 3.0
+#: Up to this many uncertain parameters every corner of the box is taken (2^k); beyond, one at a time (2k).
+MAX_CORNER_PARAMETERS = 6
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +74,23 @@ class Distribution:
             return nominal * (1.0 + self.spread / 100.0 * variate)
         sd = nominal * self.spread / 100.0 if self.relative else self.spread
         return nominal + sd * variate
+
+    def bounds(self, nominal: float) -> tuple:
+        """``(low, high)`` of the parameter's box: ``nominal (1 +- p)`` for ``uniform:p``, ``+-`` :data:`NORMAL_CORNER_SD` sd for a normal.
+
+        The low end is kept at or above ``1e-3 nominal`` (a physical parameter stays positive).
+
+        Examples
+        --------
+        >>> parse_distribution("m", "uniform:20%").bounds(30.0)
+        (24.0, 36.0)
+        >>> parse_distribution("m", "normal:1").bounds(30.0)
+        (27.0, 33.0)
+        """
+        spread = nominal * self.spread / 100.0 if self.relative else self.spread
+        if self.kind == "normal":
+            spread *= NORMAL_CORNER_SD
+        return max(nominal - spread, 1e-3 * nominal), nominal + spread
 
     def describe(self) -> str:
         """Canonical text form, as :func:`parse_distribution` reads it."""
@@ -175,6 +198,30 @@ class Uncertainty:
             variate = rng.uniform(-1.0, 1.0) if dist.kind == "uniform" else rng.standard_normal()
             out[dist.parameter] = float(dist.sample(getattr(nominal, dist.parameter), variate))
         return out
+
+    def box(self, nominal: PlantParameters) -> dict:
+        """``{parameter: (low, high)}``: the uncertainty box around ``nominal`` (:meth:`Distribution.bounds`)."""
+        return {d.parameter: d.bounds(getattr(nominal, d.parameter)) for d in self.distributions}
+
+    def corners(self, nominal: PlantParameters) -> list:
+        """The corners of :meth:`box` as ``{parameter: value}`` mappings (none without distributions).
+
+        Every corner (``2^k``) for up to :data:`MAX_CORNER_PARAMETERS`
+        parameters, one parameter at a time at either end (``2k``) beyond.
+
+        Examples
+        --------
+        >>> u = Uncertainty.from_table({"m": "uniform:20%", "beta_e": "uniform:10%"})
+        >>> [sorted(c.items()) for c in u.corners(PlantParameters())][:2]
+        [[('beta_e', 630000000.0), ('m', 24.0)], [('beta_e', 770000000.0), ('m', 24.0)]]
+        """
+        box = self.box(nominal)
+        names = list(box)
+        if not names:
+            return []
+        if len(names) <= MAX_CORNER_PARAMETERS:
+            return [dict(zip(names, values)) for values in itertools.product(*(box[n] for n in names))]
+        return [{name: value} for name in names for value in box[name]]
 
     def to_dict(self) -> dict:
         """JSON-safe dictionary: the seed, the number of draws and each parameter's distribution."""

@@ -227,7 +227,7 @@ def simulate(design: Design, controller, scenario=None, *, options: engine.Engin
     scenario = _scenario(design, scenario)
     options = options or engine_options(design)
     gains = gains if gains is not None else design.gains(controller)
-    true_plant = plant or design.plant
+    true_plant = plant or design.true_plant
     check_load(scenario, true_plant, options)
     raw = engine.run(scenario, controller, gains, true_plant, nominal=design.plant, options=options)
     return _result(raw, true_plant, design.plant)
@@ -259,7 +259,7 @@ def check_scenarios(design: Design, options: engine.EngineOptions = None) -> Non
     """
     options = options or engine_options(design)
     for scenario in design.scenarios:
-        check_load(scenario, design.plant, options)
+        check_load(scenario, design.true_plant, options)
 
 
 def _result(raw: engine.EngineRun, plant, nominal) -> SimulationResult:

@@ -32,7 +32,13 @@
     ``app_linear_ms`` and ``app_all_views_ms``: the design page's stages after a change of the
     observer bandwidth of the paper's design, median of seven changes, in a fresh process
     (``python -m ehss_design.presentation.app.latency``: the server side, without the
-    browser's drawing); skipped without Bokeh.
+    browser's drawing); skipped without Bokeh;
+``tune``
+    ``tune_s``: ``ehss-design tune --workers 2`` of :data:`TUNE_DESIGN` (the press with four
+    uncertain parameters: 16 corners) in a fresh process with empty caches (kernel
+    compilation included), and ``tune_changed_s``: the same design with one requirement changed,
+    in a second process that finds the first run's measurements in the cache
+    (``tune_changed_fraction`` = ``tune_changed_s / tune_s``).
 
 Every measurement records the load average and the CPU count around it, and
 :data:`TARGETS` says what each key must reach; the result says met or missed.
@@ -69,7 +75,13 @@ TARGETS = {
     "identify_s": ("<=", 30.0, "s"),
     "app_linear_ms": ("<=", 300.0, "ms"),
     "app_all_views_ms": ("<=", 1000.0, "ms"),
+    "tune_s": ("<=", 60.0, "s"),
+    "tune_changed_fraction": ("<=", 0.5, ""),
 }
+
+#: The design ``tune`` is benchmarked on (relative to the repository), and the requirement the second run changes.
+TUNE_DESIGN = "examples/press_tune.toml"
+TUNE_CHANGE = ("noise_gain", 4.0e4)
 
 #: The Monte Carlo benchmark's plant distributions (seed 0).
 MONTE_CARLO_UNCERTAINTY = {"seed": 0, "draws": 1000, "m": "uniform:20%", "beta_e": "normal:10%",
@@ -282,8 +294,30 @@ def _identify() -> dict:
 IDENTIFY_PLANT = {"m": 500.0, "A": 2.5e-3, "P_s": 21e6, "V_t": 1.2e-4, "beta_e": 1e9, "k_t": 4e-8, "C_t": 2e-12,
                   "B": 5e3, "stroke": 0.5}
 
+
+def _tune() -> dict:
+    from pathlib import Path
+
+    from ehss_design.model.schema import read_toml, write_toml
+
+    source = Path(__file__).resolve().parents[2] / TUNE_DESIGN
+    if not source.exists():
+        raise RuntimeError(f"{TUNE_DESIGN} is not in this installation")
+    with tempfile.TemporaryDirectory(prefix="ehss-bench-tune-") as root:
+        env = _fresh_environment(os.path.join(root, "cache"))
+        changed = read_toml(source)
+        changed["requirements"][TUNE_CHANGE[0]] = TUNE_CHANGE[1]
+        other = os.path.join(root, "changed.toml")
+        write_toml(other, changed)
+        command = [sys.executable, "-m", "ehss_design", "tune", "--workers", "2", "--quiet", "--json", "--design"]
+        with _Conditions() as c:
+            first = _timed(command + [str(source)], env=env)
+            second = _timed(command + [other], env=env)
+    return {"tune_s": first, "tune_changed_s": second, "tune_changed_fraction": second / first, "tune": c.data()}
+
+
 #: Benchmark groups in the order they run.
-GROUPS = ("cli", "compile", "engine", "python_control", "monte_carlo", "report", "identify", "app")
+GROUPS = ("cli", "compile", "engine", "python_control", "monte_carlo", "report", "identify", "app", "tune")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -344,7 +378,7 @@ def run_benchmarks(groups=None, *, repeat: int = 9) -> BenchReport:
             elif group == "report":
                 found = _report()
             else:
-                found = _app()
+                found = _app() if group == "app" else _tune()
         except (RuntimeError, subprocess.TimeoutExpired) as exc:
             skipped[group] = str(exc)
             continue

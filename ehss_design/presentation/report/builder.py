@@ -26,6 +26,7 @@ from ehss_design.presentation.report.design_report import STAGES, implementation
     simulation_section
 from ehss_design.presentation.report.figures import EMBED_SVG_LIMIT, FigureWriter
 from ehss_design.presentation.report.requirements import check_requirement_tables, requirements_section
+from ehss_design.presentation.report.tuning import tune_record, tuning_section
 from ehss_design.results import jsonable
 from ehss_design.threads import on_one_blas_thread
 
@@ -33,7 +34,7 @@ __all__ = ["build_report", "ReportResult", "default_directory", "render_html", "
            "EMBED_SVG_LIMIT", "DISPLAY_ORDER"]
 
 #: Section order of the design report (the summary first).
-DISPLAY_ORDER = ("summary", "requirements", "inputs", "plant", "observers", "gains", "tracking", "closed_loop",
+DISPLAY_ORDER = ("summary", "requirements", "tuning", "inputs", "plant", "observers", "gains", "tracking", "closed_loop",
                  "sampled", "simulation", "validity", "implementation", "settings")
 
 
@@ -291,14 +292,19 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
     output.check_target(target, design.name, overwrite=overwrite)
     output.remove_stale_staging(target)
     check_requirement_tables(design)
+    tuned = tune_record(design) is not None                 # an unreadable record is refused before any work
     want_audit = design.is_paper if audit is None else bool(audit)
     ctx = Context(design=design, allow_unstable=allow_unstable, audit=want_audit)
-    stages = _Stages(len(STAGES) + 2 + (len(AUDIT_STAGES) if want_audit else 0) + 1, quiet)
+    stages = _Stages(len(STAGES) + 2 + (len(AUDIT_STAGES) if want_audit else 0) + 1 + tuned, quiet)
     staging = output.staging_directory(target)
     writer = FigureWriter(staging / "figures", parallel=parallel_figures)
     try:
         sections = _design_sections(ctx, stages, writer, staging)
         sections.append(stages.run("requirements", "Requirements", requirements_section, ctx))
+        if tuned:
+            section = stages.run("tuning", "How the gains were chosen", tuning_section, ctx)
+            _hand_over_figures(writer, section)
+            sections.append(section)
         audit_sections = [stages.run(key, title, fn, ctx) for key, title, fn in AUDIT_STAGES] if want_audit else []
         for section in audit_sections:
             _hand_over_figures(writer, section)

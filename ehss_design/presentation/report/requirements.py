@@ -1,47 +1,18 @@
 """The user's ``[requirements]``, each checked against the design's own controller: pass or fail, with the value.
 
-The keys (see the design-file reference) are compared with the results the
-report computed once: the linearised margins and the noise gain of the
+The keys (see the design-file reference, and
+:mod:`ehss_design.studies.requirements`, which measures them for ``tune`` too)
+are compared with the results the report computed once: the linearised margins and the noise gain of the
 closed-loop analysis, the sampled-data check, and every scenario's largest
 tracking error and command. A key that is not given is not checked; a
 per-scenario table naming a scenario the design does not have is refused
 before any work.
 """
 
-from ehss_design.errors import InputError
 from ehss_design.presentation.report.blocks import Section, fmt
+from ehss_design.studies.requirements import REQUIREMENTS, check_requirement_tables, requirement_values
 
 __all__ = ["check_requirement_tables", "requirements_section", "REQUIREMENTS"]
-
-#: key -> (what is measured, unit, comparison): ">=" the measured value must reach the limit, "<=" stay below.
-REQUIREMENTS = {
-    "phase_margin_deg": ("phase margin", "deg", ">="),
-    "disk_margin_deg": ("disk phase margin", "deg", ">="),
-    "sensitivity_peak": ("sensitivity peak Ms", "", "<="),
-    "max_tracking_error": ("largest |x1 - x_d|", "m", "<="),
-    "max_command": ("largest |u|", "V", "<="),
-    "sampling_period": ("longest sampling period keeping the phase margin", "s", ">="),
-    "noise_gain": ("peak gain from position-sensor noise to u", "V/m", "<="),
-}
-
-
-def check_requirement_tables(design) -> None:
-    """Refuse per-scenario requirements that name a scenario the design does not have (before any work)."""
-    table = design.table("requirements")
-    names = set(design.scenario_names)
-    for key in ("max_tracking_error", "max_command"):
-        value = table.get(key)
-        if isinstance(value, dict):
-            for name in value:
-                if name not in names:
-                    raise InputError(f"requirements.{key}.{name}", value[name],
-                                     f"names no scenario of the design (scenarios: {', '.join(sorted(names))})")
-
-
-def _limit_for(value, scenario):
-    if isinstance(value, dict):
-        return value.get(scenario)
-    return value
 
 
 def requirements_section(ctx) -> Section:
@@ -62,26 +33,12 @@ def requirements_section(ctx) -> Section:
         what, unit, op = REQUIREMENTS[key]
         measured = []
         if key in ("max_tracking_error", "max_command"):
-            for scenario, result in sims.items():
-                bound = _limit_for(limit, scenario)
-                run = result.results.get(controller)
-                if bound is None or run is None:
-                    continue
-                value = run.metrics.max_abs_error if key == "max_tracking_error" else run.effort.control_peak
-                measured.append((f"{what}, scenario {scenario}", value, bound))
+            runs = {scenario: result.results.get(controller) for scenario, result in sims.items()
+                    if result.results.get(controller) is not None}
+            measured = [(f"{what}, scenario {scenario}", value, bound)
+                        for scenario, value, bound in requirement_values(key, limit, runs=runs)]
         elif closed is not None:
-            if key == "phase_margin_deg":
-                value = closed.margins.phase_margin_deg
-            elif key == "disk_margin_deg":
-                value = closed.margins.disk_phase_margin_deg
-            elif key == "sensitivity_peak":
-                value = closed.margins.sensitivity_peak
-            elif key == "noise_gain":
-                value = closed.noise_gain
-            else:  # sampling_period
-                check = (closed.sampling or {}).get(closed.sampling_method)
-                value = check.max_period_for_phase_margin_s if check is not None else None
-            measured.append((what, value, limit))
+            measured = [(what, value, bound) for _, value, bound in requirement_values(key, limit, closed=closed)]
         for name, value, bound in measured:
             passed = None if value is None else (value >= bound if op == ">=" else value <= bound)
             suffix = f" {unit}" if unit else ""
