@@ -243,3 +243,37 @@ def test_the_tuned_design_meets_every_requirement_at_every_corner(tmp_path):
         assert status == 0
         assert run["table"]["rows"]["cfo"]["max_abs_error"] <= 5.0e-5
     assert tuned.table("bsmc")["bandwidth"] == data["values"]["bsmc.bandwidth"]
+
+
+# ----------------------------------------------------------------------------- the tuned example and its report section
+
+def test_the_tuned_example_loads_and_its_report_section_restates_the_record(tmp_path):
+    import shutil
+    import types
+
+    from ehss_design.errors import InputError
+    from ehss_design.presentation.report.tuning import tune_record, tuning_section
+    from ehss_design.studies.requirements import check_requirements
+
+    design = Design.load("examples/press_tuned.toml")
+    from pathlib import Path
+
+    record = json.loads(Path("examples/press_tuned.json").read_text(encoding="utf-8"))
+    assert record["feasible"] and len(record["corners"]) == 16
+    for key, value in record["values"].items():
+        table, name = key.split(".")
+        assert design.table(table)[name] == value
+    assert design.scenarios == Design.load("examples/press_tune.toml").scenarios      # the base design's motion
+    # every requirement the record states as met is met by its worst measured value
+    for r in record["requirements"][1:]:            # after closed_loop_stable
+        assert r["passed"] and (r["worst"] >= r["limit"] if r["op"] == ">=" else r["worst"] <= r["limit"])
+    assert check_requirements({"noise_gain": 1.0}, {"stable": True, "noise_gain": 2.0})[1].passed is False
+    section = tuning_section(types.SimpleNamespace(design=design, results={}))
+    assert section.title == "How the gains were chosen"
+    assert any("16 corners" in b.get("text", "") for b in section.blocks)
+    # a record that cannot be read stops the report before any work, naming the key
+    copy = tmp_path / "press_tuned.toml"
+    shutil.copy("examples/press_tuned.toml", copy)
+    with pytest.raises(InputError) as info:
+        tune_record(Design.load(copy))
+    assert info.value.field == "tune.record"

@@ -1027,6 +1027,8 @@ def tuned_design_text(result: TuneResult, base, path=None, record=None) -> str:
                     "meet every requirement" if result.monte_carlo else "") + ".")
     lines.append("# Requirements (worst case over the plants checked, and where):")
     for r in result.requirements:
+        if r["key"] == "closed_loop_stable":
+            continue
         where = ", ".join(f"{k} = {v:.6g}" for k, v in r["worst_plant"].items()) or "nominal plant"
         lines.append(f"#   {r['name']}: {r['op']} {r['limit']:.6g} {r['unit']}".rstrip()
                      + f"; worst {_fmt(r['worst'])} at {where}")

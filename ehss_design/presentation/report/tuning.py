@@ -48,8 +48,8 @@ def tuning_section(ctx) -> Section:
     bounds = ", ".join(f"`{p['key']}` in [{fmt(p['lower'])}, {fmt(p['upper'])}] {p['unit']}".rstrip()
                        for p in record["parameters"])
     sec.p(f"`ehss-design tune` chose {', '.join(f'`{k}` = {fmt(v, 6)}' for k, v in record['values'].items())} "
-          f"for {record['controller']}: the {objective['quantity']} "
-          f"{'largest' if objective['direction'] == 'max' else 'smallest'} among the designs that meet every "
+          f"for {record['controller']}: the {'largest' if objective['direction'] == 'max' else 'smallest'} "
+          f"{objective['quantity']} among the designs that meet every "
           f"requirement on the nominal plant and at the {len(record['corners'])} corners of [uncertainty] "
           f"({fmt(objective['value'], 6)} {objective['unit']}). Searched: {bounds}, on a grid of relative step "
           f"{fmt(record['settings']['tolerance'])}; {record['rounds']} round(s) of search and corner check, "
