@@ -155,7 +155,7 @@ def test_tune_finds_the_largest_bandwidth_meeting_a_phase_margin(p_law, tmp_path
 def test_infeasible_requirements_exit_1_naming_the_binding_one(p_law, tmp_path):
     best = _phase_margin(5.0, PLANT)          # the lower bound's margin: the most any design in the bounds has
     status, out = _cli("tune", "--design", _p_design(tmp_path, round(best + 0.5, 2), bounds=(5.0, 100.0)), "--json",
-                       "--quiet", "-o", tmp_path / "never.toml")
+                       "--quiet", "-o", tmp_path / "never.toml", "--workers", "2")     # on a pool of two processes
     data = json.loads(out)
     assert status == 1 and not data["feasible"]
     assert data["binding"]["name"] == "phase_margin_deg"
@@ -277,3 +277,30 @@ def test_the_tuned_example_loads_and_its_report_section_restates_the_record(tmp_
     with pytest.raises(InputError) as info:
         tune_record(Design.load(copy))
     assert info.value.field == "tune.record"
+
+
+def test_measurements_go_to_a_dask_like_client_and_to_the_cache(p_law, tmp_path, monkeypatch):
+    """The Evaluator hands uncached designs to ``client.map`` as plain tables and reads repeats from the cache."""
+    from ehss_design.studies import tune as tuning
+
+    monkeypatch.setenv("EHSS_DESIGN_CACHE", str(tmp_path / "cache"))
+
+    class Client:
+        calls = 0
+
+        def map(self, fn, tasks, pure=False):
+            Client.calls += len(tasks)
+            assert all(isinstance(t[0], dict) for t in tasks)       # what a worker can rebuild the design from
+            return [fn(t) for t in tasks]
+
+        def gather(self, futures):
+            return futures
+
+    base = Design.load(_p_design(tmp_path, 60.0))
+    evaluator = tuning.Evaluator(base, "p_law", client=Client())
+    items = [({"p_law.bandwidth": 50.0}, {}), ({"p_law.bandwidth": 100.0}, {"m": 600.0})]
+    first = evaluator.measure(items)
+    assert Client.calls == 2 and evaluator.computed == 2
+    again = tuning.Evaluator(base.with_values({"requirements.phase_margin_deg": 70.0}), "p_law", client=Client())
+    assert again.measure(items) == first and Client.calls == 2 and again.cached == 2      # from the disk cache
+    assert first[1]["phase_margin_deg"] != first[0]["phase_margin_deg"]
