@@ -69,11 +69,14 @@ def limits_text(result) -> str:
 
 
 class Tune:
+    """``ehss-design tune --design FILE [--controller NAME] [-o TUNED.toml] [--workers N] [--dask ADDR]``."""
+
     COMMAND = ("tune",)
     HELP = "choose a controller's bandwidths so every requirement holds at every corner of the uncertainty"
 
     @staticmethod
     def add_arguments(parser):
+        """The command's options."""
         add_design(parser, "design file: [requirements], [uncertainty] and [tune] (objective, parameters, bounds)")
         parser.add_argument("--controller", default=None, metavar="NAME",
                             help="the controller to tune (default: [design] controller)")
@@ -88,6 +91,7 @@ class Tune:
 
     @staticmethod
     def run(args):
+        """Tune, write the tuned design, its JSON result and the figure; exit 1 when no design meets the requirements."""
         import json
         from pathlib import Path
 
