@@ -16,8 +16,9 @@ from ehss_design.model import expressions, scenarios
 from ehss_design.model.expressions import T, parse_expression, smooth_ramp, smooth_step
 
 FIELD = "scenario.x_d"
-#: Every call must end well inside this [s] (the worker's limit plus overhead).
-BOUND = expressions.TIME_LIMIT + 1.5
+#: Every call must end inside this wall-clock time [s]: TIME_LIMIT is the worker's CPU time, which on a
+#: loaded machine takes longer in wall-clock time, up to the WALL_LIMIT backstop (plus overhead).
+BOUND = expressions.WALL_LIMIT + 1.5
 
 
 def legacy_parse(text):
