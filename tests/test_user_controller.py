@@ -26,6 +26,7 @@ import importlib.util
 import io
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -73,16 +74,28 @@ phase_margin_deg = 45.0
 
 @pytest.fixture(scope="module")
 def design_file(tmp_path_factory):
-    """``lsf.toml`` next to a copy of the example; the controller is unregistered afterwards."""
+    """``lsf.toml`` next to a copy of the example; the controller is unregistered afterwards.
+
+    The user allows the design's plugin for this module's tests (``EHSS_DESIGN_ALLOW_PLUGINS=1``, which
+    the subprocesses inherit); tests/test_safety.py checks that nothing runs without that consent.
+    """
+    from ehss_design.design.plugins import ALLOW_ENV
+
     assert NAME not in registry.names()          # nothing before this module registered it
     folder = tmp_path_factory.mktemp("user")
     shutil.copy(EXAMPLE, folder / "my_controller.py")
     path = folder / "lsf.toml"
     path.write_text(DESIGN_TEXT, encoding="utf-8")
+    before = os.environ.get(ALLOW_ENV)
+    os.environ[ALLOW_ENV] = "1"
     try:
         yield path
     finally:
         registry.unregister(NAME)
+        if before is None:
+            os.environ.pop(ALLOW_ENV, None)
+        else:
+            os.environ[ALLOW_ENV] = before
 
 
 def _cli(*argv):

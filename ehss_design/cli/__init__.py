@@ -219,6 +219,11 @@ def _main(argv, as_json, debug, unraisable) -> int:
             raise
         return _fail(f"{command}: out of memory (reduce the duration, the grid or the number of draws)",
                      EXIT_FAILED, as_json)
+    except SystemExit as exc:            # sys.exit() in code the command called (a plugin's), never the toolkit's
+        if debug:
+            raise
+        return _fail(f"{command}: stopped by sys.exit({exc.code!r}) in code the toolkit called (a plugin's?)",
+                     EXIT_FAILED, as_json)
     except OSError as exc:               # the file system refused a read or write the checks could not foresee
         if debug:
             raise

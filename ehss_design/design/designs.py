@@ -108,6 +108,7 @@ class Design:
 
     tables: dict = None
     source: str = None
+    allow_plugins: bool = dataclasses.field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         given = _paper_tables() if self.tables is None else self.tables
@@ -115,29 +116,46 @@ class Design:
             raise InputError("design", type(given).__name__, "must be a mapping of tables")
         where = self.source or "design"
         plugins = given.get("design", {}).get("plugins") if isinstance(given.get("design"), dict) else None
-        if plugins:
-            from ehss_design.design.plugins import load_plugins
-
-            names = FIXED_TABLES[0].key("plugins").check(f"{where}: design.plugins", plugins)
-            load_plugins(names, Path(self.source).parent if self.source else None)
+        plugin_files = FIXED_TABLES[0].key("plugins").check(f"{where}: design.plugins", plugins) if plugins else ()
+        # everything the toolkit itself defines is checked before any plugin runs; only the tables a
+        # plugin defines (unknown until it ran) and the controller it registers are checked after it
         known = _tables_by_name()
-        complete = {}
+        complete, after_plugins = {}, []
         for name, table in given.items():
-            if name not in known:
+            if name in known:
+                complete[name] = known[name].parse(table, self.source or "", complete=not known[name].named)
+            elif plugin_files:
+                after_plugins.append(name)
+            else:
                 raise InputError(f"{where}: [{name}]", name, f"unknown table (known: {', '.join(known)})")
-            complete[name] = known[name].parse(table, self.source or "", complete=not known[name].named)
         for name, table in known.items():
             if name not in complete:
                 complete[name] = {} if table.named else table.parse({}, complete=True)
         if complete["design"].get("name") is None:
             complete["design"]["name"] = _name_from_source(self.source)
         _check_name(f"{where}: design.name", complete["design"]["name"])   # it names reports/NAME
+        PlantParameters(**{k: v for k, v in complete["plant"].items()})   # the plant's own checks
+        for name, table in complete["scenario"].items():                   # every scenario parses
+            scenario_model.from_mapping(dict(table, name=name),
+                                        source=f"{self.source + ': ' if self.source else ''}scenario.{name}")
+        if plugin_files:
+            from ehss_design.design.plugins import load_plugins
+
+            load_plugins(plugin_files, Path(self.source).parent if self.source else None, allow=self.allow_plugins,
+                         field=f"{where}: design.plugins")
+            known = _tables_by_name()
+            for name in after_plugins:
+                if name not in known:
+                    raise InputError(f"{where}: [{name}]", name, f"unknown table (known: {', '.join(known)})")
+                complete[name] = known[name].parse(given[name], self.source or "", complete=not known[name].named)
+            for name, table in known.items():      # the tables of controllers the plugins registered
+                if name not in complete:
+                    complete[name] = {} if table.named else table.parse({}, complete=True)
         if complete["design"]["controller"] not in registry.names():
             raise InputError(f"{where}: design.controller", complete["design"]["controller"],
                              f"must be a registered controller ({', '.join(registry.names())})")
         object.__setattr__(self, "tables", complete)
-        PlantParameters(**{k: v for k, v in complete["plant"].items()})   # the plant's own checks
-        self.true_plant                                                    # and the true plant's
+        self.true_plant                                                    # the true plant's own checks
         for name in complete["scenario"]:                                  # every scenario parses
             self.scenario(name)
 
@@ -149,15 +167,21 @@ class Design:
         return cls(_paper_tables(), source=None)
 
     @classmethod
-    def from_dict(cls, data: dict, source: str = None) -> "Design":
-        """A design from parsed TOML tables; unknown tables and keys are errors."""
-        return cls(dict(data), source=source)
+    def from_dict(cls, data: dict, source: str = None, allow_plugins: bool = None) -> "Design":
+        """A design from parsed TOML tables; unknown tables and keys are errors (``allow_plugins``: see :meth:`load`)."""
+        return cls(dict(data), source=source, allow_plugins=allow_plugins)
 
     @classmethod
-    def load(cls, path) -> "Design":
-        """Read a design file (TOML, UTF-8). Without ``[design] name`` the name is the file's stem."""
+    def load(cls, path, allow_plugins: bool = None) -> "Design":
+        """Read a design file (TOML, UTF-8). Without ``[design] name`` the name is the file's stem.
+
+        A design file runs its ``[design] plugins`` (Python files) only with
+        ``allow_plugins=True`` or the environment variable
+        ``EHSS_DESIGN_ALLOW_PLUGINS=1`` (:mod:`ehss_design.design.plugins`);
+        otherwise such a file is an :class:`InputError` and nothing runs.
+        """
         path = Path(path)
-        return cls(read_toml(path), source=str(path))
+        return cls(read_toml(path), source=str(path), allow_plugins=allow_plugins)
 
     def save(self, path) -> None:
         """Write the complete design as TOML (atomically); loading it gives an equal design."""
@@ -203,7 +227,7 @@ class Design:
                         for name in other:
                             tables[table][name] = None
         return Design({k: {kk: vv for kk, vv in v.items() if vv is not None} if not _tables_by_name()[k].named
-                       else v for k, v in tables.items()}, source=self.source)
+                       else v for k, v in tables.items()}, source=self.source, allow_plugins=self.allow_plugins)
 
     # -- views ------------------------------------------------------------------------------
 

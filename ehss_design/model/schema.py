@@ -386,7 +386,8 @@ DESIGN = Table("design", "The design's name, its controller, and Python files th
     Key("controller", "string", "the controller being designed: the one the requirements, the export and "
         "the summary are about (a registered name)", default="cfo"),
     Key("plugins", "names", "Python files (relative to the design file) that register controllers with "
-        "ehss_design.design.registry.register; they are run before the rest of the file is checked",
+        "ehss_design.design.registry.register; they run only when allowed (--allow-plugins or "
+        "EHSS_DESIGN_ALLOW_PLUGINS=1), after the rest of the file is checked",
         default=None, default_doc="none"),
 ), owner="design")
 

@@ -39,6 +39,9 @@ def add_design(parser, help: str = None) -> None:
     """Add ``--design FILE`` (a design file; the paper's design without one)."""
     parser.add_argument("--design", metavar="FILE", default=None,
                         help=help or "design file (TOML; see docs/design-file.md); default: the paper's design")
+    parser.add_argument("--allow-plugins", action="store_true", default=None,
+                        help="let the design file run its [design] plugins (Python files; only for files you trust; "
+                             "also EHSS_DESIGN_ALLOW_PLUGINS=1)")
 
 
 def add_output_dir(parser, help: str) -> None:
@@ -69,7 +72,7 @@ def design_from_args(args):
     from ehss_design.design import Design
 
     path = getattr(args, "design", None)
-    return Design.load(path) if path else Design.paper()
+    return Design.load(path, allow_plugins=getattr(args, "allow_plugins", None) or None) if path else Design.paper()
 
 
 def controllers_from_args(args, field: str = "--controller") -> list:
