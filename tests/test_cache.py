@@ -1,6 +1,6 @@
 """The on-disk cache of symbolic results: keyed on the code and the arguments, never stale, optional."""
 
-import pickle
+import json
 
 import pytest
 
@@ -12,6 +12,11 @@ def cache_dir(tmp_path, monkeypatch):
     monkeypatch.setenv("EHSS_DESIGN_CACHE", str(tmp_path))
     monkeypatch.delenv("EHSS_DESIGN_NO_CACHE", raising=False)
     return tmp_path
+
+
+def _stored(path):
+    """The value of a cache entry, read as the cache reads it (JSON of tagged nodes, never pickle)."""
+    return cache.decode(json.loads(path.read_bytes())["value"])
 
 
 def _counting():
@@ -30,7 +35,7 @@ def test_a_result_is_stored_and_loaded_by_a_fresh_wrapper(cache_dir):
     assert fn(3) == {"x": 3, "square": 9} and calls == [3]
     assert fn(3) == {"x": 3, "square": 9} and calls == [3]            # memory
     files = list((cache_dir / "results").glob("tests.cache_probe.*"))
-    assert len(files) == 1 and pickle.loads(files[0].read_bytes()) == {"x": 3, "square": 9}
+    assert len(files) == 1 and _stored(files[0]) == {"x": 3, "square": 9}
     fn.cache_clear()
     assert fn(3)["square"] == 9 and calls == [3]                      # from disk, not recomputed
     assert fn(4)["square"] == 16 and calls == [3, 4]                  # another argument, another entry
@@ -48,10 +53,10 @@ def test_a_corrupt_entry_is_recomputed_and_rewritten(cache_dir):
     fn, calls = _counting()
     fn(6)
     (path,) = (cache_dir / "results").glob("tests.cache_probe.*")
-    path.write_bytes(b"not a pickle")
+    path.write_bytes(b"not an entry")
     fn.cache_clear()
     assert fn(6)["square"] == 36 and calls == [6, 6]
-    assert pickle.loads(path.read_bytes())["square"] == 36
+    assert _stored(path)["square"] == 36
 
 
 def test_no_cache_switch(cache_dir, monkeypatch):

@@ -158,3 +158,80 @@ def test_a_plugins_sys_exit_while_a_command_runs_is_one_line(capsys, monkeypatch
     status, out, err = run(capsys, ["gains", "--json"])
     one_line(status, out, err, expected=1, field="sys.exit")
     assert json.loads(out)["error"]["exit_status"] == 1
+
+
+# ----------------------------------------------------------------------------- 2. the results cache runs no code
+
+def _derive(cache):
+    done = subprocess_cli(["derive", "--json"], env={"EHSS_DESIGN_CACHE": str(cache)}, text=True)
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    return json.loads(done.stdout)
+
+
+def _pickle_bomb(marker) -> bytes:
+    import pickle
+
+    class Bomb:
+        def __reduce__(self):
+            return (exec, (f"open({str(marker)!r}, 'w').write('pwned')",))
+
+    return pickle.dumps(Bomb())
+
+
+def test_crafted_and_swapped_cache_entries_are_recomputed(tmp_path):
+    cache, marker = tmp_path / "cache", tmp_path / "ran"
+    clean = _derive(cache)
+    entries = {p.name.split("-")[0]: p for p in (cache / "results").glob("*.json")}
+    cfo, eso = entries["ehss_design.design.observers.derive_cfo"], entries["ehss_design.design.observers.derive_eso"]
+    routh = sorted(p for p in (cache / "results").glob("*observer_routh*"))
+    # two valid entries swapped between keys (made derive print the CFO's and ESO's conditions swapped)
+    cfo_bytes, eso_bytes = cfo.read_bytes(), eso.read_bytes()
+    cfo.write_bytes(eso_bytes), eso.write_bytes(cfo_bytes)
+    a, b = routh[0].read_bytes(), routh[1].read_bytes()
+    routh[0].write_bytes(b), routh[1].write_bytes(a)
+    # a pickle that runs code, under the entry's name and under the old format's name
+    plant = entries["ehss_design.model.symbolic.derive_plant"]
+    plant.write_bytes(_pickle_bomb(marker))
+    plant.with_suffix(".pickle").write_bytes(_pickle_bomb(marker))
+    assert _derive(cache) == clean and not marker.exists()
+    assert cfo.read_bytes() == cfo_bytes and eso.read_bytes() == eso_bytes       # recomputed and rewritten
+    # an entry with this call's header whose value asks sympy to parse (and so eval) a string
+    entry = json.loads(cfo_bytes)
+    entry["value"] = {"sympy": ["sympy.functions.elementary.trigonometric:sin",
+                                [f"__import__('pathlib').Path({str(marker)!r}).write_text('pwned')"]]}
+    cfo.write_text(json.dumps(entry))
+    assert _derive(cache) == clean and not marker.exists()
+
+
+@pytest.mark.parametrize("node", [
+    {"sympy": ["sympy.core.sympify:sympify", [{"list": []}]]},          # a function, not a class
+    {"sympy": ["sympy.functions.elementary.trigonometric:sin", ["__import__('os').system('true')"]]},
+    {"sympy": ["sympy.parsing.sympy_parser:parse_expr", []]},
+    {"dataclass": ["ehss_design.__main__:Design", []]},                # importing __main__ would run the CLI
+    {"dataclass": ["os:system", []]},
+    {"namedtuple": ["builtins:tuple", [{"list": []}]]},
+    {"matrix": ["os.path:join", 1, 1, [{"integer": 1}]]},
+    {"enum": ["subprocess:Popen", "x"]},
+    {"sympy": ["sympy.core.symbol:Symbol.__init_subclass__", []]},
+    {"pickle": "gASVAAAAAAAAAAA="},
+    [1, 2], {"a": 1, "b": 2},
+])
+def test_a_cache_node_can_only_rebuild_data(node):
+    from ehss_design.model import cache
+
+    modules = set(sys.modules)
+    with pytest.raises(cache.Unstorable):
+        cache.decode(node)
+    assert set(sys.modules) == modules                     # not even an import
+
+
+def test_every_cached_derivation_round_trips_exactly():
+    """What the cache stores comes back equal (so a cached run and a fresh one give the same numbers)."""
+    from ehss_design.analysis import estimation
+    from ehss_design.design import bsmc, ladrc, observers
+    from ehss_design.model import cache, symbolic
+
+    for value in (symbolic.derive_plant(), observers.derive_cfo(), observers.observer_routh("eso"),
+                  bsmc.derive_bsmc(), ladrc.placement_solutions(), estimation.derive_tracking("cfo")):
+        encoded = json.loads(json.dumps(cache.encode(value), allow_nan=False))
+        assert cache.decode(encoded) == value

@@ -241,7 +241,7 @@ class Task:
 
 # ----------------------------------------------------------------------------- the spec
 
-def _rebuild(source, tables: dict) -> Design:
+def _rebuild(source, tables: dict, allow_plugins=None) -> Design:
     """A design from complete tables (``None`` meaning "derived", as :meth:`Design.with_values` builds them)."""
     known = {t.name: t for t in schema()}
     clean = {}
@@ -250,7 +250,7 @@ def _rebuild(source, tables: dict) -> Design:
             clean[name] = table
         else:
             clean[name] = {k: v for k, v in table.items() if v is not None}
-    return Design(clean, source=source)
+    return Design(clean, source=source, allow_plugins=allow_plugins)
 
 
 def _ordered(values: dict) -> dict:
@@ -367,7 +367,7 @@ class SweepSpec:
                            "duration": float(duration), "chunk_size": self.chunk_size, "margins": self.margins}
         tables["uncertainty"] = {"seed": uncertainty.seed, "draws": uncertainty.draws,
                                  **{d.parameter: d.to_dict() for d in uncertainty.distributions}}
-        set_("design", _rebuild(design.source, tables))
+        set_("design", _rebuild(design.source, tables, design.allow_plugins))
         options = self.engine_options()          # [simulation] checked before any run
         grid_points = math.prod(len(a.values) for a in axes)
         if grid_points > MAX_SWEEP_POINTS:       # before a single point's design is built
@@ -440,7 +440,7 @@ class SweepSpec:
             if key in overrides:
                 uncertainty[key] = overrides[key]
         tables["uncertainty"] = uncertainty
-        return cls(_rebuild(design.source, tables))
+        return cls(_rebuild(design.source, tables, design.allow_plugins))
 
     # -- the grid -------------------------------------------------------------------
 
@@ -588,7 +588,8 @@ class SweepSpec:
 
     def __reduce__(self):
         # A worker rebuilds the spec from its tables once (cached), instead of unpickling every point's design.
-        return _spec_from_tables, (pickle.dumps(self.design.to_dict()), self.design.source)
+        # The consent to run the design's plugins goes with it (a worker imports them again).
+        return _spec_from_tables, (pickle.dumps(self.design.to_dict()), self.design.source, self.design.allow_plugins)
 
 
 def _merge_gains(current, given) -> dict:
@@ -606,5 +607,5 @@ def _merge_gains(current, given) -> dict:
 
 
 @functools.lru_cache(maxsize=16)
-def _spec_from_tables(tables: bytes, source) -> SweepSpec:
-    return SweepSpec(_rebuild(source, pickle.loads(tables)))
+def _spec_from_tables(tables: bytes, source, allow_plugins=None) -> SweepSpec:
+    return SweepSpec(_rebuild(source, pickle.loads(tables), allow_plugins))

@@ -109,7 +109,8 @@ def monte_carlo_timing(design: Design = None, runs: int = 1000, *, controller: s
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InputError("runs", runs, "must be an integer >= 1")
     name = registry.get(controller or design.controller).name
-    base = _rebuild(design.source, {k: v for k, v in design.tables.items() if k not in ("sweep", "uncertainty")})
+    base = _rebuild(design.source, {k: v for k, v in design.tables.items() if k not in ("sweep", "uncertainty")},
+                    design.allow_plugins)
     spec = SweepSpec.from_design(base, controllers=[name], margins=False, scenario=scenario, duration=duration,
                                  uncertainty=dict(uncertainty or BENCH_UNCERTAINTY), draws=runs, seed=seed)
     start = time.perf_counter()
