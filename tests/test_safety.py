@@ -235,3 +235,84 @@ def test_every_cached_derivation_round_trips_exactly():
                   bsmc.derive_bsmc(), ladrc.placement_solutions(), estimation.derive_tracking("cfo")):
         encoded = json.loads(json.dumps(cache.encode(value), allow_nan=False))
         assert cache.decode(encoded) == value
+
+
+# ----------------------------------------------------------------------------- 3. the kernel key covers what numba freezes
+
+TRIMMED = EXAMPLE.read_text().replace(
+    "from ehss_design.design import observers",
+    "from ehss_design.design import observers\n\nTRIM = 0.0   # V, a module-level constant numba freezes into the kernel",
+).replace("         - m.R1 * y.x2 - f_hat) / m.R2\n", "         - m.R1 * y.x2 - f_hat) / m.R2 + TRIM\n")
+
+
+def test_a_changed_module_constant_gives_a_new_kernel_key(tmp_path):
+    import importlib.util
+
+    assert "+ TRIM" in TRIMMED
+    (tmp_path / "trimmed.py").write_text(TRIMMED)
+    spec = importlib.util.spec_from_file_location("ehss_design_plugin_probe_trim", tmp_path / "trimmed.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    try:
+        spec.loader.exec_module(module)
+        controller = registry.get("cfo_lsf")
+        before = registry.source_digest(controller)
+        module.TRIM = 0.5                                  # same source, another value in the compiled code
+        assert registry.source_digest(controller) != before
+        module.TRIM = 0.0
+        assert registry.source_digest(controller) == before
+    finally:
+        sys.modules.pop(spec.name, None)
+        registry.unregister("cfo_lsf")
+
+
+def test_the_same_constant_is_seen_by_the_closure_defaults_and_module_attributes():
+    import types
+
+    from ehss_design.design.registry import source_digest
+
+    probe = types.ModuleType("ehss_design_probe_constants")
+    probe.LIMIT = 1.0
+
+    def make(limit):
+        def output(z, y, r, g, m, scale=2.0):
+            return min(limit, probe.LIMIT) * scale, 0.0
+        return output
+
+    class Fake:
+        states, gain_names, integrators, rates, initial_state = ("z",), ("k",), (), None, None
+
+    def digest(fn):
+        fake = Fake()
+        fake.output = fn
+        return source_digest(fake)
+
+    base = digest(make(1.0))
+    assert digest(make(3.0)) != base                     # a closure cell
+    probe.LIMIT = 2.0
+    assert digest(make(1.0)) != base                     # module.NAME
+    probe.LIMIT = 1.0
+    fn = make(1.0)
+    fn.__defaults__ = (5.0,)
+    assert digest(fn) != base and digest(make(1.0)) == base   # a default argument
+
+
+@pytest.mark.slow
+def test_simulate_after_a_plugin_constant_changed_equals_a_fresh_compile(tmp_path):
+    """The attack of the issue: analyze/export see the new constant, simulate must too (not the cached kernel)."""
+    plugin, design = tmp_path / "trimmed.py", tmp_path / "d.toml"
+    design.write_text("[design]\ncontroller = 'cfo_lsf'\nplugins = ['trimmed.py']\n")
+    argv = ["simulate", "--design", design, "--allow-plugins", "--controller", "cfo_lsf", "--duration", "0.02",
+            "--json"]
+
+    def simulate(cache):
+        done = subprocess_cli(argv, env={"EHSS_DESIGN_CACHE": str(cache), "NUMBA_CACHE_DIR": str(cache / "numba")},
+                              text=True)
+        assert done.returncode == 0, done.stderr
+        return json.loads(done.stdout)["controllers"]["cfo_lsf"]
+
+    plugin.write_text(TRIMMED)
+    first = simulate(tmp_path / "cache")
+    plugin.write_text(TRIMMED.replace("TRIM = 0.0", "TRIM = 0.05"))
+    again, fresh = simulate(tmp_path / "cache"), simulate(tmp_path / "fresh")
+    assert again == fresh and again != first

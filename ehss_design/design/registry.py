@@ -733,14 +733,59 @@ def linear_part(name: str, gains, model) -> LinearPart:
     return LinearPart(controller.name, *matrices, controller.states, inputs)
 
 
-def source_digest(controller: Controller) -> str:
-    """A hash of the source of the controller's equations and every function they call.
+def _frozen_value(item) -> str:
+    """A stable text of a value as compiled code sees it: numbers, strings, containers and arrays by value."""
+    import numpy as np
 
-    Part of the name of the generated engine kernel, so that a changed
-    definition never reuses a stale compiled kernel.
+    if item is None or isinstance(item, (bool, int, float, complex, str, bytes)):
+        return repr(item)
+    if isinstance(item, (tuple, list)):
+        return f"{type(item).__name__}({', '.join(_frozen_value(v) for v in item)})"
+    if isinstance(item, dict):
+        return "{" + ", ".join(f"{_frozen_value(k)}: {_frozen_value(v)}" for k, v in item.items()) + "}"
+    if isinstance(item, (frozenset, set)):
+        return "{" + ", ".join(sorted(_frozen_value(v) for v in item)) + "}"
+    if isinstance(item, np.ndarray):
+        return f"array({item.dtype.str}, {item.shape}, {hashlib.sha256(np.ascontiguousarray(item).tobytes()).hexdigest()})"
+    if isinstance(item, np.generic):
+        return f"{item.dtype.str}:{item!r}"
+    if isinstance(item, type):
+        return f"class {item.__module__}.{item.__qualname__}"
+    if dataclasses.is_dataclass(item):
+        return f"{type(item).__qualname__}({_frozen_value(dataclasses.astuple(item))})"
+    return f"{type(item).__module__}.{type(item).__qualname__}"     # an object numba cannot freeze by value
+
+
+def source_digest(controller: Controller) -> str:
+    """A hash of everything the controller's compiled equations depend on.
+
+    The source of ``output``, ``rates`` and ``initial_state`` and of every
+    function they call, and the *values* of the globals they read (numba freezes
+    a module-level number, string, tuple or array into the compiled code, so a
+    changed constant with unchanged source must give a new kernel), of their
+    default arguments and closure cells, and of the module attributes they read
+    (``module.CONSTANT``). Part of the name of the generated engine kernel, so
+    that a changed definition never reuses a stale compiled kernel.
     """
     digest = hashlib.sha256()
     seen = set()
+
+    def names(code):
+        out = set(code.co_names)
+        for const in code.co_consts:              # nested functions, lambdas and comprehensions
+            if isinstance(const, types.CodeType):
+                out |= names(const)
+        return out
+
+    def value(name, item, used):
+        if isinstance(item, types.FunctionType):
+            visit(item)
+        elif isinstance(item, types.ModuleType):
+            if not item.__name__.startswith(("math", "numpy")):
+                for attr in sorted(used & set(vars(item))):       # module.NAME read by the function
+                    value(f"{name}.{attr}", vars(item)[attr], used)
+        else:
+            digest.update(f"{name}={_frozen_value(item)}".encode())
 
     def visit(fn):
         if not isinstance(fn, types.FunctionType) or fn in seen:
@@ -750,14 +795,17 @@ def source_digest(controller: Controller) -> str:
             digest.update(inspect.getsource(fn).encode())
         except (OSError, TypeError):
             digest.update(fn.__code__.co_code)
-        for name in fn.__code__.co_names:
-            value = fn.__globals__.get(name)
-            if isinstance(value, types.FunctionType):
-                visit(value)
-            elif isinstance(value, types.ModuleType) and not value.__name__.startswith(("math", "numpy")):
-                for attr in vars(value).values():
-                    if isinstance(attr, types.FunctionType) and attr.__code__.co_name in fn.__code__.co_names:
-                        visit(attr)
+        used = names(fn.__code__)
+        for name in sorted(used):
+            if name in fn.__globals__:
+                value(name, fn.__globals__[name], used)
+        digest.update(f"defaults={_frozen_value(fn.__defaults__)}|{_frozen_value(fn.__kwdefaults__)}".encode())
+        for cell_name, cell in zip(fn.__code__.co_freevars, fn.__closure__ or ()):
+            try:
+                contents = cell.cell_contents
+            except ValueError:                    # an empty cell
+                continue
+            value(cell_name, contents, used)
 
     for fn in (controller.output, controller.rates, controller.initial_state):
         if fn is not None:
