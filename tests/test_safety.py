@@ -316,3 +316,61 @@ def test_simulate_after_a_plugin_constant_changed_equals_a_fresh_compile(tmp_pat
     plugin.write_text(TRIMMED.replace("TRIM = 0.0", "TRIM = 0.05"))
     again, fresh = simulate(tmp_path / "cache"), simulate(tmp_path / "fresh")
     assert again == fresh and again != first
+
+
+# ----------------------------------------------------------------------------- 4. shared results are read-only
+
+def _tamper(value):
+    """Try every in-place change a caller might make to ``value``; returns how many the value allowed."""
+    import numpy as np
+
+    allowed = 0
+    attempts = []
+    if isinstance(value, dict):
+        key = next(iter(value), "x")
+        attempts = [lambda: value.__setitem__(key, 123.0), lambda: value.update({"new": 1}), lambda: value.pop(key),
+                    lambda: value.clear(), lambda: value.setdefault("new", 1)]
+    elif isinstance(value, list):
+        attempts = [lambda: value.append(1), lambda: value.__setitem__(0, 1), lambda: value.sort(), value.clear]
+    elif isinstance(value, np.ndarray):
+        attempts = [lambda: value.__setitem__(..., 7.0), lambda: value.__imul__(10)]
+    for attempt in attempts:
+        try:
+            attempt()
+            allowed += 1
+        except (TypeError, ValueError, IndexError, KeyError):
+            pass
+    return allowed
+
+
+def test_a_caller_cannot_change_what_the_next_caller_gets():
+    from ehss_design.design import observers
+
+    paper = Design.paper()
+    gains_before = {name: dict(paper.gains(name).values) for name in registry.names()}
+    table_before = paper.to_dict()
+    for name in registry.names():
+        gains = Design.paper().gains(name)
+        assert _tamper(gains.values) == 0 and _tamper(gains.provenance) == 0
+        for part in gains.provenance.values():
+            assert _tamper(part) == 0
+    design = Design.paper()
+    for table in design.tables.values():
+        assert _tamper(table) == 0
+    assert _tamper(design.tables) == 0 and _tamper(design.tables["scenario"]["case2"]) == 0
+    copies = [design.table("plant"), design.table("scenario"), design.to_dict(), design.to_dict()["scenario"]]
+    for copy in copies:                         # copies: changing them is fine and changes nothing else
+        _tamper(copy)
+    design.table("scenario")["case2"]["case"] = 1
+    routh = observers.observer_routh("cfo")                 # cached derivations, shared by every caller
+    rows = [list(row) for row in routh.rows]
+    for value in (routh.rows, routh.conditions, *routh.rows):
+        assert _tamper(value) == 0
+    again = Design.paper()
+    assert {name: dict(again.gains(name).values) for name in registry.names()} == gains_before
+    assert again.to_dict() == table_before and again.scenario("case2") == Design.paper().scenario("case2")
+    assert [list(row) for row in observers.observer_routh("cfo").rows] == rows
+    import pickle
+
+    assert pickle.loads(pickle.dumps(again)) == again               # read-only results still travel to workers
+    assert json.loads(json.dumps(again.gains("cfo").values)) == gains_before["cfo"]

@@ -26,6 +26,7 @@ from ehss_design.model import scenarios as scenario_model
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters
 from ehss_design.model.schema import FIXED_TABLES, _check_name, read_toml, write_toml
+from ehss_design.results import frozen, thawed
 
 __all__ = ["Design", "schema", "gains_from_bandwidth", "bandwidth_key", "PAPER_NAME", "DEFAULT_SCENARIO"]
 
@@ -154,7 +155,7 @@ class Design:
         if complete["design"]["controller"] not in registry.names():
             raise InputError(f"{where}: design.controller", complete["design"]["controller"],
                              f"must be a registered controller ({', '.join(registry.names())})")
-        object.__setattr__(self, "tables", complete)
+        object.__setattr__(self, "tables", frozen(complete))   # read-only: equal designs share cached results
         self.true_plant                                                    # the true plant's own checks
         for name in complete["scenario"]:                                  # every scenario parses
             self.scenario(name)
@@ -192,7 +193,7 @@ class Design:
         out = {}
         for name, table in self.tables.items():
             if table:
-                out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in table.items()}
+                out[name] = thawed({k: (list(v) if isinstance(v, tuple) else v) for k, v in table.items()})
         return out
 
     def with_values(self, values: dict) -> "Design":
@@ -240,7 +241,7 @@ class Design:
         """A copy of table ``name`` (complete: every key with its value or ``None`` when derived)."""
         if name not in self.tables:
             raise InputError("table", name, f"unknown table (known: {', '.join(self.tables)})")
-        return dict(self.tables[name])
+        return thawed(self.tables[name])
 
     @functools.cached_property
     def plant(self) -> PlantParameters:

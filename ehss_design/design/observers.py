@@ -25,7 +25,7 @@ from ehss_design.model.parameters import (MAX_BANDWIDTH, MIN_BANDWIDTH, Validate
                                           field)
 from ehss_design.model.parameters import check_bandwidth as _check_bandwidth
 from ehss_design.model.symbolic import PATTERNS, omega, s, u
-from ehss_design.results import Result
+from ehss_design.results import Result, frozen
 
 __all__ = [
     "OBSERVERS", "CFOGains", "ESOGains", "SYMBOLS",
@@ -306,7 +306,7 @@ def _placement(observer: str, pattern: str):
     w = sp.Symbol("omega", positive=True)   # so that re() of a gain formula is a formula in omega
     fns = [sp.lambdify(w, [sp.re(sp.N(sol[g].subs(omega, w), 20)) for g in system.gains], modules="math")
            for sol in solution.solutions]
-    return solution, fns
+    return frozen(solution), fns
 
 
 def design_gains(observer: str, bandwidth: float, pattern: str = "paper", solution: int = 0):
@@ -431,7 +431,7 @@ def check_poles(poles, field: str = "poles", shown=None) -> list:
 
 @functools.cache
 def _place_poles(observer: str, poles: tuple):
-    return place(observer, poles=list(poles))
+    return frozen(place(observer, poles=list(poles)))      # shared by every caller: read-only
 
 
 @dataclasses.dataclass(frozen=True)

@@ -55,6 +55,7 @@ from typing import Callable
 
 from ehss_design.errors import InputError
 from ehss_design.model.cache import disk_cached
+from ehss_design.results import frozen
 from ehss_design.results import Result
 
 __all__ = [
@@ -345,6 +346,11 @@ class ControllerGains(Result):
     controller: str
     values: dict
     provenance: dict = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        # shared by the gains cache with every later equal design: read-only (dict(gains.values) to change a copy)
+        object.__setattr__(self, "values", frozen(dict(self.values)))
+        object.__setattr__(self, "provenance", frozen(dict(self.provenance)))
 
     @classmethod
     def build(cls, controller: Controller, values, provenance=None) -> "ControllerGains":

@@ -29,6 +29,8 @@ import os
 import sys
 from pathlib import Path
 
+from ehss_design.results import frozen
+
 __all__ = ["disk_cached", "cache_root", "package_digest", "source_digest", "encode", "decode", "Unstorable",
            "ENTRY_FORMAT"]
 
@@ -410,7 +412,7 @@ def disk_cached(fn):
         if args in memory:
             return memory[args]
         if os.environ.get("EHSS_DESIGN_NO_CACHE"):
-            value = memory[args] = fn(*args)
+            value = memory[args] = frozen(fn(*args))
             return value
         key = hashlib.sha256(repr((fn.__module__, fn.__qualname__, args, package_digest())).encode()).hexdigest()[:32]
         path = cache_root() / "results" / f"{fn.__module__}.{fn.__qualname__}-{key}.json"
@@ -429,7 +431,7 @@ def disk_cached(fn):
                     tmp.unlink(missing_ok=True)
             except (Unstorable, OSError, RecursionError):    # not representable, or not writable: memory only
                 pass
-        memory[args] = value
+        value = memory[args] = frozen(value)      # every caller shares it: read-only
         return value
 
     wrapper.cache_clear = memory.clear
