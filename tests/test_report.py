@@ -144,15 +144,23 @@ def test_a_failure_while_writing_leaves_the_earlier_report_untouched(tmp_path, f
 
 
 def test_stale_staging_of_a_killed_run_is_removed(tmp_path, fast_stages):
-    stale = tmp_path / ".rep.building-dead"
-    stale.mkdir()
-    (stale / ".owner").write_text("999999999")   # no such process
+    import json as json_module
+
+    from ehss_design.presentation.report import output
+
+    stale = output.staging_directory(tmp_path / "rep")          # a build of a run that was killed since
     (stale / "report.md").write_text("half")
-    alive = tmp_path / ".rep.building-alive"
-    alive.mkdir()
-    (alive / ".owner").write_text(str(os.getpid()))   # a running build (this process) is kept
+    marker = json_module.loads((stale / output.STAGING_MARKER).read_text())
+    (stale / output.STAGING_MARKER).write_text(json_module.dumps({**marker, "pid": 999999999}))   # no such process
+    output.release(stale)
+    alive = output.staging_directory(tmp_path / "rep")          # a running build (this process) is kept
+    lookalike = tmp_path / ".rep.building-dead"                  # named like one, but not created by the toolkit
+    lookalike.mkdir()
+    (lookalike / ".owner").write_text("999999999")
     build_report(mine(), tmp_path / "rep", quiet=True)
-    assert not stale.exists() and alive.exists()
+    assert not stale.exists() and alive.exists() and lookalike.exists()
+    output.discard(alive)
+    assert not alive.exists()
 
 
 @pytest.mark.parametrize("foreign", ["notes.txt", "figures/mine.svg"])

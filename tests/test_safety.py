@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -374,3 +375,177 @@ def test_a_caller_cannot_change_what_the_next_caller_gets():
 
     assert pickle.loads(pickle.dumps(again)) == again               # read-only results still travel to workers
     assert json.loads(json.dumps(again.gains("cfo").values)) == gains_before["cfo"]
+
+
+# ----------------------------------------------------------------------------- 5. publishing: recoverable, deletes only its own
+
+class Killed(BaseException):
+    """The process died here: nothing after this point runs (no except, no finally that touches files)."""
+
+
+@pytest.fixture
+def fast_stages(monkeypatch):
+    from ehss_design.presentation.report import builder
+    from ehss_design.presentation.report.design_report import inputs_section
+
+    monkeypatch.setattr(builder, "STAGES", [("inputs", "The design", inputs_section)])
+
+
+@pytest.fixture
+def killer(monkeypatch):
+    """``killer(n)``: the n-th file-system step of publishing (and every one after it) kills the process."""
+    from ehss_design.presentation.report import output
+
+    state = {"left": None, "steps": 0, "when": None}
+
+    def counted(real):
+        def step(*args, **kwargs):
+            state["steps"] += 1
+            if state["when"] is not None and state["when"](real.__name__, *args):
+                state["left"] = 0
+            if state["left"] is not None:
+                if state["left"] <= 0:
+                    raise Killed()
+                state["left"] -= 1
+            return real(*args, **kwargs)
+        return step
+
+    for name in ("_rename", "_unlink", "_rmdir", "_write_json"):
+        monkeypatch.setattr(output, name, counted(getattr(output, name)))
+
+    def arm(n=None, when=None):
+        state["left"], state["steps"], state["when"] = n, 0, when
+
+    def disarm():
+        state["left"] = state["when"] = None
+        output._ACTIVE.clear()              # the killed run's process is gone
+        return state["steps"]
+
+    arm.disarm = disarm
+    return arm
+
+
+def _lookalikes(parent, name):
+    """Folders a user (or another program) keeps beside the target, named like the toolkit's own."""
+    old = time.time() - 7 * 24 * 3600
+    made = []
+    for sibling in (f".{name}.old-1", f".{name}.building-1", f".{name.replace('[', '').replace(']', '')}.old-x",
+                    f".{name}.old-forged"):
+        path = parent / sibling
+        path.mkdir(exist_ok=True)
+        (path / "precious.txt").write_text("keep me")
+        (path / ".owner").write_text("999999999")
+        os.utime(path, (old, old))
+        made.append(path)
+    from ehss_design.presentation.report import output
+
+    forged = parent / f".{name}.old-forged" / output.STAGING_MARKER   # a marker for another target
+    forged.write_text(json.dumps({"generator": output.GENERATOR, "role": "old", "target": str(parent / "other"),
+                                  "token": "forged", "pid": 999999999, "host": "x", "created": 0}))
+    return made
+
+
+@pytest.mark.parametrize("name", ["rep", "run[1]", "r*?"])
+def test_reports_remove_only_what_the_toolkit_created(capsys, tmp_path, fast_stages, name):
+    from ehss_design.presentation.report import build_report
+
+    keep = _lookalikes(tmp_path, name)
+    design = Design.paper().with_values({"design.name": "mine"})
+    build_report(design, tmp_path / name, quiet=True)
+    build_report(design, tmp_path / name, quiet=True)                  # replaces the earlier report
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[requirements]\nmax_tracking_error = { nowhere = 1.0 }\n")
+    run(capsys, ["report", "--design", bad, "-o", tmp_path / name, "--quiet"])   # a run that fails
+    for path in keep:
+        assert (path / "precious.txt").read_text() == "keep me", path
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([name, "bad.toml"] + [p.name for p in keep])
+
+
+def test_a_run_killed_between_the_renames_is_completed_by_the_next(tmp_path, fast_stages, killer):
+    from ehss_design.presentation.report import build_report, is_report_directory, output
+
+    target = tmp_path / "rep"
+    first = Design.paper().with_values({"design.name": "mine", "plant.m": 31.0})
+    second = Design.paper().with_values({"design.name": "mine", "plant.m": 32.0})
+    build_report(first, target, quiet=True)
+    # die at the rename of the new report into place: the old one is already aside
+    killer(when=lambda step, *args: step == "_rename" and Path(args[1]) == target and ".building-" in str(args[0]))
+    with pytest.raises(Killed):
+        build_report(second, target, quiet=True)
+    killer.disarm()
+    assert not target.exists()                                        # the old report aside, the new one ready
+    assert len(output._ours(target)) == 2
+    output.recover(target)                                            # what the next run does first
+    assert is_report_directory(target) and Design.load(target / "design.toml").plant.m == 32.0
+    assert [p.name for p in tmp_path.iterdir()] == ["rep"]
+
+
+def _fake_report(target, version, files):
+    """A small report through the same publishing steps as build_report (recover, stage, manifest, publish)."""
+    from ehss_design.presentation.report import output
+
+    output.recover(target)
+    output.check_target(target, "d")
+    staging = output.staging_directory(target)
+    try:
+        for name in files:
+            (staging / name).parent.mkdir(parents=True, exist_ok=True)
+            (staging / name).write_text(version)
+        output.write_manifest(staging, {"design": "d", "version": version})
+        output.publish_directory(staging, target, "d")
+    except Killed:
+        raise
+    except BaseException:   # pragma: no cover - a real failure: cleaned up as build_report does
+        output.discard(staging)
+        raise
+
+
+def _version(target):
+    """The version of the complete report at ``target`` (None when missing); fails on a half-written one."""
+    from ehss_design.presentation.report import is_report_directory
+
+    if not target.exists():
+        return None
+    assert is_report_directory(target), sorted(p.name for p in target.rglob("*"))
+    manifest = json.loads((target / "manifest.json").read_text())
+    assert manifest["files"], manifest
+    contents = {(target / name).read_text() for name in manifest["files"]}
+    assert contents == {manifest["version"]}, (manifest, contents)     # every file from one report
+    return manifest["version"]
+
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+RUNS = st.lists(st.tuples(st.sampled_from([["report.md"], ["report.md", "figures/a.svg", "figures/b.png"],
+                                           ["results.json", "x/y/z.txt"]]),
+                          st.one_of(st.none(), st.integers(0, 40))), min_size=1, max_size=6)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(runs=RUNS)
+def test_interrupted_and_completed_reports_leave_the_previous_or_the_new_one(tmp_path_factory, killer, runs):
+    from ehss_design.presentation.report import output
+
+    parent = tmp_path_factory.mktemp("publish")
+    target = parent / "rep"
+    keep = _lookalikes(parent, "rep")
+    previous = None
+    for number, (files, kill_at) in enumerate(runs):
+        version = f"v{number}"
+        killer(kill_at)
+        try:
+            _fake_report(target, version, files)
+            completed = True
+        except Killed:
+            completed = False
+        killer.disarm()
+        assert _version(target) in ({previous, version} if target.exists() else {None})
+        output.recover(target)                                        # the next run's first step
+        now = _version(target)
+        assert now in {previous, version} and (now is not None or previous is None), (previous, now)
+        if completed:
+            assert now == version
+        previous = now
+        assert not output._ours(target)                               # nothing of ours left beside it
+        for path in keep:
+            assert (path / "precious.txt").read_text() == "keep me"

@@ -13,7 +13,6 @@ import base64
 import contextlib
 import dataclasses
 import json
-import shutil
 import time
 from pathlib import Path
 
@@ -289,8 +288,10 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
     ReportResult
     """
     target = Path(directory) if directory is not None else default_directory(design)
+    output.check_target(target, design.name, overwrite=overwrite)   # a bad path is refused before anything moves
+    target = output.resolve_target(target)        # a symbolic link: the report goes where it points
+    output.recover(target)                        # a publish a killed run left half-way is completed or undone
     output.check_target(target, design.name, overwrite=overwrite)
-    output.remove_stale_staging(target)
     check_requirement_tables(design)
     tuned = tune_record(design) is not None                 # an unreadable record is refused before any work
     want_audit = design.is_paper if audit is None else bool(audit)
@@ -343,7 +344,10 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
         published = output.publish_directory(staging, target, design.name, overwrite=overwrite)
     except BaseException:
         writer.abort()
-        shutil.rmtree(staging, ignore_errors=True)
+        try:
+            output.discard(staging)
+        except OSError:                           # left marked: the next run's recover() removes it
+            output.release(staging)
         raise
     finally:
         stages.close()
