@@ -549,3 +549,59 @@ def test_interrupted_and_completed_reports_leave_the_previous_or_the_new_one(tmp
         assert not output._ours(target)                               # nothing of ours left beside it
         for path in keep:
             assert (path / "precious.txt").read_text() == "keep me"
+
+
+# ----------------------------------------------------------------------------- 6. artefacts that change together
+
+def _export(capsys, out, period):
+    return run(capsys, ["export", "--controller", "cfo", "--sample-period", period, "--language", "c", "-o", out])
+
+
+@pytest.mark.parametrize("fails", ["second rename", "second write"])
+def test_a_failing_disk_leaves_the_previous_header_and_source_together(capsys, tmp_path, monkeypatch, fails):
+    import errno
+
+    from ehss_design.model import schema
+
+    out = tmp_path / "c"
+    assert _export(capsys, out, "1e-4")[0] == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert set(before) == {"cfo_controller.h", "cfo_controller.c"}
+    calls = {"n": 0}
+    if fails == "second rename":
+        real = os.replace
+
+        def replace(source, destination, **kwargs):
+            calls["n"] += 1
+            if calls["n"] == 2:
+                raise OSError(errno.ENOSPC, "No space left on device", str(source))
+            return real(source, destination, **kwargs)
+
+        monkeypatch.setattr(schema.os, "replace", replace)
+    else:
+        real = schema._temporary_copy
+
+        def write(path, data):
+            calls["n"] += 1
+            if calls["n"] == 2:
+                raise OSError(errno.ENOSPC, "No space left on device", f"{path}.tmp")
+            return real(path, data)
+
+        monkeypatch.setattr(schema, "_temporary_copy", write)
+    status, out_text, err = _export(capsys, out, "2e-4")
+    line = one_line(status, out_text, err, expected=1)
+    assert ".tmp" not in line and "cfo_controller." in line and "No space left" in line
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before        # both old, no temporary left
+
+
+def test_a_symlinked_report_folder_stays_a_link(tmp_path, fast_stages):
+    from ehss_design.presentation.report import build_report, is_report_directory
+
+    real, link = tmp_path / "real", tmp_path / "link"
+    design = Design.paper().with_values({"design.name": "mine"})
+    build_report(design, real, quiet=True)
+    link.symlink_to(real, target_is_directory=True)
+    build_report(design.with_values({"plant.m": 33.0}), link, quiet=True)
+    assert link.is_symlink() and link.resolve() == real.resolve() and is_report_directory(real)
+    assert Design.load(link / "design.toml").plant.m == 33.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]

@@ -27,7 +27,7 @@ from ehss_design.errors import InputError
 from ehss_design.export import c_code, program as program_module, python_code
 from ehss_design.export.stability import ExportStability, UnstableExport, check_export
 from ehss_design.model.parameters import check_choice
-from ehss_design.model.schema import atomic_write_text
+from ehss_design.model.schema import atomic_write_files
 from ehss_design.results import Result
 from ehss_design.threads import on_one_blas_thread
 
@@ -165,11 +165,9 @@ def export_controller(design, controller, sample_period: float, method: str = "z
         folder = Path(directory)
         if folder.exists() and not folder.is_dir():
             raise InputError("directory", str(directory), "is not a directory")
-        paths = []
-        for name, source in sources.items():
-            atomic_write_text(folder / name, source)
-            paths.append(str(folder / name))
-        paths = tuple(paths)
+        # the header and the source (or the module) change together: all new, or all as before
+        atomic_write_files({folder / name: source for name, source in sources.items()})
+        paths = tuple(str(folder / name) for name in sources)
     d = prog.discrete
     settings = {
         "design": getattr(design, "name", None),

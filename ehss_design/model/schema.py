@@ -18,6 +18,7 @@ table, the key and the value.
 import dataclasses
 import math
 import os
+import shutil
 import tempfile
 import tomllib
 from pathlib import Path
@@ -43,6 +44,7 @@ __all__ = [
     "toml_text",
     "atomic_write_text",
     "atomic_write_bytes",
+    "atomic_write_files",
     "check_output",
 ]
 
@@ -611,20 +613,84 @@ def atomic_write_text(path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def atomic_write_bytes(path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (a reader sees the old file or the new one, never a part)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+def _temporary_copy(path: Path, data: bytes) -> str:
+    """``data`` in a new temporary file beside ``path`` (ordinary permissions); its name."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.chmod(tmp, 0o666 & ~_umask())   # mkstemp's 0600 is for the temporary name only
-        os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    return tmp
+
+
+def _named(exc: OSError, path: Path) -> OSError:
+    """``exc`` about ``path`` (the file the user asked for), not about a temporary file beside it."""
+    return OSError(exc.errno, exc.strerror or str(exc), str(path))
+
+
+def atomic_write_bytes(path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (a reader sees the old file or the new one, never a part)."""
+    atomic_write_files({path: data})
+
+
+def atomic_write_files(files: dict) -> None:
+    """Write several files as one unit: afterwards all are new, or (on any failure) all are as before.
+
+    Every file is first written in full to a temporary file beside it; only
+    then are they renamed into place. When a rename fails, the files already
+    replaced are put back from hard links (copies where links are not possible)
+    of their previous contents, and files that did not exist are removed. An
+    ``OSError`` names the file the caller asked for, never a temporary one.
+
+    Parameters
+    ----------
+    files : dict
+        Path -> ``bytes`` (or ``str``, written as UTF-8).
+    """
+    items = [(Path(path), data.encode("utf-8") if isinstance(data, str) else data) for path, data in files.items()]
+    staged, backups, replaced = [], {}, []
+    current = None
+    try:
+        for path, data in items:
+            current = path
+            path.parent.mkdir(parents=True, exist_ok=True)
+            staged.append((path, _temporary_copy(path, data)))
+        for path, tmp in staged:
+            current = path
+            if len(staged) > 1 and (path.exists() or path.is_symlink()):
+                backup = f"{tmp}.previous"
+                try:
+                    os.link(path, backup, follow_symlinks=False)
+                except OSError:
+                    shutil.copy2(path, backup, follow_symlinks=False)
+                backups[path] = backup
+        for path, tmp in staged:
+            current = path
+            os.replace(tmp, path)
+            replaced.append(path)
+    except BaseException as exc:
+        for path in reversed(replaced):             # undo: the previous contents, or no file as before
+            try:
+                if path in backups:
+                    os.replace(backups.pop(path), path)
+                else:
+                    os.unlink(path)
+            except OSError:
+                pass
+        if isinstance(exc, OSError) and current is not None:
+            raise _named(exc, current) from None
+        raise
+    finally:
+        for _, tmp in staged:
+            for leftover in (tmp, f"{tmp}.previous"):
+                if os.path.lexists(leftover):
+                    os.unlink(leftover)
 
 
 def check_output(path, field: str, kind: str = "directory") -> Path:
