@@ -605,3 +605,83 @@ def test_a_symlinked_report_folder_stays_a_link(tmp_path, fast_stages):
     assert link.is_symlink() and link.resolve() == real.resolve() and is_report_directory(real)
     assert Design.load(link / "design.toml").plant.m == 33.0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+
+
+# ----------------------------------------------------------------------------- 7. corrupt compiled caches and full disks
+
+PROBE = '''
+import sys
+sys.path.insert(0, sys.argv[1])
+import ehss_design.simulation.kernels          # installs the guard, as every simulation does
+import ehss_design_probe_numba as probe
+print(probe.add_one(41.0))
+'''
+
+
+def _probe(tmp_path, numba_dir, extra=""):
+    (tmp_path / "ehss_design_probe_numba.py").write_text(
+        "import numba\n\n@numba.njit(cache=True)\ndef add_one(x):\n    return x + 1.0\n")
+    done = subprocess.run([sys.executable, "-c", extra + PROBE, str(tmp_path)], capture_output=True, text=True,
+                          timeout=300, env=dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(numba_dir)))
+    return done
+
+
+def _entries(numba_dir):
+    return sorted(p for p in Path(numba_dir).rglob("*") if p.suffix in (".nbi", ".nbc"))
+
+
+@pytest.mark.parametrize("damage", ["flip", "truncate", "empty index", "garbage index"])
+def test_a_corrupt_numba_cache_is_dropped_and_rebuilt(tmp_path, damage):
+    numba_dir = tmp_path / "numba"
+    assert _probe(tmp_path, numba_dir).stdout.strip() == "42.0"
+    entries = _entries(numba_dir)
+    assert {p.suffix for p in entries} == {".nbi", ".nbc"}
+    for path in entries:
+        data = bytearray(path.read_bytes())
+        if damage == "flip" and path.suffix == ".nbc":
+            for i in range(len(data) // 3, len(data), 97):
+                data[i] ^= 0xFF
+        elif damage == "truncate" and path.suffix == ".nbc":
+            data = data[: len(data) // 2]
+        elif damage == "empty index" and path.suffix == ".nbi":
+            data = b""
+        elif damage == "garbage index" and path.suffix == ".nbi":
+            data = data[:8] + b"\x00garbage" * 5
+        path.write_bytes(bytes(data))
+    damaged = {p: p.read_bytes() for p in entries}
+    again = _probe(tmp_path, numba_dir)
+    assert again.returncode == 0 and again.stdout.strip() == "42.0", again.stderr[-2000:]
+    assert "Traceback" not in again.stderr
+    assert {p: p.read_bytes() for p in _entries(numba_dir)} != damaged        # rebuilt, not left broken
+    third = _probe(tmp_path, numba_dir)
+    assert third.returncode == 0 and third.stdout.strip() == "42.0"
+
+
+FULL_DISK = '''
+import errno
+from numba.core import caching
+
+def full(self, key, data):
+    raise OSError(errno.ENOSPC, "No space left on device", self._index_path)
+
+caching.IndexDataCacheFile.save = full
+'''
+
+
+def test_a_full_cache_disk_runs_from_memory(tmp_path):
+    done = _probe(tmp_path, tmp_path / "numba", extra=FULL_DISK)
+    assert done.returncode == 0 and done.stdout.strip() == "42.0", done.stderr[-2000:]
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="mounting a tmpfs needs root")
+def test_a_full_tmpfs_cache_runs_from_memory(tmp_path):
+    mount = tmp_path / "tiny"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4k", "tmpfs", str(mount)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("this machine does not let the test mount a tmpfs")
+    try:
+        done = _probe(tmp_path, mount / "numba")
+        assert done.returncode == 0 and done.stdout.strip() == "42.0", done.stderr[-2000:]
+    finally:
+        subprocess.run(["umount", str(mount)], capture_output=True)

@@ -55,7 +55,10 @@ import numpy as np
 
 from ehss_design.design import registry
 from ehss_design.model import plant as plant_equations
+from ehss_design.simulation import numba_cache
 from ehss_design.workers import HelperQueue
+
+numba_cache.install()   # a corrupt cache entry is recompiled, a full disk keeps the kernel in memory
 
 __all__ = ["kernel", "compile_kernel", "compile_shared", "precompile", "compiling", "is_cached", "forget", "cache_directory", "OUTPUT_COLUMNS", "N_ACC", "ACCUMULATORS", "JIT_OPTIONS", "TEMPLATE_VERSION"]
 
