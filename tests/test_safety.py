@@ -685,3 +685,60 @@ def test_a_full_tmpfs_cache_runs_from_memory(tmp_path):
         assert done.returncode == 0 and done.stdout.strip() == "42.0", done.stderr[-2000:]
     finally:
         subprocess.run(["umount", str(mount)], capture_output=True)
+
+
+# ----------------------------------------------------------------------------- 8. streams and special files
+
+def _shell(command, env=None):
+    environment = dict(os.environ, PYTHONPATH=str(ROOT), **(env or {}))
+    return subprocess.run(["sh", "-c", command], capture_output=True, timeout=300, env=environment)
+
+
+CLI = f"{sys.executable} -m ehss_design"
+
+
+@pytest.mark.parametrize("command", [f"{CLI} schema > /dev/full", f"{CLI} schema --json > /dev/full",
+                                     f"{CLI} gains >&-", f"{CLI} gains --json >&-",
+                                     f"{CLI} gains --bandwidth -1 --json > /dev/full"])
+def test_an_output_that_cannot_be_written_is_one_line(command):
+    done = _shell(command)
+    err = done.stderr.decode()
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert done.returncode in (1, 2) and len(err.strip().splitlines()) == 1, (done.returncode, err)
+    assert "stdout" in err or "--bandwidth" in err
+
+
+@pytest.mark.parametrize("argv", [["gains", "--controller", "bsmc"], ["gains", "--controller", "bsmc", "--json"],
+                                  ["gains", "--bandwidth", "-3"]])
+def test_a_non_ascii_name_on_an_ascii_terminal(tmp_path, argv):
+    design = tmp_path / "d.toml"
+    design.write_text("[design]\nname = 'caf\u00e9_\u03c9'\n", encoding="utf-8")
+    done = subprocess_cli(argv + ["--design", design], env={"PYTHONIOENCODING": "ascii"})
+    assert b"Traceback" not in done.stderr and done.returncode in (0, 2), done.stderr.decode()
+    if "--json" in argv:
+        assert json.loads(done.stdout)
+    elif done.returncode == 0:
+        assert b"BSMC gains" in done.stdout
+
+
+def test_a_fifo_is_refused_at_once(tmp_path):
+    fifo = tmp_path / "design.toml"
+    os.mkfifo(fifo)
+    done = subprocess_cli(["gains", "--design", fifo], text=True)         # no writer: reading would block forever
+    assert done.returncode == 2 and "FIFO" in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("special", ["/dev/zero", "/dev/null", "/dev/urandom", "{dir}", "{big}", "{link_to_zero}"])
+def test_design_files_must_be_regular_files_under_the_size_limit(capsys, tmp_path, special):
+    from ehss_design.model.schema import MAX_DESIGN_FILE_BYTES
+
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as handle:                               # sparse: no disk used
+        handle.truncate(MAX_DESIGN_FILE_BYTES + 1)
+    (tmp_path / "link.toml").symlink_to("/dev/zero")
+    path = special.format(dir=tmp_path, big=big, link_to_zero=tmp_path / "link.toml")
+    for name in ("gains", "simulate", "report"):
+        argv = DESIGN_COMMANDS[name] + ["--design", path] + _with_output(tmp_path, name)
+        line = one_line(*run(capsys, argv), expected=2, field="design file")
+        assert "memory" not in line and ("regular file" in line or "directory" in line or "bytes" in line), line
+    assert not (tmp_path / "out").exists()

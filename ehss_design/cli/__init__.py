@@ -80,17 +80,41 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _write(stream, text: str) -> None:
-    """Write and flush ``text``; a reader that closed the pipe (``| head``) ends the output quietly."""
+class OutputFailed(Exception):
+    """stdout could not take the output (closed, a full disk, a failing device): exit status 1, one line."""
+
+
+def _write(stream, text: str, required: bool = False) -> None:
+    """Write and flush ``text``; a reader that closed the pipe (``| head``) ends the output quietly.
+
+    Characters the stream's encoding cannot show (``PYTHONIOENCODING=ascii``) are
+    written as backslash escapes. A closed stream (``>&-``) or a write that fails
+    (``> /dev/full``) on stdout raises :class:`OutputFailed` after the stream has
+    been pointed at ``/dev/null`` (so nothing fails again at exit) when ``required``
+    (the command's answer on stdout); otherwise (stderr) it is ignored: there is
+    nowhere left to say it.
+    """
+    if stream is None or getattr(stream, "closed", False):
+        if required:
+            raise OutputFailed("stdout is closed")
+        return
     try:
-        stream.write(text)
+        try:
+            stream.write(text)
+        except UnicodeEncodeError:
+            encoding = getattr(stream, "encoding", None) or "ascii"
+            stream.write(text.encode(encoding, "backslashreplace").decode(encoding))
         stream.flush()
     except BrokenPipeError:
         _quiet_broken_pipe(stream)
+    except (OSError, ValueError) as exc:
+        _quiet_broken_pipe(stream)
+        if required:
+            raise OutputFailed(getattr(exc, "strerror", None) or str(exc)) from None
 
 
 def _emit_json(data) -> None:
-    _write(sys.stdout, json.dumps(data, indent=2, allow_nan=False) + "\n")
+    _write(sys.stdout, json.dumps(data, indent=2, allow_nan=False) + "\n", required=True)
 
 
 def _fail(message: str, status: int, as_json: bool, field=None, value=None) -> int:
@@ -103,7 +127,10 @@ def _fail(message: str, status: int, as_json: bool, field=None, value=None) -> i
             json.dumps(shown, allow_nan=False)
         except (TypeError, ValueError):
             shown = repr(value)
-        _emit_json({"error": {"message": message, "field": field, "value": shown, "exit_status": status}})
+        try:
+            _emit_json({"error": {"message": message, "field": field, "value": shown, "exit_status": status}})
+        except OutputFailed:         # the error is on stderr already: that is the one line
+            pass
     return status
 
 
@@ -113,7 +140,8 @@ def _quiet_broken_pipe(stream=None) -> None:
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, stream.fileno())
-    except (OSError, ValueError):
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
         pass
 
 
@@ -144,7 +172,7 @@ class _Unraisable:
             self.previous(unraisable)
         else:
             exc = unraisable.exc_value
-            print(f"ehss-design: warning: ignored {type(exc).__name__}: {exc}", file=sys.stderr)
+            _write(sys.stderr, f"ehss-design: warning: ignored {type(exc).__name__}: {exc}\n")
 
     def __enter__(self):
         sys.unraisablehook = self
@@ -178,6 +206,9 @@ def main(argv=None) -> int:
                 if debug:
                     raise
                 status = _fail("interrupted", EXIT_INTERRUPTED, as_json)
+            except OutputFailed as exc:      # stdout closed or full: say so on stderr (if there is one)
+                _write(sys.stderr, f"ehss-design: error: cannot write the output to stdout: {exc}\n")
+                status = EXIT_FAILED
     except BrokenPipeError:              # a command's own progress or warning output hit a closed pipe
         _quiet_broken_pipe()
         _quiet_broken_pipe(sys.stderr)
@@ -245,7 +276,7 @@ def _main(argv, as_json, debug, unraisable) -> int:
             data = {**data, "exit_status": output.status}
         _emit_json(data)
     elif output.text:
-        _write(sys.stdout, output.text + "\n")
+        _write(sys.stdout, output.text + "\n", required=True)
     return output.status
 
 

@@ -35,6 +35,7 @@ __all__ = [
     "REQUIRED",
     "FIXED_TABLES",
     "MAX_STEPS",
+    "MAX_DESIGN_FILE_BYTES",
     "MAX_GRID_POINTS",
     "MIN_SAMPLE_PERIOD",
     "BANDWIDTH_RANGE",
@@ -549,17 +550,53 @@ FIXED_TABLES = (DESIGN, PLANT, TRUE_PLANT, OBSERVER, SCENARIO, SIMULATION, ANALY
 
 # ----------------------------------------------------------------------------- files
 
-def read_toml(path, field: str = "design file") -> dict:
-    """Parse a TOML file strictly: UTF-8 only; a missing, unreadable or malformed file is an InputError."""
-    path = Path(path)
+#: The largest design file read [bytes] (the commented paper design is about 10 kB).
+MAX_DESIGN_FILE_BYTES = 1 << 20
+
+
+def _read_regular_file(path: Path, field: str, limit: int) -> bytes:
+    """The bytes of ``path`` when it is a regular file of at most ``limit`` bytes (else an InputError).
+
+    Opened without blocking, so a FIFO (``mkfifo``) is refused at once instead of
+    waiting for a writer; a device (``/dev/zero``, ``/dev/stdin``) or a directory
+    is refused before anything is read, and at most ``limit + 1`` bytes are read.
+    """
+    import stat
+
     try:
-        raw = path.read_bytes()
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise InputError(field, str(path), "does not exist") from None
     except IsADirectoryError:
         raise InputError(field, str(path), "is a directory, not a file") from None
     except OSError as exc:
         raise InputError(field, str(path), f"cannot be read ({exc.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise InputError(field, str(path), "is a directory, not a file")
+        if not stat.S_ISREG(info.st_mode):
+            kind = "a FIFO" if stat.S_ISFIFO(info.st_mode) else "a device" if stat.S_ISCHR(info.st_mode) or \
+                stat.S_ISBLK(info.st_mode) else "a socket" if stat.S_ISSOCK(info.st_mode) else "not a regular file"
+            raise InputError(field, str(path), f"is {kind}; a design file must be a regular file")
+        if info.st_size > limit:
+            raise InputError(field, str(path), f"is {info.st_size} bytes; a design file may have at most {limit} "
+                                               "(MAX_DESIGN_FILE_BYTES)")
+        with os.fdopen(os.dup(fd), "rb") as handle:
+            raw = handle.read(limit + 1)
+    except OSError as exc:
+        raise InputError(field, str(path), f"cannot be read ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    if len(raw) > limit:
+        raise InputError(field, str(path), f"is larger than {limit} bytes (MAX_DESIGN_FILE_BYTES)")
+    return raw
+
+
+def read_toml(path, field: str = "design file") -> dict:
+    """Parse a TOML file strictly: a regular UTF-8 file of at most :data:`MAX_DESIGN_FILE_BYTES`; else an InputError."""
+    path = Path(path)
+    raw = _read_regular_file(path, field, MAX_DESIGN_FILE_BYTES)
     if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
         raise InputError(field, str(path), "is UTF-16 text; TOML files must be UTF-8")
     if raw.startswith(b"\xef\xbb\xbf"):
