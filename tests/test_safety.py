@@ -742,3 +742,84 @@ def test_design_files_must_be_regular_files_under_the_size_limit(capsys, tmp_pat
         line = one_line(*run(capsys, argv), expected=2, field="design file")
         assert "memory" not in line and ("regular file" in line or "directory" in line or "bytes" in line), line
     assert not (tmp_path / "out").exists()
+
+
+# ----------------------------------------------------------------------------- 9. settings that parse but mean nothing
+
+def test_simulate_duration_wins_over_the_scenarios_own(capsys):
+    for scenario in ("case1", "case2"):           # both have their own 10 s
+        status, out, err = run(capsys, ["simulate", "--scenario", scenario, "--controller", "pid", "--duration",
+                                        "0.03", "--json"])
+        assert status == 0, err
+        data = json.loads(out)
+        assert data["controllers"]["pid"]["settings"]["duration_s"] == pytest.approx(0.03)
+        assert data["scenario"]["duration"] == pytest.approx(0.03)
+
+
+@pytest.mark.parametrize("perturbation", ["-1", "-1.5", "-1 + 0*t", "0.95*sin(t)", "-2*smooth_step(t, 0, 0.005)"])
+def test_a_perturbation_that_removes_the_valve_gain_is_refused(capsys, tmp_path, perturbation):
+    status, out, err = run(capsys, ["simulate", "--controller", "pid", "--duration", "0.01", "--perturbation",
+                                    perturbation])
+    if perturbation.startswith("0.95"):          # reaches -0.95 only at t = 1.5 pi s: outside a 0.01 s run
+        assert status == 0, err
+        return
+    line = one_line(status, out, err, expected=2, field="perturbation")
+    assert "R2 (1 + delta)" in line
+    design = tmp_path / "d.toml"
+    design.write_text(f"[scenario.lossy]\ncase = 2\nperturbation = {perturbation!r}\nduration = 0.01\n")
+    one_line(*run(capsys, ["report", "--design", design, "-o", tmp_path / "out", "--quiet"]), expected=2,
+             field="perturbation")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_scenario_cannot_overwrite_another_sections_figure(tmp_path, monkeypatch):
+    from ehss_design.presentation.report import build_report, builder
+    from ehss_design.presentation.report.blocks import Section
+
+    def section(key, names):
+        def build(ctx):
+            import matplotlib.pyplot as plt
+
+            sec = Section(key, key)
+            for name in names:
+                fig, ax = plt.subplots()
+                ax.set_title(f"{key}:{name}")
+                sec.figure(name, fig, f"{key} {name}")
+            return sec
+        return build
+
+    monkeypatch.setattr(builder, "STAGES", [("tracking", "Tracking", section("tracking", ["steady_state_error"])),
+                                            ("simulation", "Simulations", section("simulation",
+                                                                                  ["steady_state_error", "x"]))])
+    result = build_report(Design.paper().with_values({"design.name": "mine"}), tmp_path / "r", quiet=True)
+    svgs = sorted(p.name for p in (tmp_path / "r" / "figures").glob("*.svg"))
+    assert svgs == ["steady_state_error-2.svg", "steady_state_error.svg", "x.svg"]
+    assert b"tracking:steady_state_error" in (tmp_path / "r" / "figures" / "steady_state_error.svg").read_bytes()
+    assert b"simulation:steady_state_error" in (tmp_path / "r" / "figures" / "steady_state_error-2.svg").read_bytes()
+    assert "steady_state_error-2" in (tmp_path / "r" / "report.md").read_text() and result.directory.exists()
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="mounting a tmpfs needs root")
+def test_a_mount_point_is_refused_up_front(capsys, tmp_path):
+    mount = tmp_path / "mnt"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("this machine does not let the test mount a tmpfs")
+    try:
+        line = one_line(*run(capsys, ["report", "-o", mount, "--quiet"]), expected=2, field="--output")
+        assert "mount point" in line and not any(mount.iterdir())
+    finally:
+        subprocess.run(["umount", str(mount)], capture_output=True)
+
+
+@pytest.mark.parametrize("argv", [["report", "--quiet", "-o", "{long}"], ["export", "-o", "{long}"],
+                                  ["sweep", "--duration", "0.01", "-o", "{long}"], ["schema", "-o", "{long}"],
+                                  ["report", "--quiet", "-o", "{deep}"], ["simulate", "--plot", "{long}"]])
+def test_too_long_output_paths_are_bad_input_naming_the_option(capsys, tmp_path, argv):
+    long = tmp_path / ("r" * 240)                     # fits the file system, but not with .NAME.building-<token>
+    deep = tmp_path.joinpath(*["d" * 200] * 25)
+    argv = [a.format(long=long, deep=deep) for a in argv]
+    line = one_line(*run(capsys, argv), expected=2)
+    assert "--output" in line or "--plot" in line or "-o" in line
+    assert sorted(tmp_path.iterdir()) == []

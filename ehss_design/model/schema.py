@@ -730,6 +730,46 @@ def atomic_write_files(files: dict) -> None:
                     os.unlink(leftover)
 
 
+def name_limits(path: Path) -> tuple:
+    """``(longest name, longest path)`` in bytes on the file system of ``path`` (POSIX 255 and 4096 by default)."""
+    probe = path
+    while probe.parent != probe:
+        try:
+            if probe.exists():
+                break
+        except OSError:            # the name itself is too long to ask about
+            pass
+        probe = probe.parent
+    limits = []
+    for key, default in (("PC_NAME_MAX", 255), ("PC_PATH_MAX", 4096)):
+        try:
+            limits.append(int(os.pathconf(probe, key)) or default)
+        except (OSError, ValueError, AttributeError):
+            limits.append(default)
+    return tuple(limits)
+
+
+#: Room kept in a name for the toolkit's temporary names beside it (``.NAME.building-<16 hex>``) [bytes].
+TEMPORARY_NAME_ROOM = 32
+
+
+def _check_length(field: str, shown: str, path: Path) -> None:
+    """Refuse a path the file system cannot hold (a name or the whole path too long), naming ``field``."""
+    name_max, path_max = name_limits(path)
+    for number, part in enumerate(path.parts, 1):
+        size = len(os.fsencode(part))
+        room = TEMPORARY_NAME_ROOM if number == len(path.parts) else 0   # temporary names go beside the last
+        if size > name_max:
+            raise InputError(field, shown, f"has a name of {size} bytes; the file system allows {name_max}")
+        if size + room > name_max:
+            raise InputError(field, shown, f"has a name of {size} bytes; at most {name_max - TEMPORARY_NAME_ROOM} "
+                                           f"(the file system allows {name_max}, and the toolkit's temporary files "
+                                           "add to the name)")
+    size = len(os.fsencode(str(path)))
+    if size + 2 * TEMPORARY_NAME_ROOM > path_max:
+        raise InputError(field, shown, f"is {size} bytes long; at most {path_max - 2 * TEMPORARY_NAME_ROOM}")
+
+
 def check_output(path, field: str, kind: str = "directory") -> Path:
     """Check, before any work, that ``path`` can be written as a ``kind`` (``"directory"`` or ``"file"``).
 
@@ -750,6 +790,7 @@ def check_output(path, field: str, kind: str = "directory") -> Path:
         raise InputError(field, "" if path is None else str(path), "must be a path")
     shown = str(path)
     path = Path(path).expanduser().absolute()
+    _check_length(field, shown, path)
     if kind == "directory" and path.exists() and not path.is_dir():
         raise InputError(field, shown, "is a file, not a directory")
     if kind == "file" and path.is_dir():

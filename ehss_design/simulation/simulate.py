@@ -233,6 +233,10 @@ def simulate(design: Design, controller, scenario=None, *, options: engine.Engin
     return _result(raw, true_plant, design.plant)
 
 
+#: The lowest relative perturbation delta(t) a scenario may reach (R2 (1 + delta) must stay positive) [-].
+MIN_PERTURBATION = -0.9
+
+
 def check_load(scenario, plant, options) -> None:
     """Refuse a scenario whose load force reaches the actuator's force capacity ``P_s A`` [N].
 
@@ -247,6 +251,14 @@ def check_load(scenario, plant, options) -> None:
     if peak >= capacity:
         raise InputError(f"scenario {scenario.name}: f_d", scenario.f_d,
                          f"peaks at {peak:.6g} N, at or beyond the force capacity P_s A = {capacity:.6g} N")
+    # delta scales R1 and R2 by (1 + delta): at delta <= -1 the valve gain is zero or reversed, and the
+    # controller's command no longer moves the actuator (a run would "succeed" with an unbounded command)
+    delta = grid[SIGNALS.index("delta")]
+    lowest = int(np.argmin(delta))
+    if not delta[lowest] > MIN_PERTURBATION:
+        raise InputError(f"scenario {scenario.name}: perturbation", scenario.perturbation,
+                         f"reaches {float(delta[lowest]):.6g} at t = {lowest * 0.5 * options.step:.6g} s; the valve "
+                         f"gain R2 (1 + delta) must stay positive: delta > {MIN_PERTURBATION:g}")
 
 
 def check_scenarios(design: Design, options: engine.EngineOptions = None) -> None:

@@ -83,7 +83,8 @@ class Simulate:
         parser.add_argument("--f-d", dest="f_d", default=None, metavar="EXPR", help="load force f_d(t) [N]")
         parser.add_argument("--perturbation", default=None, metavar="EXPR",
                             help="relative perturbation delta(t) of R1, R2")
-        parser.add_argument("--duration", default=None, metavar="S", help="simulated time [s]")
+        parser.add_argument("--duration", default=None, metavar="S",
+                            help="simulated time [s] (default: the scenario's own, else [simulation] duration)")
         parser.add_argument("--step", default=None, metavar="S", help="RK4 step [s]")
         parser.add_argument("--output-period", dest="output_period", default=None, metavar="S",
                             help="sampling period T_s of the stored signals and metrics [s]")
@@ -108,6 +109,10 @@ class Simulate:
         design = design_from_args(args)
         scenario = _scenario(args, design)
         options = _options(args, design)
+        if args.duration is not None:     # --duration wins over the scenario's own (as in sweep)
+            import dataclasses
+
+            scenario = dataclasses.replace(scenario, duration=options.duration)
         controllers = controllers_from_args(args)
         runs = simulate_all(design, scenario, controllers, options=options, on_divergence="record")
         results, table = runs.results, runs.table

@@ -227,6 +227,7 @@ def _hand_over_figures(writer, section) -> None:
     """Give the section's new figures to the writer (saved while the next stages compute)."""
     for block in section.blocks:
         if block["kind"] == "figure" and "figure" in block:
+            block["name"] = writer.unique_name(block["name"])     # one file per figure, whatever the scenarios
             writer.submit(block.pop("figure"), block["name"])
 
 

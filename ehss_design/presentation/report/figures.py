@@ -94,10 +94,25 @@ class FigureWriter:
         self.directory = Path(figures_directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self._figures = {}          # name -> figure, kept until its file is confirmed
+        self._names = set()         # every name given out (figures.NAME.svg/png): each file belongs to one figure
         self._helper = None
         if parallel:
             self._helper = HelperQueue(["-m", "ehss_design.presentation.report.figures"],
                                        env={"MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"})
+
+    def unique_name(self, name: str) -> str:
+        """``name``, or ``name-2``, ``name-3``, ... when another figure of the report has it already.
+
+        Figure names come partly from the user (``{scenario}_{kind}``): a scenario
+        named ``steady_state`` must not overwrite the tracking section's
+        ``steady_state_error`` figure.
+        """
+        unique, number = name, 1
+        while unique in self._names:
+            number += 1
+            unique = f"{name}-{number}"
+        self._names.add(unique)
+        return unique
 
     def submit(self, figure, name: str) -> None:
         """Save ``figure`` as ``name`` (in the helper when it gets to it, or in :meth:`close`)."""

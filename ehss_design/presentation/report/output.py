@@ -121,6 +121,9 @@ def check_target(directory, design_name: str = None, *, overwrite: bool = False)
     from ehss_design.model.schema import check_output
 
     directory = check_output(directory, "--output")
+    if os.path.ismount(resolve_target(directory)):
+        raise InputError("--output", str(directory), "is a mount point: a report replaces its folder by renaming, "
+                                                     "which a mount point does not allow; choose a folder inside it")
     if directory.exists() or directory.is_symlink():
         if not directory.is_dir():
             raise InputError("--output", str(directory), "exists and is not a directory")
