@@ -170,7 +170,7 @@ def test_a_directory_with_foreign_files_is_refused(tmp_path, fast_stages, foreig
     (out / foreign).parent.mkdir(exist_ok=True)
     (out / foreign).write_text("mine")
     before = _snapshot(out)
-    with pytest.raises(InputError, match="not an earlier report"):
+    with pytest.raises(InputError, match=f"files it did not write \\({foreign};"):
         build_report(mine(), out, quiet=True)
     assert _snapshot(out) == before
 

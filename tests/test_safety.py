@@ -823,3 +823,60 @@ def test_too_long_output_paths_are_bad_input_naming_the_option(capsys, tmp_path,
     line = one_line(*run(capsys, argv), expected=2)
     assert "--output" in line or "--plot" in line or "-o" in line
     assert sorted(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- 10. small ones
+
+@pytest.mark.parametrize("argv", [["simulate", "--controller", "pid", "--duration", "0.01", "--plot", "{out}"],
+                                  ["sweep", "--controller", "pid", "--duration", "0.01", "--no-margins", "--quiet",
+                                   "--bandwidth", "100,200", "-o", "{tmp}/sweep", "--plot", "{out}"]])
+def test_plotted_figures_have_ordinary_permissions(capsys, tmp_path, argv):
+    previous = os.umask(0o022)
+    try:
+        status, out, err = run(capsys, [a.format(out=tmp_path / "plots", tmp=tmp_path) for a in argv])
+    finally:
+        os.umask(previous)
+    assert status == 0, err
+    files = list((tmp_path / "plots").rglob("*.*"))
+    assert files and {oct(p.stat().st_mode & 0o777) for p in files} == {oct(0o644)}
+
+
+def test_a_reports_design_toml_with_a_plugin_reloads(tmp_path, fast_stages, monkeypatch):
+    from ehss_design.presentation.report import build_report
+
+    monkeypatch.setenv(plugin_loader.ALLOW_ENV, "1")
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "my_controller.py").write_text(EXAMPLE.read_text())
+    (folder / "d.toml").write_text("[design]\ncontroller = 'cfo_lsf'\nplugins = ['my_controller.py']\n")
+    try:
+        design = Design.load(folder / "d.toml")
+        build_report(design, tmp_path / "elsewhere" / "report", quiet=True)
+        again = Design.load(tmp_path / "elsewhere" / "report" / "design.toml")
+        assert again == design and again.controller == "cfo_lsf"
+    finally:
+        registry.unregister("cfo_lsf")
+
+
+def test_after_an_export_into_a_report_the_refusal_names_the_export(capsys, tmp_path, fast_stages):
+    from ehss_design.presentation.report import build_report
+
+    design = Design.paper().with_values({"design.name": "mine"})
+    build_report(design, tmp_path / "r", quiet=True)
+    assert _export(capsys, tmp_path / "r", "1e-4")[0] == 0
+    design_file = tmp_path / "mine.toml"
+    design.save(design_file)
+    line = one_line(*run(capsys, ["report", "--design", design_file, "-o", tmp_path / "r", "--quiet"]), expected=2,
+                    field="--output")
+    assert "cfo_controller.c" in line and "no valid" not in line
+
+
+def test_the_compile_line_quotes_paths(capsys, tmp_path):
+    import shlex
+
+    out = tmp_path / "my build; rm -rf x"
+    status, text, err = _export(capsys, out, "1e-4")
+    assert status == 0, err
+    line = next(line for line in text.splitlines() if line.startswith("compile:"))
+    words = shlex.split(line.split("   ")[0])
+    assert words == ["compile:", "cc", "-std=c99", "-c", str(out / "cfo_controller.c")]

@@ -140,10 +140,12 @@ class Design:
             scenario_model.from_mapping(dict(table, name=name),
                                         source=f"{self.source + ': ' if self.source else ''}scenario.{name}")
         if plugin_files:
-            from ehss_design.design.plugins import load_plugins
+            from ehss_design.design.plugins import load_plugins, plugin_path
 
-            load_plugins(plugin_files, Path(self.source).parent if self.source else None, allow=self.allow_plugins,
-                         field=f"{where}: design.plugins")
+            base = Path(self.source).parent if self.source else None
+            load_plugins(plugin_files, base, allow=self.allow_plugins, field=f"{where}: design.plugins")
+            # absolute from here on: a saved copy (a report's design.toml) names the same files from anywhere
+            complete["design"]["plugins"] = tuple(str(plugin_path(entry, base)) for entry in plugin_files)
             known = _tables_by_name()
             for name in after_plugins:
                 if name not in known:

@@ -31,7 +31,7 @@ from pathlib import Path
 from ehss_design.design import registry
 from ehss_design.errors import InputError
 
-__all__ = ["load_plugins", "plugins_allowed", "ALLOW_ENV", "ALLOW_OPTION"]
+__all__ = ["load_plugins", "plugins_allowed", "plugin_path", "ALLOW_ENV", "ALLOW_OPTION"]
 
 #: The environment variable that allows design files to run their plugins (value ``1``).
 ALLOW_ENV = "EHSS_DESIGN_ALLOW_PLUGINS"
@@ -48,7 +48,8 @@ def plugins_allowed(allow=None) -> bool:
     return os.environ.get(ALLOW_ENV, "").strip().lower() in ("1", "true", "yes")
 
 
-def _resolve(entry, base) -> Path:
+def plugin_path(entry, base) -> Path:
+    """The absolute path of plugin ``entry`` (relative to ``base``, the design file's folder, when relative)."""
     path = Path(entry)
     if not path.is_absolute() and base is not None:
         path = Path(base) / path
@@ -64,7 +65,7 @@ def load_plugins(paths, base=None, allow=None, field: str = "design.plugins") ->
     plugin that raises while it is imported (``SystemExit`` included) is an
     :class:`InputError` naming the file and the error.
     """
-    entries = [(entry, _resolve(entry, base)) for entry in (paths or ())]
+    entries = [(entry, plugin_path(entry, base)) for entry in (paths or ())]
     for entry, path in entries:
         if not path.is_file() or path.suffix != ".py":
             raise InputError(field, str(entry), "must name an existing Python file (.py)")

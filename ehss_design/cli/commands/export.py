@@ -78,7 +78,9 @@ def _compile_hint(result) -> str:
 
     if result.language == "c":
         source = next(p for p in result.paths if p.endswith(".c"))
-        return (f"compile: cc -std=c99 -c {source}   (link the object with -lm; include "
+        import shlex
+
+        return (f"compile: cc -std=c99 -c {shlex.quote(source)}   (link the object with -lm; include "
                 f"{result.controller}_controller.h)")
     from pathlib import Path
 

@@ -125,6 +125,12 @@ def plain_power_labels(figure) -> None:
                     getattr(axis, f"set_{which}_formatter")(plain)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def save_figure(figure, directory, name, formats=("svg", "png"), dpi=150, close=True) -> list:
     """Write ``figure`` (a Figure or a ControlPlot) as ``DIR/name.svg`` and ``DIR/name.png``, atomically.
 
@@ -141,6 +147,7 @@ def save_figure(figure, directory, name, formats=("svg", "png"), dpi=150, close=
             os.close(fd)
             try:
                 fig.savefig(tmp, format=fmt, dpi=dpi, metadata={"Date": None} if fmt == "svg" else None)
+                os.chmod(tmp, 0o666 & ~_umask())      # mkstemp's 0600 is for the temporary name only
                 os.replace(tmp, target)
             finally:
                 if os.path.exists(tmp):

@@ -96,6 +96,17 @@ def is_report_directory(directory) -> bool:
     return _listing(directory) <= listed
 
 
+def _foreign_files(directory: Path):
+    """The files of ``directory`` its report's manifest does not list (None when it holds no valid manifest)."""
+    try:
+        manifest = json.loads((directory / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(manifest, dict) or manifest.get("generator") != GENERATOR:
+        return None
+    return sorted(_listing(directory) - set(manifest.get("files", [])) - {MANIFEST})
+
+
 def report_design(directory) -> str:
     """The design name an earlier report in ``directory`` was written for (None if none is recorded)."""
     try:
@@ -129,9 +140,15 @@ def check_target(directory, design_name: str = None, *, overwrite: bool = False)
             raise InputError("--output", str(directory), "exists and is not a directory")
         if any(directory.iterdir()):
             if not is_report_directory(directory):
+                foreign = _foreign_files(directory)
+                if foreign is None:
+                    raise InputError("--output", str(directory),
+                                     f"holds files that are not an earlier report (no valid {MANIFEST}); "
+                                     "choose another directory")
+                shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
                 raise InputError("--output", str(directory),
-                                 f"holds files that are not an earlier report (no valid {MANIFEST}); "
-                                 "choose another directory")
+                                 f"holds an earlier report and files it did not write ({shown}; an export's?), "
+                                 "which replacing the report would delete: move them, or choose another directory")
             previous = report_design(directory)
             if design_name is not None and previous not in (None, design_name) and not overwrite:
                 raise InputError("--output", str(directory),
