@@ -29,7 +29,7 @@ import os
 import sys
 from pathlib import Path
 
-from ehss_design.results import frozen
+from ehss_design.results import FrozenDict, FrozenList, frozen
 
 __all__ = ["disk_cached", "cache_root", "package_digest", "source_digest", "encode", "decode", "Unstorable",
            "ENTRY_FORMAT"]
@@ -142,6 +142,10 @@ def encode(value):
         if _class(_path(kind), "ehss_design") is not kind:
             raise Unstorable(f"{_path(kind)} cannot be found by its name")
         return {"namedtuple": [_path(kind), [encode(v) for v in value]]}
+    if isinstance(value, FrozenList):              # a read-only result (ehss_design.results.frozen)
+        return {"list": [encode(v) for v in value]}
+    if isinstance(value, FrozenDict):
+        return {"dict": [[encode(k), encode(v)] for k, v in value.items()]}
     if type(value) in (tuple, list, set, frozenset):
         items = [encode(v) for v in value]
         return {type(value).__name__: sorted(items, key=json.dumps) if isinstance(value, (set, frozenset)) else items}
