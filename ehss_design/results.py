@@ -88,6 +88,7 @@ class FrozenDict(dict):
     """
 
     def _refuse(self, *args, **kwargs):
+        """Refused: this dict is read-only (``dict(result)`` gives a copy to change)."""
         raise TypeError("this result is read-only (shared by every caller): change a copy, e.g. dict(result)")
 
     __setitem__ = __delitem__ = __ior__ = clear = pop = popitem = setdefault = update = _refuse
@@ -108,6 +109,7 @@ class FrozenList(list):
     """A ``list`` that cannot be changed (see :class:`FrozenDict`)."""
 
     def _refuse(self, *args, **kwargs):
+        """Refused: this list is read-only (``list(result)`` gives a copy to change)."""
         raise TypeError("this result is read-only (shared by every caller): change a copy, e.g. list(result)")
 
     __setitem__ = __delitem__ = __iadd__ = __imul__ = append = extend = insert = pop = remove = clear = sort = \
