@@ -81,7 +81,7 @@ def test_text_lists_files_ops_poles_and_how_to_compile(capsys, tmp_path):
     status, out, _ = _export(capsys, "--controller", "pid", "-o", str(tmp_path))
     assert status == 0
     assert f"wrote {tmp_path / 'pid_controller.c'}" in out and "operations per step:" in out
-    assert "controller poles: continuous" in out and "sampled-data check (zoh" in out
+    assert "controller poles: continuous" in out and "sampled-data check (euler" in out
     assert f"cc -std=c99 -c {tmp_path / 'pid_controller.c'}" in out
 
 

@@ -44,7 +44,7 @@ def test_result_without_directory_holds_the_sources(design):
     assert isinstance(result, ExportResult)
     assert result.paths == () and set(result.sources) == {"cfo_controller.h", "cfo_controller.c"}
     assert result.files == result.sources
-    assert result.settings["sample_period_s"] == TS and result.settings["method"] == "zoh"
+    assert result.settings["sample_period_s"] == TS and result.settings["method"] == "euler"
     assert result.settings["toolkit_version"] == ehss_design.__version__
     assert result.settings["gains"] == design.gains("cfo").values
     assert result.settings["provenance"]["observer"]["bandwidth"] == 450.0
@@ -104,7 +104,7 @@ def test_operation_counts(design, name):
 
 
 def test_operation_counts_of_the_paper_controllers(design):
-    counts = {n: export_controller(design, n, TS, u_max=10.0 if n == "pid" else None).operations["generated"]
+    counts = {n: export_controller(design, n, TS, "zoh", u_max=10.0 if n == "pid" else None).operations["generated"]
               for n in BUILT_IN}
     cfo = counts["cfo"]
     assert cfo["command"] == {"multiplications": 11, "divisions": 0, "additions": 10, "negations": 0, "functions": 0}

@@ -101,7 +101,7 @@ def test_compiles_warning_free(design, tmp_path, name, precision):
     assert includes == {"math.h", f"{name}_controller.h"}
     assert not re.search(r"\b(malloc|calloc|realloc|free)\s*\(", source)
     assert f"ehss-design {ehss_design.__version__}" in source
-    for line in ("Ts = 0.0001 s; discretisation: zoh", "Bandwidths:" if name != "pid" else "Gains:",
+    for line in ("Ts = 0.0001 s; discretisation: euler", "Bandwidths:" if name != "pid" else "Gains:",
                  "m = 30.0 kg", f"arithmetic: {precision}"):
         assert line in source
 

@@ -10,7 +10,7 @@ from export_helpers import controller_class, dc_step_function, load
 
 import ehss_design
 from ehss_design.design import Design
-from ehss_design.design.discrete import discretize
+from ehss_design.design.discrete import DEFAULT_METHOD, METHODS, discretize
 from ehss_design.export import export_controller
 from ehss_design.export.closed_loop import run_controller
 from ehss_design.model.scenarios import case
@@ -24,7 +24,7 @@ def design():
     return Design.paper()
 
 
-def discrete(design, name, method="zoh", u_max=math.inf):
+def discrete(design, name, method=DEFAULT_METHOD, u_max=math.inf):
     return discretize(design, name, TS, method, u_max=u_max)
 
 
@@ -44,7 +44,7 @@ def test_module_is_reproducible_and_records_the_design(design):
     assert not re.search(r"\b(19|20)\d\d-\d\d-\d\d\b", source), "the output must not carry a date"
     header = ast.get_docstring(ast.parse(source))
     assert f"ehss-design {ehss_design.__version__}" in header
-    assert "Ts = 0.0001 s" in header and "discretisation: zoh" in header
+    assert "Ts = 0.0001 s" in header and "discretisation: euler" in header
     for field in ("m = 30.0 kg", "beta_e = 700000000.0 Pa", "A = 0.0009047 m^2", "P_s = 10000000.0 Pa"):
         assert field in header
     for gain, value in design.gains("cfo").values.items():
@@ -71,7 +71,7 @@ def test_class_interface_reset_and_estimate(design):
     assert c.z == [0.0] * 4 and c.u == 0.0 and c.estimate == 0.0
 
 
-@pytest.mark.parametrize("method", ["zoh", "tustin", "euler"])
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("name", BUILT_IN)
 def test_one_step_equals_discrete_controller_step(design, name, method):
     """From the same state, u, f_hat and the next state agree with DiscreteController.step to round-off."""
@@ -91,6 +91,8 @@ def test_one_step_equals_discrete_controller_step(design, name, method):
     worst_u = worst_z = worst_f = 0.0
     for y, r, z in samples[::7]:
         generated.z = list(z)
+        if hasattr(generated, "_started"):
+            generated._started = True  # foh, tustin: the initial state is computed from the first sample
         u1 = generated.step(y, r)
         u2, u_raw, f_hat, z_next = dc.step(np.array(z), y, r)
         v = np.array([*y, *r])

@@ -98,7 +98,7 @@ class ExportResult(Result):
 
 
 @on_one_blas_thread
-def export_controller(design, controller, sample_period: float, method: str = "zoh", language: str = "c",
+def export_controller(design, controller, sample_period: float, method: str = "euler", language: str = "c",
                       precision: str = "double", u_max: float = None, directory=None, *,
                       allow_unstable: bool = False) -> ExportResult:
     """Generate the discrete controller of ``design`` as C or Python code.
@@ -111,8 +111,10 @@ def export_controller(design, controller, sample_period: float, method: str = "z
         Any registered controller.
     sample_period : float
         ``Ts`` [s].
-    method : {"zoh", "tustin", "euler"}
-        Discretisation (only ``"euler"`` for a controller whose equations are not linear).
+    method : {"euler", "foh", "tustin", "zoh"}
+        Discretisation (:mod:`ehss_design.design.discrete`: what each assumes between samples; ``euler``
+        tracks the continuous design best, and is the only one for a controller whose equations are not
+        linear).
     language : {"c", "python"}
     precision : {"double", "float"}
         The C arithmetic type; must be ``"double"`` for Python.

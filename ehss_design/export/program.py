@@ -34,7 +34,7 @@ import sympy as sp
 
 import ehss_design
 from ehss_design.design import registry
-from ehss_design.design.discrete import discretize
+from ehss_design.design.discrete import DEFAULT_METHOD, discretize
 from ehss_design.errors import ComputationError, InputError
 from ehss_design.model.parameters import PlantParameters
 
@@ -251,7 +251,8 @@ def _record(design, controller, gains, discrete, plant, model) -> dict:
     }
 
 
-def build(design, controller, sample_period: float, method: str = "zoh", u_max: float = math.inf) -> ControllerProgram:
+def build(design, controller, sample_period: float, method: str = DEFAULT_METHOD, u_max: float = math.inf
+          ) -> ControllerProgram:
     """The program of ``controller`` (a name or a registered Controller) for ``design`` at ``sample_period``.
 
     Raises
@@ -286,6 +287,9 @@ def build(design, controller, sample_period: float, method: str = "zoh", u_max: 
     no_u = internal - {_real("u")}
     u_raw = prepare(eq.output, no_u)
     f_hat = prepare(eq.estimate, no_u)
+    corrected = _corrected_states(discrete, z)
+    if corrected:      # foh, tustin: the output at the corrected state xi + K v (design.discrete)
+        u_raw, f_hat = u_raw.xreplace(corrected), f_hat.xreplace(corrected)
     temps, (u_raw, f_hat) = sp.cse([u_raw, f_hat], symbols=sp.numbered_symbols("c", real=True),
                                    optimizations=None, order="canonical")
     output_temps = tuple(temps)
@@ -305,6 +309,9 @@ def build(design, controller, sample_period: float, method: str = "zoh", u_max: 
 
     windup = tuple((i, float(s)) for i, s in enumerate(discrete.windup) if s != 0.0)
     initial, from_sample = _initial(controller, eq, numbers, prepare, internal)
+    if corrected:      # the stored state starts at xi_0 = z_0 - K v_0
+        initial = tuple(sp.Float(0.0) + e - (corrected[zi] - zi) for zi, e in zip(z, initial))
+        from_sample = any(e.free_symbols for e in initial)
 
     used = set()
     for expr in [e for _, e in output_temps] + [u_raw, f_hat] + [e for _, e in rate_temps] + list(rates) \
@@ -321,6 +328,16 @@ def build(design, controller, sample_period: float, method: str = "zoh", u_max: 
         update_rows=rows, rate_temps=rate_temps, rates=rates, windup=windup, initial=initial,
         initial_from_sample=from_sample, measurements_used=measurements, references_used=references,
         discrete=discrete, gains=gains, record=_record(design, controller, gains, discrete, design.plant, model))
+
+
+def _corrected_states(discrete, z) -> dict:
+    """``{z_i: z_i + sum_j K_ij v_j}`` of a predictor-corrector method (empty when ``K`` is zero)."""
+    K = discrete.correction
+    if K is None or not np.any(K):
+        return {}
+    names = [_real(n) for n in MEASUREMENT_NAMES + REFERENCE_NAMES]
+    return {zi: zi + sum((sp.Float(float(c)) * v for c, v in zip(K[i], names) if c != 0.0), sp.Integer(0))
+            for i, zi in enumerate(z)}
 
 
 def _initial(controller, eq, numbers, prepare, internal):

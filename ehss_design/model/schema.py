@@ -441,8 +441,9 @@ SIMULATION = Table("simulation", "Numerical options of the nonlinear simulations
     Key("seed", "integer", "seed of the measurement noise", "", 0, 0, 2**63 - 1, True),
     Key("sample_period", "number", "controller sampling period with zero-order hold (0: continuous)", "s",
         0.0, 0.0, 1.0, True),
-    Key("discretization", "choice", "discretisation of the sampled controller: zoh (exact for the held "
-        "inputs), tustin or euler", default="zoh", choices=("zoh", "tustin", "euler")),
+    Key("discretization", "choice", "discretisation of the sampled controller: euler (forward Euler, tracks "
+        "best), foh (measurements linear between samples), tustin (trapezoidal with the current sample) or "
+        "zoh (measurements held)", default="euler", choices=("euler", "foh", "tustin", "zoh")),
 ), owner="simulation")
 
 ANALYSIS = Table("analysis", "Options and thresholds of the toolkit's own design checks.", (
@@ -534,14 +535,15 @@ EXPORT = Table("export", "The designed controller exported for hardware (`ehss-d
     Key("controller", "string", "registered controller to export", default=None,
         default_doc="[design] controller"),
     Key("sample_period", "number", "sampling period Ts", "s", 1e-4, MIN_SAMPLE_PERIOD, 1.0, True),
-    Key("method", "choice", "discretisation: zoh (exact for held inputs), tustin or euler", default="zoh",
-        choices=("zoh", "tustin", "euler")),
+    Key("method", "choice", "discretisation: euler (forward Euler, tracks best), foh (measurements linear "
+        "between samples), tustin (trapezoidal with the current sample) or zoh (measurements held)",
+        default="euler", choices=("euler", "foh", "tustin", "zoh")),
     Key("language", "choice", "generated code: c (C99 header and source) or python", default="c",
         choices=("c", "python")),
     Key("precision", "choice", "floating-point type of the generated C", default="double",
         choices=("double", "float")),
-    Key("u_max", "number", "valve command limit of the exported controller (inf: none)", "V", math.inf, 0.0,
-        math.inf),
+    Key("u_max", "number", "valve command limit of the exported controller (inf: the [simulation] u_max the "
+        "design's simulations use)", "V", math.inf, 0.0, math.inf),
 ), owner="export")
 
 #: The tables that are not a controller's, in the order the reference lists them.

@@ -56,7 +56,7 @@ import os
 import numpy as np
 
 from ehss_design.design import registry
-from ehss_design.design.discrete import discretize_with_gains, windup_signs
+from ehss_design.design.discrete import DEFAULT_METHOD, METHODS as DISCRETE_METHODS, discretize_with_gains, windup_signs
 from ehss_design.errors import ComputationError, InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, check_choice, parse_number
@@ -163,7 +163,7 @@ class EngineOptions(Result):
     sample_period : float
         Controller sampling period ``T_s`` [s] (zero-order hold); ``0`` means a
         continuous controller. An integer multiple of ``step``.
-    discretization : {"zoh", "tustin", "euler"}
+    discretization : {"euler", "foh", "tustin", "zoh"}
         How the sampled controller advances its state (:mod:`ehss_design.design.discrete`).
 
     Raises
@@ -181,7 +181,7 @@ class EngineOptions(Result):
     noise_std: tuple = (0.0, 0.0, 0.0)
     seed: int = 0
     sample_period: float = 0.0
-    discretization: str = "zoh"
+    discretization: str = DEFAULT_METHOD
 
     def __post_init__(self):
         setattr_ = object.__setattr__
@@ -201,7 +201,7 @@ class EngineOptions(Result):
                 not 0 <= self.seed < 2**63:
             raise InputError("seed", self.seed, "must be an integer in 0..2^63-1")
         setattr_(self, "seed", int(self.seed))
-        check_choice("discretization", self.discretization, ("zoh", "tustin", "euler"))
+        check_choice("discretization", self.discretization, DISCRETE_METHODS)
         if self.step > self.output_period:
             raise InputError("step", self.step, f"must not exceed the output period {self.output_period:g} s")
         steps = self.duration / self.step
@@ -305,7 +305,7 @@ def _prepare(controller, gains, nominal, options):
     jc = jerk_coefficients(nominal)
     model = registry.NominalModel(jc.R1, jc.R2)
     nz = len(controller.states)
-    Ad, Bd = np.zeros((max(nz, 1), max(nz, 1))), np.zeros((max(nz, 1), 8))
+    Ad, Bd = np.zeros((max(nz, 1), max(nz, 1))), np.zeros((max(nz, 1), 15))   # Bd[:, 8:]: the correction K
     mode = 0.0
     linear = None
     if options.sample_period or controller.integrators:   # only the sampled controller and anti-windup need it
@@ -317,7 +317,7 @@ def _prepare(controller, gains, nominal, options):
         sampled = discretize_with_gains(controller, gains, model, options.sample_period,
                              options.discretization if linear is not None else "euler", options.u_max)
         if sampled.linear:
-            Ad[:nz, :nz], Bd[:nz, :] = sampled.Ad, sampled.Bd
+            Ad[:nz, :nz], Bd[:nz, :8], Bd[:nz, 8:] = sampled.Ad, sampled.Bd, sampled.correction
             mode = 1.0
         else:
             mode = 2.0

@@ -30,7 +30,9 @@ Kernel arguments
 ``P``   plant: ``m, A, B, beta_e, V_t, C_t, k_t, P_s, R1 (true), position limit, stroke/2``;
 ``G``   the controller's gains in :attr:`~ehss_design.design.registry.Controller.gain_names` order;
 ``M``   the nominal model ``R1, R2``;
-``Ad, Bd``  the discrete controller ``z+ = Ad z + Bd [x1, x2, x3, xd, dxd, ddxd, dddxd, u]`` (sampled mode 1);
+``Ad, Bd``  the discrete controller ``xi+ = Ad xi + Bd[:, :8] [x1, x2, x3, xd, dxd, ddxd, dddxd, u]`` of
+        its stored state ``xi`` (sampled mode 1), and in ``Bd[:, 8:15]`` the correction ``K`` of the
+        state at the sample, ``z = xi + K [x1, ..., dddxd]`` (:mod:`ehss_design.design.discrete`);
 ``W``   per state: the sign of ``du/dz`` for integrator states (anti-windup), else 0;
 ``opts`` ``u_max`` (0: none), the three noise standard deviations, the sampled mode (0 continuous,
 1 linear discrete, 2 forward Euler), 1 if the controller estimates ``f_u``;
@@ -403,7 +405,15 @@ def _helpers(nz, integrators) -> str:
         update.append("zn = " + _frozen(lambda i: (f"zn[{i}]", f"z[{i}]"), nz, integrators,
                                         "u != u_raw and W[{i}] * (u_raw - u) * (zn[{i}] - z[{i}]) > 0.0"))
     update.append("return zn")
+    # the predictor-corrector methods' correction z = xi + K v (K in Bd's columns 8..14; zero for zoh and euler)
+    names = ("y.x1", "y.x2", "y.x3", "r.xd", "r.dxd", "r.ddxd", "r.dddxd")
+    correct = ["return " + _tuple(" + ".join([f"z[{i}]"] + [f"Bd[{i}, {8 + k}] * {v}" for k, v in enumerate(names)])
+                                  for i in range(nz))]
+    start = ["return " + _tuple(" - ".join([f"z[{i}]"] + [f"Bd[{i}, {8 + k}] * {v}" for k, v in enumerate(names)])
+                                for i in range(nz))]
     return (_function("STAGE", "stage(x, S, jj, P, g, m, n1, n2, n3, u_max, W)", stage)
+            + _function("INNER", "discrete_corrected(z, y, r, Bd)", correct)
+            + _function("INNER", "discrete_start(z, y, r, Bd)", start)
             + _function("STAGE", "plant_stage(q, u, S, jj, P)", plant_stage)
             + _function("INNER", "discrete_update(z, y, r, u, u_raw, g, m, Ad, Bd, W, period, mode)", update))
 
@@ -473,7 +483,7 @@ def _source(controller, digest, *, minimal: bool) -> str:
                 "            n1, n2, n3 = sensor_noise(seed, run_index, n // hold, sd1, sd2, sd3)",
                 "        ys = Measurement(q[0] + n1, q[1] + n2, plant_acceleration(q[1], q[2], S[5, j], *P[:3]) + n3)",
                 "        rs = Reference(S[0, j], S[1, j], S[2, j], S[3, j])",
-                "        urh, fh = output(z, ys, rs, g, m)",
+                "        urh, fh = output(discrete_corrected(z, ys, rs, Bd), ys, rs, g, m)",
                 "        uh = saturate(urh, u_max)",
                 "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)",
                 "    u_raw = urh", "    u = uh", "    fhat = fh", "    k1, x3, jerk = plant_stage(q, uh, S, j, P)"] + record("q")
@@ -486,6 +496,9 @@ def _source(controller, digest, *, minimal: bool) -> str:
         "start(acc)", "next_out = 0", f"events = {EVENTS_AT_START!r}",
     ]
     sampled_init = ["mode = int(opts[4])", "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0", "period = hold * h",
+                    # the stored state xi_0 = z_0 - K v_0, so that the first corrected state is z_0
+                    "z = discrete_start(z, Measurement(0.0, 0.0, plant_acceleration(0.0, pl0, S[5, 0], *P[:3])), "
+                    "Reference(S[0, 0], S[1, 0], S[2, 0], S[3, 0]), Bd)",
                     "n1 = 0.0", "n2 = 0.0", "n3 = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0"]
     tail = ["settle(acc, events, n_steps, h, n_steps < 0)", "return 0"]
     signature = "S, h, n_steps, out_every, hold, P, G, M, Ad, Bd, W, opts, seed, run_index, store, out, acc"
@@ -636,7 +649,7 @@ def _dummy_signals():
 def _dummy_arguments(controller):
     nz = max(len(controller.states), 1)
     return (_dummy_signals(), 1e-4, 1, 1, 1, (1.0,) * N_PLANT, (1.0,) * len(controller.gain_names), (1.0, 1.0),
-            np.zeros((nz, nz)), np.zeros((nz, 8)), (0.0,) * nz, (0.0,) * 6, 0, 0, False, np.zeros((1, 9)),
+            np.zeros((nz, nz)), np.zeros((nz, 15)), (0.0,) * nz, (0.0,) * 6, 0, 0, False, np.zeros((1, 9)),
             np.zeros(N_ACC))
 
 

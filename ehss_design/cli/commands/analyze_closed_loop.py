@@ -6,7 +6,7 @@ from ehss_design.cli.commands.analyze_observers import add_observer_options, obs
 
 __all__ = ["AnalyzeClosedLoop", "COMMANDS"]
 
-_METHODS = ("zoh", "tustin", "euler")
+_METHODS = ("euler", "foh", "tustin", "zoh")
 
 
 def _fmt(x, digits=4) -> str:
@@ -152,7 +152,7 @@ class AnalyzeClosedLoop:
                             help="phase margin the sampled loop must keep [deg] (default: [analysis] "
                                  "min_phase_margin_deg, 30)")
         parser.add_argument("--sampling", default=None, metavar="METHODS",
-                            help="sampled-data check for zoh, tustin, euler (a comma list), all or none "
+                            help="sampled-data check for euler, foh, tustin, zoh (a comma list), all or none "
                                  "(default: the design's [simulation] discretization)")
         add_plot(parser)
         add_json(parser)

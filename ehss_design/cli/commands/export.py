@@ -8,7 +8,7 @@ from ehss_design.cli.commands import (NEGATIVE_VALUE, Output, add_controller, ad
 
 __all__ = ["Export", "COMMANDS"]
 
-_METHODS = ("zoh", "tustin", "euler")
+_METHODS = ("euler", "foh", "tustin", "zoh")
 
 
 def _fmt(x, digits=4) -> str:
@@ -110,7 +110,7 @@ class Export:
         parser.add_argument("--sample-period", dest="sample_period", default=None, metavar="S",
                             help="sampling period Ts [s] (default: [export] sample_period, 1e-4)")
         parser.add_argument("--method", choices=_METHODS, default=None,
-                            help="discretisation (default: [export] method, zoh)")
+                            help="discretisation (default: [export] method, euler)")
         parser.add_argument("--language", choices=("c", "python"), default=None,
                             help="C99 header and source, or a Python module (default: [export] language, c)")
         parser.add_argument("--precision", choices=("double", "float"), default=None,

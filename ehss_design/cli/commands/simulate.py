@@ -94,8 +94,8 @@ class Simulate:
         parser.add_argument("--seed", default=None, help="noise seed")
         parser.add_argument("--sample-period", dest="sample_period", default=None, metavar="S",
                             help="sampled-data controller at this period [s] (default continuous)")
-        parser.add_argument("--discretization", default=None, choices=("zoh", "tustin", "euler"),
-                            help="how the sampled controller advances its state (default zoh)")
+        parser.add_argument("--discretization", default=None, choices=("euler", "foh", "tustin", "zoh"),
+                            help="how the sampled controller advances its state (default: [simulation] discretization, euler)")
         add_plot(parser)
         add_json(parser)
 

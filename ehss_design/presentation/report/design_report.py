@@ -9,6 +9,8 @@ that is the audit's (:mod:`ehss_design.presentation.report.audit_report`).
 
 import math
 
+from ehss_design.design.discrete import METHODS
+
 from ehss_design.presentation.report.blocks import PLANT_UNITS, Section, fmt, fmt_complex, fmt_sum, math_of
 
 __all__ = ["STAGES", "kernel_compilation", "inputs_section", "plant_section", "observers_section", "gains_section", "tracking_section",
@@ -322,13 +324,15 @@ def closed_loop_section(ctx) -> Section:
     rows = []
     for c, r in results.items():
         if not r.sampling:
-            rows.append([_label(c), "-", "-", "-", "-"])
+            rows.append([_label(c)] + ["-"] * (len(METHODS) + 1))
             continue
-        rows.append([_label(c)] + [fmt(r.sampling[k].max_stable_period_s, 4) for k in ("zoh", "tustin", "euler")]
+        rows.append([_label(c)] + [fmt(r.sampling[k].max_stable_period_s, 4) if k in r.sampling else "-"
+                                   for k in METHODS]
                     + [fmt(r.sampling[r.sampling_method].max_period_for_phase_margin_s, 4)])
-    sampling.table(["controller", "longest stable Ts, zoh [s]", "tustin [s]", "euler [s]",
+    sampling.table(["controller", f"longest stable Ts, {METHODS[0]} [s]"] + [f"{k} [s]" for k in METHODS[1:]] + [
                     f"longest Ts with PM >= {fmt(options['min_phase_margin_deg'])} deg ({d.table('simulation')['discretization']}) [s]"],
-                   rows, "The discrete controller (state advanced with the inputs held) with the plant sampled exactly")
+                   rows, "The discrete controller (the command held; the state advanced by each method) with the "
+                   "plant sampled exactly")
     if own.sampling:
         longest = own.sampling[own.sampling_method].max_period_for_phase_margin_s
         sampling.check("Sampling-rate requirement", longest is not None and longest >= needed,
@@ -484,6 +488,25 @@ def implementation_section(ctx, directory=None) -> Section:
         sec.table(["method", "longest stable Ts [s]", f"longest Ts with PM >= {fmt(check.min_phase_margin_deg)} deg [s]"],
                   [[m, fmt(s.max_stable_period_s, 4), fmt(s.max_period_for_phase_margin_s, 4)]
                    for m, s in analysis.sampling.items()], "Largest sampling period per discretisation")
+    tracking = _sampled_tracking(d, controller, period)
+    if tracking is not None:
+        sec.p(f"Does the sampled controller keep the design's tracking? Scenario `{tracking.scenario}` "
+              f"({fmt(tracking.duration_s)} s), mean absolute error E_MAE with the continuous controller and with "
+              f"the controller sampled at Ts = {fmt(period)} s by each discretisation (the command held over the "
+              f"sample); the longest Ts is the longest multiple k h of the engine's step h = {fmt(tracking.step_s)} s "
+              f"up to which the sampled E_MAE stays within {fmt(tracking.ratio_limit)} times the continuous one. "
+              f"The exported method is {method}.")
+        rows = [["continuous", fmt(tracking.continuous_mae, 4), "1", "-", "-"]]
+        for m in tracking.sampled_mae:
+            rows.append([m, fmt(tracking.sampled_mae[m], 4), fmt(tracking.ratio[m], 4), fmt(tracking.within_limit[m]),
+                         fmt(tracking.max_period_s[m], 4) + (" (at least)" if tracking.limited_by_scan[m] else "")])
+        sec.table(["controller", f"E_MAE at Ts = {fmt(period)} s [m]", "sampled / continuous",
+                   f"within {fmt(tracking.ratio_limit)}x", f"longest Ts within {fmt(tracking.ratio_limit)}x [s]"],
+                  rows, f"{_label(controller)}, scenario {tracking.scenario}: sampled against continuous tracking")
+        sec.check(f"Exported {_label(controller)} ({method}) keeps the continuous tracking within "
+                  f"{fmt(tracking.ratio_limit)}x at Ts = {fmt(period)} s", tracking.within_limit.get(method, False),
+                  f"E_MAE {fmt(tracking.sampled_mae.get(method), 4)} m against {fmt(tracking.continuous_mae, 4)} m "
+                  f"continuous (scenario {tracking.scenario})", gate=False)
     verdict = c.stability
     if verdict.checked:
         sec.check(f"Exported {_label(controller)} stable at Ts = {fmt(period)} s ({method})", verdict.stable,
@@ -498,7 +521,24 @@ def implementation_section(ctx, directory=None) -> Section:
                 (directory / "implementation" / name).write_text(text, encoding="utf-8")
     sec.data = {lang: {k: v for k, v in r.to_dict().items() if k != "sources"} for lang, r in outputs.items()}
     sec.data["file_lines"] = lines
+    sec.data["sampled_tracking"] = None if tracking is None else tracking.to_dict()
     return sec
+
+
+def _sampled_tracking(design, controller, period):
+    """:func:`~ehss_design.simulation.sampled_tracking.sampled_tracking` on case2 (else the first scenario).
+
+    None when the period is not a multiple of the engine's step (the engine cannot sample at it).
+    """
+    from ehss_design.errors import InputError
+    from ehss_design.simulation.sampled_tracking import sampled_tracking
+
+    names = [s.name for s in design.scenarios]
+    scenario = "case2" if "case2" in names else names[0]
+    try:
+        return sampled_tracking(design, controller, scenario, period)
+    except InputError:
+        return None
 
 
 def _flat(values, prefix=""):
