@@ -500,7 +500,7 @@ def implementation_section(ctx, directory=None) -> Section:
         for m in tracking.sampled_mae:
             rows.append([m, fmt(tracking.sampled_mae[m], 4), fmt(tracking.ratio[m], 4), fmt(tracking.within_limit[m]),
                          fmt(tracking.max_period_s[m], 4) + (" (at least)" if tracking.limited_by_scan[m] else "")])
-        sec.table(["controller", f"E_MAE at Ts = {fmt(period)} s [m]", "sampled / continuous",
+        sec.table(["method", f"E_MAE at Ts = {fmt(period)} s [m]", "sampled / continuous",
                    f"within {fmt(tracking.ratio_limit)}x", f"longest Ts within {fmt(tracking.ratio_limit)}x [s]"],
                   rows, f"{_label(controller)}, scenario {tracking.scenario}: sampled against continuous tracking")
         sec.check(f"Exported {_label(controller)} ({method}) keeps the continuous tracking within "
