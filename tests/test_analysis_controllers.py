@@ -81,7 +81,7 @@ def test_registered_pd_controller(pd):
                     rtol=1e-5)
     assert pd.stable and pd.margins.nyquist_stable
     assert pd.checks == {} and pd.settings["gains"] == PD_GAINS
-    assert set(pd.sampling) == {"zoh", "tustin", "euler"} and pd.max_sampling_period_s > 0
+    assert set(pd.sampling) == {"euler", "foh", "tustin", "zoh"} and pd.max_sampling_period_s > 0
     json.dumps(pd.to_dict(), allow_nan=False)
 
 
@@ -111,7 +111,7 @@ def test_ladrc_analysis():
     assert_allclose(np.sort_complex(np.array(r.eigenvalues)), _jacobian_eigenvalues("ladrc", r.operating_point),
                     rtol=1e-5)
     assert r.stable and r.margins.nyquist_stable and r.checks == {}
-    assert set(r.sampling) == {"zoh", "tustin", "euler"}
+    assert set(r.sampling) == {"euler", "foh", "tustin", "zoh"}
     # its dominant pair is lightly damped: PM 6.1 deg, Ms 9.4 near 1.46 rad/s
     dominant = r.eigenvalues[-1]
     assert -0.1 < dominant.real < 0 and abs(dominant.imag) == pytest.approx(1.46, rel=0.01)

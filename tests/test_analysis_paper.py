@@ -21,9 +21,14 @@ PREVIOUS = {
 }
 
 
+#: The previous numbers are of zoh, and LADRC's of its first (badly specified) bandwidths, 450 and 45 rad/s.
+EARLIER = Design.paper().with_values({"simulation.discretization": "zoh", "ladrc.observer_bandwidth": 450.0,
+                                      "ladrc.bandwidth": 45.0})
+
+
 @pytest.fixture(scope="module")
 def results():
-    return closed_loop.analyze_all(Design.paper())
+    return closed_loop.analyze_all(EARLIER)
 
 
 @pytest.mark.parametrize("controller", list(PREVIOUS))
@@ -41,7 +46,7 @@ def test_previous_numbers(results, controller):
     assert r.max_sampling_period_s == pytest.approx(ts, rel=1e-9)
 
 
-def test_ladrc_numbers(results):
+def test_ladrc_numbers_with_the_observer_below_the_resonance(results):
     r = results["ladrc"]
     m = r.margins
     assert r.stable and not r.designed_stable
@@ -53,6 +58,6 @@ def test_ladrc_numbers(results):
 
 def test_every_result_is_json(results):
     for r in results.values():
-        assert set(r.sampling) == {"zoh", "tustin", "euler"}
+        assert set(r.sampling) == {"euler", "foh", "tustin", "zoh"}
         json.dumps(r.to_dict(), allow_nan=False)
         json.dumps(r.to_dict(curves=True), allow_nan=False)

@@ -116,7 +116,8 @@ def test_paper_sampling_numbers_are_unchanged():
     previous = {"cfo": (3.390575640377731e-4, 2.6625205518193424e-4), "eso": (7.507377963740642e-4, None),
                 "pid": (0.1306071031239167, 0.09733773809039202)}
     for c, (tmax, tpm) in previous.items():
-        r = closed_loop.analyze_closed_loop(PAPER, c, sampling=("zoh",))
+        r = closed_loop.analyze_closed_loop(PAPER.with_values({"simulation.discretization": "zoh"}), c,
+                                            sampling=("zoh",))
         check = r.sampling["zoh"]
         assert check.method == "zoh" and r.sampling_method == "zoh"
         assert r.max_sampling_period_s == pytest.approx(tmax, rel=1e-9)

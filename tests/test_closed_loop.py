@@ -21,7 +21,8 @@ CONTROLLERS = ("cfo", "eso", "pid", "ladrc")
 @pytest.fixture(scope="module")
 def analyses():
     """The four analyses at the paper's design (~6 s: the tests that use it are marked slow)."""
-    return {c: closed_loop.analyze_closed_loop(PAPER, c, sampling=("zoh",)) for c in CONTROLLERS}
+    zoh = PAPER.with_values({"simulation.discretization": "zoh"})     # the checks below are of zoh
+    return {c: closed_loop.analyze_closed_loop(zoh, c, sampling=("zoh",)) for c in CONTROLLERS}
 
 
 @pytest.fixture(scope="module")

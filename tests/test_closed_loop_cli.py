@@ -22,7 +22,7 @@ def test_cli_json(capsys):
     assert data["settings"]["load"] == 200.0 and data["settings"]["design"] == "paper"
     pid = data["controllers"]["pid"]
     assert pid["stable"] is True and pid["settings"]["load"] == 200.0
-    assert pid["max_sampling_period_s"] > 0 and list(pid["sampling"]) == ["zoh"]
+    assert pid["max_sampling_period_s"] > 0 and list(pid["sampling"]) == ["euler"]
     assert {"eigenvalues", "designed_eigenvalues", "eigenvalue_pairs", "margins", "checks",
             "lumped_disturbance"} <= set(pid)
 
@@ -85,7 +85,7 @@ def test_text_of_every_controller(capsys):
     out = capsys.readouterr().out
     for c in registry.controllers():
         assert f"{c.label}: linearised closed loop STABLE" in out
-    assert "theorem2: satisfied" in out and "sampled (zoh): stable up to Ts" in out and "Nyquist:" in out
+    assert "theorem2: satisfied" in out and "sampled (euler): stable up to Ts" in out and "Nyquist:" in out
 
 
 @pytest.mark.slow

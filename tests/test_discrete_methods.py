@@ -11,7 +11,8 @@
   the linear form ``C xi + D v`` and ``Ad xi + Bd w``;
 * Case 2 at ``Ts = 1e-4`` s: every controller sampled by the default method
   tracks within 2x of its continuous run, and the default is the method that
-  tracks best (the measured ratios of the other methods are recorded).
+  tracks best; a method outside 2x is refused at that period by the export's
+  stability check, except foh, tustin and zoh on CFO-BSMC (recorded).
 """
 
 import math
@@ -136,5 +137,20 @@ def test_what_the_other_methods_cost_cfo_bsmc(case2):
     cfo = case2["cfo"]
     assert 2.0 < cfo.ratio["foh"] < 3.5 and 2.0 < cfo.ratio["tustin"] < 3.5
     assert cfo.ratio["zoh"] > 100.0
-    for name in ("pid", "eso", "ladrc"):
+    for name in ("pid", "eso"):
         assert all(r is not None and r <= 2.0 for r in case2[name].ratio.values()), (name, case2[name].ratio)
+
+
+def test_ladrc_keeps_its_tracking_or_the_method_is_refused(design, case2):
+    """The default LADRC (observer at 3 sqrt(-R1) = 5.3 krad/s): euler, foh and tustin within 2x; zoh
+    diverges at 1e-4 s, and the export's stability check refuses it there, saying why."""
+    from ehss_design.export import check_export
+
+    t = case2["ladrc"]
+    for method in METHODS:
+        verdict = check_export(design, "ladrc", TS, method)
+        if t.ratio[method] is None or t.ratio[method] > 2.0:
+            assert verdict.refused and "unstable" in verdict.refusal("LADRC"), (method, t.ratio)
+        else:
+            assert not verdict.refused
+    assert not check_export(design, "ladrc", TS, DEFAULT_METHOD).refused

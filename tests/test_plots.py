@@ -37,8 +37,8 @@ def comparison():
 
 @pytest.fixture(scope="module")
 def analyses():
-    """Two controllers (one observer-based, one without; ~1 s) with the design's zoh sampled-data check."""
-    return analyze_all(PAPER, ("pid", "cfo"), sampling=["zoh"])
+    """Two controllers (one observer-based, one without; ~1 s) with the design's (euler) sampled-data check."""
+    return analyze_all(PAPER, ("pid", "cfo"), sampling=["euler"])
 
 
 @pytest.fixture(scope="module")

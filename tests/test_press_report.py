@@ -312,7 +312,7 @@ def test_every_requirement_is_checked_with_its_measured_value(report):
         "disk_margin_deg": [(closed["margins"]["disk_phase_margin_deg"], ">=")],
         "sensitivity_peak": [(closed["margins"]["sensitivity_peak"], "<=")],
         "noise_gain": [(closed["noise_gain"], "<=")],
-        "sampling_period": [(closed["sampling"]["zoh"]["max_period_for_phase_margin_s"], ">=")],
+        "sampling_period": [(closed["sampling"]["euler"]["max_period_for_phase_margin_s"], ">=")],
         "max_tracking_error": [(simulation[s]["controllers"]["cfo"]["metrics"]["max_abs_error"], "<=", s)
                                for s in ("step", "sine")],
         "max_command": [(simulation[s]["controllers"]["cfo"]["effort"]["control_peak"], "<=", s)

@@ -19,24 +19,27 @@ Both gain sets are derived by matching the derived characteristic polynomials
 omega)^n`` (Gao 2003: ``beta = 4 w_o, 6 w_o^2, 4 w_o^3, w_o^4``; ``kp, kv, ka =
 w_c^3, 3 w_c^2, 3 w_c``).
 
-Defaults (``[ladrc]``): ``observer_bandwidth`` = the ``[observer]`` bandwidth
-(450 rad/s for the paper's design, so that the three observers are compared at
-one bandwidth), and ``bandwidth`` = a tenth of it (45 rad/s), the toolkit's
-rule for every tracking bandwidth, next to CFO-BSMC's slowest tracking pole
-(50 rad/s) and inside the usual ``omega_o / omega_c = 3..10``.
-
-What the toolkit finds with these defaults on the paper's plant (linearised
-at rest, ``ehss-design analyze closed-loop --controller ladrc``): stable, but
-with a 6.1 deg phase margin, a sensitivity peak of 9.4 and a dominant pair at
--0.078 +- 1.46j rad/s; Case 2's mean error is 4.2 cm. No ``omega_c`` within
-Gao's range helps much (the phase margin grows to 9.9 deg at ``omega_o/3``):
-the hydraulic resonance ``sqrt(-R1)`` of 1.8 krad/s is part of LADRC's total
-disturbance and far above its observer bandwidth. With ``omega_o`` = 3600 and
-``omega_c`` = 90 rad/s the margin reaches 26.5 deg. This is why a model-based
-observer (the CFO, or the ESO with the known ``f_k``) is used in this toolkit.
+Defaults (``[ladrc]``), the rule on the plant: the ESO of a third-order LADRC
+estimates everything but ``b0 u`` as the total disturbance, the hydraulic
+resonance ``omega_h = sqrt(-R1)`` (1.78 krad/s for the paper's plant, from the
+nominal model) included. An observer below the resonance cannot follow it and
+the loop is nearly unstable (at the paper's 450 rad/s: a 6.1 deg phase margin,
+a dominant pair at -0.078 +- 1.46j rad/s, Case 2 mean error 4.2 cm), so the
+default ``observer_bandwidth`` is above it, ``OBSERVER_OVER_RESONANCE *
+omega_h`` = 3 omega_h (5.34 krad/s for the paper's plant), and ``bandwidth`` is a
+tenth of it (534 rad/s), the toolkit's rule for every tracking bandwidth and
+the top of Gao's usual ``omega_o / omega_c = 3..10``. With these, the paper's
+plant linearised at rest (``ehss-design analyze closed-loop --controller
+ladrc``) has a 43.5 deg phase margin and a sensitivity peak of 1.85, and Case
+2's mean error is 8.9e-6 m (CFO-BSMC: 1.76e-6 m): a LADRC an engineer would
+accept. (At 4 omega_h the continuous loop is as good, but forward Euler at
+``Ts = 1e-4`` s is at its stability limit; at 3 omega_h the sampled loop is
+stable up to 1.3e-4 s.) Setting ``observer_bandwidth`` (and ``bandwidth``) gives any other;
+``observer_bandwidth = 450`` reproduces the badly specified comparison.
 """
 
 import functools
+import math
 
 import sympy as sp
 
@@ -49,7 +52,8 @@ from ehss_design.model.parameters import check_bandwidth
 from ehss_design.model.schema import BANDWIDTH_RANGE, OBSERVER, Key, Table
 
 __all__ = ["eso_derivatives", "control_law", "observer_polynomial", "tracking_polynomial", "gains",
-           "TABLE", "design_gains", "CONTROLLER", "output", "rates", "DEFAULT_BANDWIDTH_RATIO"]
+           "TABLE", "design_gains", "CONTROLLER", "output", "rates", "DEFAULT_BANDWIDTH_RATIO",
+           "OBSERVER_OVER_RESONANCE", "hydraulic_resonance", "default_observer_bandwidth"]
 
 OBSERVER_GAINS = ("beta1", "beta2", "beta3", "beta4")
 LAW_GAINS = ("kp", "kv", "ka")
@@ -149,8 +153,8 @@ def gains(observer_bandwidth, bandwidth) -> dict:
 
 TABLE = Table("ladrc", "Linear ADRC (Gao's bandwidth parameterisation): ESO poles at -observer_bandwidth, "
               "tracking poles at -bandwidth, b0 = nominal R2.", (
-    Key("observer_bandwidth", "number", "ESO bandwidth omega_o", default=None, default_doc="[observer] bandwidth",
-        **BANDWIDTH_RANGE),
+    Key("observer_bandwidth", "number", "ESO bandwidth omega_o", default=None,
+        default_doc="3 sqrt(-R1): above the hydraulic resonance", **BANDWIDTH_RANGE),
     Key("bandwidth", "number", "tracking bandwidth omega_c", default=None, default_doc="observer_bandwidth / 10",
         **BANDWIDTH_RANGE),
 ), owner="design.ladrc")
@@ -165,15 +169,31 @@ TUNABLES = (
 
 #: Tracking bandwidth / observer bandwidth when ``[ladrc] bandwidth`` is not given.
 DEFAULT_BANDWIDTH_RATIO = 0.1
+#: Default observer bandwidth / hydraulic resonance ``sqrt(-R1)`` (the module docstring).
+OBSERVER_OVER_RESONANCE = 3.0
+
+
+def hydraulic_resonance(model) -> float:
+    """``omega_h = sqrt(-R1)`` [rad/s] of the nominal model (``R1 < 0``: the jerk form's velocity coefficient)."""
+    return math.sqrt(-float(model.R1)) if model.R1 < 0 else 0.0
+
+
+def default_observer_bandwidth(design) -> float:
+    """The rule's observer bandwidth [rad/s]: ``OBSERVER_OVER_RESONANCE * sqrt(-R1)``, above the resonance.
+
+    A plant without a resonance (``R1 >= 0``) falls back to the ``[observer]`` bandwidth.
+    """
+    omega_h = hydraulic_resonance(design.nominal_model())
+    return OBSERVER_OVER_RESONANCE * omega_h if omega_h > 0 else float(design.table("observer")["bandwidth"])
 
 
 def design_gains(design):
-    """Gains from ``[ladrc]``'s two bandwidths (defaults: the ``[observer]`` bandwidth and a tenth of it)."""
+    """Gains from ``[ladrc]``'s two bandwidths (defaults: 3 ``sqrt(-R1)``, above the resonance, and a tenth of it)."""
     table = design.table("ladrc")
     wo = table.get("observer_bandwidth")
     wo_from = "ladrc.observer_bandwidth"
     if wo is None:
-        wo, wo_from = design.table("observer")["bandwidth"], "observer.bandwidth"
+        wo, wo_from = default_observer_bandwidth(design), "3 x hydraulic resonance sqrt(-R1)"
     wc = table.get("bandwidth")
     wc_from = "ladrc.bandwidth"
     if wc is None:

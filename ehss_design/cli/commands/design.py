@@ -119,7 +119,9 @@ def _law_gains(args, design):
     from ehss_design.errors import InputError
     from ehss_design.model.parameters import check_bandwidth
 
-    default = 0.1 * design.table("observer")["bandwidth"]
+    owner = {"bsmc": "cfo", "pid": "pid", "ladrc": "ladrc"}[args.controller]
+    designed = design.gains(owner).provenance.get("law", {}).get("bandwidth")   # the file's bandwidth, as it is used
+    default = designed if designed is not None else 0.1 * design.table("observer")["bandwidth"]
     bandwidth = default if args.bandwidth is None else check_bandwidth("--bandwidth", args.bandwidth)
     if args.observer_bandwidth is not None and args.controller != "ladrc":
         raise InputError("--observer-bandwidth", args.observer_bandwidth, "applies to --controller ladrc")
@@ -150,18 +152,41 @@ def _law_gains(args, design):
                  f"zeta_h = {rule['damping_ratio']:.4g}"]
         title = f"PID gains, velocity-gain rule at {bandwidth:g} rad/s (poles on the linearised actuator at rest)"
     else:
-        observer_bandwidth = design.table("observer")["bandwidth"] if args.observer_bandwidth is None else \
+        from ehss_design.analysis.closed_loop import analyze_closed_loop
+
+        prov = design.gains("ladrc").provenance
+        observer_bandwidth = prov["observer"]["bandwidth"] if args.observer_bandwidth is None else \
             check_bandwidth("--observer-bandwidth", args.observer_bandwidth)
-        if args.bandwidth is None:
+        if args.bandwidth is None and (args.observer_bandwidth is not None
+                                       or prov["law"]["bandwidth_from"] != "ladrc.bandwidth"):
             bandwidth = ladrc.DEFAULT_BANDWIDTH_RATIO * observer_bandwidth
         values = ladrc.gains(observer_bandwidth, bandwidth)
         poles = [complex(-observer_bandwidth)] * 4 + [complex(-bandwidth)] * 3
-        data = {"controller": "ladrc", "bandwidth": bandwidth, "observer_bandwidth": observer_bandwidth,
-                "gains": values, "poles": poles}
-        extra = []
+        chosen = design.with_values({"ladrc.observer_bandwidth": observer_bandwidth, "ladrc.bandwidth": bandwidth})
+        loop = analyze_closed_loop(chosen, "ladrc", sampling=())
+        slowest = max(z.real for z in loop.eigenvalues)
+        dominant = [z for z in loop.eigenvalues if abs(z.real - slowest) <= 1e-9 * abs(slowest) + 1e-12]
+        m = loop.margins
+        omega_h = ladrc.hydraulic_resonance(design.nominal_model())
+        rule = args.observer_bandwidth is None and prov["observer"]["bandwidth_from"] != "ladrc.observer_bandwidth"
+        data = {"controller": "ladrc", "order": 3, "bandwidth": bandwidth, "observer_bandwidth": observer_bandwidth,
+                "observer_bandwidth_from": "rule" if rule else ("--observer-bandwidth" if args.observer_bandwidth
+                                                                 is not None else "ladrc.observer_bandwidth"),
+                "hydraulic_resonance": omega_h, "gains": values, "poles": poles,
+                "linearised": {"stable": loop.stable, "dominant_poles": dominant,
+                               "phase_margin_deg": m.phase_margin_deg, "gain_margin": m.gain_margin,
+                               "sensitivity_peak": m.sensitivity_peak}}
+        extra = [f"  order 3 (b0 = R2); hydraulic resonance sqrt(-R1) = {omega_h:.6g} rad/s; observer "
+                 + (f"{ladrc.OBSERVER_OVER_RESONANCE:g} times it (the default rule: above the resonance)" if rule
+                    else ("below" if observer_bandwidth < omega_h else "above") + " it (given)"),
+                 f"  linearised closed loop: {'stable' if loop.stable else 'UNSTABLE'}, dominant poles "
+                 + ", ".join(complex_text(z) for z in dominant)
+                 + f"; phase margin {m.phase_margin_deg:.4g} deg, gain margin {m.gain_margin:.4g}, "
+                   f"Ms {m.sensitivity_peak:.4g}"]
         title = f"LADRC gains, ESO poles at -{observer_bandwidth:g}, tracking poles at -{bandwidth:g} rad/s"
     lines = [title] + [f"  {k:>11} = {v:.6g}" for k, v in data["gains"].items()]
-    lines.append("  poles: " + ", ".join(complex_text(p) for p in poles))
+    lines.append(("  idealised poles (exact estimates, f constant): " if args.controller == "ladrc" else "  poles: ")
+                 + ", ".join(complex_text(p) for p in poles))
     return Output(data, "\n".join(lines + extra))
 
 

@@ -382,6 +382,8 @@ def simulation_section(ctx) -> Section:
           "E_MAE is the mean absolute error; 'std |e1|' is the index called RMSE in the paper's eq (47), the "
           "standard deviation of |e1|; RMS is the root mean square error; 'sum t|e1|' is eq (48)'s sum over the "
           "samples [m s], and ITAE the integral of t|e1| [m s^2].")
+    if "ladrc" in names:
+        sec.p(_ladrc_compared(d))
     data, validity_rows, diverged, own_diverged, all_valid = {}, [], [], [], True
     results = {}
     for scenario in d.scenarios:
@@ -444,6 +446,21 @@ def simulation_section(ctx) -> Section:
     ctx.results["validity_section"] = validity
     sec.data = {"options": options.to_dict(), **data}
     return sec
+
+
+def _ladrc_compared(design) -> str:
+    """Which LADRC the comparisons use: its bandwidths and where they come from."""
+    from ehss_design.design import ladrc
+
+    prov = design.gains("ladrc").provenance
+    wo, wc = prov["observer"]["bandwidth"], prov["law"]["bandwidth"]
+    rule = prov["observer"]["bandwidth_from"] != "ladrc.observer_bandwidth"
+    omega_h = ladrc.hydraulic_resonance(design.nominal_model())
+    return (f"The LADRC compared is third order (b0 = R2), with its observer at {fmt(wo, 4)} rad/s and its tracking "
+            f"poles at {fmt(wc, 4)} rad/s"
+            + (f": the toolkit's rule, the observer at {fmt(ladrc.OBSERVER_OVER_RESONANCE)} times the hydraulic "
+               f"resonance sqrt(-R1) = {fmt(omega_h, 4)} rad/s (an ESO below the resonance cannot follow it), "
+               f"the tracking bandwidth a tenth of it" if rule else " (the design's [ladrc] bandwidths)") + ".")
 
 
 def validity_section(ctx) -> Section:
