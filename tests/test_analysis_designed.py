@@ -85,13 +85,15 @@ def test_ladrc_poles_on_its_design_model_are_omega_o_and_omega_c(bandwidths):
 def test_ladrc_designed_eigenvalues_on_the_nominal_jerk_model():
     """Around (7) LADRC's ESO must also absorb R1 x2, whose hydraulic mode sqrt(-R1) = 1780 rad/s lies far above
     omega_o: the loop is not the designed one, and (like PID) unstable on (7); the physical plant's damping
-    (phi P_L) makes it stable. The reported designed eigenvalues say so."""
-    r = closed_loop.analyze_closed_loop(PAPER, "ladrc", sampling=False)
+    (phi P_L) makes it stable. The reported designed eigenvalues say so. (With the observer at the paper's
+    450 rad/s; the default puts it above the resonance.)"""
+    below = PAPER.with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0})
+    r = closed_loop.analyze_closed_loop(below, "ladrc", sampling=False)
     R1 = PAPER.nominal_model.R1
     assert not r.designed_stable and r.stable
     fast = max(r.designed_eigenvalues, key=lambda z: abs(z.imag))
     assert fast.real > 0 and abs(fast.imag) == pytest.approx(math.sqrt(-R1), rel=0.01)
-    lin = closed_loop.designed_eigenvalues(PAPER, "ladrc")
+    lin = closed_loop.designed_eigenvalues(below, "ladrc")
     assert_allclose(np.sort_complex(np.array(lin)), np.sort_complex(np.array(r.designed_eigenvalues)))
 
 
