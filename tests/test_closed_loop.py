@@ -13,7 +13,8 @@ from ehss_design.analysis import closed_loop, linearize, margins, sampled
 from ehss_design.design import Design, loops
 from ehss_design.errors import InputError
 
-PAPER = Design.paper()
+#: The paper's design with LADRC at its earlier 450/45 rad/s (the numbers below are of it).
+PAPER = Design.paper().with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0})
 PLANT = PAPER.plant
 CONTROLLERS = ("cfo", "eso", "pid", "ladrc")
 

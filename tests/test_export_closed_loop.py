@@ -24,7 +24,8 @@ def design():
 
 
 def engine_run(design, name, duration, step, u_max=np.inf):
-    options = EngineOptions(duration=duration, step=step, output_period=TS, sample_period=TS, u_max=u_max)
+    options = EngineOptions(duration=duration, step=step, output_period=TS, sample_period=TS, u_max=u_max,
+                            discretization="zoh")
     return run(case(2), name, design.gains(name), design.plant, options=options)
 
 

@@ -228,7 +228,7 @@ def test_gain_keys_resolve_to_their_table():
     dict(gains={"k1": "-1,2"}), dict(gains={"k1": "2,1"}), dict(gains={"pattern": "1,2"}),
     dict(gains={"k1": [10, 20], "bsmc.bandwidth": [30, 40]}), dict(gains={"k1": [1], "bsmc.k1": [2]}),
     dict(scenario="case3"), dict(duration=0), dict(chunk_size=0), dict(uncertainty={"m": "gauss:3"}),
-    dict(margins="yes"), dict(controllers="all", gains={"ladrc.bandwidth": [30, 500]}), dict(steps=3)])
+    dict(margins="yes"), dict(controllers="all", gains={"ladrc.bandwidth": [30, 6000]}), dict(steps=3)])
 def test_spec_rejects(kw):
     with pytest.raises(InputError):
         make_spec(**kw)

@@ -312,9 +312,10 @@ def _signals(steps):
 def test_export_python_and_c_run_the_zoh_discretisation(design_file, tmp_path):
     design = Design.load(design_file)
     period = design.table("export")["sample_period"]
-    status, out = _cli("export", "--design", design_file, "-o", tmp_path / "py", "--language", "python")
+    status, out = _cli("export", "--design", design_file, "-o", tmp_path / "py", "--language", "python",
+                       "--method", "zoh")
     assert status == 0, out
-    status, out = _cli("export", "--design", design_file, "-o", tmp_path / "c")
+    status, out = _cli("export", "--design", design_file, "-o", tmp_path / "c", "--method", "zoh")
     assert status == 0, out
     Ad, Bd, C, D = _zoh(design, period)
     signals = _signals(200)

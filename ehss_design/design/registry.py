@@ -477,8 +477,8 @@ def tunable_values(name, design) -> dict:
     {'observer.bandwidth': 450.0, 'bsmc.bandwidth': None}
     >>> tunable_values("pid", Design.paper())
     {'pid.bandwidth': None, 'pid.integral_ratio': None}
-    >>> tunable_values("ladrc", Design.paper())
-    {'ladrc.observer_bandwidth': 450.0, 'ladrc.bandwidth': 45.0}
+    >>> tunable_values("ladrc", Design.paper())   # LADRC's rule: 3 sqrt(-R1), above the resonance, and a tenth
+    {'ladrc.observer_bandwidth': 5339.547308016425, 'ladrc.bandwidth': 533.9547308016425}
     """
     controller = get(name)
     values, provenance = {}, None
