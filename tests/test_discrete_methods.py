@@ -35,11 +35,11 @@ def design():
 
 
 def _linear(design, name):
-    return registry.linear_part(name, design.gains(name).values, design.nominal_model())
+    return registry.linear_part(name, design.gains(name).values, design.nominal_model)
 
 
 def _dc(design, name, method, period=TS):
-    return discretize(name, design.gains(name), design.nominal_model(), period, method)
+    return discretize(design, name, period, method)
 
 
 def _continuous_step(lin, z0, v0, v1, u, period):

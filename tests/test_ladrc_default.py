@@ -112,7 +112,7 @@ def hand_case2_mae(wo, wc, duration=10.0) -> float:
 
 def test_the_hand_model_is_the_toolkits_nominal_model():
     R1, R2 = hand_model()
-    model = PAPER.nominal_model()
+    model = PAPER.nominal_model
     assert model.R1 == pytest.approx(R1, rel=1e-9) and model.R2 == pytest.approx(R2, rel=1e-9)
 
 

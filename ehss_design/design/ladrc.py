@@ -183,7 +183,7 @@ def default_observer_bandwidth(design) -> float:
 
     A plant without a resonance (``R1 >= 0``) falls back to the ``[observer]`` bandwidth.
     """
-    omega_h = hydraulic_resonance(design.nominal_model())
+    omega_h = hydraulic_resonance(design.nominal_model)
     return OBSERVER_OVER_RESONANCE * omega_h if omega_h > 0 else float(design.table("observer")["bandwidth"])
 
 

@@ -167,7 +167,7 @@ def _law_gains(args, design):
         slowest = max(z.real for z in loop.eigenvalues)
         dominant = [z for z in loop.eigenvalues if abs(z.real - slowest) <= 1e-9 * abs(slowest) + 1e-12]
         m = loop.margins
-        omega_h = ladrc.hydraulic_resonance(design.nominal_model())
+        omega_h = ladrc.hydraulic_resonance(design.nominal_model)
         rule = args.observer_bandwidth is None and prov["observer"]["bandwidth_from"] != "ladrc.observer_bandwidth"
         data = {"controller": "ladrc", "order": 3, "bandwidth": bandwidth, "observer_bandwidth": observer_bandwidth,
                 "observer_bandwidth_from": "rule" if rule else ("--observer-bandwidth" if args.observer_bandwidth

@@ -455,7 +455,7 @@ def _ladrc_compared(design) -> str:
     prov = design.gains("ladrc").provenance
     wo, wc = prov["observer"]["bandwidth"], prov["law"]["bandwidth"]
     rule = prov["observer"]["bandwidth_from"] != "ladrc.observer_bandwidth"
-    omega_h = ladrc.hydraulic_resonance(design.nominal_model())
+    omega_h = ladrc.hydraulic_resonance(design.nominal_model)
     return (f"The LADRC compared is third order (b0 = R2), with its observer at {fmt(wo, 4)} rad/s and its tracking "
             f"poles at {fmt(wc, 4)} rad/s"
             + (f": the toolkit's rule, the observer at {fmt(ladrc.OBSERVER_OVER_RESONANCE)} times the hydraulic "
