@@ -31,8 +31,8 @@ Kernel arguments
 ``G``   the controller's gains in :attr:`~ehss_design.design.registry.Controller.gain_names` order;
 ``M``   the nominal model ``R1, R2``;
 ``Ad, Bd``  the discrete controller ``xi+ = Ad xi + Bd[:, :8] [x1, x2, x3, xd, dxd, ddxd, dddxd, u]`` of
-        its stored state ``xi`` (sampled mode 1), and in ``Bd[:, 8:15]`` the correction ``K`` of the
-        state at the sample, ``z = xi + K [x1, ..., dddxd]`` (:mod:`ehss_design.design.discrete`);
+its stored state ``xi`` (sampled mode 1), and in ``Bd[:, 8:15]`` the correction ``K`` of the
+state at the sample, ``z = xi + K [x1, ..., dddxd]`` (:mod:`ehss_design.design.discrete`);
 ``W``   per state: the sign of ``du/dz`` for integrator states (anti-windup), else 0;
 ``opts`` ``u_max`` (0: none), the three noise standard deviations, the sampled mode (0 continuous,
 1 linear discrete, 2 forward Euler), 1 if the controller estimates ``f_u``;
