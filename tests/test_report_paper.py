@@ -29,6 +29,10 @@ RTOL = 1e-6
 #: Absolute floor for values that are zero up to rounding: simulated steady-state errors of exactly
 #: cancelling disturbances (1e-26 to 1e-20 m, kernel-dependent), a pole error of 4e-16 against 2e-15.
 ATOL = 1e-12
+#: A simulation's relative deviation from its expected value is the difference of two nearly equal
+#: numbers (4e-11 and 9e-11, 1.5e-9 and 2.1e-9 on two OpenBLAS kernels, for an "agrees" tolerance of 1e-6):
+#: deviations both below this fraction of their tolerance give the same verdict and count as equal.
+DEVIATION_FLOOR = 1e-2
 VERSION_KEYS = {"python_control", "numpy", "scipy", "sympy", "numba", "matplotlib", "toolkit_version",
                 "dynamics_hash"}  # versions of packages and of the engine source, recorded in settings
 
@@ -73,6 +77,10 @@ def _differences(a, b, path="$", scale=0.0):
         for key in sorted(set(a) & set(b)):
             if key in VERSION_KEYS and isinstance(a[key], str) and isinstance(b[key], str):
                 continue  # a package version recorded in settings, not a result
+            if key == "deviation" and _number(a.get("tolerance")) and _number(b.get("tolerance")) and \
+                    _number(a[key]) and _number(b[key]) and \
+                    max(abs(a[key]), abs(b[key])) < DEVIATION_FLOOR * min(a["tolerance"], b["tolerance"]):
+                continue  # a simulation's round-off against its expected value, far below the verdict's tolerance
             out += _differences(a[key], b[key], f"{path}.{key}")
         return out
     if isinstance(a, list) and isinstance(b, list):
@@ -93,6 +101,8 @@ def test_differences_helper_can_fail():
     assert _differences({"x": "a"}, {"x": "b"})
     assert _differences({"x": 1}, {"y": 1})
     assert _differences({"python_control": "0.10.2"}, {"python_control": "0.10.3"}) == []
+    assert _differences({"deviation": 4e-11, "tolerance": 1e-6}, {"deviation": 9e-11, "tolerance": 1e-6}) == []
+    assert _differences({"deviation": 4e-7, "tolerance": 1e-6}, {"deviation": 9e-7, "tolerance": 1e-6})
     assert _differences({"python_control": {"gm": 1.0}}, {"python_control": {"gm": 2.0}})
     assert _differences([-1800.0, 5.8e-5], [-1800.0, -3.1e-5]) == []  # pair: noise of a repeated root
     assert _differences([-1800.0, 1.0], [-1800.0, 2.0])
