@@ -23,17 +23,8 @@ from ehss_design.design import Design, plugins as plugin_loader, registry
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "my_controller.py"
 
-#: Every command that takes --design, with arguments that keep it cheap (as in test_cli_hostile).
-DESIGN_COMMANDS = {
-    "gains": ["gains"],
-    "derive": ["derive"],
-    "analyze observers": ["analyze", "observers", "--no-simulate", "--no-sweep"],
-    "analyze closed-loop": ["analyze", "closed-loop", "--controller", "pid", "--sampling", "none"],
-    "simulate": ["simulate", "--controller", "pid", "--duration", "0.01"],
-    "sweep": ["sweep", "--controller", "pid", "--duration", "0.01", "--no-margins", "--quiet"],
-    "report": ["report", "--quiet"],
-    "export": ["export", "--controller", "pid"],
-}
+#: Every command that takes --design, with arguments that keep it cheap (the hostile tests' table).
+from test_cli_hostile import DESIGN_COMMANDS  # noqa: E402
 
 
 def run(capsys, argv):
