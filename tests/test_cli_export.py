@@ -112,13 +112,13 @@ def test_allow_unstable_writes_with_a_warning(capsys, tmp_path):
 
 def test_defaults_come_from_the_export_table(capsys, tmp_path):
     design = tmp_path / "hw.toml"
-    design.write_text('[design]\ncontroller = "eso"\n[export]\nsample_period = 2e-4\nmethod = "tustin"\n'
+    design.write_text('[design]\nextends = "paper"\ncontroller = "eso"\n[export]\nsample_period = 2e-4\nmethod = "tustin"\n'
                       'language = "python"\n')
     status, data, _ = _json(capsys, "--design", str(design), "-o", str(tmp_path / "out"))
     assert status == 0 and data["controller"] == "eso" and data["language"] == "python"
     assert data["settings"]["sample_period_s"] == 2e-4 and data["settings"]["method"] == "tustin"
     assert data["settings"]["design"] == "hw" and data["stability"]["method"] == "tustin"
-    design.write_text('[design]\ncontroller = "eso"\n[export]\ncontroller = "pid"\n')
+    design.write_text('[design]\nextends = "paper"\ncontroller = "eso"\n[export]\ncontroller = "pid"\n')
     status, data, _ = _json(capsys, "--design", str(design), "-o", str(tmp_path / "out2"), "--language", "c")
     assert status == 0 and data["controller"] == "pid" and data["language"] == "c"
 

@@ -157,7 +157,7 @@ def test_a_smooth_step_reference_runs(capsys):
 
 def test_a_non_smooth_scenario_table_stops_the_report_before_any_work(capsys, tmp_path):
     design = tmp_path / "d.toml"
-    design.write_text("[scenario.jump]\nx_d = 'Heaviside(t - 0.1)'\nf_d = '0'\n")
+    design.write_text("[design]\nextends = 'paper'\n[scenario.jump]\nx_d = 'Heaviside(t - 0.1)'\nf_d = '0'\n")
     assert_one_line(*run(capsys, _args(tmp_path, "report", design)), field="scenario.jump")
     assert not (tmp_path / "out").exists()
 
@@ -273,7 +273,7 @@ def test_failed_verdicts_exit_1(capsys, tmp_path):
     unstable = ["check", "--observer", "cfo", "--gains", "l1=1,l2=1,l3=1,filter_gain=100"]
     assert run(capsys, unstable)[0] == 1
     design = tmp_path / "bad.toml"
-    design.write_text("[pid]\nkp = 1e6\nki = 0.0\nkd = 0.0\n")     # a PID far too stiff for the actuator
+    design.write_text("[design]\nextends = 'paper'\n[pid]\nkp = 1e6\nki = 0.0\nkd = 0.0\n")     # a PID far too stiff for the actuator
     status, out, _ = run(capsys, ["analyze", "closed-loop", "--design", design, "--controller", "pid", "--sampling",
                                   "none", "--json"])
     assert status == 1 and json.loads(out)["exit_status"] == 1

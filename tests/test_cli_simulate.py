@@ -56,7 +56,7 @@ def test_simulate_text_and_design_file_scenario(capsys, tmp_path):
 
 def test_design_without_scenarios_simulates_its_sized_defaults(capsys, tmp_path):
     design = tmp_path / "mine.toml"
-    design.write_text("[observer]\nbandwidth = 300\n")
+    design.write_text("[design]\nextends = 'paper'\n[observer]\nbandwidth = 300\n")
     status, data, _ = _json(capsys, ["simulate", "--design", str(design), "--controller", "cfo", "--json"])
     assert status == 0 and data["scenario"]["name"] == "step" and data["design"] == "mine"
     status, data, _ = _json(capsys, ["simulate", "--design", str(design), "--scenario", "sine",
@@ -92,7 +92,7 @@ def test_load_beyond_the_force_capacity_is_refused_with_exit_2(capsys):
 
 def test_partial_gains_in_a_design_are_bad_input(capsys, tmp_path):
     design = tmp_path / "p.toml"
-    design.write_text("[pid]\nkp = 1e7\n")
+    design.write_text("[design]\nextends = 'paper'\n[pid]\nkp = 1e7\n")
     assert main(["simulate", "--controller", "pid", "--duration", "0.1", "--design", str(design)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "ki, kd" in err[0] and "missing" in err[0]
@@ -100,7 +100,7 @@ def test_partial_gains_in_a_design_are_bad_input(capsys, tmp_path):
 
 def test_divergence_is_reported(capsys, tmp_path):
     design = tmp_path / "p.toml"
-    design.write_text("[pid]\nkp = 1e7\nki = 1600\nkd = 0\n")
+    design.write_text("[design]\nextends = 'paper'\n[pid]\nkp = 1e7\nki = 1600\nkd = 0\n")
     status = main(["simulate", "--controller", "pid", "--duration", "0.1", "--design", str(design), "--json"])
     out = capsys.readouterr()
     assert status == 1

@@ -17,7 +17,8 @@ def _json(capsys, *argv):
 def test_cli_json(capsys):
     status, data, _ = _json(capsys, "--controller", "pid", "--load", "200")
     assert status == 0 and data["exit_status"] == 0
-    assert set(data) == {"settings", "controllers", "exit_status"}
+    assert set(data) == {"settings", "controllers", "exit_status", "warnings"}
+    assert [w["code"] for w in data["warnings"]] == ["one_valve_direction"]      # under 200 N
     assert list(data["controllers"]) == ["pid"]
     assert data["settings"]["load"] == 200.0 and data["settings"]["design"] == "paper"
     pid = data["controllers"]["pid"]
@@ -52,7 +53,7 @@ def test_bad_input_is_one_line_exit_2(capsys, argv, field):
 def test_design_file_options_and_overrides(capsys, tmp_path):
     """Load and phase margin from [analysis], the method from [simulation]; the options win over them."""
     design = tmp_path / "loop.toml"
-    design.write_text("[observer]\nbandwidth = 300\n[analysis]\nload = 500\nmin_phase_margin_deg = 20\n"
+    design.write_text("[design]\nextends = 'paper'\n[observer]\nbandwidth = 300\n[analysis]\nload = 500\nmin_phase_margin_deg = 20\n"
                       '[simulation]\ndiscretization = "tustin"\n')
     status, data, _ = _json(capsys, "--design", str(design), "--controller", "cfo")
     cfo = data["controllers"]["cfo"]
@@ -71,7 +72,7 @@ def test_design_file_options_and_overrides(capsys, tmp_path):
 def test_unstable_loop_exits_1(capsys, tmp_path):
     """A PID gain far too high: the linearised loop is unstable, a failed verdict (exit 1), not bad input."""
     design = tmp_path / "hot.toml"
-    design.write_text("[pid]\nkp = 1e7\nki = 1600\nkd = 0\n")
+    design.write_text("[design]\nextends = 'paper'\n[pid]\nkp = 1e7\nki = 1600\nkd = 0\n")
     status, data, _ = _json(capsys, "--design", str(design), "--controller", "pid", "--sampling", "none")
     assert status == 1 and data["exit_status"] == 1 and data["controllers"]["pid"]["stable"] is False
     assert main(["analyze", "closed-loop", "--design", str(design), "--controller", "pid", "--sampling", "none"]) == 1

@@ -152,10 +152,10 @@ def test_missing_file_and_directory(tmp_path):
 ])
 def test_the_name_defaults_from_the_file_name(filename, name, tmp_path):
     path = tmp_path / filename
-    path.write_text("[observer]\nbandwidth = 300\n")
+    path.write_text("[design]\nextends = 'paper'\n[observer]\nbandwidth = 300\n")
     design = Design.load(path)
     assert design.name == name and design.source == str(path)
-    path.write_text('[design]\nname = "explicit"\n')
+    path.write_text('[design]\nname = "explicit"\nextends = "paper"\n')
     assert Design.load(path).name == "explicit"
 
 

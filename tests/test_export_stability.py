@@ -37,7 +37,9 @@ def _cli(capsys, *argv):
 
 
 def _periods(design, name, method="zoh"):
-    limit = check_export(design, name, 1e-4, method).max_stable_period_s
+    """Inside and outside the longest period the check accepts: at rest and over the operating envelope with the delay."""
+    verdict = check_export(design, name, 1e-4, method)
+    limit = min(verdict.max_stable_period_s, verdict.envelope_with_delay_max_stable_period_s)
     return 0.9 * limit, 1.1 * limit
 
 
@@ -103,7 +105,9 @@ def test_the_spectral_radius_is_that_of_the_loop_assembled_here(design):
     closed = np.block([[Ap + Bp @ Dy @ Cp, Bp @ Cu], [By @ Cp + Bu @ Dy @ Cp, dc.Ad + Bu @ Cu]])
     radius = max(abs(np.linalg.eigvals(closed)))
     assert math.isclose(verdict.spectral_radius, radius, rel_tol=1e-6)
-    assert verdict.stable is bool(radius < 1)
+    # stable at rest at 2e-4 s, but not over the envelope with the one-sample delay (1.05e-4 s): refused
+    assert verdict.stable is bool(radius < 1 and period <= verdict.envelope_with_delay_max_stable_period_s)
+    assert radius < 1 and verdict.stable is False
 
 
 def test_the_header_states_the_designs_command_limit(design):

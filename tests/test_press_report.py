@@ -54,16 +54,27 @@ def _tracking_roots(g) -> np.ndarray:
     return np.sort(np.roots(np.polymul([1.0, g["k3"]], quadratic)).real)
 
 
-def _expected_scenarios(stroke, capacity, bandwidth):
-    """The sizing rule as documented (model/scenarios.py, sized_scenarios), written out here."""
+def _expected_scenarios(stroke, capacity, bandwidth, plant=None, u_max=math.inf):
+    """The sizing rule as documented (model/scenarios.py, sized_scenarios), written out here.
+
+    The sine's amplitude is a quarter of the stroke unless its peak velocity would exceed half the
+    flow-limited velocity k_t u_max sqrt(P_s - P_peak)/A at its peak load pressure (0.4 P_s A plus the
+    inertia and friction of the quarter-stroke sine, over A); the load is unchanged while the peak force
+    stays within 2/3 P_s A.
+    """
     rise = 10.0 / bandwidth
     w = bandwidth / 10.0
     period = 2 * np.pi / w
+    amplitude = 0.25 * stroke
+    if plant is not None and math.isfinite(u_max):
+        peak = (0.4 * capacity + plant["m"] * amplitude * w ** 2 + plant["B"] * amplitude * w) / plant["A"]
+        assert peak * plant["A"] <= 2 / 3 * capacity
+        amplitude = min(amplitude, 0.5 * plant["k_t"] * u_max * math.sqrt(plant["P_s"] - peak) / plant["A"] / w)
     return {
         "step": {"amplitude": 0.1 * stroke, "rise": rise, "t0": 0.1, "load": 0.1 * capacity,
                  "duration": 0.1 + 6 * rise},
         # faded in over the first period T by (1 + tanh(k (t - T/2)))/2, k T = ln(999)
-        "sine": {"x_d": lambda t: 0.25 * stroke * 0.5 * (1 + np.tanh(np.log(999.0) / period * (t - period / 2)))
+        "sine": {"x_d": lambda t: amplitude * 0.5 * (1 + np.tanh(np.log(999.0) / period * (t - period / 2)))
                  * np.sin(w * t),
                  "f_d": lambda t: capacity * (0.1 + 0.3 * np.sin(w * t)),
                  "duration": 3 * period},
@@ -125,7 +136,8 @@ def test_the_press_is_a_heavier_actuator_with_sized_scenarios_and_bandwidth_gain
     # no scenario tables: the sized ones, from the file's stroke, P_s A and [bsmc] bandwidth
     assert "scenario" not in raw and design.scenario_names == ("step", "sine")
     plant = raw["plant"]
-    expected = _expected_scenarios(plant["stroke"], plant["P_s"] * plant["A"], raw["bsmc"]["bandwidth"])
+    expected = _expected_scenarios(plant["stroke"], plant["P_s"] * plant["A"], raw["bsmc"]["bandwidth"], plant,
+                                   raw["simulation"]["u_max"])
     for scenario in design.scenarios:
         _check_scenario(scenario.to_dict(), expected[scenario.name])
     # no explicit gains in the file: every controller's come from a bandwidth, and differ from the paper's
@@ -253,7 +265,8 @@ def test_the_simulated_scenarios_are_the_sized_ones(report):
     bandwidth = float(np.min(np.abs(_tracking_roots(results["sections"]["gains"]["cfo"]["gains"]))))
     assert bandwidth == pytest.approx(raw["bsmc"]["bandwidth"], rel=1e-9)
     plant = raw["plant"]
-    expected = _expected_scenarios(plant["stroke"], plant["P_s"] * plant["A"], bandwidth)
+    expected = _expected_scenarios(plant["stroke"], plant["P_s"] * plant["A"], bandwidth, plant,
+                                   raw["simulation"]["u_max"])
     simulation = results["sections"]["simulation"]
     assert set(simulation) - {"options"} == {"step", "sine"}
     for name, scenario_set in simulation.items():
@@ -312,7 +325,9 @@ def test_every_requirement_is_checked_with_its_measured_value(report):
         "disk_margin_deg": [(closed["margins"]["disk_phase_margin_deg"], ">=")],
         "sensitivity_peak": [(closed["margins"]["sensitivity_peak"], "<=")],
         "noise_gain": [(closed["noise_gain"], "<=")],
-        "sampling_period": [(closed["sampling"]["euler"]["max_period_for_phase_margin_s"], ">=")],
+        # the phase margin at rest, and stability over the operating envelope with the computation delay
+        "sampling_period": [(min(closed["sampling"][closed["sampling_method"]]["max_period_for_phase_margin_s"],
+                                 sections["sampled"]["cfo"][closed["sampling_method"]]["envelope_with_delay"]), ">=")],
         "max_tracking_error": [(simulation[s]["controllers"]["cfo"]["metrics"]["max_abs_error"], "<=", s)
                                for s in ("step", "sine")],
         "max_command": [(simulation[s]["controllers"]["cfo"]["effort"]["control_peak"], "<=", s)
@@ -350,6 +365,8 @@ def test_an_impossible_requirement_fails_the_report_with_exit_1(tmp_path):
     failed = [c for c in summary["requirements"] if c["passed"] is False]
     assert len(failed) == 1 and summary["requirements_failed"] == 1 and summary["all_passed"] is False
     assert failed[0]["limit"] == 89.0 and failed[0]["measured"] < 89.0
+    assert "cause: margins at rest" in failed[0]["detail"] and "change: the tracking and observer" in failed[0]["detail"]
+    assert [d["requirement"] for d in results["sections"]["requirements"]["diagnosis"]] == [failed[0]["name"]]
     assert all(c["passed"] for c in summary["requirements"] if c is not failed[0])
     # the command's output and the report's summary name it
     line = next(line for line in out.splitlines() if line.startswith("requirements:"))

@@ -196,7 +196,7 @@ def test_a_forged_manifest_without_generator_is_refused(tmp_path, fast_stages):
         build_report(mine(), tmp_path, quiet=True)
 
 
-def _design_file(tmp_path, text="[design]\nname = 'mine'\n"):
+def _design_file(tmp_path, text="[design]\nname = 'mine'\nextends = 'paper'\n"):
     path = tmp_path / "mine.toml"
     path.write_text(text)
     return str(path)
@@ -240,7 +240,8 @@ def test_the_design_name_defaults_to_the_file_name(tmp_path, fast_stages, capsys
 def test_cli_bad_design_file_is_one_line_exit_2_before_any_stage(tmp_path, monkeypatch, capsys, content, field):
     ran = []
     monkeypatch.setattr(builder, "STAGES", [("x", "x", lambda ctx: ran.append(1) or Section("x", "x"))])
-    assert cli.main(["report", "--design", _design_file(tmp_path, content), "-o", str(tmp_path / "out")]) == 2
+    text = content if "[plant" in content or "[desing" in content else "[design]\nextends = 'paper'\n" + content
+    assert cli.main(["report", "--design", _design_file(tmp_path, text), "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and field in err and "Traceback" not in err
     assert ran == [] and not (tmp_path / "out").exists()

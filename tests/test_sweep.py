@@ -241,7 +241,7 @@ def test_draws_without_a_distribution_are_refused():
 
 def test_spec_from_the_design_file_with_overrides(tmp_path):
     config = tmp_path / "design.toml"
-    config.write_text('[bsmc]\nk1 = 50\nk2 = 100\nk3 = 200\nc1 = 20\nc2 = 2000\n'
+    config.write_text('[design]\nextends = "paper"\n[bsmc]\nk1 = 50\nk2 = 100\nk3 = 200\nc1 = 20\nc2 = 2000\n'
                       '[sweep]\ncontrollers = "all"\nbandwidth = "100:300:3"\ngains = {k3 = [100, 200]}\n'
                       '[uncertainty]\nseed = 5\ndraws = 4\nm = "uniform:10%"\n'
                       'beta_e = {distribution = "normal", sd = 3.5e7}\n')

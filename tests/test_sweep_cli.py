@@ -50,7 +50,7 @@ def test_end_to_end_json_files_and_figures(capsys, tmp_path):
 def test_design_file_sweep_and_overwrite(capsys, tmp_path):
     """[sweep] and [uncertainty] of the design give the defaults; an existing sweep needs --resume or --overwrite."""
     design = tmp_path / "study.toml"
-    design.write_text('[sweep]\ncontrollers = ["eso"]\nbandwidth = [200, 400]\nduration = 0.05\nmargins = false\n'
+    design.write_text('[design]\nextends = "paper"\n[sweep]\ncontrollers = ["eso"]\nbandwidth = [200, 400]\nduration = 0.05\nmargins = false\n'
                       '[uncertainty]\ndraws = 2\nbeta_e = "normal:5%"\n')
     out_dir = tmp_path / "s"
     status, out, _ = _sweep(capsys, "--design", str(design), "-o", str(out_dir), "--quiet", "--json")

@@ -163,7 +163,7 @@ def test_monte_carlo_timing_numbers_are_consistent():
 
 def test_user_scenario_from_the_design_file(tmp_path):
     config = tmp_path / "design.toml"
-    config.write_text('[scenario.sine]\nx_d = "0.01*sin(2*pi*t)"\nf_d = "500"\n'
+    config.write_text('[design]\nextends = "paper"\n[scenario.sine]\nx_d = "0.01*sin(2*pi*t)"\nf_d = "500"\n'
                       '[sweep]\ncontrollers = ["cfo"]\nduration = 0.05\nmargins = false\n')
     design = Design.load(config)
     spec = sw.SweepSpec.from_design(design)

@@ -87,7 +87,7 @@ def test_text_and_frequency_option(capsys):
 def test_design_file_and_overrides(capsys, tmp_path):
     """The bandwidth, pattern and analysis frequency come from --design; --bandwidth and --pattern override them."""
     design = tmp_path / "obs.toml"
-    design.write_text('[observer]\nbandwidth = 200\npattern = "butterworth"\n[analysis]\nfrequency = 5\n'
+    design.write_text('[design]\nextends = "paper"\n[observer]\nbandwidth = 200\npattern = "butterworth"\n[analysis]\nfrequency = 5\n'
                       "bandwidth_sweep = false\n")
     status, out, _ = _run(capsys, "--design", str(design), "--no-simulate", "--json")
     data = json.loads(out)

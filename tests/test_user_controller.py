@@ -54,6 +54,7 @@ DESIGN_TEXT = f"""\
 # the paper's plant and observer, the example's controller
 [design]
 name = "lsf"
+extends = "paper"
 controller = "{NAME}"
 plugins = ["my_controller.py"]
 

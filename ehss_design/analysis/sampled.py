@@ -14,6 +14,14 @@ check gives the spectral radius of the sampled closed loop, the phase margin
 of the sampled loop broken at the plant input, the longest stable period and
 the longest period keeping the required phase margin (both refined by
 bisection).
+
+Over the operating envelope (:mod:`ehss_design.analysis.envelope`: the
+scenarios' points, both valve directions, the corners of ``[uncertainty]``)
+:func:`analyze_sampled` gives the largest stable period at rest, as the
+worst case over the envelope, and over the envelope with the design's
+computation delay (``[analysis] computation_delay``, whole samples, default
+one: the command computed from ``y_k`` reaches the valve at sample ``k + 1``),
+with the operating point where it is decided (:class:`EnvelopeSampled`).
 """
 
 import dataclasses
@@ -32,8 +40,9 @@ from ehss_design.errors import InputError
 from ehss_design.results import Result
 from ehss_design.threads import on_one_blas_thread
 
-__all__ = ["PERIOD_RANGE", "PERIOD_POINTS", "METHODS", "SampledLoop", "SamplingCheck", "sampling_check",
-           "sampled_loop"]
+__all__ = ["PERIOD_RANGE", "PERIOD_POINTS", "METHODS", "DEFAULT_DELAY", "SampledLoop", "SamplingCheck",
+           "sampling_check", "sampled_loop", "EnvelopeSampled", "EnvelopeLimit", "envelope_limit", "SampledEnvelope",
+           "analyze_sampled"]
 
 #: Sampling-period grid [s] and its number of (log-spaced) points.
 PERIOD_RANGE = (1e-6, 1.0)
@@ -245,3 +254,298 @@ def sampling_check(sampled: SampledLoop, min_phase_margin_deg: float = 30.0, con
         max_stable_period_s=float(max_stable), min_phase_margin_deg=float(min_phase_margin_deg),
         max_period_for_phase_margin_s=max_pm, limited_by_grid=first_bad is None,
     )
+
+
+# ----------------------------------------------------------------------------- over the operating envelope
+
+#: Computation delay of the sampled controller by default [samples]: it reads ``y_k``, computes ``u_k``
+#: and writes it when the computation ends, at the next sample (read-compute-write timing).
+DEFAULT_DELAY = 1
+
+
+class EnvelopeSampled:
+    """The sampled loops of one controller at every point of an operating envelope, vectorised.
+
+    At each point the plant linearised there (:class:`~ehss_design.analysis.envelope.EnvelopeLoops`)
+    is sampled exactly for the held command (zero-order hold, the matrix
+    exponential of ``[[A, B], [0, 0]] Ts`` in scaled states); the controller is
+    the one discrete controller of :mod:`ehss_design.design.discrete` (its
+    ``Ad, Bd`` by the same formulas). With a computation delay of ``d``
+    samples the command computed from ``y_k`` reaches the valve at sample
+    ``k + d``: ``d`` more states hold the commands on their way
+    (``w_1[k+1] = u_k``, ``w_{i+1}[k+1] = w_i[k]``, the valve gets ``w_d``); the
+    controller's state update keeps its own command ``u_k``, as the exported
+    code does.
+    """
+
+    def __init__(self, loops, method: str = "zoh"):
+        if method not in METHODS:
+            raise InputError("method", method, f"must be one of {', '.join(METHODS)}")
+        self.loops = loops
+        self.method = method
+        env = loops.envelope
+        plant = loops.design.plant         # states in natural sizes: an accurate matrix exponential
+        scale = np.array([plant.stroke, plant.k_t * math.sqrt(plant.P_s) / plant.A, plant.P_s])
+        self._A = env.A * scale[None, None, :] / scale[None, :, None]
+        self._B = env.B / scale[None, :]
+        self._C = env.C * scale[None, None, :]
+        self._plant_cache = {}
+
+    def _plant(self, Ts, index):
+        key = (float(Ts), None if index is None else tuple(index))
+        if key not in self._plant_cache:
+            idx = slice(None) if index is None else np.asarray(index)
+            A, B = self._A[idx], self._B[idx]
+            N = A.shape[0]
+            block = np.zeros((N, 4, 4))
+            block[:, :3, :3] = A * Ts
+            block[:, :3, 3] = B * Ts
+            phi = scipy.linalg.expm(block)
+            if len(self._plant_cache) > 64:
+                self._plant_cache.clear()
+            self._plant_cache[key] = (phi[:, :3, :3], phi[:, :3, 3:], self._C[idx])
+        return self._plant_cache[key]
+
+    def _controller(self, Ts):
+        lin = self.loops.linear
+        Ad, Bd = discrete._matrices(lin.A, lin.B, float(Ts), self.method)
+        ny = len(registry.MEASUREMENTS)
+        Bdy, Bdu = Bd[:, :ny], Bd[:, -1:]
+        Cu, Duy = lin.C[:1], lin.D[:1, :ny]
+        return Ad + Bdu @ Cu, Bdy + Bdu @ Duy, Cu, Duy
+
+    def closed(self, Ts, delay: int = 0, index=None) -> np.ndarray:
+        """State matrices of the sampled closed loops per point, ``(N, n, n)``: ``[x_plant; z; w_1..w_d]``."""
+        Ap, Bp, Cp = self._plant(Ts, index)
+        Ak, Bk, Ck, Dk = self._controller(Ts)
+        N, nz = Ap.shape[0], Ak.shape[0]
+        BkC, DkC = Bk[None] @ Cp, Dk[None] @ Cp
+        Akb, Ckb = np.broadcast_to(Ak, (N, nz, nz)), np.broadcast_to(Ck, (N, 1, nz))
+        if delay == 0:
+            top = np.concatenate([Ap + Bp @ DkC, Bp @ Ckb], axis=2)
+            return np.concatenate([top, np.concatenate([BkC, Akb], axis=2)], axis=1)
+        n = 3 + nz + delay
+        M = np.zeros((N, n, n))
+        M[:, :3, :3] = Ap
+        M[:, :3, n - 1:] = Bp                       # the valve gets the oldest command w_d
+        M[:, 3:3 + nz, :3] = BkC
+        M[:, 3:3 + nz, 3:3 + nz] = Akb
+        M[:, 3 + nz:3 + nz + 1, :3] = DkC           # w_1 <- u_k = Ck z_k + Dk y_k
+        M[:, 3 + nz:3 + nz + 1, 3:3 + nz] = Ckb
+        for i in range(1, delay):
+            M[:, 3 + nz + i, 3 + nz + i - 1] = 1.0
+        return M
+
+    def radii(self, Ts, delay: int = 0, index=None) -> np.ndarray:
+        """Spectral radius of the sampled closed loop per point (< 1: stable)."""
+        return np.abs(np.linalg.eigvals(self.closed(Ts, delay, index))).max(axis=1)
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvelopeLimit(Result):
+    """The largest stable sampling period over a set of operating points, and where it is decided.
+
+    Attributes
+    ----------
+    method : str
+    delay_samples : int
+    max_stable_period_s : float
+        Largest ``Ts`` at which the sampled loop is stable at every point (0: none).
+    worst_point : dict
+        The point whose loop turns unstable first (largest spectral radius just
+        above the limit): its entry of :attr:`OperatingEnvelope.points
+        <ehss_design.analysis.envelope.OperatingEnvelope.points>` with ``index``.
+    limited_by_grid : bool
+        Stable up to the longest period checked (``PERIOD_RANGE[1]``).
+    points : int
+        Operating points checked.
+    """
+
+    method: str
+    delay_samples: int
+    max_stable_period_s: float
+    worst_point: dict
+    limited_by_grid: bool
+    points: int
+
+
+def _scan_limit(radius, index, start=None):
+    """Largest ``Ts`` with ``max radius < 1`` over ``index``: ``(Ts, first unstable Ts or None)``.
+
+    Without ``start``: scanned on the period grid from the shortest up, then bisected. With
+    ``start`` (an unstable period): stepped down by factors of 1.25 until stable, then bisected.
+    """
+    if start is None:
+        periods = np.logspace(math.log10(PERIOD_RANGE[0]), math.log10(PERIOD_RANGE[1]), PERIOD_POINTS)
+        lo = None
+        for Ts in periods:
+            if radius(Ts, index).max() >= 1.0:
+                hi = float(Ts)
+                break
+            lo = float(Ts)
+        else:
+            return float(periods[-1]), None
+        if lo is None:
+            return 0.0, hi
+    else:
+        hi = float(start)
+        lo = hi / 1.25
+        while radius(lo, index).max() >= 1.0:
+            hi, lo = lo, lo / 1.25
+            if lo < PERIOD_RANGE[0]:
+                return 0.0, hi
+    while hi / lo > 1 + BISECTION_RTOL:
+        mid = math.sqrt(lo * hi)
+        if radius(mid, index).max() < 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+def envelope_limit(sampled: EnvelopeSampled, delay: int = 0, index=None, start=None, candidates: int = 6
+                   ) -> EnvelopeLimit:
+    """:class:`EnvelopeLimit` of ``sampled`` over the points ``index`` (default: all), with ``delay`` samples.
+
+    The bisection runs on the few points with the largest spectral radius at
+    the first unstable period (``candidates``), and the result is then
+    checked at every point; a point found unstable there joins the
+    candidates and the bisection is repeated, so the limit holds at every point.
+    """
+    env = sampled.loops.envelope
+    every = np.arange(len(env.points)) if index is None else np.asarray(index)
+
+    def radius(Ts, idx):
+        return sampled.radii(Ts, delay, idx)
+
+    if start is None:
+        lo, hi = _scan_limit(radius, every)
+    else:
+        hi = float(start)
+        while radius(hi, every).max() < 1.0 and hi < PERIOD_RANGE[1]:
+            hi *= 2.0
+        hi = min(hi, PERIOD_RANGE[1])
+        if radius(hi, every).max() < 1.0:
+            lo, hi = hi, None
+        else:
+            r = radius(hi, every)
+            chosen = every[np.argsort(r)[::-1][:candidates]]
+            while True:
+                lo, hi_c = _scan_limit(radius, chosen, start=hi)
+                bad = every[radius(lo, every) >= 1.0] if lo > 0 else np.zeros(0, dtype=int)
+                if bad.size == 0:
+                    hi = hi_c
+                    break
+                chosen = np.union1d(chosen, bad)
+    if hi is None:
+        return EnvelopeLimit(method=sampled.method, delay_samples=int(delay), max_stable_period_s=float(lo),
+                             worst_point={}, limited_by_grid=True, points=int(every.size))
+    r = radius(hi, every)
+    worst = env.point(every[int(np.argmax(r))])
+    return EnvelopeLimit(method=sampled.method, delay_samples=int(delay), max_stable_period_s=float(lo),
+                         worst_point=worst, limited_by_grid=False, points=int(every.size))
+
+
+@dataclasses.dataclass(frozen=True)
+class SampledEnvelope(Result):
+    """Largest stable sampling periods of one controller: at rest, over the envelope, and with the computation delay.
+
+    Attributes
+    ----------
+    controller : str
+    delay_samples : int
+        The design's computation delay ``[analysis] computation_delay`` [samples].
+    scenario : str or None
+        The scenario whose points (with the points at rest) make the envelope; None: every scenario.
+    methods : dict
+        Method -> ``{"at_rest", "envelope", "envelope_with_delay"}`` (largest
+        stable periods [s]: at rest under ``[analysis] load`` with both valve
+        directions and no delay; over the envelope without delay; over the
+        envelope with the delay), ``"at_rest_with_delay"``, and
+        ``"worst_point"`` (of the envelope with the delay) and
+        ``"worst_point_without_delay"``.
+    points : int
+        Operating points of the envelope.
+    """
+
+    controller: str
+    delay_samples: int
+    scenario: object
+    methods: dict
+    points: int
+
+    def limit(self, method: str = "zoh") -> float:
+        """The period the design may use with ``method``: the envelope's, with the delay [s]."""
+        return self.methods[method]["envelope_with_delay"]
+
+
+def _computation_delay(design) -> int:
+    return int(design.table("analysis").get("computation_delay", DEFAULT_DELAY))
+
+
+@on_one_blas_thread
+def analyze_sampled(design, controller, methods=None, scenario=None, delay=None, envelope=None) -> SampledEnvelope:
+    """:class:`SampledEnvelope` of ``controller`` of ``design`` (see :class:`EnvelopeSampled`).
+
+    Parameters
+    ----------
+    design : Design
+    controller : str or Controller
+        A controller whose equations are linear.
+    methods : sequence of str, optional
+        Discretisation methods (default all of :data:`METHODS`).
+    scenario : str, optional
+        Only this scenario's points (and those at rest).
+    delay : int, optional
+        Computation delay [samples] (default the design's ``[analysis] computation_delay``).
+    envelope : OperatingEnvelope, optional
+    """
+    c = registry.get(controller)
+    delay = _computation_delay(design) if delay is None else int(delay)
+    methods = tuple(METHODS) if methods is None else tuple(methods)
+    if envelope is None:
+        try:
+            return _analyze_sampled_cached(design, c, methods, scenario, delay)
+        except TypeError:            # an unhashable user definition
+            pass
+    return _analyze_sampled(design, c, methods, scenario, delay, envelope)
+
+
+@functools.lru_cache(maxsize=64)
+def _analyze_sampled_cached(design, c, methods, scenario, delay):
+    return _analyze_sampled(design, c, methods, scenario, delay, None)
+
+
+def _analyze_sampled(design, c, methods, scenario, delay, envelope):
+    from ehss_design.analysis.envelope import EnvelopeLoops, operating_envelope
+
+    env = operating_envelope(design) if envelope is None else envelope
+    if scenario is not None:
+        names = {s.name for s in design.scenarios}
+        if scenario not in names:
+            raise InputError("--scenario", scenario, f"not a scenario of the design ({', '.join(sorted(names))})")
+        index = np.array([i for i, p in enumerate(env.points) if p["kind"] == "rest" or p["scenario"] == scenario])
+    else:
+        index = None
+    try:
+        loops = EnvelopeLoops(design, c, env)
+    except registry.NotLinear:
+        raise InputError("controller", c.name, "is not linear: no sampled-data check") from None
+    out = {}
+    for method in methods:
+        s = EnvelopeSampled(loops, method)
+        rest = envelope_limit(s, 0, env.rest)
+        rest_delay = envelope_limit(s, delay, env.rest) if delay else rest
+        start = rest.max_stable_period_s * (1 + 2 * BISECTION_RTOL) if rest.max_stable_period_s > 0 else None
+        whole = envelope_limit(s, 0, index, start=start)
+        if delay:
+            start_d = rest_delay.max_stable_period_s * (1 + 2 * BISECTION_RTOL) if rest_delay.max_stable_period_s else None
+            delayed = envelope_limit(s, delay, index, start=start_d)
+        else:
+            delayed = whole
+        out[method] = {"at_rest": rest.max_stable_period_s, "envelope": whole.max_stable_period_s,
+                       "envelope_with_delay": delayed.max_stable_period_s,
+                       "at_rest_with_delay": rest_delay.max_stable_period_s,
+                       "worst_point": delayed.worst_point, "worst_point_without_delay": whole.worst_point}
+    return SampledEnvelope(controller=c.name, delay_samples=delay, scenario=scenario, methods=out,
+                           points=int(len(env.points) if index is None else len(index)))

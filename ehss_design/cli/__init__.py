@@ -19,6 +19,9 @@ Exit statuses
 
 With ``--json`` the output is one JSON object on stdout, errors included:
 ``{"error": {"message", "field", "value", "exit_status"}}`` (the line also goes to stderr).
+Every answer carries ``warnings: [{code, message, ...}]`` (the codes of
+:data:`ehss_design.analysis.limits.THRESHOLDS`); the text output ends with one
+``warning [code]: message`` line each.
 """
 
 import argparse
@@ -34,8 +37,8 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES", "EXIT_OK", "EXIT_FAILED", 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 #: Command modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("design", "analyze_observers", "analyze_closed_loop", "simulate", "sweep", "tune", "report",
-                   "export", "bench", "schema", "identify", "app")
+COMMAND_MODULES = ("design", "analyze_observers", "analyze_closed_loop", "analyze_sampled", "simulate", "sweep",
+                   "tune", "report", "export", "bench", "schema", "identify", "app")
 
 
 class UsageError(Exception):
@@ -270,13 +273,25 @@ def _main(argv, as_json, debug, unraisable) -> int:
         return _fail(f"{command}: interrupted", EXIT_INTERRUPTED, as_json)
     if output is None:
         return EXIT_OK
+    from ehss_design.cli.commands import LOADED_WARNINGS
+
+    warned, seen = [], set()
+    for w in list(LOADED_WARNINGS) + list(output.warnings):
+        key = (w["code"], w["message"])
+        if key not in seen:
+            seen.add(key)
+            warned.append(w)
+    LOADED_WARNINGS.clear()
     if as_json:
         data = output.data
         if isinstance(data, dict) and "exit_status" not in data:   # every JSON answer says how it ended
             data = {**data, "exit_status": output.status}
+        if isinstance(data, dict):
+            data = {**data, "warnings": warned}
         _emit_json(data)
-    elif output.text:
-        _write(sys.stdout, output.text + "\n", required=True)
+    elif output.text:                   # (nothing at all with --quiet)
+        _write(sys.stdout, output.text + "".join(f"\nwarning [{w['code']}]: {w['message']}" for w in warned) + "\n",
+               required=True)
     return output.status
 
 

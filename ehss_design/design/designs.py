@@ -98,6 +98,13 @@ class Design:
     source : str, optional
         Where the tables came from (a file name), quoted in error messages.
 
+    Attributes
+    ----------
+    defaulted_plant_keys : tuple of str
+        The ``[plant]`` keys the given tables leave out, which take the paper's
+        Table 1 values (empty for :meth:`paper` and for ``[design] extends =
+        "paper"``); the report lists them and warns (``plant_default_used``).
+
     Examples
     --------
     >>> d = Design.paper()
@@ -157,6 +164,13 @@ class Design:
         if complete["design"]["controller"] not in registry.names():
             raise InputError(f"{where}: design.controller", complete["design"]["controller"],
                              f"must be a registered controller ({', '.join(registry.names())})")
+        extends = complete["design"].get("extends")
+        if extends is not None and extends != PAPER_NAME:
+            raise InputError(f"{where}: design.extends", extends, f"must be \"{PAPER_NAME}\" (the paper's design)")
+        plant_given = given.get("plant") if isinstance(given.get("plant"), dict) else {}
+        defaulted = () if self.tables is None or extends == PAPER_NAME else \
+            tuple(k for k in complete["plant"] if k not in plant_given)
+        object.__setattr__(self, "defaulted_plant_keys", defaulted)
         object.__setattr__(self, "tables", frozen(complete))   # read-only: equal designs share cached results
         self.true_plant                                                    # the true plant's own checks
         for name in complete["scenario"]:                                  # every scenario parses
@@ -167,7 +181,7 @@ class Design:
     @classmethod
     def paper(cls) -> "Design":
         """The paper's design (Table 1, Section 4 gains, Cases 1 and 2)."""
-        return cls(_paper_tables(), source=None)
+        return cls(None, source=None)
 
     @classmethod
     def from_dict(cls, data: dict, source: str = None, allow_plugins: bool = None) -> "Design":
@@ -181,10 +195,17 @@ class Design:
         A design file runs its ``[design] plugins`` (Python files) only with
         ``allow_plugins=True`` or the environment variable
         ``EHSS_DESIGN_ALLOW_PLUGINS=1`` (:mod:`ehss_design.design.plugins`);
-        otherwise such a file is an :class:`InputError` and nothing runs.
+        otherwise such a file is an :class:`InputError` and nothing runs. A file
+        without a ``[plant]`` table is refused unless it says ``[design]
+        extends = "paper"``: its actuator would silently be the paper's.
         """
         path = Path(path)
-        return cls(read_toml(path), source=str(path), allow_plugins=allow_plugins)
+        data = read_toml(path)
+        if "plant" not in data and (data.get("design") or {}).get("extends") != PAPER_NAME:
+            raise InputError(f"{path}: [plant]", None, "missing: a design file describes an actuator; give its "
+                             "[plant] (m, A, P_s, V_t, beta_e, k_t, C_t, B, stroke), or write [design] "
+                             f"extends = \"{PAPER_NAME}\" to start from the paper's design")
+        return cls(data, source=str(path), allow_plugins=allow_plugins)
 
     def save(self, path) -> None:
         """Write the complete design as TOML (atomically); loading it gives an equal design."""
@@ -342,7 +363,9 @@ class Design:
         """Every scenario the report simulates, as :class:`~ehss_design.model.scenarios.Scenario` objects."""
         if self.tables["scenario"]:
             return tuple(self.scenario(n) for n in self.tables["scenario"])
-        return tuple(scenario_model.sized_scenarios(self.plant, self.tracking_bandwidth))
+        return tuple(scenario_model.sized_scenarios(self.plant, self.tracking_bandwidth,
+                                                    load=self.tables["analysis"]["load"],
+                                                    u_max=self.tables["simulation"]["u_max"]))
 
     @property
     def is_paper(self) -> bool:

@@ -4,7 +4,12 @@
 ``Ts`` by a method, may be written: the sampled-data check of
 :mod:`ehss_design.analysis.sampled` (the exported controller, the plant
 linearised at rest under the design's ``[analysis] load`` and sampled exactly
-for the held command). A controller whose equations are not linear has no
+for the held command), and the same loop over the design's operating envelope
+with its computation delay (:func:`ehss_design.analysis.sampled.analyze_sampled`:
+the scenarios' operating points, both valve directions, the corners of
+``[uncertainty]``, the command reaching the valve ``[analysis]
+computation_delay`` samples after its measurement): a period stable only at
+rest is refused. A controller whose equations are not linear has no
 linear check (``checked`` is False; the code is written, and the caller says
 that the loop was not checked).
 
@@ -36,8 +41,9 @@ class ExportStability(Result):
         whose equations are not linear; then ``reason`` says why and every
         number is None).
     stable : bool or None
-        The spectral radius at ``Ts`` is below 1 and ``Ts`` is within the
-        longest stable period of the scan from short periods up.
+        The spectral radius at ``Ts`` is below 1, ``Ts`` is within the
+        longest stable period of the scan from short periods up, and within
+        the envelope's longest stable period with the computation delay.
     method : str
     sample_period_s : float
     spectral_radius : float or None
@@ -53,6 +59,14 @@ class ExportStability(Result):
         ``f_d0`` [N] of the linearisation.
     reason : str or None
         Why the check was not run.
+    envelope_max_stable_period_s : float or None
+        Longest stable ``Ts`` over the operating envelope, without delay.
+    envelope_with_delay_max_stable_period_s : float or None
+        The same with the computation delay: the limit the period must meet.
+    delay_samples : int or None
+        ``[analysis] computation_delay``.
+    worst_point : dict or None
+        The operating point where the envelope's limit with the delay is decided.
     """
 
     checked: bool
@@ -67,6 +81,10 @@ class ExportStability(Result):
     min_phase_margin_deg: object = None
     load: object = None
     reason: object = None
+    envelope_max_stable_period_s: object = None
+    envelope_with_delay_max_stable_period_s: object = None
+    delay_samples: object = None
+    worst_point: object = None
 
     @property
     def refused(self) -> bool:
@@ -76,6 +94,13 @@ class ExportStability(Result):
     def refusal(self, label: str) -> str:
         """One sentence: what is unstable, at which period, and up to which period it is stable."""
         radius = self.spectral_radius
+        if radius < 1 and self.sample_period_s <= self.max_stable_period_s:
+            p = self.worst_point or {}
+            where = "at rest" if p.get("kind") == "rest" else f"{p.get('scenario')} at t = {p.get('time', 0):.4g} s"
+            return (f"{label} sampled at Ts = {self.sample_period_s:g} s ({self.method}) is stable only at rest, "
+                    f"unstable over the operating envelope with a computation delay of {self.delay_samples} "
+                    f"sample(s): stable there for Ts up to {self.envelope_with_delay_max_stable_period_s:.4g} s (worst point "
+                    f"{where}, P_L = {p.get('P_L', 0):.4g} Pa; ehss-design analyze sampled)")
         return (f"{label} sampled at Ts = {self.sample_period_s:g} s ({self.method}) is unstable in closed loop "
                 f"with the linearised plant (spectral radius {radius:.4g}" + (" >= 1" if radius >= 1 else "")
                 + f"; stable for Ts up to {self.max_stable_period_s:.4g} s)")
@@ -121,11 +146,15 @@ def check_export(design, controller, sample_period: float, method: str) -> Expor
     loop = sampled.sampled_loop(design, c, op, method)
     scan = sampled.sampling_check(loop, options["min_phase_margin_deg"])
     radius = loop.radius(period)
-    stable = radius < 1.0 and period <= scan.max_stable_period_s
+    envelope = sampled.analyze_sampled(design, c, methods=(method,)).methods[method]
+    limit = envelope["envelope_with_delay"]
+    stable = radius < 1.0 and period <= scan.max_stable_period_s and period <= limit
     pm = loop.phase_margin(period) if radius < 1.0 else None
     return ExportStability(
         checked=True, stable=bool(stable), method=method, sample_period_s=period, spectral_radius=float(radius),
         phase_margin_deg=None if pm is None or not math.isfinite(pm) else float(pm),
         max_stable_period_s=float(scan.max_stable_period_s), limited_by_grid=bool(scan.limited_by_grid),
         max_period_for_phase_margin_s=scan.max_period_for_phase_margin_s,
-        min_phase_margin_deg=float(scan.min_phase_margin_deg), load=float(load))
+        min_phase_margin_deg=float(scan.min_phase_margin_deg), load=float(load),
+        envelope_max_stable_period_s=float(envelope["envelope"]), envelope_with_delay_max_stable_period_s=float(limit),
+        delay_samples=sampled._computation_delay(design), worst_point=envelope["worst_point"])

@@ -72,7 +72,12 @@ def _stability_lines(stability) -> list:
         return [f"Sampled-data stability: not checked ({stability['reason']}); check the loop in simulation."]
     line = (f"Sampled-data check ({stability['method']}, plant linearised at f_d0 = {stability['load']!r} N): "
             f"spectral radius {stability['spectral_radius']:.6g}; stable for Ts up to "
-            f"{stability['max_stable_period_s']:.6g} s")
+            f"{stability['max_stable_period_s']:.6g} s at rest")
+    if stability.get("envelope_with_delay_max_stable_period_s") is not None:
+        line += (f", {stability['envelope_with_delay_max_stable_period_s']:.6g} s over the operating envelope "
+                 f"with a computation delay of {stability['delay_samples']} sample(s): the analysis assumes the "
+                 f"command computed from the measurements of sample k reaches the valve at sample "
+                 f"k + {stability['delay_samples']}")
     if stability["stable"]:
         return [line + "."]
     return ["WARNING: UNSTABLE at this sample period. " + line + ".",

@@ -263,10 +263,12 @@ SIZING = {
     "sine_load_amplitude_of_capacity": 0.3,
     "sine_periods": 2,
     "sine_fade_in_periods": 1,
+    "peak_force_of_capacity": 2.0 / 3.0,
+    "sine_velocity_of_flow_limit": 0.5,
 }
 
 
-def sized_scenarios(plant, bandwidth) -> list:
+def sized_scenarios(plant, bandwidth, load: float = 0.0, u_max: float = float("inf")) -> list:
     """A step and a sine sized for the actuator (the default scenarios of a design without any).
 
     * ``step``: a smooth (C^4) step of ``0.1 stroke`` rising over ``10/omega_c``
@@ -279,7 +281,15 @@ def sized_scenarios(plant, bandwidth) -> list:
       against ``f_d = P_s A (0.1 + 0.3 sin(omega t))``, for the fade-in plus two
       periods.
 
-    Both have the Section 4 perturbation ``delta = 0.1 sin(pi t)``. For the
+    Both have the Section 4 perturbation ``delta = 0.1 sin(pi t)`` and add the
+    constant ``load`` (``[analysis] load``, e.g. a crane's gravity load) to
+    their load force. Both stay inside the actuator's capacity: the sine's
+    load (with ``load``) is scaled down so that its peak force, inertia
+    included, is at most ``peak_force_of_capacity`` (2/3, Merritt's
+    maximum-power load pressure) of ``P_s A``, and with a command limit
+    ``u_max`` its amplitude so that its peak velocity is at most
+    ``sine_velocity_of_flow_limit`` (1/2) of the flow-limited velocity
+    ``k_t u_max sqrt(P_s - |P_L|) / A`` at its peak load pressure. For the
     paper's plant (stroke 0.2 m, ``P_s A`` = 9047 N) the sine is Case 2's
     amplitude with a load of the same size as Case 2's.
 
@@ -288,6 +298,10 @@ def sized_scenarios(plant, bandwidth) -> list:
     plant : PlantParameters
     bandwidth : float
         The designed tracking bandwidth ``omega_c`` [rad/s].
+    load : float
+        Constant load force [N] added to both scenarios.
+    u_max : float
+        Valve command limit [V] (inf: none).
     """
     from ehss_design.model.parameters import MAX_BANDWIDTH, MIN_BANDWIDTH, check_range
     from ehss_design.errors import InputError
@@ -302,18 +316,31 @@ def sized_scenarios(plant, bandwidth) -> list:
     rule = SIZING
     capacity = plant.force_capacity
     rise = rule["step_rise_times_bandwidth"] / wc
+    import math
+
     step = Scenario(
-        "step", "0", repr(rule["step_load_of_capacity"] * capacity), PAPER_PERTURBATION,
+        "step", "0", repr(load + rule["step_load_of_capacity"] * capacity), PAPER_PERTURBATION,
         trajectory={"kind": "smooth_step", "amplitude": rule["step_amplitude_of_stroke"] * plant.stroke,
                     "duration": rise, "t0": 0.1},
         duration=0.1 + 6 * rise)
     w = rule["sine_frequency_of_bandwidth"] * wc
     period = 2 * np.pi / w
     fade = rule["sine_fade_in_periods"] * period
+    amplitude = rule["sine_amplitude_of_stroke"] * plant.stroke
+    mean, swing = rule["sine_mean_load_of_capacity"] * capacity, rule["sine_load_amplitude_of_capacity"] * capacity
+    top = rule["peak_force_of_capacity"] * capacity
+    inertia = plant.m * amplitude * w ** 2 + plant.B * amplitude * w
+    room = top - abs(load) - inertia
+    if mean + swing > room:            # the varying load shrinks so that the peak force stays at 2/3 P_s A
+        scale = max(room, 0.0) / (mean + swing)
+        mean, swing = mean * scale, swing * scale
+    if math.isfinite(u_max):           # and the velocity within half the flow-limited one at the peak load
+        peak_pressure = min(abs(load) + mean + swing + inertia, capacity) / plant.A
+        flow_limited = plant.k_t * u_max * math.sqrt(max(plant.P_s - peak_pressure, 0.0)) / plant.A
+        amplitude = min(amplitude, rule["sine_velocity_of_flow_limit"] * flow_limited / w)
     sine = Scenario(
-        "sine", f"{rule['sine_amplitude_of_stroke'] * plant.stroke!r}*smooth_step(t, 0, {fade!r})*sin({w!r}*t)",
-        f"{rule['sine_mean_load_of_capacity'] * capacity!r} + "
-        f"{rule['sine_load_amplitude_of_capacity'] * capacity!r}*sin({w!r}*t)",
+        "sine", f"{amplitude!r}*smooth_step(t, 0, {fade!r})*sin({w!r}*t)",
+        f"{load + mean!r} + {swing!r}*sin({w!r}*t)",
         PAPER_PERTURBATION, duration=fade + rule["sine_periods"] * period)
     return [step, sine]
 

@@ -388,6 +388,10 @@ DESIGN = Table("design", "The design's name, its controller, and Python files th
         "paper's design"),
     Key("controller", "string", "the controller being designed: the one the requirements, the export and "
         "the summary are about (a registered name)", default="cfo"),
+    Key("extends", "string", "\"paper\": the file starts from the paper's design on purpose, so that the "
+        "[plant] keys it leaves out take Table 1's values without a plant_default_used warning (a file without "
+        "[plant] and without this is refused)", default=None,
+        default_doc="none: the file describes its own actuator"),
     Key("plugins", "names", "Python files (relative to the design file) that register controllers with "
         "ehss_design.design.registry.register; they run only when allowed (--allow-plugins or "
         "EHSS_DESIGN_ALLOW_PLUGINS=1), after the rest of the file is checked",
@@ -457,6 +461,9 @@ ANALYSIS = Table("analysis", "Options and thresholds of the toolkit's own design
     Key("min_phase_margin_deg", "number", "required phase margin (continuous and sampled)", "deg", 30.0,
         0.0, 180.0),
     Key("max_sensitivity_peak", "number", "largest acceptable sensitivity peak Ms", "", 2.0, 1.0, 1e6, True),
+    Key("computation_delay", "integer", "whole samples between reading the measurements and applying the "
+        "command they give (1: read-compute-write, the command goes out at the next sample; 0: at once)",
+        "samples", 1, 0, 10, True),
 ), owner="analysis")
 
 REQUIREMENTS = Table("requirements", "The user's requirements, checked first in the report's summary "

@@ -29,7 +29,8 @@ REQUIREMENTS = {
     "sensitivity_peak": ("sensitivity peak Ms", "", "<="),
     "max_tracking_error": ("largest |x1 - x_d|", "m", "<="),
     "max_command": ("largest |u|", "V", "<="),
-    "sampling_period": ("longest sampling period keeping the phase margin", "s", ">="),
+    "sampling_period": ("longest sampling period keeping the phase margin (at rest) and stability over the "
+                        "operating envelope with the computation delay", "s", ">="),
     "noise_gain": ("peak gain from position-sensor noise to u", "V/m", "<="),
 }
 #: The requirements measured on the scenarios' simulations (one number, or a table by scenario).

@@ -16,18 +16,29 @@ __all__ = ["Output", "add_json", "add_design", "add_output_dir", "add_plot", "ad
 NEGATIVE_VALUE = re.compile(r"^-(\.?\d|inf|nan)", re.IGNORECASE)
 
 
+#: Warnings of the designs loaded by the running command (:func:`design_from_args`), printed with its output.
+LOADED_WARNINGS = []
+
+
 @dataclasses.dataclass(frozen=True)
 class Output:
-    """What a command prints: ``data`` with ``--json``, otherwise ``text``; and its exit status."""
+    """What a command prints: ``data`` with ``--json``, otherwise ``text``; and its exit status.
+
+    ``warnings`` are :class:`~ehss_design.analysis.limits.DesignWarning` objects
+    (or their dictionaries): the JSON carries them as ``warnings: [{code,
+    message, ...}]`` and the text prints one line each.
+    """
 
     data: dict
     text: str = ""
     status: int = 0
+    warnings: tuple = ()
 
     def __post_init__(self):
         from ehss_design.results import jsonable
 
         object.__setattr__(self, "data", jsonable(self.data))
+        object.__setattr__(self, "warnings", tuple(w if isinstance(w, dict) else w.to_dict() for w in self.warnings))
 
 
 def add_json(parser) -> None:
@@ -72,7 +83,12 @@ def design_from_args(args):
     from ehss_design.design import Design
 
     path = getattr(args, "design", None)
-    return Design.load(path, allow_plugins=getattr(args, "allow_plugins", None) or None) if path else Design.paper()
+    design = Design.load(path, allow_plugins=getattr(args, "allow_plugins", None) or None) if path else Design.paper()
+    if design.defaulted_plant_keys:
+        from ehss_design.analysis.limits import plant_warnings
+
+        LOADED_WARNINGS.extend(w.to_dict() for w in plant_warnings(design))
+    return design
 
 
 def controllers_from_args(args, field: str = "--controller") -> list:

@@ -184,7 +184,9 @@ class AnalyzeClosedLoop:
 
             data["figures"] = [str(p) for p in save_closed_loop_figures(results, args.plot)]
             text += "\n\nfigures: " + ", ".join(data["figures"])
-        return Output(data, text, status=status)
+        from ehss_design.analysis.limits import direction_warning
+
+        return Output(data, text, status=status, warnings=direction_warning(design, settings["load"]))
 
 
 COMMANDS = [AnalyzeClosedLoop]

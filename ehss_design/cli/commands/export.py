@@ -65,7 +65,9 @@ def _text(result, gate, compile_hint) -> str:
                      + (f" (below the required {_fmt(gate['min_phase_margin_deg'])} deg)"
                         if pm is not None and pm < gate["min_phase_margin_deg"] else "")
                      + f"; stable for Ts up to {_fmt(gate['max_stable_period_s'])} s"
-                     + (" (at least)" if gate["limited_by_grid"] else ""))
+                     + (" (at least)" if gate["limited_by_grid"] else "")
+                     + f" at rest, {_fmt(gate['envelope_with_delay_max_stable_period_s'])} s over the operating "
+                     f"envelope with a computation delay of {gate['delay_samples']} sample(s)")
     else:
         lines.append(f"sampled-data check: not run ({gate['reason']}); check the loop in simulation "
                      "(ehss-design simulate --sample-period)")

@@ -13,6 +13,8 @@ import base64
 import contextlib
 import dataclasses
 import json
+import math
+import shutil
 import time
 from pathlib import Path
 
@@ -112,6 +114,68 @@ def _gate(ctx, section) -> None:
                                    "use --allow-unstable to report it anyway")
 
 
+def _limits(ctx, sec) -> tuple:
+    """The design's limits and warnings at the top of the summary: ``(limits data, warnings data)``."""
+    from ehss_design.design import registry
+
+    limits = ctx.results.get("limits")
+    warnings = ctx.results.get("design_warnings", [])
+    if limits is None:
+        return None, [w.to_dict() for w in warnings]
+    L = limits
+    envelopes = ctx.results.get("sampled_envelope", {})
+    method = ctx.design.table("simulation")["discretization"]
+    ends = L.stroke_ends
+    sec.table(["limit", "value"], [
+        ["hydraulic natural frequency omega_h (mid-stroke)", f"{fmt(L.natural_frequency_rad_s, 4)} rad/s "
+                                                             f"({fmt(L.natural_frequency_rad_s / (2 * math.pi), 4)} Hz)"],
+        ["hydraulic damping zeta_h (mid-stroke)", fmt(L.damping_ratio, 3)],
+        ["omega_h, zeta_h at the stroke ends", ", ".join(f"{fmt(w, 4)} rad/s, {fmt(z, 3)}" for w, z in
+                                                         zip(ends["natural_frequency_rad_s"], ends["damping_ratio"]))],
+        ["valve bandwidth", "ideal valve (eq 3)" if L.valve_bandwidth_rad_s is None
+         else f"{fmt(L.valve_bandwidth_rad_s, 4)} rad/s"],
+        ["sampling Nyquist frequency pi/Ts", f"{fmt(L.nyquist_frequency_rad_s, 4)} rad/s (Ts = {fmt(L.sampling_period_s)} s)"],
+        ["flow-limited velocity k_t u_max sqrt(P_s)/A", "no command limit" if not math.isfinite(L.max_velocity_m_s)
+         else f"{fmt(L.max_velocity_m_s, 4)} m/s (u_max = {fmt(L.u_max_V)} V)"],
+        ["force capacity P_s A", f"{fmt(L.force_capacity_N, 4)} N"],
+    ], "What limits the design: the actuator and the sampling")
+    rows = []
+    for name, c in L.controllers.items():
+        tau = c.get("max_valve_time_constant_s") or {}
+        e = envelopes.get(name)
+        m = e.methods.get(method) if e is not None else None
+        rows.append([registry.get(name).label, fmt(c["crossover_rad_s"], 4), fmt(c["closed_loop_bandwidth_rad_s"], 4),
+                     fmt(c["delay_margin_s"], 4), fmt(tau.get("at_rest"), 4), fmt(tau.get("envelope"), 4),
+                     fmt(m["at_rest"], 4) if m else "-", fmt(m["envelope_with_delay"], 4) if m else "-"])
+    sec.table(["controller", "loop crossover [rad/s]", "closed-loop -3 dB bandwidth x_d -> x_p [rad/s]",
+               "delay margin [s]", "largest valve lag tau, at rest [s]", "tau, envelope [s]",
+               f"largest stable Ts, at rest [s] ({method})", "Ts, envelope with delay [s]"], rows,
+              "What limits each controller (inf: no limit within the analysed range)")
+    rows = []
+    for name, c in L.controllers.items():
+        em = c.get("envelope_margins")
+        if not em:
+            continue
+        p = em["phase_margin_deg"]["worst_point"]
+        where = "at rest" if p.get("kind") == "rest" else f"{p.get('scenario')}, t = {fmt(p.get('time'), 4)} s"
+        rows.append([registry.get(name).label]
+                    + [f"{fmt(em[k]['at_rest'], 4)} / {fmt(em[k]['worst'], 4)}"
+                       for k in ("phase_margin_deg", "disk_phase_margin_deg", "sensitivity_peak", "delay_margin_s")]
+                    + [where])
+    if rows:
+        sec.table(["controller", "phase margin [deg]", "disk phase margin [deg]", "Ms", "delay margin [s]",
+                   "worst phase margin at"], rows, "Margins at rest / worst over the operating envelope")
+    for w in warnings:
+        sec.p(f"Warning `{w.code}`: {w.message}.", style="warning")
+    data = L.to_dict()
+    for name, entry in data["controllers"].items():
+        e = envelopes.get(name)
+        if e is not None:
+            entry["sampling_period_s"] = {k: {kk: vv for kk, vv in v.items() if "worst" not in kk}
+                                          for k, v in e.to_dict()["methods"].items()}
+    return data, [w.to_dict() for w in warnings]
+
+
 def _summary(ctx, sections, audit_sections) -> Section:
     checks = [c for s in sections for c in s.checks]
     requirements = [c for c in checks if c.kind == "requirement"]
@@ -125,6 +189,7 @@ def _summary(ctx, sections, audit_sections) -> Section:
           f"ram area {fmt(d.plant.A)} m^2, supply {fmt(d.plant.P_s)} Pa; observer bandwidth "
           f"{fmt(d.observer_bandwidth)} rad/s; compared with "
           + ", ".join(c.label for c in registry.controllers() if c.name != d.controller) + ".")
+    limits_data, warnings_data = _limits(ctx, sec)
     unstable = ctx.results.get("unstable", [])
     if unstable:
         sec.p("UNSTABLE DESIGN: " + "; ".join(unstable) + ". This report was produced on request "
@@ -152,7 +217,7 @@ def _summary(ctx, sections, audit_sections) -> Section:
                 "audit_checks": [c.to_dict() for c in audit_checks],
                 "passed": sum(1 for c in all_checks if c.passed), "failed": sum(1 for c in all_checks if c.passed is False),
                 "requirements_failed": sum(1 for c in requirements if c.passed is False),
-                "unstable": list(unstable),
+                "unstable": list(unstable), "limits": limits_data, "warnings": warnings_data,
                 "all_passed": not any(c.passed is False for c in all_checks) and not unstable}
     return sec
 

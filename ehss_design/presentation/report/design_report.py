@@ -28,7 +28,10 @@ MODELLING_CHOICES = (
     "Every run starts at rest: x_p = v = 0, P_L = f_d(0)/A; controller states from each controller's initial "
     "state (zero for the built-in ones).",
     "The linearisations are at rest under the [analysis] load, without perturbation and without a valve limit; "
-    "the loop is broken at the valve input u (each controller keeps its own u).",
+    "the loop is broken at the valve input u (each controller keeps its own u). The sampled-data limits and the "
+    "valve-lag tolerance are also taken over the operating envelope (the scenarios' points with the plant on the "
+    "reference, both valve directions, the corners of [uncertainty]); the sampled controller's command reaches "
+    "the valve [analysis] computation_delay samples after its measurement.",
 )
 
 
@@ -277,10 +280,21 @@ def closed_loop_section(ctx) -> Section:
     from ehss_design.analysis.closed_loop import analyze_all
     from ehss_design.presentation.plots import closed_loop as cplots
 
+    from ehss_design.analysis import sampled as sampled_
+    from ehss_design.analysis.envelope import operating_envelope
+    from ehss_design.analysis.limits import design_limits, design_warnings, direction_warning
+
     d = ctx.design
     options = d.table("analysis")
     results = analyze_all(d)
     ctx.results["closed_loop"] = results
+    envelope = operating_envelope(d)
+    primary = d.table("simulation")["discretization"]     # the export's check asks for the same (cached)
+    envelopes = {c: sampled_.analyze_sampled(d, c, methods=(primary,)) for c, r in results.items() if r.sampling}
+    ctx.results["sampled_envelope"] = envelopes
+    limits = design_limits(d, results, envelope)
+    ctx.results["limits"] = limits
+    ctx.results["design_warnings"] = design_warnings(d, limits, envelope) + direction_warning(d)
     sec = Section("closed_loop", "Closed loop: linearised verification")
     sec.p(f"Each closed loop (the physical plant, the controller with its own command) is linearised at rest "
           f"under a constant load f_d0 = {fmt(options['load'])} N; its eigenvalues are set against the designed "
@@ -333,15 +347,40 @@ def closed_loop_section(ctx) -> Section:
                     f"longest Ts with PM >= {fmt(options['min_phase_margin_deg'])} deg ({d.table('simulation')['discretization']}) [s]"],
                    rows, "The discrete controller (the command held; the state advanced by each method) with the "
                    "plant sampled exactly")
+    delay = next(iter(envelopes.values())).delay_samples if envelopes else options["computation_delay"]
+    sampling.p(f"The same limits over the operating envelope ({next(iter(envelopes.values())).points if envelopes else 0} "
+               "operating points: at rest under the [analysis] load with the valve opening either way and at the "
+               "stroke ends, along every scenario with the plant on the reference, and at the corners of "
+               f"[uncertainty]), and with a computation delay of {delay} sample(s) ([analysis] computation_delay: "
+               "the command computed from a measurement reaches the valve that many samples later).")
+    rows = []
+    for c, e in envelopes.items():
+        m = e.methods[primary]
+        p = m["worst_point"]
+        where = ("at rest" if p.get("kind") == "rest" else f"{p.get('scenario')}, t = {fmt(p.get('time'), 4)} s") if p \
+            else "-"
+        rows.append([_label(c), fmt(m["at_rest"], 4), fmt(m["envelope"], 4), fmt(m["at_rest_with_delay"], 4),
+                     fmt(m["envelope_with_delay"], 4),
+                     f"{where}" + (f", P_L = {fmt(p['P_L'], 4)} Pa, valve {'u > 0' if p['valve_direction'] > 0 else 'u < 0'}"
+                                   if p else "")])
+    sampling.table(["controller", f"at rest [s] ({primary})", "envelope [s]", f"at rest, delay {delay} [s]",
+                    f"envelope, delay {delay} [s]", "worst operating point"], rows,
+                   "Largest stable sampling period at rest, over the operating envelope and with the computation delay")
     if own.sampling:
         longest = own.sampling[own.sampling_method].max_period_for_phase_margin_s
         sampling.check("Sampling-rate requirement", longest is not None and longest >= needed,
                        f"{_label(d.controller)} keeps PM >= {fmt(options['min_phase_margin_deg'])} deg up to Ts = "
                        f"{fmt(longest, 4)} s; required Ts = {fmt(needed)} s")
+    if d.controller in envelopes:
+        limit = envelopes[d.controller].methods[primary]["envelope_with_delay"]
+        sampling.check(f"{_label(d.controller)} stable over the operating envelope at Ts = {fmt(needed)} s, "
+                       f"delay {delay} sample(s)", needed <= limit,
+                       f"stable up to Ts = {fmt(limit, 4)} s ({primary})")
     sampling.figure("sampling", cplots.sampling_plot(results),
                     "Sampled-data check: spectral radius and phase margin against the sampling period Ts.")
     sec.data = {"options": options, **{c: r.to_dict() for c, r in results.items()}}
-    sampling.data = {c: {k: v.to_dict() for k, v in (r.sampling or {}).items()} for c, r in results.items()}
+    sampling.data = {c: {k: {**v.to_dict(), **(envelopes[c].methods.get(k, {}) if c in envelopes else {})}
+                         for k, v in (r.sampling or {}).items()} for c, r in results.items()}
     ctx.results["sampled_section"] = sampling
     return sec
 
@@ -528,7 +567,9 @@ def implementation_section(ctx, directory=None) -> Section:
     if verdict.checked:
         sec.check(f"Exported {_label(controller)} stable at Ts = {fmt(period)} s ({method})", verdict.stable,
                   f"spectral radius {fmt(verdict.spectral_radius, 4)}; longest stable Ts "
-                  f"{fmt(verdict.max_stable_period_s, 4)} s"
+                  f"{fmt(verdict.max_stable_period_s, 4)} s at rest, "
+                  f"{fmt(verdict.envelope_with_delay_max_stable_period_s, 4)} s over the operating envelope with a "
+                  f"computation delay of {verdict.delay_samples} sample(s)"
                   + ("" if verdict.stable else "; the files are written marked UNSTABLE in their header "
                      "(`ehss-design export` refuses this period)"), gate=False)
     if directory is not None:
