@@ -75,7 +75,7 @@ def evil(tmp_path, monkeypatch):
 def test_a_received_design_file_runs_no_code_without_consent(capsys, tmp_path, evil, name, where):
     marker, paths = evil
     design = tmp_path / "received" / "d.toml"
-    design.write_text(f"[design]\nplugins = [{paths[where]!r}]\n")
+    design.write_text(f"[design]\nextends = \'paper\'\nplugins = [{paths[where]!r}]\n")
     argv = DESIGN_COMMANDS[name] + ["--design", design] + _with_output(tmp_path, name)
     line = one_line(*run(capsys, argv), expected=2, field="design.plugins")
     assert "--allow-plugins" in line and plugin_loader.ALLOW_ENV in line
@@ -92,9 +92,9 @@ def test_a_received_design_file_runs_no_code_without_consent(capsys, tmp_path, e
 def test_with_consent_a_file_that_is_refused_runs_nothing(capsys, tmp_path, evil, content, field):
     marker, _ = evil
     design = tmp_path / "received" / "d.toml"
-    text = "[design]\nplugins = ['evil.py']\n" + content
+    text = "[design]\nextends = \'paper\'\nplugins = ['evil.py']\n" + content
     if content.startswith("[design]"):
-        text = "[design]\nplugins = ['evil.py']\n" + content.split("\n", 1)[1]
+        text = "[design]\nextends = \'paper\'\nplugins = ['evil.py']\n" + content.split("\n", 1)[1]
     design.write_text(text)
     # [plnat] could be a plugin's table: it is checked after the plugin ran, and still refused
     status, out, err = run(capsys, ["gains", "--design", design, "--allow-plugins"])
@@ -105,7 +105,7 @@ def test_with_consent_a_file_that_is_refused_runs_nothing(capsys, tmp_path, evil
 def test_consent_runs_the_plugin_once(capsys, tmp_path, evil, monkeypatch):
     marker, _ = evil
     design = tmp_path / "received" / "d.toml"
-    design.write_text("[design]\nplugins = ['evil.py']\n")
+    design.write_text("[design]\nextends = \'paper\'\nplugins = ['evil.py']\n")
     assert run(capsys, ["gains", "--design", design, "--allow-plugins"])[0] == 0 and marker.exists()
     marker.unlink()
     monkeypatch.setenv(plugin_loader.ALLOW_ENV, "1")
@@ -123,7 +123,7 @@ def test_consent_runs_the_plugin_once(capsys, tmp_path, evil, monkeypatch):
 def test_a_plugin_cannot_break_the_command_line_contract(tmp_path, body, expected, as_json):
     (tmp_path / "p.py").write_text(body)
     design = tmp_path / "d.toml"
-    design.write_text("[design]\nplugins = ['p.py']\n")
+    design.write_text("[design]\nextends = \'paper\'\nplugins = ['p.py']\n")
     done = subprocess_cli(["gains", "--design", design, "--allow-plugins"] + (["--json"] if as_json else []),
                           text=True)
     assert "Traceback" not in done.stderr + done.stdout, done.stderr
@@ -293,7 +293,7 @@ def test_the_same_constant_is_seen_by_the_closure_defaults_and_module_attributes
 def test_simulate_after_a_plugin_constant_changed_equals_a_fresh_compile(tmp_path):
     """The attack of the issue: analyze/export see the new constant, simulate must too (not the cached kernel)."""
     plugin, design = tmp_path / "trimmed.py", tmp_path / "d.toml"
-    design.write_text("[design]\ncontroller = 'cfo_lsf'\nplugins = ['trimmed.py']\n")
+    design.write_text("[design]\nextends = \'paper\'\ncontroller = 'cfo_lsf'\nplugins = ['trimmed.py']\n")
     argv = ["simulate", "--design", design, "--allow-plugins", "--controller", "cfo_lsf", "--duration", "0.02",
             "--json"]
 
@@ -579,7 +579,7 @@ def test_a_failing_disk_leaves_the_previous_header_and_source_together(capsys, t
             return real(path, data)
 
         monkeypatch.setattr(schema, "_temporary_copy", write)
-    status, out_text, err = _export(capsys, out, "2e-4")
+    status, out_text, err = _export(capsys, out, "5e-5")
     line = one_line(status, out_text, err, expected=1)
     assert ".tmp" not in line and "cfo_controller." in line and "No space left" in line
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before        # both old, no temporary left
@@ -703,7 +703,7 @@ def test_an_output_that_cannot_be_written_is_one_line(command):
                                   ["gains", "--bandwidth", "-3"]])
 def test_a_non_ascii_name_on_an_ascii_terminal(tmp_path, argv):
     design = tmp_path / "d.toml"
-    design.write_text("[design]\nname = 'caf\u00e9_\u03c9'\n", encoding="utf-8")
+    design.write_text("[design]\nextends = \'paper\'\nname = 'caf\u00e9_\u03c9'\n", encoding="utf-8")
     done = subprocess_cli(argv + ["--design", design], env={"PYTHONIOENCODING": "ascii"})
     assert b"Traceback" not in done.stderr and done.returncode in (0, 2), done.stderr.decode()
     if "--json" in argv:
@@ -839,7 +839,7 @@ def test_a_reports_design_toml_with_a_plugin_reloads(tmp_path, fast_stages, monk
     folder = tmp_path / "mine"
     folder.mkdir()
     (folder / "my_controller.py").write_text(EXAMPLE.read_text())
-    (folder / "d.toml").write_text("[design]\ncontroller = 'cfo_lsf'\nplugins = ['my_controller.py']\n")
+    (folder / "d.toml").write_text("[design]\nextends = \'paper\'\ncontroller = 'cfo_lsf'\nplugins = ['my_controller.py']\n")
     try:
         design = Design.load(folder / "d.toml")
         build_report(design, tmp_path / "elsewhere" / "report", quiet=True)

@@ -297,7 +297,7 @@ class EnvelopeLoops:
         self.controller = registry.get(controller)
         self.design = design
         self.envelope = operating_envelope(design) if envelope is None else envelope
-        self.linear = registry.linear_part(self.controller.name, design.gains(self.controller), design.nominal_model())
+        self.linear = registry.linear_part(self.controller.name, design.gains(self.controller), design.nominal_model)
         lin = self.linear
         ny = len(registry.MEASUREMENTS)
         By, Bu = lin.B[:, :ny], lin.B[:, -1:]

@@ -308,10 +308,10 @@ class EnvelopeSampled:
 
     def _controller(self, Ts):
         lin = self.loops.linear
-        Ad, Bd = discrete._matrices(lin.A, lin.B, float(Ts), self.method)
+        Ad, Bd, C, D, _ = discrete.stored_state_matrices(lin, float(Ts), self.method)
         ny = len(registry.MEASUREMENTS)
         Bdy, Bdu = Bd[:, :ny], Bd[:, -1:]
-        Cu, Duy = lin.C[:1], lin.D[:1, :ny]
+        Cu, Duy = C[:1], D[:1, :ny]
         return Ad + Bdu @ Cu, Bdy + Bdu @ Duy, Cu, Duy
 
     def closed(self, Ts, delay: int = 0, index=None) -> np.ndarray:

@@ -201,11 +201,12 @@ class Design:
         """
         path = Path(path)
         data = read_toml(path)
-        if "plant" not in data and (data.get("design") or {}).get("extends") != PAPER_NAME:
+        design = cls(data, source=str(path), allow_plugins=allow_plugins)
+        if "plant" not in data and design.tables["design"].get("extends") != PAPER_NAME:
             raise InputError(f"{path}: [plant]", None, "missing: a design file describes an actuator; give its "
                              "[plant] (m, A, P_s, V_t, beta_e, k_t, C_t, B, stroke), or write [design] "
                              f"extends = \"{PAPER_NAME}\" to start from the paper's design")
-        return cls(data, source=str(path), allow_plugins=allow_plugins)
+        return design
 
     def save(self, path) -> None:
         """Write the complete design as TOML (atomically); loading it gives an equal design."""

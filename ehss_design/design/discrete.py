@@ -113,6 +113,18 @@ def _matrices(A, B, period, method):
     return np.eye(n) + A * period, B * period, K
 
 
+def stored_state_matrices(lin, period, method) -> tuple:
+    """``(Ad, Bd, C, D, K)`` of a linear controller part ``lin`` sampled at ``period`` by ``method``.
+
+    The stored state ``xi = z - K v``: ``xi+ = Ad xi + (B0 + Ad K) w``, ``[u_raw, f_hat] = C xi + (D + C K) v``
+    (:func:`_matrices` gives ``Ad, B0, K``), a causal state space for the sampled-data analyses too.
+    """
+    Ad, B0, K = _matrices(lin.A, lin.B, period, method)
+    Bd = B0.copy()
+    Bd[:, :_SAMPLED] += Ad @ K
+    return Ad, Bd, lin.C, lin.D + lin.C @ K, K
+
+
 def windup_signs(controller, linear) -> np.ndarray:
     """Per state: the sign of ``du/dz_i`` for integrator states (anti-windup), 0 for the others.
 
@@ -376,11 +388,7 @@ def discretize_with_gains(controller, gains, model, sample_period, method: str =
         if method != "euler":
             raise InputError("method", method, f"controller {controller.name} is not linear: only euler applies")
     if lin is not None:
-        Ad, B0, K = _matrices(lin.A, lin.B, period, method)
-        # the stored state xi = z - K v: xi+ = Ad xi + (B0 + Ad K) w, [u_raw, f_hat] = C xi + (D + C K) v
-        Bd = B0.copy()
-        Bd[:, :_SAMPLED] += Ad @ K
-        C, D = lin.C, lin.D + lin.C @ K
+        Ad, Bd, C, D, K = stored_state_matrices(lin, period, method)
         continuous = canonical_roots(np.linalg.eigvals(lin.A)) if lin.A.size else np.zeros(0)
         discrete = canonical_roots(np.linalg.eigvals(Ad)) if Ad.size else np.zeros(0)
         exact = np.exp(continuous * period)

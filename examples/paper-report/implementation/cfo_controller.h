@@ -5,7 +5,7 @@
  *
  * Sample period Ts = 0.0001 s; discretisation: euler; arithmetic: double.
  * Valve command limit: none (no saturation) (the design's [simulation] u_max, the limit of its simulations).
- * Sampled-data check (euler, plant linearised at f_d0 = 0.0 N): spectral radius 0.995016; stable for Ts up to 0.000383693 s.
+ * Sampled-data check (euler, plant linearised at f_d0 = 0.0 N): spectral radius 0.995016; stable for Ts up to 0.000383693 s at rest, 0.000104867 s over the operating envelope with a computation delay of 1 sample(s): the analysis assumes the command computed from the measurements of sample k reaches the valve at sample k + 1.
  *
  * Plant parameters (SI):
  *   m = 30.0 kg  (load mass)
