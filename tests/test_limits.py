@@ -184,7 +184,8 @@ def test_diagnosis_names_the_cause_and_the_value_that_would_meet_it(paper):
     from ehss_design.presentation.report.blocks import Context
     from ehss_design.presentation.report.requirements import diagnose
 
-    limited = paper.with_values({"simulation.u_max": 2.0})
+    # the diagnosis reads the envelope of the design's own discretisation
+    limited = paper.with_values({"simulation.u_max": 2.0, "simulation.discretization": "zoh"})
     ctx = Context(design=limited)
     ctx.results["closed_loop"] = {"cfo": analyze_closed_loop(limited, "cfo", sampling=("zoh",))}
     ctx.results["sampled_envelope"] = {"cfo": analyze_sampled(limited, "cfo", methods=("zoh",))}
