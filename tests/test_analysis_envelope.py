@@ -89,7 +89,7 @@ def _simulate_sampled(design, Ts, delay, duration=2.0, substeps=8):
     p = design.plant
     R1 = jerk_coefficients(p).R1
     scenario = case(2)
-    dc = discrete.discretize("cfo", design.gains("cfo"), design.nominal_model(), Ts, "zoh")
+    dc = discrete.discretize(design, "cfo", Ts, "zoh")
     steps = int(round(duration / Ts))
     sig = scenario.signals(np.arange(steps + 1) * Ts)
     f = scenario.scalar_functions()
