@@ -54,6 +54,11 @@ __all__ = [
 ]
 
 
+#: Modes below this fraction of the fastest are left out of the state scales of an actuator model's loop
+#: (:func:`ehss_design.analysis.linearize.state_scale`): a neutral mode would make its state's scale unbounded.
+NEUTRAL_MODE_RATIO = 1e-9
+
+
 # ----------------------------------------------------------------------------- lumped disturbance
 
 @dataclasses.dataclass(frozen=True)
@@ -344,10 +349,16 @@ def _load(design, load) -> float:
 def _linearised(design, c, load):
     """Operating point, state scales, linearised closed loop and loop state space of controller ``c``."""
     cl = loops.closed_loop(design, c)
-    op = lin_.operating_point(cl, design.true_plant, load)
+    actuator = design.actuator
+    guess = None if actuator.is_paper else dict(zip((f"plant_{n}" for n in actuator.model.state_names),
+                                                    actuator.initial_state(load)))
+    # a two-chamber actuator's pressure level is a neutral mode at rest: left out of the state scales
+    ratio = 0.0 if actuator.is_paper else NEUTRAL_MODE_RATIO
+    op = lin_.operating_point(cl, design.true_plant, load, guess=guess, min_frequency_ratio=ratio)
     x0, w0 = op.xeq, op.ueq
     rough = control.linearize(cl, x0, w0)
-    scale = lin_.state_scale(rough.A, rough.B, lin_.input_scale(cl.input_labels, w0), x0)
+    scale = lin_.state_scale(rough.A, rough.B, lin_.input_scale(cl.input_labels, w0), x0,
+                             min_frequency_ratio=ratio)
     closed = lin_.linearize_scaled(cl, x0, w0, scale=scale)
     ol = loops.open_loop_at_input(design, c)
     ol_lin = lin_.linearize_scaled(ol, x0, np.concatenate([[op.control], w0]), scale=scale)
@@ -377,13 +388,13 @@ def linearized_plant(design, controller=None, *, load=None) -> control.StateSpac
     Returns
     -------
     control.StateSpace
-        States ``x_p`` [m], ``v`` [m/s], ``P_L`` [Pa]; inputs ``u`` [V], ``f_d`` [N]; outputs
-        ``x1, x2, x3, P_L`` (SI).
+        States ``x_p`` [m], ``v`` [m/s], ``P_L`` [Pa] (a design with an ``[actuator]``: that
+        model's states); inputs ``u`` [V], ``f_d`` [N]; outputs ``x1, x2, x3, P_L`` (SI).
     """
     c = registry.get(design.controller if controller is None else controller)
     load = _load(design, load)
-    op = lin_.operating_point(loops.closed_loop(design, c), design.true_plant, load)
-    plant = loops.plant_system(design.true_plant)
+    op, _, _, _ = _linearised(design, c, load)
+    plant = loops.design_plant_system(design)
     x0 = np.array([op.states[f"plant_{name}"] for name in plant.state_labels])
     u0 = np.array([op.control if name == "u" else load for name in plant.input_labels])
     return lin_.linearize_scaled(plant, x0, u0)
@@ -467,6 +478,8 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     }
     if design.true_plant != design.plant:     # verified on another plant than the one designed on
         settings["true_plant"] = design.true_plant.to_dict()
+    if not design.actuator.is_paper:   # (the paper's model is implied, so its results stay as they were)
+        settings["actuator"] = design.actuator.to_dict()
     analysis = ClosedLoopAnalysis(
         controller=c.name, settings=settings, operating_point=op, eigenvalues=eig,
         stable=bool(np.all(computed.real < 0)), designed_eigenvalues=designed,

@@ -24,7 +24,8 @@ from ehss_design.model.parameters import parse_number
 from ehss_design.results import Result
 
 __all__ = [
-    "OperatingPoint", "operating_point", "linearize_scaled", "state_scale", "input_scale", "check_load",
+    "OperatingPoint", "operating_point", "linearize_scaled", "controllable_part", "state_scale", "input_scale",
+    "check_load",
     "ROUNDOFF", "RESIDUAL_TOLERANCE",
 ]
 
@@ -100,16 +101,21 @@ def input_scale(labels, ueq) -> np.ndarray:
     return np.maximum(np.abs(np.asarray(ueq, dtype=float)), [1.0 if name == "f_d" else 1e-3 for name in labels])
 
 
-def state_scale(A, B, r, xeq) -> np.ndarray:
+def state_scale(A, B, r, xeq, *, min_frequency_ratio: float = 0.0) -> np.ndarray:
     """A natural size for each state: ``|xeq_i|`` plus its largest response to the unit inputs ``r``.
 
     The response is ``max_w |((jw I - A)^-1 B r)_i|`` over the system's own
-    frequencies ``|lambda_k|`` and 1 rad/s. Free of units (the states span 1e-3 m
+    frequencies ``|lambda_k|`` (those above ``min_frequency_ratio`` of the largest) and 1 rad/s. Free of units (the states span 1e-3 m
     to 1e6 Pa) and non-zero for states without a static response.
     """
     A = np.asarray(A, dtype=float)
     n = A.shape[0]
-    freqs = {1.0} | {float(abs(z)) for z in np.linalg.eigvals(A) if abs(z) > 0}
+    magnitudes = [abs(z) for z in np.linalg.eigvals(A)]
+    # a mode at (numerically) zero frequency -- a two-chamber actuator's pressure level behind a centred
+    # ideal valve -- would make its state's scale unbounded: with min_frequency_ratio, frequencies below
+    # that fraction of the fastest are left out (0, the default, keeps every non-zero one)
+    floor = min_frequency_ratio * max(magnitudes, default=0.0)
+    freqs = {1.0} | {float(z) for z in magnitudes if z > floor}
     response = np.zeros(n)
     for om in sorted(freqs):
         try:
@@ -133,7 +139,8 @@ def _wrapped(system, s, r):
     return control.nlsys(None, out, inputs=system.ninputs, outputs=system.noutputs)
 
 
-def linearize_scaled(sys, xeq, ueq=None, *, eps: float = 1e-6, scale=None) -> control.StateSpace:
+def linearize_scaled(sys, xeq, ueq=None, *, eps: float = 1e-6, scale=None,
+                     min_frequency_ratio: float = 0.0) -> control.StateSpace:
     """:func:`control.linearize` of ``sys`` at ``(xeq, ueq)`` in scaled coordinates, returned in SI.
 
     The system is wrapped in coordinates ``xi = x / s`` and ``omega = u / r``
@@ -177,7 +184,7 @@ def linearize_scaled(sys, xeq, ueq=None, *, eps: float = 1e-6, scale=None) -> co
         s = np.asarray(scale, dtype=float)
     elif n:
         rough = control.linearize(sys, xeq, ueq)
-        s = state_scale(rough.A, rough.B, r, xeq)
+        s = state_scale(rough.A, rough.B, r, xeq, min_frequency_ratio=min_frequency_ratio)
         s = np.where(s > 0, s, 1.0)
     else:
         s = np.zeros(0)
@@ -201,21 +208,66 @@ def linearize_scaled(sys, xeq, ueq=None, *, eps: float = 1e-6, scale=None) -> co
                       states=sys.state_labels if n else 0, name=f"{sys.name}_linearised")
 
 
-def _newton_residual(system, x, w):
+def controllable_part(sys, rtol: float = 1e-9) -> control.StateSpace:
+    """The part of ``sys`` its inputs reach (a Kalman controllability decomposition; same transfer function).
+
+    The controllable subspace is built by Arnoldi steps (``B``, ``A B``, ...,
+    each orthogonalised against the previous and kept when its norm exceeds
+    ``rtol`` of the largest) in balanced coordinates
+    (:func:`scipy.linalg.matrix_balance`). A two-chamber actuator behind a
+    centred ideal valve has such a mode: the pressure level ``A2 P1 + A1 P2``
+    that no flow changes at rest, an eigenvalue at zero that would otherwise sit on
+    the unit circle of every sampled loop.
+    """
+    import scipy.linalg
+
+    A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
+    n = A.shape[0]
+    if n == 0:
+        return sys
+    _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    T, Ti = np.diag(scale), np.diag(1.0 / scale)
+    Ab, Bb = Ti @ A @ T, Ti @ B
+    basis = []
+    block = Bb
+    reference = None
+    for _ in range(n):
+        for column in block.T:
+            v = column.copy()
+            for q in basis:
+                v -= (q @ v) * q
+            for q in basis:          # twice: classical Gram-Schmidt re-orthogonalised
+                v -= (q @ v) * q
+            size = float(np.linalg.norm(v))
+            reference = max(reference or 0.0, float(np.linalg.norm(column)))
+            if size > rtol * reference and len(basis) < n:
+                basis.append(v / size)
+        if len(basis) == n or not basis:
+            break
+        block = Ab @ np.array(basis[-min(len(basis), Bb.shape[1]):]).T
+    if len(basis) == n:
+        return sys
+    Q = T @ np.array(basis).T              # back to the original coordinates
+    Qi = np.array(basis) @ Ti
+    return control.ss(Qi @ A @ Q, Qi @ B, np.asarray(sys.C) @ Q, sys.D)
+
+
+def _newton_residual(system, x, w, ratio=0.0):
     """Newton correction ``dx = A^-1 f(x)`` and its largest size relative to :func:`state_scale`."""
     f = system.dynamics(0.0, x, w)
-    lin = linearize_scaled(system, x, w)
+    lin = linearize_scaled(system, x, w, min_frequency_ratio=ratio)
     try:   # least squares: with ki = 0 (PID) the integrator state is not fixed by the equilibrium
         dx = np.linalg.lstsq(lin.A, f, rcond=None)[0]
     except np.linalg.LinAlgError:
         return math.inf, None
-    scale = state_scale(lin.A, lin.B, input_scale(system.input_labels, w), x)
+    scale = state_scale(lin.A, lin.B, input_scale(system.input_labels, w), x, min_frequency_ratio=ratio)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(dx == 0.0, 0.0, np.abs(dx) / scale)
     return float(np.max(rel)) if rel.size else 0.0, dx
 
 
-def operating_point(system, plant, load: float = 0.0) -> OperatingPoint:
+def operating_point(system, plant, load: float = 0.0, *, guess: dict = None,
+                    min_frequency_ratio: float = 0.0) -> OperatingPoint:
     """Find and check the equilibrium at rest of a closed loop of :func:`ehss_design.design.loops.closed_loop`.
 
     Parameters
@@ -226,6 +278,11 @@ def operating_point(system, plant, load: float = 0.0) -> OperatingPoint:
         The design's plant (``A``, ``P_s`` for the initial guess and the load's range).
     load : float
         Constant load force ``f_d0`` [N].
+    guess : dict, optional
+        Starting values by state label (e.g. an actuator model's state at rest,
+        ``{"plant_P1": ..., "plant_P2": ...}``); default ``plant_P_L = f_d0 / A``.
+    min_frequency_ratio : float
+        Passed to :func:`state_scale` (an actuator model with a neutral mode needs ``1e-9``).
 
     Returns
     -------
@@ -239,7 +296,10 @@ def operating_point(system, plant, load: float = 0.0) -> OperatingPoint:
     load = check_load(load, plant)
     labels = list(system.state_labels)
     x0 = np.zeros(system.nstates)
-    if "plant_P_L" in labels:
+    if guess is not None:
+        for label, value in guess.items():
+            x0[labels.index(label)] = value
+    elif "plant_P_L" in labels:
         x0[labels.index("plant_P_L")] = plant_equations.load_pressure_at_rest(load, plant.A)
     w0 = np.zeros(system.ninputs)
     w0[list(system.input_labels).index("f_d")] = load
@@ -248,11 +308,11 @@ def operating_point(system, plant, load: float = 0.0) -> OperatingPoint:
     x = np.array(op.states, dtype=float) if op.states is not None else x0
     if not np.all(np.isfinite(x)):
         x = x0
-    residual, dx = _newton_residual(system, x, w0)
+    residual, dx = _newton_residual(system, x, w0, min_frequency_ratio)
     steps = 0
     while dx is not None and residual > 1e-13 and steps < 8:
         trial = x - dx
-        trial_residual, trial_dx = _newton_residual(system, trial, w0)
+        trial_residual, trial_dx = _newton_residual(system, trial, w0, min_frequency_ratio)
         if not trial_residual < residual:      # round-off floor reached
             break
         x, residual, dx = trial, trial_residual, trial_dx
@@ -262,7 +322,12 @@ def operating_point(system, plant, load: float = 0.0) -> OperatingPoint:
         raise ComputationError(f"no equilibrium found for {system.name} at load {load} N "
                                f"(relative residual {residual:.3g}; solver: {result.message})")
     u0 = float(system.output(0.0, x, w0)[list(system.output_labels).index("u")])
-    pressure = float(x[labels.index("plant_P_L")]) if "plant_P_L" in labels else math.nan
+    if "plant_P_L" in labels:
+        pressure = float(x[labels.index("plant_P_L")])
+    elif "P_L" in system.output_labels:   # an actuator model's load pressure P1 - (A2/A1) P2
+        pressure = float(system.output(0.0, x, w0)[list(system.output_labels).index("P_L")])
+    else:
+        pressure = math.nan
     return OperatingPoint(
         states=dict(zip(labels, map(float, x))), inputs=dict(zip(system.input_labels, map(float, w0))),
         control=u0, load_force=load, load_pressure=pressure,

@@ -32,10 +32,10 @@ import control
 import numpy as np
 import scipy.linalg
 
-from ehss_design.analysis.linearize import linearize_scaled
+from ehss_design.analysis.linearize import controllable_part, linearize_scaled
 from ehss_design.analysis.margins import sampled_phase_margin
 from ehss_design.design import discrete, registry
-from ehss_design.design.loops import plant_system
+from ehss_design.design.loops import design_plant_system
 from ehss_design.errors import InputError
 from ehss_design.results import Result
 from ehss_design.threads import on_one_blas_thread
@@ -152,12 +152,15 @@ class SampledLoop:
 def sampled_loop(design, controller, op, method: str = "zoh") -> SampledLoop:
     """The :class:`SampledLoop` of ``controller`` of ``design`` at the operating point ``op``."""
     c = registry.get(controller)
-    xp = [op.states["plant_x_p"], op.states["plant_v"], op.states["plant_P_L"]]
-    psys = plant_system(design.true_plant)
-    lin = linearize_scaled(psys, xp, [op.control, op.load_force])
+    xp = [op.states[f"plant_{name}"] for name in design.actuator.model.state_names]
+    psys = design_plant_system(design)
+    ratio = 0.0 if design.actuator.is_paper else 1e-9   # an actuator's neutral pressure level (see closed_loop)
+    lin = linearize_scaled(psys, xp, [op.control, op.load_force], min_frequency_ratio=ratio)
     outputs = list(psys.output_labels)
     rows = [outputs.index(n) for n in registry.MEASUREMENTS]
     plant = control.ss(lin.A, lin.B[:, :1], lin.C[rows], lin.D[rows][:, :1])
+    if not design.actuator.is_paper:   # e.g. a two-chamber cylinder's pressure level, unreachable at rest
+        plant = controllable_part(plant)
     return SampledLoop(plant, c, design.gains(c), design.nominal_model, method)
 
 

@@ -22,6 +22,7 @@ from ehss_design.design import registry
 from ehss_design.design.bsmc import PAPER_GAINS as PAPER_BSMC, tracking_poles, BSMCGains
 from ehss_design.design.pid import PAPER_GAINS as PAPER_PID
 from ehss_design.errors import InputError
+from ehss_design.model import actuators as actuator_models
 from ehss_design.model import scenarios as scenario_model
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters
@@ -38,7 +39,7 @@ DEFAULT_SCENARIO = "case2"
 
 def schema() -> tuple:
     """Every table a design file may hold: the fixed ones, then the registered controllers' (once each)."""
-    tables = {t.name: t for t in FIXED_TABLES}
+    tables = {t.name: t for t in FIXED_TABLES + actuator_models.TABLES}
     for controller in registry.controllers():
         for table in controller.tables:
             if table.name in tables and tables[table.name] is not table:
@@ -131,6 +132,8 @@ class Design:
         complete, after_plugins = {}, []
         for name, table in given.items():
             if name in known:
+                if table == {} and known[name] in actuator_models.TABLES:
+                    continue                                   # an empty optional table is an absent one
                 complete[name] = known[name].parse(table, self.source or "", complete=not known[name].named)
             elif plugin_files:
                 after_plugins.append(name)
@@ -138,7 +141,9 @@ class Design:
                 raise InputError(f"{where}: [{name}]", name, f"unknown table (known: {', '.join(known)})")
         for name, table in known.items():
             if name not in complete:
-                complete[name] = {} if table.named else table.parse({}, complete=True)
+                # the actuator tables stay absent when not given: the paper's model, and an unchanged to_dict
+                optional = table.named or table in actuator_models.TABLES
+                complete[name] = {} if optional else table.parse({}, complete=True)
         if complete["design"].get("name") is None:
             complete["design"]["name"] = _name_from_source(self.source)
         _check_name(f"{where}: design.name", complete["design"]["name"])   # it names reports/NAME
@@ -175,6 +180,8 @@ class Design:
         self.true_plant                                                    # the true plant's own checks
         for name in complete["scenario"]:                                  # every scenario parses
             self.scenario(name)
+        if any(complete[t.name] for t in actuator_models.TABLES):
+            self.actuator                                                  # the actuator model's own checks
 
     # -- construction ---------------------------------------------------------------------
 
@@ -294,6 +301,16 @@ class Design:
         except InputError as exc:
             raise InputError(f"{self.source + ': ' if self.source else ''}true_plant.{exc.field.rsplit('.', 1)[-1]}",
                              exc.value, exc.reason) from None
+
+    @functools.cached_property
+    def actuator(self) -> "actuator_models.Actuator":
+        """The actuator model the controllers are verified on (``[actuator]``; the paper's lumped model by default).
+
+        The controllers are designed on the jerk form of :attr:`plant` (:meth:`nominal_model`) whatever
+        the actuator; simulations and the linearised analyses run on this model.
+        """
+        # built from the true plant's values: the actuator is what the loop is verified on ([true_plant])
+        return actuator_models.actuator_of({**self.tables, "plant": self.true_plant.to_dict()})
 
     @property
     def controller(self) -> str:

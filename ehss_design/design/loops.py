@@ -35,7 +35,7 @@ from ehss_design.model.parameters import PlantParameters, check_range
 
 __all__ = [
     "PLANT_STATES", "PLANT_OUTPUTS", "CONTROLLER_INPUTS", "REFERENCE_INPUTS", "CLOSED_LOOP_INPUTS",
-    "CLOSED_LOOP_OUTPUTS", "plant_system", "nominal_plant_system", "controller_system", "closed_loop",
+    "CLOSED_LOOP_OUTPUTS", "plant_system", "actuator_system", "design_plant_system", "nominal_plant_system", "controller_system", "closed_loop",
     "open_loop_at_input", "scenario_response",
 ]
 
@@ -86,6 +86,42 @@ def plant_system(plant: PlantParameters = PlantParameters(), *, perturbation=Non
 
     return control.nlsys(updfcn, outfcn, inputs=[u_name, "f_d"], outputs=PLANT_OUTPUTS, states=PLANT_STATES,
                          name=name)
+
+
+def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str = "plant"):
+    """An actuator model (:mod:`ehss_design.model.actuators`) as a :class:`control.NonlinearIOSystem`.
+
+    Generated from the model's one definition: its ``derivatives`` and
+    ``outputs``. States the model's (``x_p, v, P1, P2, x_v ...``); inputs ``u``
+    [V], ``f_d`` [N]; outputs ``x1, x2, x3, P_L``, where ``x3`` is what the
+    controllers receive: the true acceleration, or the one reconstructed from
+    the chamber pressures when ``[sensors] acceleration = "pressures"``.
+    """
+    import control
+
+    if perturbation is not None and not callable(perturbation):
+        raise InputError("perturbation", perturbation, "must be a function of time t [s]")
+    model, p = actuator.model, actuator.parameters
+    acceleration = 4 if actuator.acceleration_from_pressures else 2
+
+    def updfcn(t, x, w, params):
+        delta = perturbation(t) if perturbation is not None else 0.0
+        return np.array(model.derivatives(tuple(map(float, x)), float(w[0]), float(w[1]), delta, p), dtype=float)
+
+    def outfcn(t, x, w, params):
+        out = model.outputs(tuple(map(float, x)), float(w[1]), p)
+        return np.array([out[0], out[1], out[acceleration], out[3]], dtype=float)
+
+    return control.nlsys(updfcn, outfcn, inputs=[u_name, "f_d"], outputs=PLANT_OUTPUTS,
+                         states=list(model.state_names), name=name)
+
+
+def design_plant_system(design, *, perturbation=None, u_name: str = "u", name: str = "plant"):
+    """The plant a design's controllers are verified on: :func:`plant_system` of ``design.true_plant``
+    for the paper's model (eqs 1-3, unchanged), else :func:`actuator_system` of ``design.actuator``."""
+    if design.actuator.is_paper:
+        return plant_system(design.true_plant, perturbation=perturbation, u_name=u_name, name=name)
+    return actuator_system(design.actuator, perturbation=perturbation, u_name=u_name, name=name)
 
 
 def nominal_plant_system(plant: PlantParameters = PlantParameters()):
@@ -222,7 +258,7 @@ def closed_loop(design, controller, *, plant_model: str = "physical", perturbati
     noisy = ["y1", "y2", "y3"] if measurement_noise else None
     c, block = _blocks(design, controller, u_max, measurements=noisy)
     if plant_model == "physical":
-        plant_block = plant_system(design.true_plant, perturbation=perturbation)
+        plant_block = design_plant_system(design, perturbation=perturbation)
         outputs = CLOSED_LOOP_OUTPUTS
     elif plant_model == "nominal":
         plant_block = nominal_plant_system(design.plant)
@@ -250,7 +286,7 @@ def open_loop_at_input(design, controller, *, u_max=math.inf):
     import control
 
     c, block = _blocks(design, controller, u_max)
-    plant_block = plant_system(design.true_plant, u_name="u_p")
+    plant_block = design_plant_system(design, u_name="u_p")
     outputs = ["u", "x1", "x2", "x3", "f_hat", "P_L"]
     inputs = ["u_p"] + CLOSED_LOOP_INPUTS
     return control.interconnect([plant_block, block], inplist=inputs, outlist=outputs, inputs=inputs,
@@ -282,11 +318,12 @@ def scenario_response(design, controller, scenario, times, *, method: str = "LSO
     c = registry.get(controller)
     x0 = np.zeros(loop.nstates)
     f_d0 = signals[SIGNALS.index("f_d"), 0]
-    true = design.true_plant
-    x0[2] = plant_equations.load_pressure_at_rest(f_d0, true.A)
-    meas0 = registry.Measurement(0.0, 0.0, plant_equations.plant_acceleration(0.0, x0[2], f_d0, true.m, true.A, true.B))
+    actuator = design.actuator
+    n = len(actuator.model.states)
+    x0[:n] = actuator.initial_state(f_d0)
+    meas0 = registry.Measurement(0.0, 0.0, actuator.measured_acceleration(x0[:n], f_d0))
     ref0 = registry.Reference(*signals[:4, 0])
-    x0[3:] = c.initial_values(meas0, ref0, design.gains(c).as_tuple(c), design.nominal_model)
+    x0[n:] = c.initial_values(meas0, ref0, design.gains(c).as_tuple(c), design.nominal_model)
     response = control.input_output_response(loop, times, inputs, x0, solve_ivp_method=method,
                                              solve_ivp_kwargs={"rtol": rtol})
     return loop, response

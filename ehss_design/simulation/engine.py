@@ -347,6 +347,12 @@ class EngineRun(Result):
         The scenario signals (:data:`~ehss_design.model.scenarios.SIGNALS`) at ``t_i``.
     accumulators : numpy.ndarray
         In-loop sums (metrics and validity) of the compiled run.
+    states : numpy.ndarray, shape (N + 1, n), or None
+        The actuator model's states at ``t_i`` (columns :attr:`state_names`); None for the
+        paper's model, whose states are the outputs ``x1, x2, P_L``.
+    state_names : tuple of str
+    actuator : str
+        The plant model the run integrated (:mod:`ehss_design.model.actuators`).
     """
 
     controller: str
@@ -356,6 +362,9 @@ class EngineRun(Result):
     outputs: np.ndarray
     reference: np.ndarray
     accumulators: np.ndarray
+    states: np.ndarray = None
+    state_names: tuple = ("x_p", "v", "P_L")
+    actuator: str = "paper"
 
     def column(self, name) -> np.ndarray:
         """One output column by name (see :data:`OUTPUT_COLUMNS`)."""
@@ -395,7 +404,7 @@ def scenario_options(scenario, options):
 
 
 def run(scenario, controller, gains, plant: PlantParameters = PlantParameters(), *,
-        nominal: PlantParameters = None, options: EngineOptions = EngineOptions()) -> EngineRun:
+        nominal: PlantParameters = None, options: EngineOptions = EngineOptions(), actuator=None) -> EngineRun:
     """Integrate one closed-loop run.
 
     Parameters
@@ -411,6 +420,10 @@ def run(scenario, controller, gains, plant: PlantParameters = PlantParameters(),
     nominal : PlantParameters, optional
         The model the controller knows (``R1``, ``R2`` at ``P_L = 0``); default ``plant``.
     options : EngineOptions
+    actuator : ehss_design.model.actuators.Actuator, optional
+        The true plant as an actuator model (e.g. ``design.actuator``); the
+        paper's lumped model (the default) runs on ``plant``. ``plant`` then
+        gives only the position limits and the supply pressure of the validity checks.
 
     Returns
     -------
@@ -426,6 +439,8 @@ def run(scenario, controller, gains, plant: PlantParameters = PlantParameters(),
     scenario = resolve(scenario)
     options = scenario_options(scenario, options)
     controller, gains, G, M, Ad, Bd, W, opts = _prepare(controller, gains, nominal or plant, options)
+    if actuator is not None and not actuator.is_paper:
+        return _run_actuator(scenario, controller, gains, plant, G, M, W, opts, options, actuator)
     S = signal_grid(scenario, options)
     n_out = options.n_steps // options.out_every + 1
     out = np.empty((n_out, len(OUTPUT_COLUMNS)))
@@ -438,6 +453,59 @@ def run(scenario, controller, gains, plant: PlantParameters = PlantParameters(),
         raise SimulationDiverged(controller.name, acc[_A["fail_t"]], scenario.name)
     reference = S[:, ::2 * options.out_every]
     return EngineRun(controller.name, scenario, options, gains, out, reference, acc)
+
+
+def _actuator_options(opts, actuator) -> tuple:
+    """The actuator kernels' ``opts`` (:mod:`ehss_design.simulation.actuator_kernels`) from the paper's kernels'."""
+    sensors = actuator.sensors
+    sd3 = opts[3]
+    if actuator.acceleration_from_pressures and sensors.get("pressure_noise", 0.0) > 0.0:
+        # independent noise sigma_p on each pressure gives x3 noise of sd sqrt(A1^2 + A2^2) sigma_p / m
+        p = actuator.parameters
+        extra = sensors["pressure_noise"] * math.hypot(p.A1, p.A2) / p.m
+        sd3 = math.hypot(sd3, extra)
+    return _floats([opts[0], opts[1], opts[2], sd3, opts[5], 1.0 if actuator.acceleration_from_pressures else 0.0,
+                    sensors.get("position_resolution", 0.0)])
+
+
+def _check_actuator_step(actuator, options) -> None:
+    """Refuse a step at which the smoothed Coulomb/Stribeck friction is too stiff for RK4 (see its docstring)."""
+    p = actuator.parameters
+    if not hasattr(p, "v_eps"):
+        return
+    stiffness = (p.F_c + p.F_s) / (p.m * p.v_eps)   # |d(dv/dt)/dv| of the friction at rest [1/s]
+    if options.step * stiffness > 1.0:
+        raise InputError("friction.smoothing_velocity", p.v_eps,
+                         f"makes the friction at rest a {stiffness:.4g} 1/s mode, too stiff for the RK4 step "
+                         f"{options.step:g} s (needs step x (coulomb + stribeck) / (m v_eps) <= 1): raise it to at "
+                         f"least {options.step * (p.F_c + p.F_s) / p.m:.3g} m/s or shorten the step")
+
+
+def _run_actuator(scenario, controller, gains, plant, G, M, W, opts, options, actuator) -> EngineRun:
+    from ehss_design.simulation import actuator_kernels
+
+    if options.hold_steps:
+        raise InputError("simulation.sample_period", options.sample_period,
+                         f"a sampled controller is not simulated on the actuator model {actuator.name} yet "
+                         "(only on the paper's model); use 0 (continuous)")
+    _check_actuator_step(actuator, options)
+    S = signal_grid(scenario, options)
+    n_out = options.n_steps // options.out_every + 1
+    out = np.empty((n_out, len(OUTPUT_COLUMNS)))
+    states = np.empty((n_out, len(actuator.model.states)))
+    acc = np.zeros(kernels.N_ACC)
+    kernel = actuator_kernels.kernel(controller, actuator.model, noisy=options.noisy)
+    status = kernel(S, options.step, options.n_steps, options.out_every, _plant_vector(plant),
+                    _floats(actuator.parameters), G, M, W, _actuator_options(opts, actuator), options.seed, 0,
+                    True, out, states, acc)
+    if status != 0:
+        reached = int(acc[_A["steps"]]) // options.out_every + 1
+        out[reached:] = np.nan
+        states[reached:] = np.nan
+        raise SimulationDiverged(controller.name, acc[_A["fail_t"]], scenario.name)
+    reference = S[:, ::2 * options.out_every]
+    return EngineRun(controller.name, scenario, options, gains, out, reference, acc, states,
+                     actuator.model.state_names, actuator.name)
 
 
 def warm_up(controllers=None) -> float:

@@ -18,15 +18,18 @@ from ehss_design.model import plant as plant_equations
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters
 
-__all__ = ["reference_rhs", "reference_solution"]
+__all__ = ["reference_rhs", "reference_solution", "open_loop_rhs"]
 
 
 def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantParameters(), *,
-                  nominal: PlantParameters = None, u_max: float = math.inf):
+                  nominal: PlantParameters = None, u_max: float = math.inf, actuator=None):
     """Pure-Python closed-loop right-hand side ``f(t, y)`` and the initial state.
 
     Continuous controller, no noise. The state is ``y = [x_p, v, P_L, z...]``
-    (the controller's states after the plant's).
+    (the controller's states after the plant's). With ``actuator`` (an
+    :class:`~ehss_design.model.actuators.Actuator` other than the paper's) the
+    plant is that model's definition, ``y = [its states..., z...]``, and the
+    controller receives its measured acceleration (true, or from the pressures).
 
     Returns
     -------
@@ -44,6 +47,8 @@ def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantPar
     p = plant
     step = controller_rhs(controller, gains, m, u_max)
     eq = plant_equations
+    if actuator is not None and not actuator.is_paper:
+        return _actuator_rhs(actuator, controller, gains, m, step, xd_f, dxd_f, ddxd_f, dddxd_f, fd_f, delta_f)
 
     def rhs(t, y):
         x_p, v, P_L = float(y[0]), float(y[1]), float(y[2])
@@ -62,6 +67,44 @@ def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantPar
     y0 = np.array([0.0, 0.0, pl0, *controller.initial_values(meas0, ref0, gains.as_tuple(controller), m)],
                   dtype=float)
     return rhs, y0
+
+
+def _actuator_rhs(actuator, controller, gains, m, step, xd_f, dxd_f, ddxd_f, dddxd_f, fd_f, delta_f):
+    model, p = actuator.model, actuator.parameters
+    n = len(model.states)
+    acceleration = 4 if actuator.acceleration_from_pressures else 2
+
+    def rhs(t, y):
+        x = tuple(float(q) for q in y[:n])
+        z = tuple(float(q) for q in y[n:])
+        f_d = fd_f(t)
+        out = model.outputs(x, f_d, p)
+        meas = registry.Measurement(out[0], out[1], out[acceleration])
+        ref = registry.Reference(xd_f(t), dxd_f(t), ddxd_f(t), dddxd_f(t))
+        _, u, _, dz = step(z, meas, ref)
+        return [*model.derivatives(x, u, f_d, delta_f(t), p), *dz]
+
+    x0 = actuator.initial_state(fd_f(0.0))
+    out0 = model.outputs(x0, fd_f(0.0), p)
+    meas0 = registry.Measurement(out0[0], out0[1], out0[acceleration])
+    ref0 = registry.Reference(xd_f(0.0), dxd_f(0.0), ddxd_f(0.0), dddxd_f(0.0))
+    y0 = np.array([*x0, *controller.initial_values(meas0, ref0, gains.as_tuple(controller), m)], dtype=float)
+    return rhs, y0
+
+
+def open_loop_rhs(actuator, command, load=None):
+    """Right-hand side ``f(t, x)`` of ``actuator`` driven by ``command(t)`` [V] under ``load(t)`` [N] (default 0).
+
+    For checking a model against a bench measurement (``simulate --open-loop``).
+    Returns ``(rhs, x0)`` with ``x0`` the model's state at rest under ``load(0)``.
+    """
+    model, p = actuator.model, actuator.parameters
+    load = load or (lambda t: 0.0)
+
+    def rhs(t, x):
+        return list(model.derivatives(tuple(float(q) for q in x), float(command(t)), float(load(t)), 0.0, p))
+
+    return rhs, np.array(actuator.initial_state(load(0.0)), dtype=float)
 
 
 def reference_solution(scenario, controller, gains, times, plant: PlantParameters = PlantParameters(), *,

@@ -18,11 +18,12 @@ metrics use ``e1 = x1 - x_d`` sampled every output period ``T_s``.
 """
 
 import dataclasses
+import math
 
 import numpy as np
 
 from ehss_design.design import Design, registry
-from ehss_design.errors import InputError
+from ehss_design.errors import ComputationError, InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.results import Result, jsonable
 from ehss_design.simulation import engine
@@ -31,6 +32,7 @@ from ehss_design.simulation.metrics import (ControlMetrics, EstimationMetrics, P
                                             tracking_metrics)
 
 __all__ = ["SimulationResult", "SimulationSet", "simulate", "simulate_all", "engine_options", "check_load",
+           "OpenLoopResult", "simulate_open_loop",
            "check_scenarios", "ARRAYS"]
 
 #: The time histories of a :class:`SimulationResult`, with their units.
@@ -229,7 +231,10 @@ def simulate(design: Design, controller, scenario=None, *, options: engine.Engin
     gains = gains if gains is not None else design.gains(controller)
     true_plant = plant or design.true_plant
     check_load(scenario, true_plant, options)
-    raw = engine.run(scenario, controller, gains, true_plant, nominal=design.plant, options=options)
+    # the design's actuator model is the true plant (a different `plant` is a variation of the paper's model)
+    actuator = design.actuator if plant is None and not design.actuator.is_paper else None
+    raw = engine.run(scenario, controller, gains, true_plant, nominal=design.plant, options=options,
+                     actuator=actuator)
     return _result(raw, true_plant, design.plant)
 
 
@@ -295,6 +300,8 @@ def _result(raw: engine.EngineRun, plant, nominal) -> SimulationResult:
         "nominal_R1": coefficients.R1,
         "nominal_R2": coefficients.R2,
     })
+    if raw.actuator != "paper":   # (the paper's model is implied, so its results stay as they were)
+        settings["actuator"] = raw.actuator
     return SimulationResult(
         controller=raw.controller, scenario=raw.scenario, time=t, reference=xd, position=x1,
         error=error, disturbance=f_u, estimate=f_hat, control=u, load_pressure=raw.column("P_L"),
@@ -349,3 +356,73 @@ def simulate_all(design: Design, scenario=None, controllers=None, *, options: en
     table = performance_table({c: r.metrics for c, r in results.items()}, scenario.name, reference) \
         if results else None
     return SimulationSet(scenario, results, table, diverged)
+
+
+@dataclasses.dataclass(frozen=True)
+class OpenLoopResult(Result):
+    """The design's actuator model driven by a valve command ``u(t)``, without a controller.
+
+    For checking a model against a bench measurement. Attributes: ``time`` [s]
+    and ``command`` [V] at the output samples, ``states`` (state name ->
+    array, in the model's units: ``x_p`` [m], ``v`` [m/s], ``P1``/``P2`` or
+    ``P_L`` [Pa], ``x_v`` [V] ...), ``final_state`` (name -> value at the end),
+    ``settings`` (model, parameters, command, load, solver).
+    """
+
+    time: np.ndarray
+    command: np.ndarray
+    states: dict
+    final_state: dict
+    settings: dict
+
+
+def simulate_open_loop(design: Design, command: str, *, load: str = "0", duration: float = None,
+                       output_period: float = None, rtol: float = 1e-9) -> OpenLoopResult:
+    """Integrate ``design.actuator`` under the valve command ``command`` (an expression of ``t`` [V]).
+
+    Parameters
+    ----------
+    design : Design
+        Its actuator model (the paper's lumped model without ``[actuator]``)
+        and the ``[simulation]`` duration and output period (defaults).
+    command : str
+        ``u(t)`` [V], e.g. ``"0.5*smooth_step(t, 0.1, 0.01)"``.
+    load : str
+        External force ``f_d(t)`` [N] (default 0).
+    rtol : float
+        Relative tolerance of the scipy solver (LSODA, stiff-capable; the
+        absolute tolerance is 1e-12 of each state's size at rest plus a unit).
+
+    Returns
+    -------
+    OpenLoopResult
+    """
+    import sympy as sp
+    from scipy.integrate import solve_ivp
+
+    from ehss_design.model.expressions import T, parse_expression
+    from ehss_design.simulation.reference import open_loop_rhs
+
+    table = design.table("simulation")
+    duration = engine._positive("duration", table["duration"] if duration is None else duration, high=1e6)
+    period = engine._positive("output_period", table["output_period"] if output_period is None else output_period,
+                              high=1e6)
+    samples = int(math.floor(duration / period + 1e-9)) + 1
+    if samples > engine.MAX_SAMPLES:
+        raise InputError("output_period", period, f"stores {samples} samples; the limit is {engine.MAX_SAMPLES}")
+    u_expr, f_expr = parse_expression("--open-loop u", command), parse_expression("--load", load)
+    u_f, f_f = sp.lambdify(T, u_expr, modules="math"), sp.lambdify(T, f_expr, modules="math")
+    actuator = design.actuator
+    rhs, x0 = open_loop_rhs(actuator, lambda t: float(u_f(t)), lambda t: float(f_f(t)))
+    times = np.arange(samples) * period
+    atol = 1e-12 * (np.abs(x0) + np.array([1e-3 if s.unit in ("m", "m/s") else 1.0 for s in actuator.model.states]))
+    solution = solve_ivp(rhs, (0.0, float(times[-1])), x0, method="LSODA", t_eval=times, rtol=rtol,
+                         atol=np.maximum(atol, 1e-18))
+    if not solution.success:
+        raise ComputationError(f"open-loop run of {actuator.name} failed: {solution.message}")
+    names = actuator.model.state_names
+    states = {name: solution.y[i] for i, name in enumerate(names)}
+    settings = {"actuator": actuator.to_dict(), "command": str(u_expr), "load": str(f_expr),
+                "solver": "scipy LSODA", "rtol": rtol, "duration_s": float(times[-1]), "output_period_s": period}
+    return OpenLoopResult(time=times, command=np.array([u_f(t) for t in times], dtype=float) * np.ones_like(times),
+                          states=states, final_state={n: float(v[-1]) for n, v in states.items()}, settings=settings)

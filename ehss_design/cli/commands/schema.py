@@ -15,6 +15,9 @@ class Schema:
     def add_arguments(parser):
         parser.add_argument("-o", "--output", metavar="FILE", default=None,
                             help="write the Markdown reference to FILE instead of printing it")
+        parser.add_argument("--models", action="store_true",
+                            help="the actuator-model reference instead: every registered plant model with its "
+                                 "states, parameters and sympy-derived equations (docs/actuator-models.md)")
         add_json(parser)
 
     @staticmethod
@@ -24,8 +27,15 @@ class Schema:
         from ehss_design.presentation.reference import design_file_reference
 
         check_output(args.output, "--output", kind="file")
-        text = design_file_reference()
-        data = {"tables": [t.describe() for t in schema()]}
+        if args.models:
+            from ehss_design.model import actuators
+
+            text = actuators.models_reference()
+            data = {"models": [{"name": m.name, "label": m.label, "states": list(m.state_names),
+                                "parameters": [q.name for q in m.parameters]} for m in actuators.models()]}
+        else:
+            text = design_file_reference()
+            data = {"tables": [t.describe() for t in schema()]}
         if args.output:
             atomic_write_text(args.output, text)
             return Output(dict(data, written=args.output), f"wrote {args.output}")

@@ -65,6 +65,33 @@ def _text(results, failures, table) -> str:
     return "\n".join(lines)
 
 
+def _open_loop(args):
+    from ehss_design.errors import InputError
+    from ehss_design.model.schema import SIMULATION
+    from ehss_design.simulation.simulate import simulate_open_loop
+
+    text = args.open_loop.strip()
+    name, sep, expression = text.partition("=")
+    if not sep or name.strip() != "u" or not expression.strip():
+        raise InputError("--open-loop", args.open_loop, 'must be "u=EXPR", a valve command of t [V]')
+    for option in ("scenario", "x_d", "perturbation", "noise", "sample_period", "discretization", "u_max", "plot"):
+        if getattr(args, option, None) is not None:
+            raise InputError(f"--{option.replace('_', '-')}", getattr(args, option), "does not apply to --open-loop")
+    overrides = {k: SIMULATION.key(k).check("--" + k.replace("_", "-"), getattr(args, k))
+                 for k in ("duration", "output_period") if getattr(args, k) is not None}
+    design = design_from_args(args)
+    result = simulate_open_loop(design, expression.strip(), load=args.f_d if args.f_d is not None else "0",
+                                **overrides)
+    data = {"design": design.name, "actuator": design.actuator.name, "time": result.time,
+            "command": result.command, "states": result.states, "final_state": result.final_state,
+            "settings": result.settings}
+    units = {s.name: s.unit for s in design.actuator.model.states}
+    lines = [f"{design.actuator.model.label}, u(t) = {result.settings['command']} V, "
+             f"f_d(t) = {result.settings['load']} N, {result.settings['duration_s']:g} s:"]
+    lines += [f"  {n} = {v:.6g} {units[n]}" for n, v in result.final_state.items()]
+    return Output(data, "\n".join(lines))
+
+
 class Simulate:
     """The ``ehss-design simulate`` command."""
 
@@ -96,11 +123,16 @@ class Simulate:
                             help="sampled-data controller at this period [s] (default continuous)")
         parser.add_argument("--discretization", default=None, choices=("euler", "foh", "tustin", "zoh"),
                             help="how the sampled controller advances its state (default: [simulation] discretization, euler)")
+        parser.add_argument("--open-loop", dest="open_loop", default=None, metavar='"u=EXPR"',
+                            help="no controller: drive the design's actuator model with the valve command "
+                                 "u(t) [V] (and the load --f-d, default 0) and report its states by name")
         add_plot(parser)
         add_json(parser)
 
     @staticmethod
     def run(args):
+        if args.open_loop is not None:
+            return _open_loop(args)
         from ehss_design.design import registry
         from ehss_design.simulation.engine import SimulationDiverged
         from ehss_design.simulation.simulate import simulate_all

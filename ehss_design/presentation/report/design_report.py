@@ -15,7 +15,7 @@ from ehss_design.presentation.report.blocks import PLANT_UNITS, Section, fmt, fm
 
 __all__ = ["STAGES", "kernel_compilation", "inputs_section", "plant_section", "observers_section", "gains_section", "tracking_section",
            "closed_loop_section", "simulation_section", "implementation_section", "settings_section",
-           "MODELLING_CHOICES"]
+           "MODELLING_CHOICES", "modelling_choices"]
 
 #: The modelling choices every result states (printed in the settings section).
 MODELLING_CHOICES = (
@@ -33,6 +33,58 @@ MODELLING_CHOICES = (
     "reference, both valve directions, the corners of [uncertainty]); the sampled controller's command reaches "
     "the valve [analysis] computation_delay samples after its measurement.",
 )
+
+
+def modelling_choices(design) -> tuple:
+    """:data:`MODELLING_CHOICES` for the paper's model; for another actuator model, what it changes."""
+    actuator = design.actuator
+    if actuator.is_paper:
+        return MODELLING_CHOICES
+    model = actuator.model
+    source = ("reconstructed from the chamber pressures, m x3 = A1 P1 - A2 P2 - friction - modelled loads "
+              "(the external f_d unknown)" if actuator.acceleration_from_pressures else "measured")
+    resolution = actuator.sensors.get("position_resolution", 0.0)
+    return (MODELLING_CHOICES[0],
+            f"x1 (position{f', quantised to {fmt(resolution)} m' if resolution else ''}), x2 (velocity) and x3 "
+            f"(acceleration, {source}) reach the controllers; noise as [simulation] noise_std.",
+            f"The true plant is the actuator model `{model.name}` ({model.label}): {model.equations}; with each "
+            "scenario's perturbation delta(t) on the jerk.",
+            "Every run starts at rest at x_p = 0: v = 0, the chamber pressures that hold f_d(0) with the valve "
+            "passing the leakage; controller states from each controller's initial state.",
+            MODELLING_CHOICES[4])
+
+
+def _actuator_rows(d):
+    """Design model and actuator model side by side: the table of :func:`plant_section`."""
+    actuator = d.actuator
+    model, p = actuator.model, actuator.parameters
+    sensors = actuator.sensors
+    valve = {"two_chamber": "static (the spool follows u)"}.get(model.name)
+    if valve is None and hasattr(p, "tau_v"):
+        valve = f"first order, tau_v = {fmt(p.tau_v)} s"
+    if valve is None and hasattr(p, "omega_v"):
+        valve = f"second order, omega_v = {fmt(p.omega_v)} rad/s, zeta_v = {fmt(p.zeta_v)}"
+    rows = [["model", "jerk form (eqs 4-5) of [plant]", f"{model.name}: {model.label}"]]
+    if hasattr(p, "A1"):
+        spool = "none" if p.spool_limit >= 1e29 else f"+-{fmt(p.spool_limit)} V"
+        rows += [
+            ["valve", "static, Q_L = k_t u sqrt(P_s - P_L sign u)", f"{valve}; spool stops {spool}; per-orifice "
+             f"coefficient sqrt(2) k_t = {fmt(p.k_o)}"],
+            ["areas", f"A = {fmt(d.plant.A)} m^2 (symmetric)", f"A1 = {fmt(p.A1)} m^2, A2 = {fmt(p.A2)} m^2"],
+            ["volumes", f"V_t = {fmt(d.plant.V_t)} m^3, constant",
+             f"V1 = {fmt(p.V1_0)} + A1 x_p, V2 = {fmt(p.V2_0)} - A2 x_p m^3"],
+            ["pressures", f"P_s = {fmt(d.plant.P_s)} Pa, tank 0", f"P_s = {fmt(p.P_s)} Pa, P_t = {fmt(p.P_t)} Pa"],
+            ["leakage", f"C_t = {fmt(d.plant.C_t)} m^3/(s Pa)",
+             f"internal C_i = {fmt(p.C_i)}, external C_e = {fmt(p.C_e)} m^3/(s Pa)"],
+            ["friction", f"viscous B = {fmt(d.plant.B)} N s/m",
+             f"B = {fmt(p.B)} N s/m, Coulomb {fmt(p.F_c)} N, Stribeck {fmt(p.F_s)} N (v_s = {fmt(p.v_s)} m/s), "
+             f"tanh(v / {fmt(p.v_eps)} m/s)"],
+            ["loads", "f_d(t)", f"f_d(t) + spring {fmt(p.k_s)} N/m + gravity {fmt(p.F_g)} N"],
+        ]
+    rows.append(["acceleration x3", "measured", "from the pressures" if actuator.acceleration_from_pressures
+                 else "measured"])
+    rows.append(["position sensor", "exact", f"resolution {fmt(sensors.get('position_resolution', 0.0))} m"])
+    return rows
 
 
 def _label(name):
@@ -111,6 +163,13 @@ def plant_section(ctx) -> Section:
     sec.data = {"symbolic": {k: sp.sstr(getattr(form, k)) for k in
                              ("R1", "R2", "phi", "F", "natural_frequency", "damping_ratio")},
                 "numeric": coeffs.to_dict(), "force_capacity_N": p.force_capacity, "stroke_m": p.stroke}
+    if not d.actuator.is_paper:
+        sec.p(f"The controllers are designed on this jerk form; every analysis and simulation below is computed "
+              f"on the actuator model `{d.actuator.name}` instead ([actuator]). Side by side:")
+        sec.table(["", "design model", "actuator model (verification)"], _actuator_rows(d),
+                  "Design model and actuator model")
+        sec.p(f"Actuator equations: {d.actuator.model.equations}.")
+        sec.data["actuator"] = d.actuator.to_dict()
     return sec
 
 
@@ -296,7 +355,8 @@ def closed_loop_section(ctx) -> Section:
     ctx.results["limits"] = limits
     ctx.results["design_warnings"] = design_warnings(d, limits, envelope) + direction_warning(d)
     sec = Section("closed_loop", "Closed loop: linearised verification")
-    sec.p(f"Each closed loop (the physical plant, the controller with its own command) is linearised at rest "
+    plant = "the physical plant" if d.actuator.is_paper else f"the actuator model `{d.actuator.name}`"
+    sec.p(f"Each closed loop ({plant}, the controller with its own command) is linearised at rest "
           f"under a constant load f_d0 = {fmt(options['load'])} N; its eigenvalues are set against the designed "
           "ones (the loop around the nominal jerk model), and the loop is broken at the valve input u.")
     rows = []
@@ -416,7 +476,8 @@ def simulation_section(ctx) -> Section:
     options = engine_options(d)
     names = _controllers(ctx)
     sec = Section("simulation", "Nonlinear simulations of the design's scenarios")
-    sec.p(f"Every controller runs on the physical plant in each scenario of design `{d.name}` (compiled "
+    plant = "the physical plant" if d.actuator.is_paper else f"the actuator model `{d.actuator.name}`"
+    sec.p(f"Every controller runs on {plant} in each scenario of design `{d.name}` (compiled "
           f"fixed-step RK4, step {fmt(options.step)} s, metrics sampled every {fmt(options.output_period)} s). "
           "E_MAE is the mean absolute error; 'std |e1|' is the index called RMSE in the paper's eq (47), the "
           "standard deviation of |e1|; RMS is the root mean square error; 'sum t|e1|' is eq (48)'s sum over the "
@@ -626,7 +687,8 @@ def settings_section(ctx) -> Section:
 
     sec = Section("settings", "Settings, modelling choices and versions")
     sec.p("Modelling choices (the same in every analysis and simulation):")
-    sec.items(MODELLING_CHOICES)
+    choices = modelling_choices(ctx.design)
+    sec.items(choices)
     settings = {}
     sim = ctx.results.get("simulation", {})
     if sim:
@@ -648,7 +710,7 @@ def settings_section(ctx) -> Section:
                 "scipy": scipy.__version__, "sympy": sympy.__version__, "matplotlib": matplotlib.__version__,
                 "numba": numba.__version__, "python": platform.python_version()}
     sec.table(["package", "version"], [[k, v] for k, v in versions.items()], "Software versions")
-    sec.data = {"modelling_choices": list(MODELLING_CHOICES), "settings": jsonable(settings)}
+    sec.data = {"modelling_choices": list(choices), "settings": jsonable(settings)}
     ctx.results["versions"] = versions
     return sec
 
