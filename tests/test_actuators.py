@@ -224,7 +224,7 @@ def _lumped_loop_with_valve_lag(d, tau):
                    [0, 0, 0, -1 / tau]])
     Bp = np.array([0, 0, 0, 1 / tau])
     Cy = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, -p.B / p.m, p.A / p.m, 0]])   # x1, x2, x3 (eq 1)
-    lin = registry.linear_part("cfo", d.gains("cfo"), d.nominal_model())
+    lin = registry.linear_part("cfo", d.gains("cfo"), d.nominal_model)
     Cu, Du = lin.C[0], lin.D[0, :3]                  # u = Cu z + Du y (references zero)
     Bzy, Bzu = lin.B[:, :3], lin.B[:, -1]
     top = np.hstack([Ap + np.outer(Bp, Du @ Cy), np.outer(Bp, Cu)])
