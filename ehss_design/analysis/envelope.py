@@ -117,9 +117,9 @@ def required_command(plant, x_p, v, P_L, dP_L, f_d, delta):
 
 
 def _corners(design) -> list:
-    """``[(label, plant)]``: the nominal plant, then the corners of ``[uncertainty]``."""
+    """``[(label, plant)]``: the plant the loop is verified on, then the corners of ``[uncertainty]`` around it."""
     table = {k: v for k, v in design.table("uncertainty").items() if v is not None}
-    nominal = design.plant
+    nominal = design.true_plant
     out = [({}, nominal)]
     dists = Uncertainty.from_table(table).distributions
     if not dists:
@@ -166,9 +166,19 @@ class OperatingEnvelope(Result):
     corners : int
         Plants: the nominal one and the corners of ``[uncertainty]``.
     A, B : numpy.ndarray
-        ``(N, 3, 3)``, ``(N, 3)``: the linearised plant per point (not serialised).
+        ``(N, n, n)``, ``(N, n)``: the linearised plant per point (not serialised); ``n = 3``
+        (``x_p, v, P_L``) for the paper's model, the actuator model's state count otherwise.
     C : numpy.ndarray
-        ``(N, 3, 3)``: the measured outputs ``x1, x2, x3`` from the states (not serialised).
+        ``(N, 3, n)``: the measured outputs ``x1, x2, x3`` from the states (not serialised).
+    state_scales : numpy.ndarray
+        ``(n,)``: natural sizes of the states of ``A``, ``B``, ``C`` (the sampled check
+        exponentiates in scaled states).
+    resonance : dict
+        Plant state matrices (without the valve's states) at rest at mid-stroke (``"mid"``)
+        and at the stroke ends (``"ends"``, ``x_p = -stroke/2, +stroke/2``), for the
+        hydraulic natural frequency.
+    actuator : str
+        The plant model the points are linearised on.
     """
 
     points: list
@@ -180,6 +190,9 @@ class OperatingEnvelope(Result):
     A: object = attached()
     B: object = attached()
     C: object = attached()
+    state_scales: object = attached()
+    resonance: object = attached()
+    actuator: str = "paper"
 
     def point(self, i) -> dict:
         """Point ``i`` with its index."""
@@ -214,6 +227,8 @@ def _scenario_samples(plant, scenario, duration, samples):
 
 @functools.lru_cache(maxsize=16)
 def _envelope_cached(design, samples):
+    if not design.actuator.is_paper:
+        return _actuator_envelope(design, samples)
     points, A, B, C, infeasible, peak = [], [], [], [], [], {}
     corners = _corners(design)
     load = design.table("analysis")["load"]
@@ -256,9 +271,238 @@ def _envelope_cached(design, samples):
                 for direction in directions:
                     add(plant, label, {"kind": "scenario", "scenario": scenario.name, "time": t, "x_p": x_p,
                                        "v": v, "P_L": P_L, "f_d": f_d, "delta": delta, "u": u}, direction)
+    p = design.true_plant
+    P0 = plant_equations.load_pressure_at_rest(load, p.A)
+    ends = [plant_linearisation(p, x, 0.0, P0, 0.0, load, 0.0, 1.0)[0] for x in (-p.stroke / 2, p.stroke / 2)]
     return OperatingEnvelope(points=points, rest=sorted(set(rest)), infeasible=infeasible, peak_command=peak,
                              samples_per_scenario=samples, corners=len(corners), A=np.array(A), B=np.array(B),
-                             C=np.array(C))
+                             C=np.array(C), state_scales=_state_scales(design.plant),
+                             resonance={"mid": A[rest[0]], "ends": ends})
+
+
+# ----------------------------------------------------------------------------- an actuator model's envelope
+
+#: The spool opening [V] at which a point "at zero opening" is linearised in one valve direction.
+VALVE_OPENING_EPS = 1e-9
+#: Newton iterations of the quasi-static operating point, and its residual tolerance (scaled).
+QUASI_STATIC_ITERATIONS = 60
+QUASI_STATIC_TOLERANCE = 1e-9
+#: Relative size (in scaled states) below which a direction counts as out of the command's reach: the
+#: pressure level behind a valve opened by VALVE_OPENING_EPS is reached only through that opening.
+CONTROLLABLE_RTOL = 1e-6
+#: Valve state units: their states are left out of the hydraulic natural frequency.
+_VALVE_UNITS = ("V", "V/s")
+
+
+def _actuator_scales(actuator, plant) -> np.ndarray:
+    """Natural sizes of an actuator model's states, by unit (stroke, no-load velocity at 1 V, supply pressure, 1 V)."""
+    sizes = {"m": plant.stroke, "m/s": plant.k_t * math.sqrt(plant.P_s) / plant.A, "Pa": plant.P_s, "V": 1.0}
+    rates = [abs(z) for z in np.linalg.eigvals(_actuator_linear(actuator, actuator.initial_state(0.0), 0.0, 0.0)[0])]
+    sizes["V/s"] = max(rates + [1.0])                      # a spool velocity: 1 V over the fastest mode's time
+    return np.array([sizes.get(state.unit, 1.0) for state in actuator.model.states])
+
+
+def _actuator_linear(actuator, x, u, f_d):
+    """``(A, b, C)`` of ``actuator`` at ``x``: the state matrix, the command column, the measured ``x1, x2, x3`` rows."""
+    from ehss_design.model import actuators as models
+
+    lin = models.linearize(actuator, x, u, f_d)
+    rows = [0, 1, 4 if actuator.acceleration_from_pressures else 2]    # the controller's x3: true or from pressures
+    return np.asarray(lin.A, float), np.asarray(lin.B, float)[:, 0], np.asarray(lin.C, float)[rows]
+
+
+def _valve_states(actuator) -> list:
+    return [i for i, state in enumerate(actuator.model.states) if state.unit in _VALVE_UNITS]
+
+
+def quasi_static_state(actuator, x_p, v, a, f_d, delta, guess, scales):
+    """The state and command at which ``actuator`` moves at ``x_p, v`` with acceleration ``a``, or None.
+
+    The mechanical states are the reference's; the others (chamber pressures, the
+    valve's states) and the command ``u`` solve ``dz/dt = 0`` for every other
+    state ``z`` and the measured acceleration ``x3 = a``: steady flow continuity
+    through each chamber (the compressibility flows ``V/beta dP/dt`` are neglected)
+    and a valve at rest at its opening. Newton steps with the model's exact
+    Jacobian (:func:`ehss_design.model.actuators.linearize`), of minimum norm in
+    scaled unknowns, so that a level the equations leave free (the pressure level
+    behind a centred valve) stays at the guess's. Returns ``(x, u)`` or None when
+    no state between tank and supply pressure does it.
+    """
+    from ehss_design.model import actuators as models
+
+    n = len(guess)
+    x = np.array(guess, dtype=float)
+    x[0], x[1] = x_p, v
+    valve = _valve_states(actuator)
+    u = float(x[valve[0]]) if valve else 0.0
+    size = np.concatenate([scales[2:], [1.0]])
+    pressure = [i for i, state in enumerate(actuator.model.states) if state.unit == "Pa"]
+    supply = getattr(actuator.parameters, "P_s", math.inf)
+    tank = getattr(actuator.parameters, "P_t", 0.0)
+    inside = 1e-9 * (supply - tank) if math.isfinite(supply) else 0.0
+
+    def residual_at(x, u):
+        rates = np.array(actuator.derivatives(x, u, f_d, delta))
+        return np.concatenate([rates[2:], [actuator.outputs(x, f_d)[2] - a]])
+
+    try:
+        residual = residual_at(x, u)
+        for _ in range(QUASI_STATIC_ITERATIONS):
+            lin = models.linearize(actuator, x, u, f_d)
+            A, b, C = np.asarray(lin.A, float), np.asarray(lin.B, float)[:, 0], np.asarray(lin.C, float)[2]
+            J = np.zeros((n - 1, n - 1))
+            J[:n - 2, :n - 2], J[:n - 2, n - 2] = A[2:, 2:], b[2:]
+            J[n - 2, :n - 2] = C[2:]
+            Js = J * size[None, :]
+            norms = np.linalg.norm(Js, axis=1)
+            norms[norms == 0] = 1.0
+            error = float(np.max(np.abs(residual) / norms))
+            if error < QUASI_STATIC_TOLERANCE:
+                return x, u
+            step = np.linalg.lstsq(Js / norms[:, None], -residual / norms, rcond=1e-10)[0] * size
+            for _ in range(30):                   # damped: a step that does not reduce the residual is halved
+                trial, trial_u = x.copy(), u + step[n - 2]
+                trial[2:] += step[:n - 2]
+                if math.isfinite(supply):         # the orifice laws hold between tank and supply pressure
+                    trial[pressure] = np.clip(trial[pressure], tank + inside, supply - inside)
+                trial_residual = residual_at(trial, trial_u)
+                if np.max(np.abs(trial_residual) / norms) < error:
+                    break
+                step = step / 2.0
+            else:
+                return None
+            x, u, residual = trial, trial_u, trial_residual
+    except (ZeroDivisionError, ValueError, OverflowError):
+        return None
+    return None
+
+
+def _controllable_padded(A, b, C, scales):
+    """``(A, b, C)`` in scaled states with the modes the command does not reach replaced by decoupled fast ones.
+
+    A two-chamber cylinder behind a centred valve has a pressure level no flow
+    changes at rest (an eigenvalue at zero that no controller moves, on the unit
+    circle of every sampled loop): the loop's stability is that of the part the
+    command reaches (:func:`ehss_design.analysis.linearize.controllable_part`).
+    The other modes are replaced by decoupled modes at ten times the fastest,
+    so that every point keeps ``n`` states (they move no margin and no limit).
+    """
+    import control
+
+    from ehss_design.analysis.linearize import controllable_part
+
+    As = A * scales[None, :] / scales[:, None]
+    bs = b / scales
+    Cs = C * scales[None, :]
+    n = As.shape[0]
+    part = controllable_part(control.ss(As, bs[:, None], Cs, np.zeros((3, 1))), rtol=CONTROLLABLE_RTOL)
+    r = part.nstates
+    if r == n:
+        return As, bs, Cs
+    fast = 10.0 * max(float(np.max(np.abs(np.linalg.eigvals(part.A)))) if r else 0.0, 1.0)
+    Ap = -fast * np.eye(n)
+    Ap[:r, :r] = part.A
+    bp = np.zeros(n)
+    bp[:r] = np.asarray(part.B)[:, 0]
+    Cp = np.zeros((3, n))
+    Cp[:, :r] = part.C
+    return Ap, bp, Cp
+
+
+def _actuator_envelope(design, samples):
+    """:class:`OperatingEnvelope` of a design whose ``[actuator]`` is not the paper's model.
+
+    The points of the module docstring, on the actuator model: at rest
+    (mid-stroke and the stroke ends, the valve opening ``+-VALVE_OPENING_EPS``
+    in both directions) and along each scenario at the reference's
+    quasi-static operating points (:func:`quasi_static_state`; where the valve
+    opening changes sign between two samples, the earlier one is taken in both
+    directions), for the nominal plant and every corner of ``[uncertainty]``.
+    Each is linearised exactly (sympy Jacobians of the model's one definition).
+    """
+    from ehss_design.model import actuators as models
+
+    corners = _corners(design)
+    load = design.table("analysis")["load"]
+    base = design.actuator
+    scales = _actuator_scales(base, design.plant)
+    valve = _valve_states(base)
+    points, A, B, C, infeasible, peak, rest, seen = [], [], [], [], [], {}, [], {}
+    resonance = {}
+
+    def add(actuator, label, record, x, u, direction):
+        x = np.array(x, dtype=float)
+        if abs(u) < VALVE_OPENING_EPS:
+            u = direction * VALVE_OPENING_EPS
+            for i in valve[:1]:
+                x[i] = u
+        a, b, c = _controllable_padded(*_actuator_linear(actuator, x, u, record["f_d"]), scales)
+        signature = np.concatenate([a.ravel(), b, c.ravel()])
+        size = np.where(signature == 0, 1.0, np.abs(signature))
+        key = tuple(np.round(np.log(size) * 1e8).astype(np.int64)) + tuple(np.sign(signature).astype(int))
+        if key in seen:
+            return seen[key]
+        seen[key] = len(points)
+        states = dict(zip(actuator.model.state_names, map(float, x)))
+        points.append(dict(record, u=float(u), P_L=float(actuator.outputs(x, record["f_d"])[3]),
+                           valve_direction=int(direction), uncertainty=dict(label), state=states))
+        A.append(a)
+        B.append(b)
+        C.append(c)
+        return seen[key]
+
+    others = [i for i in range(len(base.model.states)) if i not in valve]
+    for label, plant in corners:
+        actuator = base if not label else models.actuator_of({**design.tables, "plant": plant.to_dict()})
+        x0 = np.array(actuator.initial_state(load), dtype=float)
+        for x_p in (0.0, -plant.stroke / 2, plant.stroke / 2):
+            x = x0.copy()
+            x[0] = x_p
+            if not label:
+                Araw = _actuator_linear(actuator, x, 0.0, load)[0]
+                sub = Araw[np.ix_(others, others)]
+                if x_p == 0.0:
+                    resonance["mid"] = sub
+                else:
+                    resonance.setdefault("ends", []).append(sub)
+            for direction in (1.0, -1.0):
+                i = add(actuator, label, {"kind": "rest", "scenario": None, "time": None, "x_p": x_p, "v": 0.0,
+                                          "f_d": load, "delta": 0.0}, x, 0.0, direction)
+                if not label and x_p == 0.0:
+                    rest.append(i)
+        for scenario in design.scenarios:
+            duration = scenario.duration or design.table("simulation")["duration"]
+            times = np.linspace(0.0, duration, samples)
+            xd, dxd, ddxd, _, _, f_d, _, delta = scenario.signals(times)
+            guess, previous, commands = x0.copy(), None, []
+            for k, t in enumerate(times):
+                found = quasi_static_state(actuator, xd[k], dxd[k], ddxd[k], f_d[k], delta[k], guess, scales)
+                if found is None:           # (P_L: the lumped model's load pressure of the same motion)
+                    infeasible.append({"scenario": scenario.name, "time": float(t), "uncertainty": dict(label),
+                                       "P_L": float((plant.m * ddxd[k] + plant.B * dxd[k] + f_d[k]) / plant.A)})
+                    previous = None
+                    continue
+                x, u = found
+                guess = x
+                commands.append(abs(u))
+                spool = x[valve[0]] if valve else u
+                record = {"kind": "scenario", "scenario": scenario.name, "time": float(t), "x_p": float(xd[k]),
+                          "v": float(dxd[k]), "f_d": float(f_d[k]), "delta": float(delta[k])}
+                flips = previous is not None and previous[2] * spool < 0
+                directions = (1.0, -1.0) if spool == 0.0 else (math.copysign(1.0, spool),)
+                for direction in directions:
+                    add(actuator, label, record, x, u, direction)
+                if flips:                              # the opening changed sign: the earlier point both ways
+                    px, pu, _, precord = previous
+                    add(actuator, label, precord, px, pu, -math.copysign(1.0, previous[2]))
+                previous = (x.copy(), u, spool, record)
+            if not label:
+                bad = any(r["scenario"] == scenario.name and not r["uncertainty"] for r in infeasible)
+                peak[scenario.name] = math.inf if bad else max(commands, default=math.nan)
+    return OperatingEnvelope(points=points, rest=sorted(set(rest)), infeasible=infeasible, peak_command=peak,
+                             samples_per_scenario=samples, corners=len(corners), A=np.array(A), B=np.array(B),
+                             C=np.array(C), state_scales=np.ones(len(scales)), resonance=resonance,
+                             actuator=base.name)
 
 
 def operating_envelope(design, samples: int = SAMPLES_PER_SCENARIO) -> OperatingEnvelope:
@@ -318,7 +562,7 @@ class EnvelopeLoops:
         e = self.envelope
         idx = slice(None) if index is None else np.asarray(index)
         A, B, C = e.A[idx], e.B[idx][:, :, None], e.C[idx]
-        n, nz = 3, self.Ak.shape[0]
+        n, nz = A.shape[1], self.Ak.shape[0]
         N = A.shape[0]
         Ak = np.broadcast_to(self.Ak, (N, nz, nz))
         BkC = self.Bk[None] @ C

@@ -97,13 +97,16 @@ class DesignWarning(Result):
 
 
 def hydraulic_resonance(A) -> tuple:
-    """``(omega_h, zeta_h)`` of a plant's linearised state matrix ``A`` (states ``x_p, v, P_L``).
+    """``(omega_h, zeta_h)`` of a plant's linearised state matrix ``A`` (states ``x_p, v, P_L``, or an
+    actuator model's without its valve states).
 
-    The non-zero eigenvalues ``lambda_1, lambda_2``: ``omega_h = sqrt(lambda_1 lambda_2)``,
-    ``zeta_h = -(lambda_1 + lambda_2) / (2 omega_h)`` (also for an overdamped pair).
+    The two eigenvalues of largest modulus ``lambda_1, lambda_2`` (the others are the
+    piston's integrator at 0 and, for two chambers, their pressure level):
+    ``omega_h = sqrt(lambda_1 lambda_2)``, ``zeta_h = -(lambda_1 + lambda_2) / (2 omega_h)``
+    (also for an overdamped pair).
     """
     lam = np.linalg.eigvals(np.asarray(A, dtype=float))
-    lam = sorted(lam, key=abs)[1:]                 # the piston's integrator x_p is the one at 0
+    lam = sorted(lam, key=abs)[-2:]
     product, total = (lam[0] * lam[1]).real, (lam[0] + lam[1]).real
     omega = math.sqrt(product)
     return omega, -total / (2.0 * omega)
@@ -206,15 +209,17 @@ class DesignLimits(Result):
 
 def _valve_bandwidth(design):
     """The valve model's bandwidth [rad/s], or None (the ideal valve of eq 3)."""
-    try:
-        table = design.table("valve")
-    except Exception:  # noqa: BLE001 - no [valve] table in this schema
+    if design.actuator.is_paper:
         return None
-    for key in ("bandwidth", "bandwidth_rad_s"):
-        if table.get(key):
-            return float(table[key])
-    if table.get("time_constant"):
-        return 1.0 / float(table["time_constant"])
+    table = design.table("valve")
+    dynamics = table.get("dynamics", "static")
+    if dynamics == "first_order" and table.get("time_constant"):
+        return 1.0 / float(table["time_constant"])                 # the lag's -3 dB frequency
+    if dynamics == "second_order":
+        if table.get("natural_frequency"):
+            return float(table["natural_frequency"])               # the -90 deg frequency omega_v
+        if table.get("phase_90_frequency"):
+            return 2.0 * math.pi * float(table["phase_90_frequency"])
     return None
 
 
@@ -230,16 +235,13 @@ def design_limits(design, closed_loops=None, envelope=None) -> DesignLimits:
     envelope : OperatingEnvelope, optional
     """
     from ehss_design.analysis.closed_loop import analyze_all
-    from ehss_design.analysis.envelope import EnvelopeLoops, operating_envelope, plant_linearisation
+    from ehss_design.analysis.envelope import EnvelopeLoops, operating_envelope
     from ehss_design.design import registry
 
     env = operating_envelope(design) if envelope is None else envelope
-    p = design.plant
-    load = design.table("analysis")["load"]
-    P0 = load / p.A
-    omega, zeta = hydraulic_resonance(env.A[env.rest[0]])
-    ends = [hydraulic_resonance(plant_linearisation(p, x, 0.0, P0, 0.0, load, 0.0, 1.0)[0])
-            for x in (-p.stroke / 2, p.stroke / 2)]
+    p = design.true_plant
+    omega, zeta = hydraulic_resonance(env.resonance["mid"])
+    ends = [hydraulic_resonance(A) for A in env.resonance["ends"]]
     Ts = design.table("analysis")["sampling_period"]
     u_max = design.table("simulation")["u_max"]
     results = analyze_all(design, sampling=False) if closed_loops is None else closed_loops
@@ -340,24 +342,33 @@ def scenario_warnings(design, envelope=None) -> list:
     from ehss_design.analysis.envelope import operating_envelope
 
     env = operating_envelope(design) if envelope is None else envelope
-    p = design.plant
+    p = design.true_plant
     u_max = design.table("simulation")["u_max"]
+    q = design.actuator.parameters
+    two_chamber = not design.actuator.is_paper and all(hasattr(q, k) for k in ("A1", "A2", "P_s"))
     out = []
     for s in design.scenarios:
         duration = s.duration or design.table("simulation")["duration"]
         times = np.linspace(0.0, duration, env.samples_per_scenario)
         xd, dxd, ddxd, _, _, f_d, _, _ = s.signals(times)
-        force = np.abs(p.m * ddxd + p.B * dxd + f_d)
-        peak_force = float(force.max())
-        ratio = peak_force / p.force_capacity
+        signed = p.m * ddxd + p.B * dxd + f_d
+        if two_chamber:   # the cylinder's own loads, and its capacity in each direction (P_s A1 out, P_s A2 in)
+            signed = signed + getattr(q, "k_s", 0.0) * xd + getattr(q, "F_g", 0.0)
+            capacity = np.where(signed >= 0.0, q.P_s * q.A1, q.P_s * q.A2)
+        else:
+            capacity = np.full_like(signed, p.force_capacity)
+        force = np.abs(signed)
+        k = int(np.argmax(force / capacity))
+        peak_force = float(force[k])
+        ratio = peak_force / float(capacity[k])
         limit = THRESHOLDS["scenario_beyond_force_capacity"]["ratio"]
         if ratio > limit:
             out.append(DesignWarning(
                 "scenario_beyond_force_capacity",
-                f"scenario {s.name} needs a force of up to {peak_force:.4g} N at t = {times[int(force.argmax())]:.4g} s, "
-                f"{100 * ratio:.3g} % of the force capacity P_s A = {p.force_capacity:.4g} N (above {100 * limit:.3g} %"
-                " the valve's flow falls, to none at 100 %)",
-                {"scenario": s.name, "peak_force_N": peak_force, "force_capacity_N": p.force_capacity,
+                f"scenario {s.name} needs a force of up to {peak_force:.4g} N at t = {times[k]:.4g} s, "
+                f"{100 * ratio:.3g} % of the force capacity P_s A = {float(capacity[k]):.4g} N in that direction "
+                f"(above {100 * limit:.3g} % the valve's flow falls, to none at 100 %)",
+                {"scenario": s.name, "peak_force_N": peak_force, "force_capacity_N": float(capacity[k]),
                  "fraction": ratio, "threshold": limit}))
         bad = [b for b in env.infeasible if b["scenario"] == s.name and not b["uncertainty"]]
         need = env.peak_command.get(s.name, math.nan)

@@ -287,8 +287,7 @@ class EnvelopeSampled:
         self.loops = loops
         self.method = method
         env = loops.envelope
-        plant = loops.design.plant         # states in natural sizes: an accurate matrix exponential
-        scale = np.array([plant.stroke, plant.k_t * math.sqrt(plant.P_s) / plant.A, plant.P_s])
+        scale = np.asarray(env.state_scales, dtype=float)   # states in natural sizes: an accurate matrix exponential
         self._A = env.A * scale[None, None, :] / scale[None, :, None]
         self._B = env.B / scale[None, :]
         self._C = env.C * scale[None, None, :]
@@ -299,14 +298,14 @@ class EnvelopeSampled:
         if key not in self._plant_cache:
             idx = slice(None) if index is None else np.asarray(index)
             A, B = self._A[idx], self._B[idx]
-            N = A.shape[0]
-            block = np.zeros((N, 4, 4))
-            block[:, :3, :3] = A * Ts
-            block[:, :3, 3] = B * Ts
+            N, n = A.shape[0], A.shape[1]
+            block = np.zeros((N, n + 1, n + 1))
+            block[:, :n, :n] = A * Ts
+            block[:, :n, n] = B * Ts
             phi = scipy.linalg.expm(block)
             if len(self._plant_cache) > 64:
                 self._plant_cache.clear()
-            self._plant_cache[key] = (phi[:, :3, :3], phi[:, :3, 3:], self._C[idx])
+            self._plant_cache[key] = (phi[:, :n, :n], phi[:, :n, n:], self._C[idx])
         return self._plant_cache[key]
 
     def _controller(self, Ts):
@@ -327,16 +326,17 @@ class EnvelopeSampled:
         if delay == 0:
             top = np.concatenate([Ap + Bp @ DkC, Bp @ Ckb], axis=2)
             return np.concatenate([top, np.concatenate([BkC, Akb], axis=2)], axis=1)
-        n = 3 + nz + delay
+        npl = Ap.shape[1]
+        n = npl + nz + delay
         M = np.zeros((N, n, n))
-        M[:, :3, :3] = Ap
-        M[:, :3, n - 1:] = Bp                       # the valve gets the oldest command w_d
-        M[:, 3:3 + nz, :3] = BkC
-        M[:, 3:3 + nz, 3:3 + nz] = Akb
-        M[:, 3 + nz:3 + nz + 1, :3] = DkC           # w_1 <- u_k = Ck z_k + Dk y_k
-        M[:, 3 + nz:3 + nz + 1, 3:3 + nz] = Ckb
+        M[:, :npl, :npl] = Ap
+        M[:, :npl, n - 1:] = Bp                       # the valve gets the oldest command w_d
+        M[:, npl:npl + nz, :npl] = BkC
+        M[:, npl:npl + nz, npl:npl + nz] = Akb
+        M[:, npl + nz:npl + nz + 1, :npl] = DkC       # w_1 <- u_k = Ck z_k + Dk y_k
+        M[:, npl + nz:npl + nz + 1, npl:npl + nz] = Ckb
         for i in range(1, delay):
-            M[:, 3 + nz + i, 3 + nz + i - 1] = 1.0
+            M[:, npl + nz + i, npl + nz + i - 1] = 1.0
         return M
 
     def radii(self, Ts, delay: int = 0, index=None) -> np.ndarray:
