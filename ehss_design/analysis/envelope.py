@@ -287,9 +287,10 @@ VALVE_OPENING_EPS = 1e-9
 #: Newton iterations of the quasi-static operating point, and its residual tolerance (scaled).
 QUASI_STATIC_ITERATIONS = 60
 QUASI_STATIC_TOLERANCE = 1e-9
-#: Relative size (in scaled states) below which a direction counts as out of the command's reach: the
-#: pressure level behind a valve opened by VALVE_OPENING_EPS is reached only through that opening.
-CONTROLLABLE_RTOL = 1e-6
+#: Relative size (in scaled states) below which a direction counts as out of the command's reach (as in
+#: the sampled check at rest, :func:`ehss_design.analysis.sampled.sampled_loop`): larger values drop the
+#: piston position of a stiff actuator, whose Krylov vectors are dominated by the fast valve modes.
+CONTROLLABLE_RTOL = 1e-9
 #: Valve state units: their states are left out of the hydraulic natural frequency.
 _VALVE_UNITS = ("V", "V/s")
 

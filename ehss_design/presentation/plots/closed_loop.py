@@ -170,8 +170,12 @@ def closed_loop_response_plot(results, ax=None):
         style = controller_style(controller)
         kw = dict(dB=True, plot_phase=False, color=style["color"], linestyle=style["linestyle"],
                   label=style["label"], title="", show_legend=False)
-        lines += _flat(control.bode_plot(r.frequency_data("reference_to_position"), ax=np.array([[left]]), **kw))
-        lines += _flat(control.bode_plot(r.frequency_data("load_to_error"), ax=np.array([[right]]), **kw))
+        for which, axis in (("reference_to_position", left), ("load_to_error", right)):
+            data = r.frequency_data(which)
+            response = np.asarray(data.frdata)
+            if np.any(response == 0):       # underflow far above the loop's band: drawn at the floor, not log(0)
+                data = control.frd(np.where(response == 0, np.finfo(float).tiny, response), data.omega)
+            lines += _flat(control.bode_plot(data, ax=np.array([[axis]]), **kw))
         with np.errstate(divide="ignore"):
             peaks.append(float(np.max(20.0 * np.log10(np.abs(r.curves.load_to_error)))))
     finish(left, "frequency [rad/s]", "|x1 / x_d| [dB]", "reference x_d -> position x1")

@@ -84,8 +84,18 @@ def diagnose(ctx, key, scenario=None) -> dict:
         if limits is not None:
             where += f", hydraulic natural frequency {fmt(limits.natural_frequency_rad_s, 4)} rad/s"
         where += ")"
-    return {"cause": "margins at rest under the [analysis] load" + where, "knob": "the tracking and observer "
-                     "bandwidths (a lower loop crossover)", "value": None}
+    envelope_key = {"disk_margin_deg": "disk_phase_margin_deg"}.get(key, key)
+    worst = ((limits.controllers.get(controller, {}).get("envelope_margins") or {}).get(envelope_key)
+             if limits is not None else None)
+    if worst is not None and worst.get("worst") != worst.get("at_rest") and worst.get("worst_point"):
+        p = worst["worst_point"]
+        at = (f"at rest at x_p = {fmt(p.get('x_p'), 3)} m" if p.get("kind") == "rest"
+              else f"scenario {p.get('scenario')} at t = {fmt(p.get('time'), 4)} s")
+        cause = (f"margins over the operating envelope: worst {fmt(worst['worst'], 4)} {at}, valve opening "
+                 f"{'u > 0' if p.get('valve_direction', 1) > 0 else 'u < 0'}" + where)
+    else:
+        cause = "margins at rest under the [analysis] load" + where
+    return {"cause": cause, "knob": "the tracking and observer bandwidths (a lower loop crossover)", "value": None}
 
 
 def requirements_section(ctx) -> Section:
