@@ -30,6 +30,16 @@ At each point the plant is linearised by differences of
 plant's equations): central in the states, one-sided in ``u`` in the valve
 direction of the point (the flow is linear in ``u`` on each side). Points
 whose linearisation repeats one already kept (to 1e-9) are kept once.
+
+A design with an ``[actuator]`` other than the paper's model gets the same
+kinds of points on that model (:func:`_actuator_envelope`): at rest at
+mid-stroke and at the stroke ends, along each scenario at the reference's
+quasi-static operating point (:func:`quasi_static_state`: steady flows
+through the chambers, the valve at rest at its opening), both valve
+directions, every corner; each linearised exactly from the model's one
+definition (:func:`ehss_design.model.actuators.linearize`), in scaled states
+and with the modes the command cannot reach (a pressure level behind a
+centred valve) replaced by decoupled fast ones.
 """
 
 import dataclasses
