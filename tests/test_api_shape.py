@@ -133,6 +133,38 @@ def test_old_names_keep_working_with_a_deprecation_warning():
     np.testing.assert_array_equal(old.Bd, new.Bd)
 
 
+_OLD_SIMULATE_MODULE = """
+import warnings
+import ehss_design.simulation as package
+from ehss_design.simulation import runs
+assert package.simulate is runs.simulate and runs.__name__ == "ehss_design.simulation.runs"
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    from ehss_design.simulation.simulate import SimulationResult, check_load, engine_options, simulate
+assert [w.category for w in caught] == [DeprecationWarning], caught
+assert "ehss_design.simulation.runs" in str(caught[0].message) and caught[0].filename == "<string>"
+assert (simulate, engine_options, check_load, SimulationResult) == (runs.simulate, runs.engine_options,
+                                                                    runs.check_load, runs.SimulationResult)
+runs.simulate = lambda *args, **kwargs: ("ran", args, kwargs)   # the old package attribute still calls it
+assert package.simulate("design", "cfo") == ("ran", ("design", "cfo"), {})
+print("ok")
+"""
+
+
+def test_the_old_simulate_module_path_warns_and_gives_the_same_objects():
+    """``ehss_design.simulation.simulate`` is the function; the module that had that name is ``runs``, its old
+    path a deprecated alias (a fresh interpreter: importing it rebinds the package attribute)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    assert not (root / "ehss_design" / "simulation" / "simulate.py").exists()
+    done = subprocess.run([sys.executable, "-c", _OLD_SIMULATE_MODULE], capture_output=True, text=True, timeout=300,
+                          cwd=root)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-3000:]
+
+
 def test_the_closed_loop_exposes_the_exact_loop_as_loop():
     """``res.loop`` is the transfer function python-control users should evaluate (no state-space trap)."""
     import control

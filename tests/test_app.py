@@ -195,7 +195,7 @@ def test_with_sampling_check_gives_what_analyze_closed_loop_gives():
 
 
 def test_run_stages_are_the_simulations_of_the_report(press_stages):
-    from ehss_design.simulation.simulate import engine_options, simulate
+    from ehss_design.simulation.runs import engine_options, simulate
 
     design, stages = press_stages
     for name in design.scenario_names:

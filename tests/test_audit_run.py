@@ -28,7 +28,7 @@ def run_audit(case2):
         raise AssertionError("the audit must not simulate")
 
     with pytest.MonkeyPatch.context() as mp:
-        for name in ("ehss_design.simulation", "ehss_design.simulation.simulate"):
+        for name in ("ehss_design.simulation", "ehss_design.simulation.runs"):
             module = importlib.import_module(name)
             mp.setattr(module, "simulate_all", refuse)
             mp.setattr(module, "simulate", refuse)

@@ -12,7 +12,7 @@ from ehss_design.errors import InputError
 from ehss_design.model import scenarios as scenario_model
 from ehss_design.model.scenarios import SIGNALS, SIZING
 from ehss_design.model.schema import FIXED_TABLES, read_toml
-from ehss_design.simulation.simulate import simulate
+from ehss_design.simulation.runs import simulate
 
 #: A design that uses most of the schema: every kind of key, a trajectory scenario, open keys.
 RICH = {

@@ -91,7 +91,7 @@ def test_the_docs_build_without_warnings(site):
     ("py:class", "ehss_design.design.registry.Controller"),
     ("py:function", "ehss_design.design.observers.cfo_gains"),
     ("py:function", "ehss_design.analysis.closed_loop.analyze_closed_loop"),
-    ("py:function", "ehss_design.simulation.simulate.simulate"),
+    ("py:function", "ehss_design.simulation.runs.simulate"),
     ("py:function", "ehss_design.export.export_controller"),
     ("py:function", "ehss_design.presentation.report.builder.build_report"),
     ("py:function", "ehss_design.presentation.plots.closed_loop.loop_bode_plot"),

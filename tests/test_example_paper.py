@@ -173,7 +173,7 @@ def test_a_tiny_sweep_with_the_file_s_sweep_and_uncertainty(loaded, tmp_path):
 def test_the_paper_s_design_meets_the_file_s_requirements(loaded):
     """The file says the paper's design meets its [requirements]: measured here with the API."""
     from ehss_design.analysis.closed_loop import analyze_closed_loop
-    from ehss_design.simulation.simulate import simulate
+    from ehss_design.simulation.runs import simulate
 
     required = loaded.table("requirements")
     closed = analyze_closed_loop(Design.paper(), "cfo")

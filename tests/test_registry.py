@@ -21,7 +21,7 @@ from ehss_design.model.schema import Key, Table
 from ehss_design.model.scenarios import case
 from ehss_design.simulation import engine, reference
 from ehss_design.simulation.engine import EngineOptions
-from ehss_design.simulation.simulate import simulate
+from ehss_design.simulation.runs import simulate
 
 DESIGN = Design.paper()
 BUILT_IN = registry.names()

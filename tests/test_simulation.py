@@ -9,7 +9,7 @@ from ehss_design.design import Design, registry
 from ehss_design.errors import InputError
 from ehss_design.simulation import engine
 from ehss_design.simulation.metrics import tracking_metrics
-from ehss_design.simulation.simulate import engine_options, simulate, simulate_all
+from ehss_design.simulation.runs import engine_options, simulate, simulate_all
 
 DESIGN = Design.paper()
 

@@ -42,7 +42,7 @@ from ehss_design.design import Design, registry, schema
 from ehss_design.errors import InputError
 from ehss_design.model.parameters import PlantParameters
 from ehss_design.simulation import reference
-from ehss_design.simulation.simulate import simulate
+from ehss_design.simulation.runs import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "my_controller.py"

@@ -17,7 +17,7 @@ import math
 from ehss_design.design.discrete import METHODS
 from ehss_design.results import Result
 from ehss_design.simulation.engine import SimulationDiverged
-from ehss_design.simulation.simulate import engine_options, simulate
+from ehss_design.simulation.runs import engine_options, simulate
 
 __all__ = ["SampledTracking", "sampled_tracking", "RATIO_LIMIT", "MAX_STEPS_PER_PERIOD"]
 
@@ -85,7 +85,7 @@ def sampled_tracking(design, controller, scenario=None, sample_period: float = N
     design : Design
     controller : str or Controller
     scenario : optional
-        As :func:`~ehss_design.simulation.simulate.simulate` (default: the design's first scenario).
+        As :func:`~ehss_design.simulation.runs.simulate` (default: the design's first scenario).
     sample_period : float, optional
         ``Ts`` [s], a multiple of the ``[simulation] step`` (default: ``[analysis] sampling_period``).
     methods : sequence of str

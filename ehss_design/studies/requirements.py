@@ -197,7 +197,7 @@ def measure(design, controller=None, *, table=None, loop: bool = True) -> dict:
     """
     from ehss_design.analysis.closed_loop import analyze_closed_loop
     from ehss_design.simulation.engine import SimulationDiverged
-    from ehss_design.simulation.simulate import engine_options, simulate
+    from ehss_design.simulation.runs import engine_options, simulate
 
     controller = controller or design.controller
     table = {k: v for k, v in (design.table("requirements") if table is None else table).items() if v is not None}

@@ -379,7 +379,7 @@ class SweepSpec:
             raise InputError("sweep", f"{count} runs",
                              f"at most {MAX_RUNS} runs in one sweep (grid points x controllers x draws); "
                              "split the study into several sweeps")
-        from ehss_design.simulation.simulate import check_load
+        from ehss_design.simulation.runs import check_load
 
         check_load(self.scenario_object, self.design.plant, options)   # as simulate refuses it
 
@@ -535,7 +535,7 @@ class SweepSpec:
 
     def engine_options(self):
         """The engine options of every run: the design's ``[simulation]`` table at the spec's duration."""
-        from ehss_design.simulation.simulate import engine_options
+        from ehss_design.simulation.runs import engine_options
 
         return engine_options(self.design, duration=self.duration)
 

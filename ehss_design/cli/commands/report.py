@@ -33,7 +33,7 @@ class Report:
         from ehss_design.cli.commands import check_output, design_from_args
         from ehss_design.presentation.report import build_report
 
-        from ehss_design.simulation.simulate import check_scenarios
+        from ehss_design.simulation.runs import check_scenarios
 
         check_output(args.output, "--output")
         design = design_from_args(args)

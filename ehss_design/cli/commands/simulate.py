@@ -23,7 +23,7 @@ def _options(args, design):
     from ehss_design.errors import InputError
     from ehss_design.model.parameters import check_range
     from ehss_design.model.schema import SIMULATION
-    from ehss_design.simulation.simulate import engine_options
+    from ehss_design.simulation.runs import engine_options
 
     overrides = {}
     for key in _OPTIONS:
@@ -135,7 +135,7 @@ class Simulate:
             return _open_loop(args)
         from ehss_design.design import registry
         from ehss_design.simulation.engine import SimulationDiverged
-        from ehss_design.simulation.simulate import simulate_all
+        from ehss_design.simulation.runs import simulate_all
 
         check_output(args.plot, "--plot")
         design = design_from_args(args)

@@ -260,7 +260,7 @@ def compute_stages(design: Design, controller: str = None, current=lambda: True)
     """
     from ehss_design.analysis.closed_loop import analyze_closed_loop, with_sampling_check
     from ehss_design.presentation.report.requirements import requirements_section
-    from ehss_design.simulation.simulate import engine_options, simulate_all
+    from ehss_design.simulation.runs import engine_options, simulate_all
 
     controller = controller or design.controller
 

@@ -460,7 +460,7 @@ def kernel_compilation(ctx):
     exit compiles here the ones it has not started and waits for it.
     """
     from ehss_design.simulation import kernels
-    from ehss_design.simulation.simulate import engine_options
+    from ehss_design.simulation.runs import engine_options
 
     options = engine_options(ctx.design)
     return kernels.compiling(_controllers(ctx), **options.kernel_variant)
@@ -470,7 +470,7 @@ def simulation_section(ctx) -> Section:
     """Every scenario of the design with every controller: tracking indices, estimation, effort, validity."""
     from ehss_design.presentation.plots.simulation import SIMULATION_PLOTS
     from ehss_design.simulation.engine import SimulationDiverged
-    from ehss_design.simulation.simulate import engine_options, simulate_all
+    from ehss_design.simulation.runs import engine_options, simulate_all
 
     d = ctx.design
     options = engine_options(d)
