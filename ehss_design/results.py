@@ -1,13 +1,15 @@
 """Serialisation shared by every result object (JSON-safe dictionaries)."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
 
 from ehss_design.numerics import clean_complex
 
-__all__ = ["jsonable", "Result", "attached", "data_fields", "frozen", "thawed", "FrozenDict", "FrozenList"]
+__all__ = ["jsonable", "Result", "attached", "data_fields", "frozen", "thawed", "FrozenDict", "FrozenList",
+           "NULL_REASONS", "json_document", "json_text", "from_json_document"]
 
 
 def jsonable(value):
@@ -55,6 +57,107 @@ def jsonable(value):
     except ImportError:  # pragma: no cover
         pass
     raise TypeError(f"cannot serialise {type(value).__name__}: {value!r}")
+
+
+# ----------------------------------------------------------------------------- strict JSON documents
+
+#: The key of a written JSON document that lists its nulls standing for non-finite numbers.
+NULL_REASONS = "null_reasons"
+
+#: The reason written for each non-finite number (``float(reason)`` gives the number back).
+_REASONS = {"inf": "inf", "-inf": "-inf", "nan": "nan"}
+
+
+def _pointer_token(key) -> str:
+    return str(key).replace("~", "~0").replace("/", "~1")
+
+
+def _nonfinite(value):
+    """The reason for a value that stands for a non-finite number (a float, or :func:`jsonable`'s string), else None."""
+    if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, str):
+        return _REASONS.get(value)
+    return None
+
+
+def json_document(data: dict) -> dict:
+    """The strict-JSON document written for ``data``: non-finite numbers as ``null``, their reasons listed.
+
+    Every JSON file the toolkit writes (``results.json``, a sweep's ``summary.json``
+    and ``points.json``, a tuning record) and every ``--json`` output is such a
+    document. JSON has no infinity or NaN: a value that is one (a float, or the
+    string ``"inf"``, ``"-inf"`` or ``"nan"`` that :func:`jsonable` gives in memory)
+    is written as ``null``, and the top-level object gets a key
+    :data:`NULL_REASONS` (``"null_reasons"``) mapping the JSON Pointer (RFC 6901) of
+    each such null to its reason: ``"inf"``, ``"-inf"`` or ``"nan"`` (``float(reason)``
+    gives the number back). A null that is not listed is a null of its own (e.g.
+    ``u_max: null``, no command limit). The key is left out when no number is
+    non-finite. :func:`from_json_document` reads a document back.
+
+    Parameters
+    ----------
+    data : dict
+        A JSON-safe dictionary (:func:`jsonable` output); not changed.
+
+    Returns
+    -------
+    dict
+        A new dictionary that ``json.dumps(..., allow_nan=False)`` writes.
+
+    Examples
+    --------
+    >>> json_document({"margins": {"gain_margin": "inf", "phase_margin": 43.5}, "noise": [float("nan"), 1.0]})
+    {'margins': {'gain_margin': None, 'phase_margin': 43.5}, 'noise': [None, 1.0], \
+'null_reasons': {'/margins/gain_margin': 'inf', '/noise/0': 'nan'}}
+    """
+    if not isinstance(data, dict):
+        raise TypeError(f"a JSON document is an object, not {type(data).__name__}")
+    reasons = dict(data.get(NULL_REASONS) or {})
+
+    def walk(value, path):
+        reason = _nonfinite(value)
+        if reason is not None:
+            reasons[path] = reason
+            return None
+        if isinstance(value, dict):
+            return {k: walk(v, f"{path}/{_pointer_token(k)}") for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [walk(v, f"{path}/{i}") for i, v in enumerate(value)]
+        return value
+
+    out = {k: walk(v, f"/{_pointer_token(k)}") for k, v in data.items() if k != NULL_REASONS}
+    if reasons:
+        out[NULL_REASONS] = reasons
+    return out
+
+
+def json_text(data: dict, indent=None, **options) -> str:
+    """``json.dumps`` of :func:`json_document` (strict JSON: no ``NaN`` or ``Infinity`` token), no final newline."""
+    return json.dumps(json_document(data), indent=indent, allow_nan=False, **options)
+
+
+def from_json_document(data):
+    """The inverse of :func:`json_document`: each null listed under :data:`NULL_REASONS` back as
+    :func:`jsonable`'s string (``"inf"``, ``"-inf"``, ``"nan"``), the key removed. Other data are returned as given."""
+    if not isinstance(data, dict) or not isinstance(data.get(NULL_REASONS), dict):
+        return data
+    out = thawed({k: v for k, v in data.items() if k != NULL_REASONS})
+    for pointer, reason in data[NULL_REASONS].items():
+        if reason not in _REASONS or not isinstance(pointer, str) or not pointer.startswith("/"):
+            continue
+        *parents, last = [t.replace("~1", "/").replace("~0", "~") for t in pointer[1:].split("/")]
+        node = out
+        try:
+            for token in parents:
+                node = node[int(token)] if isinstance(node, list) else node[token]
+            if isinstance(node, list) and node[int(last)] is None:
+                node[int(last)] = reason
+            elif isinstance(node, dict) and node.get(last, 0) is None:
+                node[last] = reason
+        except (KeyError, IndexError, ValueError, TypeError):
+            continue
+    return out
 
 
 def attached(default=None):

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from ehss_design.presentation.report import is_report_directory
+from ehss_design.results import from_json_document
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "examples" / "paper-report"  # not where `ehss-design report` writes (reports/paper)
@@ -109,10 +110,14 @@ def test_differences_helper_can_fail():
     assert _differences({"mae": 1e-7}, {"mae": 1.1e-7})  # small numbers are still compared
 
 
+def _not_strict_json(token):
+    raise AssertionError(f"{token} in results.json: not strict JSON")
+
+
 def test_committed_report_is_current(fresh):
     assert is_report_directory(COMMITTED), f"{COMMITTED} is not a generated report"
-    committed = json.loads((COMMITTED / "results.json").read_text())
-    regenerated = json.loads((fresh / "results.json").read_text())
+    committed = json.loads((COMMITTED / "results.json").read_text(), parse_constant=_not_strict_json)
+    regenerated = json.loads((fresh / "results.json").read_text(), parse_constant=_not_strict_json)
     diffs = _differences(_comparable(regenerated), _comparable(committed))
     assert not diffs, ("examples/paper-report/ is stale; regenerate with "
                        "`PYTHONHASHSEED=0 ehss-design report -o examples/paper-report`:\n"
@@ -138,7 +143,7 @@ def test_full_report_figures_are_svg_and_png_only_when_large(fresh):
 
 
 def test_full_report_sections_and_checks(fresh):
-    results = json.loads((fresh / "results.json").read_text())
+    results = from_json_document(json.loads((fresh / "results.json").read_text()))
     sections = results["sections"]
     for key in ("summary", "inputs", "plant", "observers", "gains", "tracking", "closed_loop", "sampled",
                 "simulation", "validity", "implementation", "settings"):
@@ -170,7 +175,7 @@ _CELL = re.compile(rf"^(?P<re>{_NUMBER})(?: [-+] (?P<im>{_NUMBER})j)?$")
 
 
 def _numbers(value, out):
-    """Every number in a results.json tree (``"inf"`` strings included)."""
+    """Every number in a results.json tree (``"inf"`` strings, the non-finite nulls read back, included)."""
     if isinstance(value, bool):
         return
     if isinstance(value, (int, float)):
@@ -224,7 +229,7 @@ def test_unbacked_helper_can_fail():
 
 def test_every_number_in_the_tables_is_in_results_json(fresh):
     """The report shows no number that results.json does not hold (to the digits shown)."""
-    results = json.loads((fresh / "results.json").read_text())
+    results = from_json_document(json.loads((fresh / "results.json").read_text()))
     pool = []
     _numbers({k: v for k, v in results.items() if k != "meta"}, pool)
     md = (fresh / "report.md").read_text()

@@ -9,6 +9,10 @@ import pytest
 from ehss_design.design import Design, registry
 from ehss_design.studies import quantities, sweep as sw
 
+
+def _refuse_constant(token):
+    raise AssertionError(f"{token} in a JSON file (not strict JSON)")
+
 CALLS = []
 
 
@@ -75,8 +79,9 @@ def test_quantities_reach_every_row_of_their_point(analysis, tmp_path):
     assert cfo_fast.statistics["estimate_noise_gain"]["worst"] == pytest.approx(12000.0 ** 2)
     assert result.group("cfo", 0).statistics["phase_margin_deg"]["worst"] == 30.0
     assert sw.load_sweep(tmp_path / "s").rows == result.rows                  # inf survives the files
-    stored = json.loads((tmp_path / "s" / "points.json").read_text())
-    assert stored["cfo:0"]["quantities"]["values"]["estimate_noise_gain_x3"] == "inf"
+    stored = json.loads((tmp_path / "s" / "points.json").read_text(), parse_constant=_refuse_constant)
+    assert stored["cfo:0"]["quantities"]["values"]["estimate_noise_gain_x3"] is None          # strict JSON
+    assert stored["null_reasons"]["/cfo:0/quantities/values/estimate_noise_gain_x3"] == "inf"
     # resuming keeps the stored quantities instead of computing them again
     CALLS.clear()
     again = sw.run_sweep(spec(), tmp_path / "s", evaluate=cheap, quiet=True, resume=True)

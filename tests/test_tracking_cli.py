@@ -57,7 +57,9 @@ def test_json_values_against_the_paper_pattern_closed_forms(paper_json):
     np.testing.assert_allclose(paper_json["cfo"]["error_tf"]["num"], [1, 0, 0, 0, 0], atol=1e-12)
     assert paper_json["cfo"]["type"] == 4 and paper_json["eso"]["type"] == 1
     eso = paper_json["eso"]["steady_state_error"]
-    assert eso[0] == 0 and eso[1] == pytest.approx(40 * w ** 3 / (16 * w ** 4)) and eso[2:] == ["inf"] * 3
+    assert eso[0] == 0 and eso[1] == pytest.approx(40 * w ** 3 / (16 * w ** 4)) and eso[2:] == [None] * 3
+    reasons = paper_json["null_reasons"]       # strict JSON: the infinite errors are nulls with their reason
+    assert [reasons[f"/eso/steady_state_error/{k}"] for k in (2, 3, 4)] == ["inf"] * 3
     cfo = paper_json["cfo"]["steady_state_error"]
     assert cfo[:4] == [0, 0, 0, 0] and cfo[4] == pytest.approx(1 / (16 * w ** 4))
     lag = 2 * math.degrees(math.atan(f / w) + math.atan(f / (4 * w)))
@@ -66,7 +68,7 @@ def test_json_values_against_the_paper_pattern_closed_forms(paper_json):
     assert paper_json["cfo"]["error_gain_at_frequency"] == pytest.approx(abs(jw ** 4 / np.polyval(p, jw)), rel=1e-9)
     # the CFO feeds x1 straight into the estimate with gain l3 = 20 w^3: unbounded white-noise RMS
     assert paper_json["cfo"]["noise"]["x1"]["peak_gain"] == pytest.approx(20 * w ** 3)
-    assert paper_json["cfo"]["noise"]["x1"]["h2"] == "inf"
+    assert paper_json["cfo"]["noise"]["x1"]["h2"] is None and reasons["/cfo/noise/x1/h2"] == "inf"
     # Remark 1: doubling the bandwidth divides the error gain at w << omega by 2^type
     assert paper_json["doubling"]["cfo"]["error_gain_ratio"] == pytest.approx(1 / 16, rel=1e-4)
     assert paper_json["doubling"]["eso"]["error_gain_ratio"] == pytest.approx(1 / 2, rel=1e-3)

@@ -117,7 +117,9 @@ def _write(stream, text: str, required: bool = False) -> None:
 
 
 def _emit_json(data) -> None:
-    _write(sys.stdout, json.dumps(data, indent=2, allow_nan=False) + "\n", required=True)
+    from ehss_design.results import json_text
+
+    _write(sys.stdout, json_text(data, indent=2) + "\n", required=True)
 
 
 def _fail(message: str, status: int, as_json: bool, field=None, value=None) -> int:

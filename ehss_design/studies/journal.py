@@ -38,7 +38,7 @@ from pathlib import Path
 
 from ehss_design.errors import InputError
 from ehss_design.model.schema import atomic_write_bytes, atomic_write_text, check_output, write_toml
-from ehss_design.results import jsonable
+from ehss_design.results import from_json_document, json_text, jsonable
 from ehss_design.studies.quantities import QUANTITIES, PointQuantities
 from ehss_design.studies.summary import FLAGS, METRICS, SweepResult, summarize
 
@@ -450,7 +450,7 @@ def write_tables(directory, spec, rows) -> dict:
 def read_points(path) -> dict:
     """``{point key: PointQuantities}`` stored in ``points.json`` (empty when absent or unreadable)."""
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        data = from_json_document(json.loads(Path(path).read_text(encoding="utf-8")))
     except (OSError, ValueError):
         return {}
     if not isinstance(data, dict):
@@ -472,7 +472,7 @@ def write_points(path, spec, quantities: dict) -> None:
         if point.key in quantities:
             entry["quantities"] = quantities[point.key].to_dict()
         data[point.key] = entry
-    atomic_write_text(path, json.dumps(jsonable(data), indent=1, allow_nan=False) + "\n")
+    atomic_write_text(path, json_text(jsonable(data), indent=1) + "\n")
 
 
 # ----------------------------------------------------------------------------- starting and resuming

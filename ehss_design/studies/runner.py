@@ -28,7 +28,6 @@ backend, and is the same for every controller and point (common random numbers).
 """
 
 import contextlib
-import json
 import math
 import time
 
@@ -36,7 +35,7 @@ import numpy as np
 
 from ehss_design.errors import InputError
 from ehss_design.model.schema import atomic_write_text
-from ehss_design.results import jsonable
+from ehss_design.results import json_text, jsonable
 from ehss_design.studies import journal as files
 from ehss_design.studies.dask_backend import backend_name, dask_client, inside_worker, map_unordered
 from ehss_design.studies.progress import Progress
@@ -331,7 +330,7 @@ def _write_csv(directory, spec, rows) -> str:
 def _write_summary(path, result: SweepResult) -> None:
     data = jsonable(result.to_dict())
     data.pop("runs")
-    atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
+    atomic_write_text(path, json_text(data, indent=1) + "\n")
 
 
 def _compute_points(spec, directory, computed: dict, client, quantities, progress, quiet) -> None:

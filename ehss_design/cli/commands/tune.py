@@ -97,7 +97,7 @@ class Tune:
 
         from ehss_design.errors import InputError
         from ehss_design.model.schema import atomic_write_text
-        from ehss_design.results import jsonable
+        from ehss_design.results import json_text, jsonable
         from ehss_design.studies.tune import tune, tuned_design_text
 
         try:
@@ -120,7 +120,7 @@ class Tune:
         if result.feasible and args.output is not None:
             path = Path(args.output)
             record = path.with_suffix(".json")
-            atomic_write_text(record, json.dumps(jsonable(data), indent=1) + "\n")
+            atomic_write_text(record, json_text(jsonable(data), indent=1) + "\n")
             atomic_write_text(path, tuned_design_text(result, design, path, record))
             data["files"] = {"design": str(path), "result": str(record)}
             text += f"\nwrote {path} and {record}"

@@ -12,7 +12,6 @@ into place only when complete (:mod:`~ehss_design.presentation.report.output`).
 import base64
 import contextlib
 import dataclasses
-import json
 import math
 import shutil
 import time
@@ -28,7 +27,7 @@ from ehss_design.presentation.report.design_report import STAGES, implementation
 from ehss_design.presentation.report.figures import EMBED_SVG_LIMIT, FigureWriter
 from ehss_design.presentation.report.requirements import check_requirement_tables, requirements_section
 from ehss_design.presentation.report.tuning import tune_record, tuning_section
-from ehss_design.results import jsonable
+from ehss_design.results import json_text, jsonable
 from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["build_report", "ReportResult", "default_directory", "render_html", "render_markdown",
@@ -398,7 +397,7 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
                                                                 "audit"), encoding="utf-8")
             design.save(staging / "design.toml")
             results["meta"]["timings_s"] = dict(stages.timings)
-            (staging / "results.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n",
+            (staging / "results.json").write_text(json_text(results, indent=1) + "\n",
                                                   encoding="utf-8")
             return results
 

@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from ehss_design.errors import InputError
+from ehss_design.results import from_json_document
 from ehss_design.presentation.report.blocks import Section, fmt
 
 __all__ = ["tune_record", "tuning_section"]
@@ -26,7 +27,7 @@ def tune_record(design):
     if not path.is_absolute() and design.source:
         path = Path(design.source).resolve().parent / path
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = from_json_document(json.loads(path.read_text(encoding="utf-8")))
     except (OSError, ValueError) as exc:
         raise InputError("tune.record", name, f"cannot be read as the JSON result of ehss-design tune ({exc})") from None
     if not isinstance(data, dict) or "values" not in data or "requirements" not in data:
