@@ -17,8 +17,15 @@ def _json(capsys, *argv):
 def test_cli_json(capsys):
     status, data, _ = _json(capsys, "--controller", "pid", "--load", "200")
     assert status == 0 and data["exit_status"] == 0
-    assert set(data) == {"settings", "controllers", "exit_status", "warnings"}
+    assert set(data) == {"settings", "controllers", "exit_status", "warnings", "null_reasons"}
     assert [w["code"] for w in data["warnings"]] == ["one_valve_direction"]      # under 200 N
+    # strict JSON: the non-finite numbers (e.g. a margin without a crossover) are nulls listed with their reason
+    assert data["null_reasons"]
+    for pointer, reason in data["null_reasons"].items():
+        node = data
+        for token in pointer[1:].split("/"):
+            node = node[int(token)] if isinstance(node, list) else node[token]
+        assert pointer.startswith("/controllers/pid/") and node is None and reason in ("inf", "-inf", "nan"), pointer
     assert list(data["controllers"]) == ["pid"]
     assert data["settings"]["load"] == 200.0 and data["settings"]["design"] == "paper"
     pid = data["controllers"]["pid"]
