@@ -9,7 +9,7 @@ import numpy as np
 from ehss_design.numerics import clean_complex
 
 __all__ = ["jsonable", "Result", "attached", "data_fields", "frozen", "thawed", "FrozenDict", "FrozenList",
-           "NULL_REASONS", "json_document", "json_text", "from_json_document"]
+           "NULL_REASONS", "json_document", "json_text", "from_json_document", "numeric_vector", "vector_fields"]
 
 
 def jsonable(value):
@@ -173,12 +173,51 @@ def data_fields(result) -> list:
     return [f for f in dataclasses.fields(result) if f.metadata.get("data", True)]
 
 
+def numeric_vector(values) -> np.ndarray:
+    """``values`` as a read-only one-dimensional numpy array: float, or complex when any value is complex."""
+    array = np.array(list(values) if not isinstance(values, np.ndarray) else values)
+    if array.size == 0:
+        array = np.zeros(0)
+    elif array.dtype.kind not in "fc":
+        array = array.astype(complex if array.dtype.kind == "O" and any(isinstance(v, complex) for v in array.flat)
+                             else float)
+    array = array.reshape(-1)
+    array.setflags(write=False)
+    return array
+
+
+def vector_fields(result, *names) -> None:
+    """Store each named field of a frozen result dataclass as a :func:`numeric_vector` (in ``__post_init__``)."""
+    for name in names:
+        value = getattr(result, name)
+        if value is not None:
+            object.__setattr__(result, name, numeric_vector(value))
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=a.dtype.kind in "fc" and b.dtype.kind in "fc"))
+    return bool(a == b)
+
+
 class Result:
-    """Mixin for frozen result dataclasses: ``to_dict()`` gives a JSON-safe dict of the data fields."""
+    """Mixin for frozen result dataclasses: ``to_dict()`` gives a JSON-safe dict of the data fields.
+
+    Results whose numeric vectors are numpy arrays (:func:`vector_fields`) are declared with
+    ``eq=False`` and compare here: field by field, arrays by shape and values.
+    """
 
     def to_dict(self) -> dict:
         """JSON-safe dictionary of the data fields (:func:`jsonable`; attached objects left out)."""
         return {f.name: jsonable(getattr(self, f.name)) for f in data_fields(self)}
+
+    def __eq__(self, other):
+        if other.__class__ is not self.__class__ or not dataclasses.is_dataclass(self):
+            return NotImplemented
+        return all(_same(getattr(self, f.name), getattr(other, f.name)) for f in dataclasses.fields(self) if f.compare)
+
+    __hash__ = None
 
 
 # ----------------------------------------------------------------------------- immutable results

@@ -192,3 +192,41 @@ def test_gains_from_a_bandwidth_are_one_type_for_every_controller():
         assert {k: law[k] for k in bsmc.BSMCGains.__dataclass_fields__} == bsmc.gains_from_bandwidth(40.0).to_dict()
     assert gains_from_bandwidth(design, "pid", 40.0).values == pid.gains_from_bandwidth(40.0, design.plant)[0].to_dict()
     assert gains_from_bandwidth(design, "ladrc", 40.0).values == ladrc.gains(ladrc.default_observer_bandwidth(design), 40.0)
+
+
+def test_numeric_vectors_are_read_only_numpy_arrays_and_lists_in_to_dict():
+    """Eigenvalues, poles, margins and roots are numpy arrays on the results, JSON lists in ``to_dict()``."""
+    import dataclasses
+    import json
+
+    from ehss_design.analysis.closed_loop import analyze_closed_loop
+    from ehss_design.design import Design
+    from ehss_design.design.bsmc import PAPER_GAINS, theorem2
+    from ehss_design.design.discrete import discretize
+    from ehss_design.design.observers import cfo_gains, check_stability
+
+    design = Design.paper()
+    loop = analyze_closed_loop(design, "cfo", sampling=False)
+    m = loop.margins
+    stability = check_stability(cfo_gains(design.observer_bandwidth))
+    discrete = discretize(design, "cfo", 1e-4, "zoh")
+    vectors = {"eigenvalues": loop.eigenvalues, "designed_eigenvalues": loop.designed_eigenvalues,
+               "gain_crossover_frequencies": m.gain_crossover_frequencies, "phase_margins_deg": m.phase_margins_deg,
+               "phase_crossover_frequencies": m.phase_crossover_frequencies, "gain_margins": m.gain_margins,
+               "axis_poles": m.axis_poles, "roots": stability.roots, "coefficients": stability.coefficients,
+               "routh_first_column": stability.routh_first_column, "continuous_poles": discrete.continuous_poles,
+               "discrete_poles": discrete.discrete_poles, "exact_poles": discrete.exact_poles,
+               "error_eigenvalues": theorem2(PAPER_GAINS).error_eigenvalues}
+    for name, vector in vectors.items():
+        assert isinstance(vector, np.ndarray) and vector.ndim == 1 and vector.dtype.kind in "fc", name
+        assert not vector.flags.writeable, name
+    assert loop.eigenvalues.dtype.kind == "c" and len(loop.eigenvalues) == len(loop.to_dict()["eigenvalues"])
+    data = loop.to_dict()
+    assert isinstance(data["eigenvalues"], list) and all(len(z) == 2 for z in data["eigenvalues"])
+    np.testing.assert_allclose([complex(*z) for z in data["eigenvalues"]], loop.eigenvalues, rtol=1e-12)
+    assert isinstance(data["margins"]["phase_margins_deg"], list)
+    json.dumps(data, allow_nan=True)
+    # results with arrays still compare: equal to themselves, different when a vector differs
+    assert m == dataclasses.replace(m) and stability == dataclasses.replace(stability)
+    assert m != dataclasses.replace(m, phase_margins_deg=m.phase_margins_deg + 1.0)
+    assert discrete != dataclasses.replace(discrete, exact_poles=discrete.exact_poles[:-1])

@@ -221,7 +221,7 @@ def test_loop_margins_unstable_open_loop():
 def test_loop_margins_integrator():
     """L = 1/s: crossover at 1 rad/s, PM 90 deg, delay margin pi/2, no phase crossover, |1 + L| -> 1."""
     m = margins.loop_margins(control.ss(control.tf([1.0], [1.0, 0.0])))
-    assert m.open_loop_axis_poles == 1 and m.nyquist_stable and m.axis_poles == [0j]
+    assert m.open_loop_axis_poles == 1 and m.nyquist_stable and m.axis_poles.tolist() == [0j]
     assert m.phase_margin_deg == pytest.approx(90.0, abs=1e-9)
     assert m.delay_margin_s == pytest.approx(math.pi / 2, rel=1e-9)
     assert math.isinf(m.gain_margin)

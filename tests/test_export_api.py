@@ -85,7 +85,7 @@ def test_tustin_and_euler_poles_are_recorded(design, name):
     assert same_poles(tustin.discrete_poles, (1 + continuous * TS / 2) / (1 - continuous * TS / 2))
     euler = export_controller(design, name, TS, method="euler")
     assert same_poles(euler.discrete_poles, 1 + continuous * TS)
-    assert tustin.exact_poles == euler.exact_poles
+    np.testing.assert_array_equal(tustin.exact_poles, euler.exact_poles)
     if name != "pid":   # the integrator's pole at 1 is exact for every method
         assert not same_poles(euler.discrete_poles, tustin.discrete_poles, 1e-6)
         assert euler.pole_error > 1e-4

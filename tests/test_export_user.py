@@ -85,7 +85,7 @@ def test_non_linear_export_is_the_euler_update_of_the_traced_rates(user_controll
     step_code = source[source.index("    def step("):]
     assert "math.atan(" in step_code and "0.0001*(" in step_code and "pi" not in step_code   # pi as a number
     assert "Initial state: computed from the first measurement and reference." in source
-    assert result.discrete_poles == [] and result.settings["linear"] is False
+    assert result.discrete_poles.size == 0 and result.settings["linear"] is False
     assert result.operations["generated"]["output"]["functions"] == 1
     cls = python_class(result)
     dc = discretize(user_controllers, "smooth_pi", TS, "euler", u_max=2.0)
@@ -106,7 +106,7 @@ def test_stateless_controller(user_controllers):
     c = python_class(result)()
     assert c.z == [] if hasattr(c, "z") else True
     assert c.step((0.001, 0.01, 0.0), (0.002, 0.02, 0.0, 0.0)) == pytest.approx(300.0 * 0.001 + 2.0 * 0.01)
-    assert result.continuous_poles == [] and result.discrete_poles == []
+    assert result.continuous_poles.size == 0 and result.discrete_poles.size == 0
 
 
 @needs_cc

@@ -45,7 +45,7 @@ from ehss_design.model import symbolic
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, check_range
 from ehss_design.numerics import canonical_roots
-from ehss_design.results import Result, attached, jsonable
+from ehss_design.results import Result, attached, jsonable, vector_fields
 from ehss_design.threads import on_one_blas_thread
 
 __all__ = [
@@ -176,7 +176,7 @@ def _curves(closed: control.StateSpace, loop_tf, w) -> FrequencyCurves:
 
 # ----------------------------------------------------------------------------- the result
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class ClosedLoopAnalysis(Result):
     """The linearised verification of one closed loop (numbers and settings only).
 
@@ -187,11 +187,11 @@ class ClosedLoopAnalysis(Result):
     settings : dict
         Everything needed to reproduce the analysis (gains, plant, load, grids, options).
     operating_point : OperatingPoint
-    eigenvalues : list of complex
+    eigenvalues : numpy.ndarray of complex
         Of the linearised closed loop [1/s], sorted by real part.
     stable : bool
         All in the open left half-plane.
-    designed_eigenvalues : list of complex
+    designed_eigenvalues : numpy.ndarray of complex
         Of the loop around the nominal jerk model (7) (:func:`designed_eigenvalues`).
     designed_stable : bool
         All designed eigenvalues in the open left half-plane.
@@ -235,9 +235,9 @@ class ClosedLoopAnalysis(Result):
     controller: str
     settings: dict
     operating_point: lin_.OperatingPoint
-    eigenvalues: list
+    eigenvalues: np.ndarray
     stable: bool
-    designed_eigenvalues: list
+    designed_eigenvalues: np.ndarray
     designed_stable: bool
     eigenvalue_pairs: list
     worst_shift: dict
@@ -253,6 +253,9 @@ class ClosedLoopAnalysis(Result):
     loop: object = attached()
     loop_state_space: object = attached()
     closed: object = attached()
+
+    def __post_init__(self):
+        vector_fields(self, "eigenvalues", "designed_eigenvalues")
 
     def to_dict(self, curves: bool = False) -> dict:
         """JSON-safe dictionary; the curves only with ``curves=True``, never the python-control objects."""

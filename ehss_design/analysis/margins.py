@@ -41,7 +41,7 @@ import scipy.optimize
 
 from ehss_design.analysis.transfer import evaluate, feedthrough
 from ehss_design.errors import InputError
-from ehss_design.results import Result, attached
+from ehss_design.results import Result, attached, vector_fields
 
 __all__ = [
     "FREQUENCY_RANGE", "FREQUENCY_POINTS", "frequency_grid", "as_transfer_function",
@@ -180,7 +180,7 @@ def _quiet(call):
         return call()
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class LoopMargins(Result):
     """Stability margins of the loop broken at the plant input ``u``.
 
@@ -213,13 +213,13 @@ class LoopMargins(Result):
         Gain and phase variations the disk tolerates simultaneously.
     gain_crossover_frequency, phase_crossover_frequency : float
         Of the reported phase and gain margins (nan when there is none).
-    gain_crossover_frequencies, phase_margins_deg : list of float
+    gain_crossover_frequencies, phase_margins_deg : numpy.ndarray of float
         Every gain crossover (``|L| = 1``) and its phase margin.
-    phase_crossover_frequencies, gain_margins : list of float
+    phase_crossover_frequencies, gain_margins : numpy.ndarray of float
         Every phase crossover (``L`` real negative, ``w > 0``) and its gain margin.
     open_loop_rhp_poles : int
         Poles of ``L`` in the open right half-plane.
-    axis_poles : list of complex
+    axis_poles : numpy.ndarray of complex
         Poles of ``L`` on the imaginary axis (:func:`axis_poles`).
     open_loop_axis_poles : int
         ``len(axis_poles)``.
@@ -248,17 +248,20 @@ class LoopMargins(Result):
     disk_phase_margin_deg: float
     gain_crossover_frequency: float
     phase_crossover_frequency: float
-    gain_crossover_frequencies: list
-    phase_margins_deg: list
-    phase_crossover_frequencies: list
-    gain_margins: list
+    gain_crossover_frequencies: np.ndarray
+    phase_margins_deg: np.ndarray
+    phase_crossover_frequencies: np.ndarray
+    gain_margins: np.ndarray
     open_loop_rhp_poles: int
-    axis_poles: list
+    axis_poles: np.ndarray
     open_loop_axis_poles: int
     nyquist_encirclements: int
     nyquist_stable: bool
     frequency_grid: dict
     loop: object = attached()
+
+    def __post_init__(self):
+        vector_fields(self, "gain_crossover_frequencies", "phase_margins_deg", "phase_crossover_frequencies", "gain_margins", "axis_poles")
 
 
 def loop_margins(loop, omega=None) -> LoopMargins:

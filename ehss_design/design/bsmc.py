@@ -48,7 +48,7 @@ from ehss_design.model.cache import disk_cached
 from ehss_design.model.parameters import Validated, check_bandwidth, check_range, field
 from ehss_design.numerics import canonical_roots
 from ehss_design.model.schema import BANDWIDTH_RANGE, Key, Table
-from ehss_design.results import Result
+from ehss_design.results import Result, vector_fields
 
 __all__ = [
     "BSMCGains",
@@ -316,7 +316,7 @@ class Theorem2Condition(Result):
     satisfied: bool
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class Theorem2Check(Result):
     """Theorem 2's gain conditions and convergence rate (eq 44) for a set of BSMC gains.
 
@@ -338,7 +338,7 @@ class Theorem2Check(Result):
         The largest ``alpha`` with ``dV3 <= -alpha V3`` for ``e_c4 = 0``:
         twice the smallest eigenvalue of the quadratic form ``-dV3`` [1/s]. Positive
         exactly when ``V3`` is a strict Lyapunov function for these gains.
-    error_eigenvalues : list of complex
+    error_eigenvalues : numpy.ndarray of complex
         Eigenvalues of the nominal error dynamics ``M`` (the designed tracking poles) [1/s].
     error_dynamics_stable : bool
         All eigenvalues in the open left half-plane.
@@ -350,8 +350,11 @@ class Theorem2Check(Result):
     alpha0: float
     alpha0_derived: float
     lyapunov_rate: float
-    error_eigenvalues: list
+    error_eigenvalues: np.ndarray
     error_dynamics_stable: bool
+
+    def __post_init__(self):
+        vector_fields(self, "error_eigenvalues")
 
 
 @functools.cache

@@ -67,7 +67,7 @@ from ehss_design.design import registry
 from ehss_design.errors import InputError
 from ehss_design.model.parameters import check_choice, check_range
 from ehss_design.numerics import canonical_roots
-from ehss_design.results import Result
+from ehss_design.results import Result, vector_fields
 from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["METHODS", "DEFAULT_METHOD", "DiscreteController", "discretize", "discretize_with_gains", "windup_signs"]
@@ -138,7 +138,7 @@ def windup_signs(controller, linear) -> np.ndarray:
     return signs
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class DiscreteController(Result):
     """A registered controller discretised at ``sample_period``.
 
@@ -163,11 +163,11 @@ class DiscreteController(Result):
     correction : numpy.ndarray or None
         ``K``: the controller's state at the sample is ``z = xi + K v`` (zero
         for ``zoh`` and ``euler``; the module docstring).
-    continuous_poles : list of complex
+    continuous_poles : numpy.ndarray of complex
         Eigenvalues of the controller's own dynamics ``A`` [1/s] (the observer poles for CFO/ESO).
-    discrete_poles : list of complex
+    discrete_poles : numpy.ndarray of complex
         Eigenvalues of ``Ad``.
-    exact_poles : list of complex
+    exact_poles : numpy.ndarray of complex
         ``exp(p Ts)`` of :attr:`continuous_poles`: where exact sampling puts them.
     pole_error : float
         Largest ``|discrete - exact|`` over matched poles (0 for ``zoh``).
@@ -190,13 +190,16 @@ class DiscreteController(Result):
     Bd: object
     C: object
     D: object
-    continuous_poles: list
-    discrete_poles: list
-    exact_poles: list
+    continuous_poles: np.ndarray
+    discrete_poles: np.ndarray
+    exact_poles: np.ndarray
     pole_error: float
     windup: object
     operations: dict
     correction: object = None
+
+    def __post_init__(self):
+        vector_fields(self, "continuous_poles", "discrete_poles", "exact_poles")
 
     # -- running ---------------------------------------------------------------------------
 

@@ -25,7 +25,7 @@ from ehss_design.model.parameters import (MAX_BANDWIDTH, MIN_BANDWIDTH, Validate
                                           field)
 from ehss_design.model.parameters import check_bandwidth as _check_bandwidth
 from ehss_design.model.symbolic import PATTERNS, omega, s, u
-from ehss_design.results import Result, frozen
+from ehss_design.results import Result, frozen, vector_fields
 
 __all__ = [
     "OBSERVERS", "CFOGains", "ESOGains", "SYMBOLS",
@@ -533,7 +533,7 @@ def design(observer: str = "cfo", bandwidth=None, pattern=None, poles=None,
                           len(found) == 1, check_stability(gains))
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class StabilityCheck(Result):
     """Stability of an observer's estimation-error dynamics for one gain set.
 
@@ -542,11 +542,11 @@ class StabilityCheck(Result):
     observer : {"cfo", "eso"}
     gains : dict
         The gains checked (CFO keys ``l1, l2, l3, lambda``; ESO ``le1..le4``).
-    coefficients : list of float
+    coefficients : numpy.ndarray of float
         Characteristic polynomial (eq 16 for the CFO), highest power first.
     stable : bool
         The Routh verdict, computed in exact arithmetic on the gains as given.
-    routh_first_column : list of float
+    routh_first_column : numpy.ndarray of float
         First column of the numeric Routh array (``+-inf``/0 in the limit where
         a zero first element was replaced by ``epsilon``).
     conditions : list of dict
@@ -563,13 +563,16 @@ class StabilityCheck(Result):
 
     observer: str
     gains: dict
-    coefficients: list
+    coefficients: np.ndarray
     stable: bool
-    routh_first_column: list
+    routh_first_column: np.ndarray
     conditions: list
     roots: np.ndarray
     roots_stable: bool
     agree: bool
+
+    def __post_init__(self):
+        vector_fields(self, "coefficients", "routh_first_column", "roots")
 
 
 def check_stability(gains) -> StabilityCheck:

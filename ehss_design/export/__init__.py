@@ -22,13 +22,15 @@ import dataclasses
 import math
 from pathlib import Path
 
+import numpy as np
+
 from ehss_design.design import registry
 from ehss_design.errors import InputError
 from ehss_design.export import c_code, program as program_module, python_code
 from ehss_design.export.stability import ExportStability, UnstableExport, check_export
 from ehss_design.model.parameters import check_choice
 from ehss_design.model.schema import atomic_write_files
-from ehss_design.results import Result
+from ehss_design.results import Result, vector_fields
 from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["export_controller", "ExportResult", "LANGUAGES", "PRECISIONS", "check_export", "ExportStability",
@@ -38,7 +40,7 @@ LANGUAGES = ("c", "python")
 PRECISIONS = c_code.PRECISIONS
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class ExportResult(Result):
     """What :func:`export_controller` generated.
 
@@ -62,7 +64,7 @@ class ExportResult(Result):
         multiplications, divisions, additions (incl. subtractions), negations
         and function calls. Unit coefficients of the update print without a
         product, so the generated update may count fewer multiplications.
-    continuous_poles, discrete_poles, exact_poles : list of complex
+    continuous_poles, discrete_poles, exact_poles : numpy.ndarray of complex
         Of the controller's own dynamics (empty when it is not linear).
     pole_error : float
         Largest ``|discrete - exp(p Ts)|`` (0 for zoh; NaN when not linear).
@@ -82,12 +84,15 @@ class ExportResult(Result):
     sources: dict
     paths: tuple
     operations: dict
-    continuous_poles: list
-    discrete_poles: list
-    exact_poles: list
+    continuous_poles: np.ndarray
+    discrete_poles: np.ndarray
+    exact_poles: np.ndarray
     pole_error: float
     settings: dict
     stability: ExportStability
+
+    def __post_init__(self):
+        vector_fields(self, "continuous_poles", "discrete_poles", "exact_poles")
 
     @property
     def files(self) -> dict:

@@ -52,7 +52,7 @@ def _text(result, gate, compile_hint) -> str:
     lines.append(f"operations per step: output {_ops(g['output'])}; state update {_ops(g['state_update'])}"
                  + (f"; anti-windup {_ops(g['anti_windup'])}" if any(g['anti_windup'].values()) else "")
                  + f"; comparisons {g['comparisons']}; total {g['total']}")
-    if result.continuous_poles:
+    if len(result.continuous_poles):
         lines.append("controller poles: continuous [1/s] " + ", ".join(complex_text(p, 8) for p in result.continuous_poles))
         lines.append("                  discrete         " + ", ".join(complex_text(p, 8) for p in result.discrete_poles))
         lines.append("                  exp(p Ts)        " + ", ".join(complex_text(p, 8) for p in result.exact_poles)
