@@ -47,7 +47,11 @@ window.addEventListener('load', function () {
         title: document.title,
         sections: document.querySelectorAll('section').length,
         maths: Array.prototype.slice.call(document.querySelectorAll('math')).map(function (m) { var r = m.getBoundingClientRect(); return [r.width, r.height]; }),
-        math_display: Array.prototype.slice.call(document.querySelectorAll('math')).slice(0, 1).map(function (m) { return getComputedStyle(m).display; })
+        math_display: Array.prototype.slice.call(document.querySelectorAll('math')).slice(0, 1).map(function (m) { return getComputedStyle(m).display; }),
+        width: window.innerWidth,
+        wrapped_numbers: Array.prototype.slice.call(document.querySelectorAll('td.num')).filter(function (td) { var r = document.createRange(); r.selectNodeContents(td); var lines = {}; Array.prototype.forEach.call(r.getClientRects(), function (b) { if (b.width > 0) { lines[Math.round(b.top)] = 1; } }); return Object.keys(lines).length > 1; }).map(function (td) { return td.textContent; }),
+        numbers: document.querySelectorAll('td.num').length,
+        tables: Array.prototype.slice.call(document.querySelectorAll('.table-wrap')).map(function (w) { var c = w.querySelector('.caption'); var t = w.querySelector('table'); return {caption: c ? c.textContent : '', overflow: t.scrollWidth > w.clientWidth + 1, header: Array.prototype.slice.call(t.querySelectorAll('th')).map(function (th) { return th.textContent; }), cells: Array.prototype.slice.call(t.querySelectorAll('tbody tr')).map(function (tr) { return Array.prototype.slice.call(tr.children).map(function (td) { return [td.textContent, td.className, getComputedStyle(td).fontWeight]; }); })}; })
       });
       document.body.appendChild(out);
     });
@@ -84,7 +88,8 @@ def _probe(chromium, html_path: Path, tmp_path: Path) -> dict:
     assert "<head>" in html
     probed = tmp_path / "probed.html"
     probed.write_text(html.replace("<head>", "<head>" + PROBE, 1), encoding="utf-8")
-    proc = _run(chromium, tmp_path, "--virtual-time-budget=10000", "--dump-dom", probed.as_uri())
+    proc = _run(chromium, tmp_path, "--virtual-time-budget=10000", "--window-size=1280,2400", "--dump-dom",
+                probed.as_uri())
     match = re.search(r'<pre id="ehss-probe">(.*?)</pre>', proc.stdout, re.S)
     assert match, f"probe did not run; chromium stderr:\n{proc.stderr[-2000:]}"
     import html as html_mod
@@ -129,6 +134,39 @@ def test_committed_paper_report_in_chromium(chromium, tmp_path):
         pytest.fail(f"{PAPER_REPORT} is missing; regenerate it with `ehss-design report`")
     probe = _check_page(chromium, PAPER_REPORT, tmp_path, min_figures=10)
     assert probe["title"].startswith("Design report: paper")
+    _check_tables(probe)
+
+
+def _table(probe, caption_start):
+    found = [t for t in probe["tables"] if t["caption"].startswith(caption_start)]
+    assert len(found) == 1, [t["caption"] for t in probe["tables"]]
+    return found[0]
+
+
+def _check_tables(probe):
+    """At 1280 px: no number broken across lines; verdict colours follow the verdict; units typeset."""
+    assert probe["width"] == 1280
+    assert probe["numbers"] > 200 and probe["wrapped_numbers"] == [], probe["wrapped_numbers"][:10]
+    margins = _table(probe, "Stability and margins")
+    assert not margins["overflow"], "the margins table is wider than the page at 1280 px"
+    # the error-tracking confirmation never calls an infinite expectation met by a finite simulated value
+    tracking = _table(probe, "Time-domain confirmation")
+    for row in tracking["cells"]:
+        expected, simulated, agrees = row[-3][0], row[-2][0], row[-1][0]
+        assert not (expected.startswith("inf") and simulated not in ("inf", "-") and agrees == "yes"), row
+    # Physical validity: "no" (not saturated, within the stroke) is the good answer, so it is not red
+    validity = _table(probe, "Physical validity of every run")
+    answers = [cell for row in validity["cells"] for cell in row[-3:]]
+    assert answers and {text for text, _, _ in answers} <= {"yes", "no"}
+    for text, cls, _ in answers:
+        assert cls == ("good" if text == "no" else "bad"), (text, cls)
+    # a closed loop's "stable: yes" is good
+    cells = [cell for t in probe["tables"] for row in t["cells"] for cell in row]
+    assert all(cls != "bad" for text, cls, _ in cells if text == "yes" and cls), "a good yes coloured bad"
+    headers = " ".join(h for t in probe["tables"] for h in t["header"])
+    shown = " ".join(text for t in probe["tables"] for row in t["cells"] for text, _, _ in row) + " " + headers
+    assert "^" not in shown and not re.search(r"\de[-+]\d", shown), re.findall(r"\S*(?:\^|\de[-+]\d)\S*", shown)[:10]
+    assert "m/s³" in headers and "×10" in shown
 
 
 def test_committed_paper_audit_in_chromium(chromium, tmp_path):

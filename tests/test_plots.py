@@ -127,6 +127,24 @@ def test_wrong_number_of_axes_is_an_input_error(analyses):
         plots.loop_bode_plot(analyses, ax=axes[0, 0])
 
 
+def test_nyquist_shows_positive_frequencies_around_minus_one(analyses):
+    """Decluttered: no negative-frequency mirror (python-control's dashed curves), one arrow per curve, the view
+    cropped around -1 and the scaled arcs beyond |L| = limit outside it; every controller in the legend."""
+    cp = plots.loop_nyquist_plot(analyses)
+    a = np.asarray(cp.axes).flat[0]
+    assert a.get_xlim() == (-3.0, 1.5) and a.get_ylim() == (-2.25, 2.25)
+    assert not [line for line in a.get_lines() if line.get_linestyle() == "--"]          # no mirror image
+    arrows = [p for p in a.patches if type(p).__name__ == "FancyArrowPatch"]
+    assert len(arrows) == len(analyses)                                                  # one per curve
+    labels = a.get_legend_handles_labels()[1]
+    assert len(labels) == len(analyses) and all("N = " in label for label in labels)
+    corner = max(np.hypot(x, y) for x in a.get_xlim() for y in a.get_ylim())
+    scaled = [line for line in a.get_lines() if line.get_linestyle() == "-."]          # the arcs beyond |L| = limit
+    assert corner < 6.0
+    for line in scaled:
+        assert np.min(np.hypot(line.get_xdata(), line.get_ydata())) > corner
+
+
 def test_loop_bode_marks_the_reported_margins(analyses):
     """The phase-margin segment ends on the drawn phase at the gain crossover and is PM long."""
     fig, axes = _given(2, 1)

@@ -73,7 +73,9 @@ def test_numbers_in_results_follow_the_plant(tmp_path, fast_stages):
     assert data["sections"]["plant"]["force_capacity_N"] == pytest.approx(p.P_s * p.A, rel=1e-15)
     html = (tmp_path / "r" / "report.html").read_text()
     md = (tmp_path / "r" / "report.md").read_text()
-    assert f"{R1:.6g}" in html and f"{R1:.6g}" in md
+    from ehss_design.presentation.report.builder import typeset
+
+    assert f"{R1:.6g}" in md and typeset(f"{R1:.6g}") in html      # the HTML prints 1e+07 as 1×10⁷
 
 
 def test_math_is_mathml_in_html_and_latex_in_markdown(tmp_path, fast_stages):

@@ -117,15 +117,18 @@ def loop_bode_plot(results, ax=None):
     return plot_result(lines, axes, fig)
 
 
-def loop_nyquist_plot(results, ax=None, *, limit=3.0):
+def loop_nyquist_plot(results, ax=None, *, limit=6.0, window=((-3.0, 1.5), (-2.25, 2.25))):
     """Nyquist plot of ``L`` for every controller, with the modulus-margin circle around -1.
 
     :func:`control.nyquist_plot` of each loop's transfer function
-    (``margins.loop``; indented around its poles at the origin), with the
-    curve drawn scaled beyond ``|L| = limit`` so that the region around -1
-    stays readable. The circle of radius ``min |1 + L| = 1/Ms`` around -1 is
-    added by hand (dotted); the legend gives the encirclements ``N`` and the
-    open-loop right-half-plane poles ``P``.
+    (``margins.loop``; indented around its poles at the origin) for positive
+    frequencies only (the mirror image of negative frequencies left out), one
+    direction arrow per curve, the curve scaled beyond ``|L| = limit`` and the
+    view cropped to ``window`` (``(xmin, xmax), (ymin, ymax)``) around -1, so
+    what decides stability reads clearly. The circle of radius
+    ``min |1 + L| = 1/Ms`` around -1 is added by hand (dotted); the legend,
+    beside the axes, gives the encirclements ``N`` (counted on the whole
+    contour) and the open-loop right-half-plane poles ``P``.
     """
     import control
 
@@ -139,15 +142,17 @@ def loop_nyquist_plot(results, ax=None, *, limit=3.0):
         label = f"{style['label']} (N = {m.nyquist_encirclements}, P = {m.open_loop_rhp_poles})"
         cp = control.nyquist_plot(m.loop, ax=a, color=style["color"], label=label, title="",
                                   max_curve_magnitude=limit, max_curve_offset=0.02 * limit, show_legend=False,
-                                  warn_encirclements=False, warn_nyquist=False)
+                                  mirror_style=False, arrows=1, warn_encirclements=False, warn_nyquist=False)
         lines += _flat(cp)
         rm = m.modulus_margin
         if math.isfinite(rm):
             lines += a.plot(-1.0 + rm * np.cos(theta), rm * np.sin(theta), color=style["color"], linewidth=0.8,
                             linestyle=":")
-    a.set_aspect("equal", adjustable="datalim")
-    finish(a, "Re L(jw)", "Im L(jw)", "Nyquist plot of L (dotted: circle of radius 1/Ms around -1)",
-           legend_loc="lower left")
+    a.set_xlim(*window[0])
+    a.set_ylim(*window[1])
+    a.set_aspect("equal", adjustable="box")
+    finish(a, "Re L(jw)", "Im L(jw)", "Nyquist plot of L, w > 0 (dotted: |1 + L| = 1/Ms)",
+           legend_loc="upper left")
     return plot_result(lines, axes, fig)
 
 

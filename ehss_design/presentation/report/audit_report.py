@@ -9,7 +9,7 @@ show the coverage of every numbered equation, theorem, table and number, and
 set Table 2 beside the report's run.
 """
 
-from ehss_design.presentation.report.blocks import Section, fmt
+from ehss_design.presentation.report.blocks import Section, Verdict, fmt
 
 __all__ = ["AUDIT_STAGES", "audit_runs", "audit_summary_section", "audit_kinds_section", "coverage_section",
            "table2_section", "KIND_TITLES"]
@@ -91,7 +91,7 @@ def audit_kinds_section(ctx) -> Section:
             continue
         title, meaning = KIND_TITLES[kind]
         rows = [[c.item, _short(c.printed), _short(c.derived),
-                 {True: "yes", False: "no", None: "-"}[c.agrees], c.note] for c in items]
+                 "-" if c.agrees is None else Verdict(bool(c.agrees)), c.note] for c in items]
         sec.table(["item", "printed", "derived or measured", "compares equal", "note"], rows,
                   f"{title} ({len(items)}): {meaning}")
     sec.data = {"comparisons": [c.to_dict() for c in result.comparisons]}

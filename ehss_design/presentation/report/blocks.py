@@ -26,7 +26,7 @@ import re
 
 import numpy as np
 
-__all__ = ["Math", "Check", "Section", "Context", "fmt", "fmt_complex", "fmt_sum", "math_of", "PLANT_UNITS"]
+__all__ = ["Math", "Check", "Section", "Context", "Verdict", "fmt", "fmt_complex", "fmt_sum", "math_of", "PLANT_UNITS"]
 
 PLANT_UNITS = {
     "m": ("m", "kg", "load mass"),
@@ -265,12 +265,35 @@ class Context:
     settings: dict = dataclasses.field(default_factory=dict)
 
 
+class Verdict(str):
+    """A yes/no table cell that knows whether its answer is the good one: the HTML colours it by that.
+
+    ``Verdict(True)`` is a good "yes", ``Verdict(False)`` a bad "no" (``fmt`` of a boolean);
+    ``Verdict(flag, good=not flag)`` for a question whose "no" is the good answer ("saturated?").
+    It is the string "yes" or "no" everywhere else (Markdown, results.json, comparisons).
+    """
+
+    good: bool
+
+    def __new__(cls, answer, good=None):
+        if isinstance(answer, str):
+            text, good = answer, bool(good)
+        else:
+            text, good = ("yes" if answer else "no"), (bool(answer) if good is None else bool(good))
+        obj = super().__new__(cls, text)
+        obj.good = good
+        return obj
+
+    def __getnewargs__(self):
+        return str(self), self.good
+
+
 def fmt(value, digits: int = 5) -> str:
-    """A number for a table: ``digits`` significant figures; booleans as yes/no; None as "-"."""
+    """A number for a table: ``digits`` significant figures; booleans as a :class:`Verdict` (yes is good); None as "-"."""
     if value is None:
         return "-"
     if isinstance(value, (bool, np.bool_)):
-        return "yes" if value else "no"
+        return Verdict(bool(value))
     if isinstance(value, str):
         return value
     if isinstance(value, (complex, np.complexfloating)):

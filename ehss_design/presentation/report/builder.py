@@ -13,6 +13,7 @@ import base64
 import contextlib
 import dataclasses
 import math
+import re
 import shutil
 import time
 from pathlib import Path
@@ -21,7 +22,7 @@ import jinja2
 
 from ehss_design.presentation.report import output
 from ehss_design.presentation.report.audit_report import AUDIT_STAGES
-from ehss_design.presentation.report.blocks import Context, Math, Section, fmt
+from ehss_design.presentation.report.blocks import Context, Math, Section, Verdict, fmt
 from ehss_design.presentation.report.design_report import STAGES, implementation_section, kernel_compilation, \
     simulation_section
 from ehss_design.presentation.report.figures import EMBED_SVG_LIMIT, FigureWriter
@@ -230,6 +231,7 @@ def _environment() -> jinja2.Environment:
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
     env.filters["inline"] = _inline_html
     env.filters["cell_html"] = _cell_html
+    env.filters["cell_class"] = _cell_class
     env.filters["cell_md"] = _cell_md
     env.filters["slug"] = _github_slug
     env.tests["math"] = lambda value: isinstance(value, Math)
@@ -241,11 +243,36 @@ def _github_slug(text) -> str:
     return kept.replace(" ", "-")
 
 
+_SUPERSCRIPT = str.maketrans("0123456789-+", "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207b\u207a")
+#: A unit's power (``m^2``, ``s^-1``, ``(m/s)^3``).
+_UNIT_POWER = re.compile(r"(?<=[A-Za-z)\]])\^(-?\d+)")
+#: A number in e-notation as ``fmt`` writes it (``1e+07``, ``-2.5e-05``), not inside a name (``le1``).
+_E_NOTATION = re.compile(r"(?<![\w.])(-?\d+(?:\.\d+)?)e([-+]?)0*(\d+)(?![\w.])")
+
+
+def typeset(text: str) -> str:
+    """Units and numbers as they are printed, for the HTML report: ``m^2`` -> m², ``1e+07`` -> 1×10⁷,
+    ``-2.5e-05`` -> −2.5×10⁻⁵ (the Markdown report, results.json and code keep the plain forms).
+
+    Examples
+    --------
+    >>> typeset("A [m^2] = 1e+07, s^-1, 2.5e-05, l1e2, le1")
+    'A [m²] = 1×10⁷, s⁻¹, 2.5×10⁻⁵, l1e2, le1'
+    """
+    def power(match):
+        sign = "-" if match.group(2) == "-" else ""
+        return f"{match.group(1)}\u00d710{(sign + match.group(3)).translate(_SUPERSCRIPT)}"
+
+    text = _E_NOTATION.sub(power, text)
+    return _UNIT_POWER.sub(lambda m: m.group(1).translate(_SUPERSCRIPT), text)
+
+
 def _inline_html(text):
     from markupsafe import Markup, escape
 
     parts = str(text).split("`")
-    return Markup("".join(f"<code>{escape(p)}</code>" if i % 2 else str(escape(p)) for i, p in enumerate(parts)))
+    return Markup("".join(f"<code>{escape(p)}</code>" if i % 2 else str(escape(typeset(p)))
+                          for i, p in enumerate(parts)))
 
 
 def _cell_html(cell):
@@ -254,6 +281,27 @@ def _cell_html(cell):
     if isinstance(cell, Math):
         return Markup(cell.mathml())
     return _inline_html(cell)
+
+
+#: A table cell that is one number (real or complex, as ``fmt`` writes it) or a list of them: kept on one line.
+_NUMBER_CELL = re.compile(r"^\s*-?(?:\d[\d.]*(?:e[-+]?\d+)?|inf|nan)(?:\s*[-+]\s*(?:\d[\d.]*(?:e[-+]?\d+)?|inf|nan)j)?"
+                          r"(?:\s*\(.*\))?\s*$", re.I)
+
+
+def _cell_class(cell):
+    """The cell's ``class`` attribute: a :class:`Verdict` by whether its answer is the good one, PASS/FAIL,
+    ``num`` for a number (never broken across lines)."""
+    from markupsafe import Markup
+
+    if isinstance(cell, Verdict):
+        kind = "good" if cell.good else "bad"
+    elif isinstance(cell, str) and cell in ("PASS", "FAIL"):
+        kind = "good" if cell == "PASS" else "bad"
+    elif isinstance(cell, str) and _NUMBER_CELL.match(cell):
+        kind = "num"
+    else:
+        return ""
+    return Markup(f' class="{kind}"')
 
 
 def _cell_md(cell) -> str:

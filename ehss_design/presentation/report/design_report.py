@@ -11,7 +11,7 @@ import math
 
 from ehss_design.design.discrete import METHODS
 
-from ehss_design.presentation.report.blocks import PLANT_UNITS, Section, fmt, fmt_complex, fmt_sum, math_of
+from ehss_design.presentation.report.blocks import PLANT_UNITS, Section, Verdict, fmt, fmt_complex, fmt_sum, math_of
 
 __all__ = ["STAGES", "kernel_compilation", "inputs_section", "plant_section", "observers_section", "gains_section", "tracking_section",
            "closed_loop_section", "simulation_section", "implementation_section", "settings_section",
@@ -520,8 +520,9 @@ def simulation_section(ctx) -> Section:
             valid = not v["pressure_limit_reached"] and not v["saturated"] and not v["stroke_exceeded"]
             all_valid &= valid
             validity_rows.append([label, _label(c), fmt(v["max_abs_P_L_over_P_s"], 4),
-                                  fmt(v["max_abs_x_p_over_half_stroke"], 4), fmt(v["pressure_limit_reached"]),
-                                  fmt(v["saturated"]), fmt(v["stroke_exceeded"])])
+                                  fmt(v["max_abs_x_p_over_half_stroke"], 4),
+                                  *(Verdict(bool(v[k]), good=not v[k])       # for these, "no" is the good answer
+                                    for k in ("pressure_limit_reached", "saturated", "stroke_exceeded"))])
         for kind, draw in SIMULATION_PLOTS.items():
             if kind == "estimation" and not est:
                 continue
