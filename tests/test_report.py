@@ -329,3 +329,23 @@ def test_audit_on_request_for_another_design(tmp_path, monkeypatch):
     assert calls == [] and not (tmp_path / "a" / "audit.md").exists()
     build_report(mine(), tmp_path / "b", quiet=True, audit=True)
     assert calls == ["mine"] and (tmp_path / "b" / "audit.md").exists() and (tmp_path / "b" / "audit.html").exists()
+
+
+def test_verdict_cells_are_coloured_by_their_answer_numbers_kept_whole_units_typeset():
+    """A "no" that is the good answer (not saturated) is good, not red; numbers get the nowrap class; the HTML
+    prints m^2 as m² and 1e+07 as 1×10⁷ while the Markdown keeps the plain forms."""
+    import re as re_
+
+    from ehss_design.presentation.report.blocks import Section, Verdict
+    from ehss_design.presentation.report.builder import _environment
+
+    sec = Section("validity", "Validity")
+    sec.table(["saturated", "stable", "A [m^2]", "note"],
+              [[Verdict(False, good=True), Verdict(True), "1e+07", "PASS"],
+               [Verdict(True, good=False), Verdict(False), "-2.5e-05 + 3j", "plain no"]], "Validity [m/s^3]")
+    html = str(_environment().get_template("blocks.html.j2").module.render_block(sec.blocks[0]))
+    cells = re_.findall(r"<td(?: class=\"(\w+)\")?>(.*?)</td>", html)
+    assert cells == [("good", "no"), ("good", "yes"), ("num", "1×10⁷"), ("good", "PASS"),
+                     ("bad", "yes"), ("bad", "no"), ("num", "-2.5×10⁻⁵ + 3j"), ("", "plain no")]
+    assert "<th>A [m²]</th>" in html and "Validity [m/s³]" in html
+    assert sec.blocks[0]["rows"][0][0] == "no" and isinstance(sec.blocks[0]["rows"][0][0], Verdict)

@@ -240,7 +240,7 @@ class Section:
     def table(self, header, rows, caption=None):
         """Append a table."""
         self.blocks.append({"kind": "table", "header": list(header),
-                            "rows": [[c if isinstance(c, Math) else str(c) for c in r] for r in rows],
+                            "rows": [[c if isinstance(c, (Math, Verdict)) else str(c) for c in r] for r in rows],
                             "caption": caption})
 
     def figure(self, name, figure, caption):
