@@ -98,7 +98,8 @@ def test_readme_python_example_is_the_tested_script():
     root = Path(__file__).resolve().parents[1]
     readme = (root / "README.md").read_text(encoding="utf-8")
     blocks = [b.split("```", 1)[0] for b in readme.split("```python\n")[1:]]
-    assert (root / "examples" / "example.py").read_text(encoding="utf-8") in blocks
+    # every Python block of the README is the script tests/test_example_script.py runs (no untested code)
+    assert blocks and all(b == (root / "examples" / "example.py").read_text(encoding="utf-8") for b in blocks)
 
 
 def test_readme_audit_counts_are_the_committed_reports():

@@ -24,8 +24,9 @@ def test_the_script_is_short_enough_for_the_readme():
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("example")
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
-    done = subprocess.run([sys.executable, str(SCRIPT), str(out)], cwd=out, env=env, capture_output=True,
-                          text=True, timeout=600)
+    # a deprecated name used by the script (the README's example) is an error: it uses the consistent API only
+    done = subprocess.run([sys.executable, "-W", "error::DeprecationWarning:__main__", str(SCRIPT), str(out)], cwd=out,
+                          env=env, capture_output=True, text=True, timeout=600)
     return done, out
 
 
@@ -64,3 +65,16 @@ def test_the_printed_numbers_are_the_reports(run):
     assert sections["gains"]["cfo"]["gains"]["l1"] == pytest.approx(10 * BANDWIDTH, rel=1e-12)
     mae, largest = (float(v) for v in re.search(r"MAE (\S+) m, max \|e1\| (\S+) m", done.stdout).groups())
     assert 0 < mae <= largest   # a mean of |e1| never exceeds its largest value
+
+
+def test_the_deprecation_filter_of_the_run_does_fail_on_an_old_name():
+    """The ``-W error::DeprecationWarning:__main__`` the script runs under refuses a deprecated name it uses."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    old = "from ehss_design.design import Design; Design.paper().nominal_model()"
+    done = subprocess.run([sys.executable, "-W", "error::DeprecationWarning:__main__", "-c", old], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0 and "DeprecationWarning" in done.stderr and "nominal_model" in done.stderr
+    new = "from ehss_design.design import Design; Design.paper().nominal_model"
+    done = subprocess.run([sys.executable, "-W", "error::DeprecationWarning:__main__", "-c", new], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
