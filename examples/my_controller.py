@@ -9,7 +9,7 @@ It reuses the toolkit's compensation function observer (eq 9) and replaces
 the backstepping sliding mode law with a linear law that cancels the nominal
 model and the estimate and places the tracking poles:
 
-    u = (dddxd + ka (ddxd - x3) + kv (dxd - x2) + kp (xd - x1) - R1 x2 - fhat_u) / R2
+    u = (dddx_d + ka (ddx_d - x3) + kv (dx_d - x2) + kp (x_d - x1) - R1 x2 - fhat_u) / R2
 
 With a perfect estimate the tracking error obeys ``e''' + ka e'' + kv e' + kp e
 = 0``; the ``[cfo_lsf] bandwidth`` puts all three poles at ``-bandwidth``. The
@@ -30,7 +30,7 @@ TABLE = Table("cfo_lsf", "CFO with a linear state-feedback law (examples/my_cont
 def output(z, y, r, g, m):
     """``(u, fhat_u)``: the linear law with the CFO's estimate."""
     f_hat = observers.cfo_estimate(z[0], z[1], z[2], z[3], y.x1, y.x2, y.x3, g.l1, g.l2, g.l3)
-    u = (r.dddxd + g.ka * (r.ddxd - y.x3) + g.kv * (r.dxd - y.x2) + g.kp * (r.xd - y.x1)
+    u = (r.dddx_d + g.ka * (r.ddx_d - y.x3) + g.kv * (r.dx_d - y.x2) + g.kp * (r.x_d - y.x1)
          - m.R1 * y.x2 - f_hat) / m.R2
     return u, f_hat
 

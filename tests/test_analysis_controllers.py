@@ -23,8 +23,8 @@ PD_GAINS = {"kp": 550.0, "kd": 0.2, "wf": 2000.0}
 
 
 def pd_output(z, y, r, g, m):
-    """``u = kp (xd - x1) + kd (dxd - wf (x1 - xf))``: the derivative from the first-order filter state ``xf``."""
-    return g.kp * (r.xd - y.x1) + g.kd * (r.dxd - g.wf * (y.x1 - z[0])), 0.0
+    """``u = kp (x_d - x1) + kd (dx_d - wf (x1 - xf))``: the derivative from the first-order filter state ``xf``."""
+    return g.kp * (r.x_d - y.x1) + g.kd * (r.dx_d - g.wf * (y.x1 - z[0])), 0.0
 
 
 def pd_rates(z, y, r, u, g, m):
@@ -33,7 +33,7 @@ def pd_rates(z, y, r, u, g, m):
 
 def pd_tanh_output(z, y, r, g, m):
     u, _ = pd_output(z, y, r, g, m)
-    p = g.kp * (r.xd - y.x1)
+    p = g.kp * (r.x_d - y.x1)
     return g.limit * math.tanh(p / g.limit) + (u - p), 0.0
 
 

@@ -275,9 +275,9 @@ def test_decimate_keeps_the_extremes_and_the_ends():
     t = np.linspace(0.0, 10.0, 100_001)
     x = np.sin(7 * t) * np.exp(-t / 5) + (np.abs(t - 3.14159) < 1e-4) * 2.0     # one narrow spike
     u = np.cos(t)
-    td, xd, ud = decimate(t, x, u, points=1000)
+    td, x_d, ud = decimate(t, x, u, points=1000)
     assert td.size <= 1100 and td[0] == t[0] and td[-1] == t[-1]
-    assert xd.max() == x.max() and xd.min() == x.min()
+    assert x_d.max() == x.max() and x_d.min() == x.min()
     assert np.all(np.diff(td) > 0)
     np.testing.assert_array_equal(ud, np.cos(td))
     short = decimate(t[:10], x[:10])

@@ -310,7 +310,7 @@ def test_curves_against_the_closed_loop(analyses, controller):
     c, cl = r.curves, r.closed
     A, B, C = (np.asarray(m, dtype=float) for m in (cl.A, cl.B, cl.C))
     i = list(cl.output_labels).index("x1")
-    cols = [list(cl.input_labels).index(n) for n in ("xd", "dxd", "ddxd", "dddxd", "f_d")]
+    cols = [list(cl.input_labels).index(n) for n in ("x_d", "dx_d", "ddx_d", "dddx_d", "f_d")]
     for k in np.searchsorted(c.frequency, [1.0, 30.0, 1e3, 3e4]):
         s = 1j * c.frequency[k]
         G = C[i] @ np.linalg.solve(s * np.eye(A.shape[0]) - A, B[:, cols])

@@ -37,9 +37,9 @@ def derived_law(derivation):
        R1=st.floats(-1e7, -1.0), R2=st.floats(1.0, 1e6))
 def test_derived_law_matches_dynamics(derived_law, state, gains, R1, R2):
     """eq (37) with (34) as derived by sympy equals the numeric law every BSMC controller calls."""
-    x1, x2, x3, xd, dxd, ddxd, dddxd, f_hat = state
-    numeric = controllers.bsmc_control(x1, x2, x3, xd, dxd, ddxd, dddxd, f_hat, *gains, R1, R2)
-    symbolic = derived_law(x1, x2, x3, xd, dxd, ddxd, dddxd, f_hat, *gains, R1 * x2, R2)
+    x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, f_hat = state
+    numeric = controllers.bsmc_control(x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, f_hat, *gains, R1, R2)
+    symbolic = derived_law(x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, f_hat, *gains, R1 * x2, R2)
     k1, k2, k3, c1, c2 = gains
     # size of the largest term in the bracket of eq (37), for a relative tolerance
     scale = max(1.0, abs(f_hat), abs(R1 * x2), k1 * k2 * k3 * max(map(abs, state)), c2 * k1 * k3 * 10) / R2
@@ -53,8 +53,8 @@ def test_registered_bsmc_controllers_output_the_derived_law(derived_law, state, 
     """CFO-BSMC and ESO-BSMC as registered (what the engine compiles) give eq (37) with their estimate."""
     from ehss_design.design import observers, registry
 
-    x1, x2, x3, xd, dxd, ddxd, dddxd = state
-    y, r, m = registry.Measurement(x1, x2, x3), registry.Reference(xd, dxd, ddxd, dddxd), registry.NominalModel(R1, R2)
+    x1, x2, x3, x_d, dx_d, ddx_d, dddx_d = state
+    y, r, m = registry.Measurement(x1, x2, x3), registry.Reference(x_d, dx_d, ddx_d, dddx_d), registry.NominalModel(R1, R2)
     law = dict(zip(("k1", "k2", "k3", "c1", "c2"), gains))
     observer = {"cfo": dict(l1=3.0, l2=5.0, l3=7.0, filter_gain=2.0), "eso": dict(le1=1.0, le2=2.0, le3=3.0, le4=4.0)}
     for name, obs in observer.items():
@@ -64,7 +64,7 @@ def test_registered_bsmc_controllers_output_the_derived_law(derived_law, state, 
         expected_hat = observers.cfo_estimate(*z, x1, x2, x3, obs["l1"], obs["l2"], obs["l3"]) if name == "cfo" \
             else z[3]
         assert f_hat == expected_hat
-        symbolic = derived_law(x1, x2, x3, xd, dxd, ddxd, dddxd, f_hat, *gains, R1 * x2, R2)
+        symbolic = derived_law(x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, f_hat, *gains, R1 * x2, R2)
         k1, k2, k3, c1, c2 = gains
         scale = max(1.0, abs(f_hat), abs(R1 * x2), k1 * k2 * k3 * max(map(abs, state)), c2 * k1 * k3 * 10) / R2
         assert abs(u - symbolic) <= 1e-10 * scale
@@ -103,7 +103,7 @@ def test_error_dynamics_matrix_from_numeric_law(derivation):
     R1, R2 = -3.0e6, 4.0e4
     for _ in range(5):
         x = rng.normal(size=3)
-        ref = rng.normal(size=4)               # xd, dxd, ddxd, dddxd
+        ref = rng.normal(size=4)               # x_d, dx_d, ddx_d, dddx_d
         x4, e_c4 = rng.normal(size=2)
         u = controllers.bsmc_control(*x, *ref, x4 - e_c4, g.k1, g.k2, g.k3, g.c1, g.c2, R1, R2)
         xdot = np.array([x[1], x[2], R1 * x[1] + R2 * u + x4])

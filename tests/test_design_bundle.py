@@ -294,9 +294,9 @@ def test_sized_scenarios_scale_with_stroke_capacity_and_bandwidth(plant, law, ba
     rise = SIZING["step_rise_times_bandwidth"] / bandwidth
     assert step.duration == pytest.approx(0.1 + 6 * rise)
     t, s = _signals(step, step.duration)
-    assert s["xd"][t <= 0.1].max() == 0.0
-    assert s["xd"][-1] == pytest.approx(SIZING["step_amplitude_of_stroke"] * stroke, rel=1e-12)
-    assert np.all(s["xd"][t >= 0.1 + rise] == pytest.approx(0.1 * stroke, rel=1e-12))
+    assert s["x_d"][t <= 0.1].max() == 0.0
+    assert s["x_d"][-1] == pytest.approx(SIZING["step_amplitude_of_stroke"] * stroke, rel=1e-12)
+    assert np.all(s["x_d"][t >= 0.1 + rise] == pytest.approx(0.1 * stroke, rel=1e-12))
     np.testing.assert_allclose(s["f_d"], SIZING["step_load_of_capacity"] * capacity, rtol=1e-12)
     w = SIZING["sine_frequency_of_bandwidth"] * bandwidth
     period = 2 * np.pi / w
@@ -304,10 +304,10 @@ def test_sized_scenarios_scale_with_stroke_capacity_and_bandwidth(plant, law, ba
     assert sine.duration == pytest.approx(fade + SIZING["sine_periods"] * period)
     t, s = _signals(sine, sine.duration)
     envelope = (1 + np.tanh(np.log(999.0) / fade * (t - fade / 2))) / 2     # smooth_step(t, 0, fade)
-    np.testing.assert_allclose(s["xd"], SIZING["sine_amplitude_of_stroke"] * stroke * envelope * np.sin(w * t),
+    np.testing.assert_allclose(s["x_d"], SIZING["sine_amplitude_of_stroke"] * stroke * envelope * np.sin(w * t),
                                atol=1e-15)
     # it starts (almost) at rest: dx_d(0) = S(0) a w with S(0) = 1e-3
-    assert s["dxd"][0] == pytest.approx(1e-3 * SIZING["sine_amplitude_of_stroke"] * stroke * w, rel=1e-9)
+    assert s["dx_d"][0] == pytest.approx(1e-3 * SIZING["sine_amplitude_of_stroke"] * stroke * w, rel=1e-9)
     np.testing.assert_allclose(s["f_d"], capacity * (SIZING["sine_mean_load_of_capacity"]
                                                      + SIZING["sine_load_amplitude_of_capacity"] * np.sin(w * t)),
                                rtol=1e-12, atol=1e-12 * capacity)
@@ -320,7 +320,7 @@ def test_sized_scenarios_of_the_paper_plant_are_case2_sized():
     sine = Design.from_dict({}).scenario("sine")
     t, s = _signals(sine, sine.duration)
     _, c2 = _signals(scenario_model.case(2), 2.0)
-    assert np.abs(s["xd"]).max() == pytest.approx(np.abs(c2["xd"]).max(), rel=1e-6)
+    assert np.abs(s["x_d"]).max() == pytest.approx(np.abs(c2["x_d"]).max(), rel=1e-6)
     assert 0.5 < np.abs(s["f_d"]).max() / np.abs(c2["f_d"]).max() < 1.5
 
 

@@ -110,7 +110,7 @@ def test_operation_counts_of_the_paper_controllers(design):
     cfo = counts["cfo"]
     assert cfo["command"] == {"multiplications": 11, "divisions": 0, "additions": 10, "negations": 0, "functions": 0}
     assert cfo["state_update"] == {"multiplications": 32, "additions": 28}
-    assert counts["pid"]["state_update"] == {"multiplications": 2, "additions": 2}   # integral += Ts (xd - x1)
+    assert counts["pid"]["state_update"] == {"multiplications": 2, "additions": 2}   # integral += Ts (x_d - x1)
     assert counts["pid"]["comparisons"] == 2 + 2 and cfo["comparisons"] == 0     # saturation + anti-windup
     assert counts["pid"]["anti_windup"] == {"multiplications": 1, "additions": 2}
 

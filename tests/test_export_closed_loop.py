@@ -63,7 +63,7 @@ def test_python_control_loop_reproduces_engine(design, name, step, u_max, record
 def test_sampled_loop_signals(design):
     dc = discretize(design, "cfo", TS)
     loop = sampled_loop(dc, design.plant, case(2))
-    assert loop.input_labels == ["xd", "dxd", "ddxd", "dddxd"]
+    assert loop.input_labels == ["x_d", "dx_d", "ddx_d", "dddx_d"]
     assert loop.output_labels == ["x1", "x2", "x3", "P_L", "u", "f_hat"]
     assert loop.nstates == 3 + 4
 

@@ -149,13 +149,13 @@ def test_pid_saturation_is_conditional_integration(design):
     # saturated by a wound-up integral while the error has turned: the integral unwinds (not frozen),
     # and the limit in the other direction freezes it; both as DiscreteController.step does
     dc = discrete(design, "pid", u_max=u_max)
-    for z0, x1, xd in ((0.01, 0.002, 0.001), (-0.01, 0.001, 0.002), (0.01, 0.001, 0.002), (-0.01, 0.002, 0.001)):
+    for z0, x1, x_d in ((0.01, 0.002, 0.001), (-0.01, 0.001, 0.002), (0.01, 0.001, 0.002), (-0.01, 0.002, 0.001)):
         c.z = [z0]
-        u = c.step((x1, 0.0, 0.0), (xd, 0.0, 0.0, 0.0))
+        u = c.step((x1, 0.0, 0.0), (x_d, 0.0, 0.0, 0.0))
         assert c.u_raw != u and abs(u) == u_max
-        expected = dc.step(np.array([z0]), (x1, 0.0, 0.0), (xd, 0.0, 0.0, 0.0))[3][0]
+        expected = dc.step(np.array([z0]), (x1, 0.0, 0.0), (x_d, 0.0, 0.0, 0.0))[3][0]
         assert c.z[0] == pytest.approx(expected, rel=1e-14)
-        turned = (c.u_raw - u) * (xd - x1) < 0
+        turned = (c.u_raw - u) * (x_d - x1) < 0
         assert (c.z[0] == z0) != turned
         if turned:
-            assert c.z[0] == pytest.approx(z0 + TS * (xd - x1), rel=1e-12)
+            assert c.z[0] == pytest.approx(z0 + TS * (x_d - x1), rel=1e-12)

@@ -30,13 +30,13 @@ def smooth_output(z, y, r, g, m):
     (arctan rather than tanh: ``registry.linear_part`` proves non-linearity with
     ``sympy.simplify``, which takes half a minute on tanh and half a second here.)
     """
-    s = (r.xd - y.x1) + g.kv * (r.dxd - y.x2) / g.kp
+    s = (r.x_d - y.x1) + g.kv * (r.dx_d - y.x2) / g.kp
     return (g.kp * g.width * 2.0 / math.pi * math.atan(s / g.width) + g.ki * z[0] - g.kf * (z[1] - y.x1),
             z[1] - y.x1)
 
 
 def smooth_rates(z, y, r, u, g, m):
-    return (r.xd - y.x1, g.wf * (y.x1 - z[1]))
+    return (r.x_d - y.x1, g.wf * (y.x1 - z[1]))
 
 
 def smooth_initial(y, r, g, m):
@@ -49,7 +49,7 @@ def smooth_gains(design):
 
 
 def p_output(z, y, r, g, m):
-    return g.kp * (r.xd - y.x1) + g.kv * (r.dxd - y.x2), 0.0
+    return g.kp * (r.x_d - y.x1) + g.kv * (r.dx_d - y.x2), 0.0
 
 
 def p_rates(z, y, r, u, g, m):
@@ -149,7 +149,7 @@ def test_user_controllers_compile_and_run_as_python(user_controllers, tmp_path, 
 def test_clashing_names_are_refused(user_controllers):
     clash = Controller(name="clash", label="Clash", description="a state named like a measurement",
                        states=("x1",), gain_names=("k",), output=lambda z, y, r, g, m: (g.k * z[0], 0.0),
-                       rates=lambda z, y, r, u, g, m: (r.xd - y.x1,), design_gains=lambda d: ({"k": 1.0}, {}))
+                       rates=lambda z, y, r, u, g, m: (r.x_d - y.x1,), design_gains=lambda d: ({"k": 1.0}, {}))
     registry.register(clash)
     try:
         with pytest.raises(InputError, match="both a state and a measurement"):

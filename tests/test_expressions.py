@@ -291,9 +291,9 @@ def test_scenario_with_smooth_helpers_is_finite_for_a_long_run():
         s = dict(zip(scenarios.SIGNALS, sc.signals(times)))
     expected = 0.01 * (1 + np.tanh(math.log(999) / 0.05 * (times - 0.525))) / 2 \
         + 0.02 * np.logaddexp(0.0, 2 * math.log(999) / 0.01 * (times - 1.005)) / (2 * math.log(999) / 0.01)
-    np.testing.assert_allclose(s["xd"], expected, rtol=1e-9, atol=1e-14)
-    assert s["xd"][-1] == pytest.approx(0.01 + 0.02 * (2000.0 - 1.005), rel=1e-12)
-    assert s["dxd"][-1] == pytest.approx(0.02, rel=1e-12)
+    np.testing.assert_allclose(s["x_d"], expected, rtol=1e-9, atol=1e-14)
+    assert s["x_d"][-1] == pytest.approx(0.01 + 0.02 * (2000.0 - 1.005), rel=1e-12)
+    assert s["dx_d"][-1] == pytest.approx(0.02, rel=1e-12)
     assert s["f_d"][-1] == pytest.approx(500.0, rel=1e-12)
 
 

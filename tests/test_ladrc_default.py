@@ -93,10 +93,10 @@ def hand_case2_mae(wo, wc, duration=10.0) -> float:
 
     def rhs(t, x):
         xp, v, pl, z1, z2, z3, z4 = x
-        xd, dxd, ddxd, dddxd = 0.05 * math.sin(pi * t), 0.05 * pi * math.cos(pi * t), \
+        x_d, dx_d, ddx_d, dddx_d = 0.05 * math.sin(pi * t), 0.05 * pi * math.cos(pi * t), \
             -0.05 * pi ** 2 * math.sin(pi * t), -0.05 * pi ** 3 * math.cos(pi * t)
         fd, delta = 1000 + 3500 * math.sin(pi * t), 0.1 * math.sin(pi * t)
-        u = (kp * (xd - z1) + kv * (dxd - z2) + ka * (ddxd - z3) + dddxd - z4) / R2
+        u = (kp * (x_d - z1) + kv * (dx_d - z2) + ka * (ddx_d - z3) + dddx_d - z4) / R2
         flow = P.k_t * u * math.sqrt(max(P.P_s - math.copysign(1.0, u) * pl, 0.0))
         dpl = k * (flow - P.A * v - P.C_t * pl) + delta * ((P.m / P.A) * R1 * v + k * flow)
         e = xp - z1

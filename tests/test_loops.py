@@ -37,19 +37,19 @@ def observer_gains(controller):
 def hand_rhs(controller, x, w, t=0.0, delta=None, plant=PLANT):
     """Closed-loop right-hand side wired by hand from the equation functions (no python-control, no registry).
 
-    ``x`` = [x_p, v, P_L, z...]; ``w`` = [xd, dxd, ddxd, dddxd, f_d].
+    ``x`` = [x_p, v, P_L, z...]; ``w`` = [x_d, dx_d, ddx_d, dddx_d, f_d].
     """
     jc = jerk_coefficients(plant)
     x_p, v, P_L = x[:3]
-    xd, dxd, ddxd, dddxd, f_d = w
+    x_d, dx_d, ddx_d, dddx_d, f_d = w
     x3 = plant_equations.plant_acceleration(v, P_L, f_d, plant.m, plant.A, plant.B)
     if controller == "pid":
-        u = pid.pid_control(x_p, v, xd, dxd, x[3], PID.kp, PID.ki, PID.kd)
-        ctrl_rates = [xd - x_p]
+        u = pid.pid_control(x_p, v, x_d, dx_d, x[3], PID.kp, PID.ki, PID.kd)
+        ctrl_rates = [x_d - x_p]
     elif controller == "ladrc":
         g = DESIGN.gains("ladrc").values
         z = x[3:7]
-        u = ladrc.control_law(*z, xd, dxd, ddxd, dddxd, g["kp"], g["kv"], g["ka"], jc.R2)
+        u = ladrc.control_law(*z, x_d, dx_d, ddx_d, dddx_d, g["kp"], g["kv"], g["ka"], jc.R2)
         ctrl_rates = ladrc.eso_derivatives(*z, x_p, u, g["beta1"], g["beta2"], g["beta3"], g["beta4"], jc.R2)
     else:
         gains = observer_gains(controller)
@@ -58,7 +58,7 @@ def hand_rhs(controller, x, w, t=0.0, delta=None, plant=PLANT):
             f_hat = observers.cfo_estimate(*z, x_p, v, x3, gains.l1, gains.l2, gains.l3)
         else:
             f_hat = z[3]
-        u = bsmc.bsmc_control(x_p, v, x3, xd, dxd, ddxd, dddxd, f_hat, BSMC.k1, BSMC.k2, BSMC.k3,
+        u = bsmc.bsmc_control(x_p, v, x3, x_d, dx_d, ddx_d, dddx_d, f_hat, BSMC.k1, BSMC.k2, BSMC.k3,
                               BSMC.c1, BSMC.c2, jc.R1, jc.R2)
         if controller == "cfo":
             ctrl_rates = observers.cfo_derivatives(*z, x_p, v, x3, u, gains.l1, gains.l2, gains.l3,
@@ -88,7 +88,7 @@ def test_every_registered_controller_is_covered():
 
 def test_signal_names(loop):
     controller, cl = loop
-    assert list(cl.input_labels) == ["xd", "dxd", "ddxd", "dddxd", "f_d"]
+    assert list(cl.input_labels) == ["x_d", "dx_d", "ddx_d", "dddx_d", "f_d"]
     assert list(cl.output_labels) == ["x1", "x2", "x3", "u", "f_hat", "P_L"]
     assert list(cl.state_labels)[:3] == ["plant_x_p", "plant_v", "plant_P_L"]
     assert cl.nstates == (4 if controller == "pid" else 7)

@@ -62,7 +62,7 @@ def test_python_control_loop_agrees_with_the_engine(controller):
 
 def _dummy(name, order=100, **changes):
     fields = dict(name=name, label=name.upper(), description="a test controller", states=(),
-                  gain_names=("k",), output=lambda z, y, r, g, m: (g.k * (r.xd - y.x1), 0.0),
+                  gain_names=("k",), output=lambda z, y, r, g, m: (g.k * (r.x_d - y.x1), 0.0),
                   rates=lambda z, y, r, u, g, m: (), design_gains=lambda design: ({"k": 1.0}, {}), order=order)
     fields.update(changes)
     return Controller(**fields)
@@ -127,7 +127,7 @@ def test_names_do_not_depend_on_the_order_of_registration():
 
 def pdf_output(z, y, r, g, m):
     """PD law on the position error with the velocity through a first-order filter ``v_f``."""
-    return g.kp * (r.xd - y.x1) + g.kd * (r.dxd - z[0]), 0.0
+    return g.kp * (r.x_d - y.x1) + g.kd * (r.dx_d - z[0]), 0.0
 
 
 def pdf_rates(z, y, r, u, g, m):
@@ -201,7 +201,7 @@ def test_a_users_controller_has_a_linear_part(user_controller):
 
 
 def test_nonlinear_equations_have_no_linear_part():
-    nonlinear = _dummy("zz_tanh", output=lambda z, y, r, g, m: (g.k * math.tanh(r.xd - y.x1), 0.0))
+    nonlinear = _dummy("zz_tanh", output=lambda z, y, r, g, m: (g.k * math.tanh(r.x_d - y.x1), 0.0))
     try:
         registry.register(nonlinear)
         assert registry.symbolic_equations("zz_tanh").output.has(sp.tanh)
@@ -214,7 +214,7 @@ def test_nonlinear_equations_have_no_linear_part():
 # ----------------------------------------------------------------------------- linear part and tracing
 
 def _call(controller, gains, model, point):
-    """``[rates..., u, f_hat]`` of the definition at ``point = [z..., x1, x2, x3, xd, dxd, ddxd, dddxd, u]``."""
+    """``[rates..., u, f_hat]`` of the definition at ``point = [z..., x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, u]``."""
     nz = len(controller.states)
     z, w = tuple(point[:nz]), point[nz:]
     y, r, u = Measurement(*w[:3]), Reference(*w[3:7]), w[7]

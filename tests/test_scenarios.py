@@ -15,11 +15,11 @@ def test_case2_closed_form_derivatives():
     t = np.linspace(0.0, 3.0, 301)
     s = dict(zip(SIGNALS, case(2).signals(t)))
     w = math.pi
-    np.testing.assert_allclose(s["xd"], 0.05 * np.sin(w * t), atol=1e-15)
-    np.testing.assert_allclose(s["dxd"], 0.05 * w * np.cos(w * t), atol=1e-14)
-    np.testing.assert_allclose(s["ddxd"], -0.05 * w**2 * np.sin(w * t), atol=1e-13)
-    np.testing.assert_allclose(s["dddxd"], -0.05 * w**3 * np.cos(w * t), atol=1e-12)
-    np.testing.assert_allclose(s["ddddxd"], 0.05 * w**4 * np.sin(w * t), atol=1e-12)
+    np.testing.assert_allclose(s["x_d"], 0.05 * np.sin(w * t), atol=1e-15)
+    np.testing.assert_allclose(s["dx_d"], 0.05 * w * np.cos(w * t), atol=1e-14)
+    np.testing.assert_allclose(s["ddx_d"], -0.05 * w**2 * np.sin(w * t), atol=1e-13)
+    np.testing.assert_allclose(s["dddx_d"], -0.05 * w**3 * np.cos(w * t), atol=1e-12)
+    np.testing.assert_allclose(s["ddddx_d"], 0.05 * w**4 * np.sin(w * t), atol=1e-12)
     np.testing.assert_allclose(s["f_d"], 1000 + 3500 * np.sin(w * t), atol=1e-9)
     np.testing.assert_allclose(s["df_d"], 3500 * w * np.cos(w * t), atol=1e-9)
     np.testing.assert_allclose(s["delta"], 0.1 * np.sin(w * t), atol=1e-15)
@@ -28,8 +28,8 @@ def test_case2_closed_form_derivatives():
 def test_case1_closed_form_derivatives():
     t = np.linspace(0.0, 0.2, 201)
     s = dict(zip(SIGNALS, case("case1").signals(t)))
-    np.testing.assert_allclose(s["xd"], 0.005 * (1 - np.exp(-50 * t)), atol=1e-16)
-    for k, name in enumerate(("dxd", "ddxd", "dddxd", "ddddxd"), start=1):
+    np.testing.assert_allclose(s["x_d"], 0.005 * (1 - np.exp(-50 * t)), atol=1e-16)
+    for k, name in enumerate(("dx_d", "ddx_d", "dddx_d", "ddddx_d"), start=1):
         np.testing.assert_allclose(s[name], -0.005 * (-50.0) ** k * np.exp(-50 * t), rtol=1e-12)
     np.testing.assert_allclose(s["f_d"], 350 * np.sin(math.pi * t), atol=1e-10)
 
@@ -42,7 +42,7 @@ def test_user_derivatives_match_finite_differences(a, w, b, c):
     h = 1e-4
     t = np.linspace(0.3, 1.7, 15)
     rows = {name: i for i, name in enumerate(SIGNALS)}
-    for lower, upper in (("xd", "dxd"), ("dxd", "ddxd"), ("ddxd", "dddxd"), ("dddxd", "ddddxd"), ("f_d", "df_d")):
+    for lower, upper in (("x_d", "dx_d"), ("dx_d", "ddx_d"), ("ddx_d", "dddx_d"), ("dddx_d", "ddddx_d"), ("f_d", "df_d")):
         plus = sc.signals(t + h)[rows[lower]]
         minus = sc.signals(t - h)[rows[lower]]
         fd = (plus - minus) / (2 * h)
@@ -92,8 +92,8 @@ def test_trajectory_and_duration_in_a_table():
     assert sc.x_d == "0" and sc.duration == 1.5 and sc.trajectory is not None
     t = np.array([0.0, 0.1, 0.35, 0.6, 1.0])
     s = dict(zip(SIGNALS, sc.signals(t)))
-    np.testing.assert_allclose(s["xd"][[0, 1, 3, 4]], [0.0, 0.0, 0.02, 0.02], atol=1e-15)
-    assert s["xd"][2] == pytest.approx(0.01, rel=1e-12)            # the midpoint of a symmetric step
+    np.testing.assert_allclose(s["x_d"][[0, 1, 3, 4]], [0.0, 0.0, 0.02, 0.02], atol=1e-15)
+    assert s["x_d"][2] == pytest.approx(0.01, rel=1e-12)            # the midpoint of a symmetric step
     np.testing.assert_allclose(s["f_d"], 100.0)
     scalar = sc.scalar_functions()
     for k, name in enumerate(SIGNALS[:5]):

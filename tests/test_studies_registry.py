@@ -16,7 +16,7 @@ TABLE = Table(NAME, "a proportional controller for the tests", (
 
 
 def output(z, y, r, g, m):
-    return g.kp * (r.xd - y.x1) + g.bias, 0.0
+    return g.kp * (r.x_d - y.x1) + g.bias, 0.0
 
 
 def rates(z, y, r, u, g, m):

@@ -117,7 +117,7 @@ def test_bad_tunables_are_refused(args, field):
 
 def _controller(*tunables):
     return Controller(name="zz_tunable", label="T", description="a test controller", states=(), gain_names=("k",),
-                      output=lambda z, y, r, g, m: (g.k * (r.xd - y.x1), 0.0), rates=lambda z, y, r, u, g, m: (),
+                      output=lambda z, y, r, g, m: (g.k * (r.x_d - y.x1), 0.0), rates=lambda z, y, r, u, g, m: (),
                       design_gains=lambda design: ({"k": 1.0}, {}), tables=(OBSERVER,), tunables=tunables)
 
 

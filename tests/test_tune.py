@@ -72,11 +72,11 @@ P_TABLE = Table("p_law", "a proportional position law (tests/test_tune.py)", (
 
 
 def _p_output(z, y, r, g, m):
-    return g.kp * (r.xd - y.x1), 0.0
+    return g.kp * (r.x_d - y.x1), 0.0
 
 
 def _p_rates(z, y, r, u, g, m):
-    return (1.0e3 * (r.xd - y.x1 - z[0]),)    # a filtered error that u does not read (loops need one state)
+    return (1.0e3 * (r.x_d - y.x1 - z[0]),)    # a filtered error that u does not read (loops need one state)
 
 
 def _p_gains(design):

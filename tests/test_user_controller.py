@@ -293,7 +293,7 @@ def _zoh(design, period):
     g = controller.gains_type(*(gains[n] for n in controller.gain_names))
     m = NominalModel(*model)
 
-    def evaluate(x):   # x = [z1..z4, x1, x2, x3, xd, dxd, ddxd, dddxd, u]
+    def evaluate(x):   # x = [z1..z4, x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, u]
         z, y, r, u = tuple(x[:4]), Measurement(*x[4:7]), Reference(*x[7:11]), x[11]
         return np.array([*module.rates(z, y, r, u, g, m), module.output(z, y, r, g, m)[0]])
 

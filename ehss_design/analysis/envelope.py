@@ -213,11 +213,11 @@ def _scenario_samples(plant, scenario, duration, samples):
     """Reference samples of one scenario: ``[((time, x_p, v, P_L, f_d, delta, u), directions)]`` and the infeasible ones."""
 
     def states(times):
-        xd, dxd, ddxd, dddxd, _, f_d, df_d, delta = scenario.signals(times)
-        P_L = (plant.m * ddxd + plant.B * dxd + f_d) / plant.A
-        dP_L = (plant.m * dddxd + plant.B * ddxd + df_d) / plant.A
-        u = np.array([required_command(plant, *args) for args in zip(xd, dxd, P_L, dP_L, f_d, delta)])
-        return np.array([times, xd, dxd, P_L, f_d, delta, u]).T
+        x_d, dx_d, ddx_d, dddx_d, _, f_d, df_d, delta = scenario.signals(times)
+        P_L = (plant.m * ddx_d + plant.B * dx_d + f_d) / plant.A
+        dP_L = (plant.m * dddx_d + plant.B * ddx_d + df_d) / plant.A
+        u = np.array([required_command(plant, *args) for args in zip(x_d, dx_d, P_L, dP_L, f_d, delta)])
+        return np.array([times, x_d, dx_d, P_L, f_d, delta, u]).T
 
     rows = states(np.linspace(0.0, duration, samples))
     u = rows[:, 6]

@@ -350,10 +350,10 @@ def scenario_warnings(design, envelope=None) -> list:
     for s in design.scenarios:
         duration = s.duration or design.table("simulation")["duration"]
         times = np.linspace(0.0, duration, env.samples_per_scenario)
-        xd, dxd, ddxd, _, _, f_d, _, _ = s.signals(times)
-        signed = p.m * ddxd + p.B * dxd + f_d
+        x_d, dx_d, ddx_d, _, _, f_d, _, _ = s.signals(times)
+        signed = p.m * ddx_d + p.B * dx_d + f_d
         if two_chamber:   # the cylinder's own loads, and its capacity in each direction (P_s A1 out, P_s A2 in)
-            signed = signed + getattr(q, "k_s", 0.0) * xd + getattr(q, "F_g", 0.0)
+            signed = signed + getattr(q, "k_s", 0.0) * x_d + getattr(q, "F_g", 0.0)
             capacity = np.where(signed >= 0.0, q.P_s * q.A1, q.P_s * q.A2)
         else:
             capacity = np.full_like(signed, p.force_capacity)
@@ -373,7 +373,7 @@ def scenario_warnings(design, envelope=None) -> list:
         bad = [b for b in env.infeasible if b["scenario"] == s.name and not b["uncertainty"]]
         need = env.peak_command.get(s.name, math.nan)
         if bad or (math.isfinite(u_max) and need > u_max):
-            v = float(np.abs(dxd).max())
+            v = float(np.abs(dx_d).max())
             no_load = p.k_t * u_max * math.sqrt(p.P_s) / p.A if math.isfinite(u_max) else math.inf
             msg = (f"scenario {s.name} needs a valve command of up to {need:.4g} V, {need / u_max:.3g} times "
                    f"[simulation] u_max = {u_max:g} V (peak velocity {v:.4g} m/s; the no-load flow-limited velocity "

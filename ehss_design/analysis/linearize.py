@@ -44,7 +44,7 @@ class OperatingPoint(Result):
     states : dict
         State name -> value (SI) at the equilibrium.
     inputs : dict
-        Closed-loop input name -> value (``xd = dxd = ddxd = dddxd = 0``, ``f_d = f_d0``).
+        Closed-loop input name -> value (``x_d = dx_d = ddx_d = dddx_d = 0``, ``f_d = f_d0``).
     control : float
         Valve command ``u0`` [V] holding the load.
     load_force : float
@@ -273,7 +273,7 @@ def operating_point(system, plant, load: float = 0.0, *, guess: dict = None,
     Parameters
     ----------
     system : control.InterconnectedSystem
-        Inputs ``xd, dxd, ddxd, dddxd, f_d``; an output ``u``; the plant state ``plant_P_L``.
+        Inputs ``x_d, dx_d, ddx_d, dddx_d, f_d``; an output ``u``; the plant state ``plant_P_L``.
     plant : PlantParameters
         The design's plant (``A``, ``P_s`` for the initial guess and the load's range).
     load : float

@@ -99,22 +99,22 @@ PAPER_GAINS = BSMCGains(k1=50.0, k2=100.0, k3=200.0, c1=20.0, c2=2000.0)
 
 # ----------------------------------------------------------------------------- the law
 
-def bsmc_surface(x1, x2, x3, xd, dxd, ddxd, k1, k2, c1, c2):
+def bsmc_surface(x1, x2, x3, x_d, dx_d, ddx_d, k1, k2, c1, c2):
     """Tracking errors and sliding surface of the backstepping design, eqs (23)-(32).
 
     Returns ``(e1, e2, e3, S)`` with ``x2d = -k1 e1 + dx_d`` (26) and
     ``x3d = -k2 e2 - e1 + dx2d`` (30).
     """
-    e1 = x1 - xd
-    x2d = -k1 * e1 + dxd
+    e1 = x1 - x_d
+    x2d = -k1 * e1 + dx_d
     e2 = x2 - x2d
-    dx2d = -k1 * (x2 - dxd) + ddxd
+    dx2d = -k1 * (x2 - dx_d) + ddx_d
     x3d = -k2 * e2 - e1 + dx2d
     e3 = x3 - x3d
     return e1, e2, e3, c1 * e1 + c2 * e2 + e3
 
 
-def bsmc_control(x1, x2, x3, xd, dxd, ddxd, dddxd, f_hat, k1, k2, k3, c1, c2, R1, R2):
+def bsmc_control(x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, f_hat, k1, k2, k3, c1, c2, R1, R2):
     """Backstepping sliding mode control law, eq (37) [V].
 
     ``u = -[(c1 + c2 k1) x2 + c2 x3 + fhat + X_d + f_k + k3 S] / R2`` with
@@ -122,10 +122,10 @@ def bsmc_control(x1, x2, x3, xd, dxd, ddxd, dddxd, f_hat, k1, k2, k3, c1, c2, R1
     ``f_k = R1 x2`` and ``R2`` is the nominal input gain. ``f_hat`` is the
     observer's lumped-disturbance estimate [m/s^3].
     """
-    S = bsmc_surface(x1, x2, x3, xd, dxd, ddxd, k1, k2, c1, c2)[3]
+    S = bsmc_surface(x1, x2, x3, x_d, dx_d, ddx_d, k1, k2, c1, c2)[3]
     dx3d = (-(k1 * k2 + 1.0) * x2 - (k1 + k2) * x3
-            + (k1 * k2 + 1.0) * dxd + (k1 + k2) * ddxd + dddxd)
-    X_d = -(c1 + c2 * k1) * dxd - c2 * ddxd - dx3d
+            + (k1 * k2 + 1.0) * dx_d + (k1 + k2) * ddx_d + dddx_d)
+    X_d = -(c1 + c2 * k1) * dx_d - c2 * ddx_d - dx3d
     return -((c1 + c2 * k1) * x2 + c2 * x3 + f_hat + X_d + R1 * x2 + k3 * S) / R2
 
 

@@ -16,7 +16,7 @@ __all__ = ["CONTROLLER", "output", "rates", "design_gains"]
 def output(z, y, r, g, m):
     """``(u, fhat_u)``: the law (37) with the CFO's estimate (eq 9)."""
     f_hat = observers.cfo_estimate(z[0], z[1], z[2], z[3], y.x1, y.x2, y.x3, g.l1, g.l2, g.l3)
-    u = bsmc.bsmc_control(y.x1, y.x2, y.x3, r.xd, r.dxd, r.ddxd, r.dddxd, f_hat,
+    u = bsmc.bsmc_control(y.x1, y.x2, y.x3, r.x_d, r.dx_d, r.ddx_d, r.dddx_d, f_hat,
                           g.k1, g.k2, g.k3, g.c1, g.c2, m.R1, m.R2)
     return u, f_hat
 

@@ -156,10 +156,10 @@ class DiscreteController(Result):
     linear : bool
         The equations are linear (``Ad``, ``Bd``, ``C``, ``D`` exist).
     Ad, Bd : numpy.ndarray or None
-        ``xi+ = Ad xi + Bd w`` of the stored state ``xi``, ``w = [x1, x2, x3, xd,
-        dxd, ddxd, dddxd, u]``.
+        ``xi+ = Ad xi + Bd w`` of the stored state ``xi``, ``w = [x1, x2, x3, x_d,
+        dx_d, ddx_d, dddx_d, u]``.
     C, D : numpy.ndarray or None
-        ``[u_raw, f_hat] = C xi + D v``, ``v = [x1, x2, x3, xd, dxd, ddxd, dddxd]``.
+        ``[u_raw, f_hat] = C xi + D v``, ``v = [x1, x2, x3, x_d, dx_d, ddx_d, dddx_d]``.
     correction : numpy.ndarray or None
         ``K``: the controller's state at the sample is ``z = xi + K v`` (zero
         for ``zoh`` and ``euler``; the module docstring).
@@ -255,7 +255,7 @@ class DiscreteController(Result):
     def statespace(self):
         """The linear part as a discrete :class:`control.StateSpace` (``dt = Ts``).
 
-        Inputs ``x1, x2, x3, xd, dxd, ddxd, dddxd, u`` (the held command last,
+        Inputs ``x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, u`` (the held command last,
         fed back in a loop), states the controller's, outputs ``u_raw, f_hat``
         (``u_raw = C z + D v`` does not depend on the command input).
         """
@@ -272,7 +272,7 @@ class DiscreteController(Result):
     def iosystem(self, name=None):
         """The controller as a discrete :class:`control.NonlinearIOSystem` (``dt = Ts``).
 
-        Inputs ``x1, x2, x3, xd, dxd, ddxd, dddxd``; outputs ``u`` (saturated)
+        Inputs ``x1, x2, x3, x_d, dx_d, ddx_d, dddx_d``; outputs ``u`` (saturated)
         and ``f_hat``; states the controller's. Connects to a discrete plant
         with :func:`control.interconnect` and runs with
         :func:`control.input_output_response`.

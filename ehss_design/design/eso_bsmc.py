@@ -15,7 +15,7 @@ __all__ = ["CONTROLLER", "output", "rates", "design_gains"]
 
 def output(z, y, r, g, m):
     """``(u, fhat_u)``: the law (37) with the ESO's extended state ``z4`` as the estimate."""
-    u = bsmc.bsmc_control(y.x1, y.x2, y.x3, r.xd, r.dxd, r.ddxd, r.dddxd, z[3],
+    u = bsmc.bsmc_control(y.x1, y.x2, y.x3, r.x_d, r.dx_d, r.ddx_d, r.dddx_d, z[3],
                           g.k1, g.k2, g.k3, g.c1, g.c2, m.R1, m.R2)
     return u, z[3]
 

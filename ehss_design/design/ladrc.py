@@ -12,7 +12,7 @@ taken as ``dddx1 = f + b0 u`` with ``b0`` the nominal ``R2`` (eq 5 at ``P_L =
 with every pole at ``-omega_o``; the law cancels ``z4`` and places the tracking
 poles at ``-omega_c``:
 
-    u = (kp (xd - z1) + kv (dxd - z2) + ka (ddxd - z3) + dddxd - z4) / b0.
+    u = (kp (x_d - z1) + kv (dx_d - z2) + ka (ddx_d - z3) + dddx_d - z4) / b0.
 
 Both gain sets are derived by matching the derived characteristic polynomials
 (:func:`observer_polynomial`, :func:`tracking_polynomial`) with ``(s +
@@ -65,9 +65,9 @@ def eso_derivatives(z1, z2, z3, z4, x1, u, beta1, beta2, beta3, beta4, b0):
     return z2 + beta1 * e, z3 + beta2 * e, z4 + b0 * u + beta3 * e, beta4 * e
 
 
-def control_law(z1, z2, z3, z4, xd, dxd, ddxd, dddxd, kp, kv, ka, b0):
+def control_law(z1, z2, z3, z4, x_d, dx_d, ddx_d, dddx_d, kp, kv, ka, b0):
     """LADRC's law with reference feed-forward [V]: cancel ``z4``, then a linear tracking law."""
-    return (kp * (xd - z1) + kv * (dxd - z2) + ka * (ddxd - z3) + dddxd - z4) / b0
+    return (kp * (x_d - z1) + kv * (dx_d - z2) + ka * (ddx_d - z3) + dddx_d - z4) / b0
 
 
 def output(z, y, r, g, m):
@@ -76,7 +76,7 @@ def output(z, y, r, g, m):
     The toolkit's lumped disturbance ``f_u`` excludes the nominal ``R1 x2``, so
     the comparable estimate is ``z4 - R1 z2``.
     """
-    u = control_law(z[0], z[1], z[2], z[3], r.xd, r.dxd, r.ddxd, r.dddxd, g.kp, g.kv, g.ka, m.R2)
+    u = control_law(z[0], z[1], z[2], z[3], r.x_d, r.dx_d, r.ddx_d, r.dddx_d, g.kp, g.kv, g.ka, m.R2)
     return u, z[3] - m.R1 * z[1]
 
 
@@ -104,14 +104,14 @@ def observer_polynomial() -> sp.Expr:
 
 @functools.cache
 def tracking_polynomial() -> sp.Expr:
-    """Characteristic polynomial of ``e1 = x1 - xd`` under the law with exact estimates, derived."""
+    """Characteristic polynomial of ``e1 = x1 - x_d`` under the law with exact estimates, derived."""
     e = sp.symbols("e0:3", real=True)  # e, de, dde
-    xd = sp.symbols("xd dxd ddxd dddxd", real=True)
+    x_d = sp.symbols("x_d dx_d ddx_d dddx_d", real=True)
     gains = sp.symbols(" ".join(LAW_GAINS), positive=True)
     b, f = sp.symbols("b0 f", real=True)
-    states = [xd[0] + e[0], xd[1] + e[1], xd[2] + e[2], f]            # z = x exactly
-    u = control_law(*states, *xd, *gains, b)
-    ddde = sp.expand(f + b * u - xd[3])                                 # dddx1 = f + b0 u
+    states = [x_d[0] + e[0], x_d[1] + e[1], x_d[2] + e[2], f]            # z = x exactly
+    u = control_law(*states, *x_d, *gains, b)
+    ddde = sp.expand(f + b * u - x_d[3])                                 # dddx1 = f + b0 u
     A = sp.Matrix([[0, 1, 0], [0, 0, 1], [sp.diff(ddde, e[0]), sp.diff(ddde, e[1]), sp.diff(ddde, e[2])]])
     if sp.simplify(ddde - sum(A[2, i] * e[i] for i in range(3))) != 0:
         raise AssertionError("LADRC tracking error dynamics are not linear and autonomous")

@@ -10,12 +10,12 @@ Signals
 plant: states ``x_p, v, P_L``; inputs ``u, f_d``; outputs ``x1, x2, x3, P_L``
     (``x1 = x_p``, ``x2 = v``, ``x3`` = the acceleration of eq (1)).
 
-controller: inputs ``x1, x2, x3, xd, dxd, ddxd, dddxd``; outputs ``u`` (clipped to
+controller: inputs ``x1, x2, x3, x_d, dx_d, ddx_d, dddx_d``; outputs ``u`` (clipped to
     ``+-u_max``) and ``f_hat``; states the controller's (prefixed by its name in
     the closed loop). The controller's state equations receive its own
     (saturated) command, as an implementation would.
 
-closed loops: inputs ``xd, dxd, ddxd, dddxd, f_d``; outputs ``x1, x2, x3, u, f_hat, P_L``.
+closed loops: inputs ``x_d, dx_d, ddx_d, dddx_d, f_d``; outputs ``x1, x2, x3, u, f_hat, P_L``.
 
 Modelling choices: the controller knows only the nominal ``f_k = R1 x2`` and the
 constant nominal ``R2`` at ``P_L = 0`` of the design's plant; ``x1, x2, x3``
@@ -197,7 +197,7 @@ def controller_system(controller, gains, model, *, u_max=math.inf, name: str = N
     Returns
     -------
     control.NonlinearIOSystem
-        Inputs ``x1, x2, x3, xd, dxd, ddxd, dddxd``; outputs ``u``, ``f_hat``;
+        Inputs ``x1, x2, x3, x_d, dx_d, ddx_d, dddx_d``; outputs ``u``, ``f_hat``;
         states the controller's.
     """
     import control
@@ -249,7 +249,7 @@ def closed_loop(design, controller, *, plant_model: str = "physical", perturbati
     Returns
     -------
     control.InterconnectedSystem
-        Inputs ``xd, dxd, ddxd, dddxd`` (the reference [m] and its first three
+        Inputs ``x_d, dx_d, ddx_d, dddx_d`` (the reference [m] and its first three
         derivatives), ``f_d`` [N] (and ``n1, n2, n3``); outputs ``x1, x2, x3, u,
         f_hat, P_L``. States: the plant's, then the controller's.
     """
@@ -279,7 +279,7 @@ def open_loop_at_input(design, controller, *, u_max=math.inf):
 
     The plant is driven by the external input ``u_p`` instead of the
     controller's ``u``; the controller still uses its own ``u`` internally (as
-    an implementation would). Inputs ``u_p, xd, dxd, ddxd, dddxd, f_d``;
+    an implementation would). Inputs ``u_p, x_d, dx_d, ddx_d, dddx_d, f_d``;
     outputs ``u, x1, x2, x3, f_hat, P_L``. Linearised, the loop transfer function
     is ``L = -du/du_p`` (negative-feedback convention).
     """

@@ -38,23 +38,23 @@ class PIDGains(Validated):
 PAPER_GAINS = PIDGains(kp=550.0, ki=1600.0, kd=0.0)
 
 
-def pid_control(x1, x2, xd, dxd, integral, kp, ki, kd):
+def pid_control(x1, x2, x_d, dx_d, integral, kp, ki, kd):
     """PID law ``u = kp e + ki int(e) + kd de/dt``, ``e = x_d - x1`` [V].
 
     ``de/dt = dx_d - x2`` uses the measured velocity (no derivative filter).
     ``integral`` is the integrator state, whose derivative is ``e``.
     """
-    return kp * (xd - x1) + ki * integral + kd * (dxd - x2)
+    return kp * (x_d - x1) + ki * integral + kd * (dx_d - x2)
 
 
 def output(z, y, r, g, m):
     """``(u, 0.0)``: the PID law; PID has no disturbance estimate."""
-    return pid_control(y.x1, y.x2, r.xd, r.dxd, z[0], g.kp, g.ki, g.kd), 0.0
+    return pid_control(y.x1, y.x2, r.x_d, r.dx_d, z[0], g.kp, g.ki, g.kd), 0.0
 
 
 def rates(z, y, r, u, g, m):
     """``d(integral)/dt = x_d - x1``."""
-    return (r.xd - y.x1,)
+    return (r.x_d - y.x1,)
 
 
 def plant_velocity_model(plant) -> dict:

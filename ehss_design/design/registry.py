@@ -17,7 +17,7 @@ The equations
 ``output(z, y, r, g, m) -> (u, f_hat)`` and ``rates(z, y, r, u, g, m) -> dz``
 take the controller state ``z`` (a tuple, in :attr:`Controller.states` order),
 the measurements ``y`` (:class:`Measurement`: ``x1`` [m], ``x2`` [m/s], ``x3``
-[m/s^2]), the reference ``r`` (:class:`Reference`: ``xd`` [m] and its first three
+[m/s^2]), the reference ``r`` (:class:`Reference`: ``x_d`` [m] and its first three
 derivatives), the gains ``g`` (a namedtuple of :attr:`Controller.gain_names`), the
 nominal model ``m`` (:class:`NominalModel`: ``R1`` [1/s^2], ``R2`` [m/(s^3 V)] of
 eq 5 at ``P_L = 0``) and, for ``rates``, the applied (saturated) command ``u``
@@ -51,6 +51,7 @@ import hashlib
 import inspect
 import math
 import types
+import warnings
 from typing import Callable
 
 from ehss_design.errors import InputError
@@ -61,6 +62,9 @@ from ehss_design.results import Result
 __all__ = [
     "Measurement",
     "Reference",
+    "LegacyReference",
+    "OLD_REFERENCE_NAMES",
+    "reads_old_reference_names",
     "NominalModel",
     "MEASUREMENTS",
     "REFERENCES",
@@ -84,8 +88,36 @@ __all__ = [
 
 #: Measured plant signals a controller receives: position [m], velocity [m/s], acceleration [m/s^2].
 Measurement = collections.namedtuple("Measurement", ["x1", "x2", "x3"])
-#: Reference position [m] and its first three time derivatives [m/s, m/s^2, m/s^3].
-Reference = collections.namedtuple("Reference", ["xd", "dxd", "ddxd", "dddxd"])
+#: 0.2's names of the reference fields -> their names now (the one spelling ``x_d`` of the paper and the design file).
+OLD_REFERENCE_NAMES = {"xd": "x_d", "dxd": "dx_d", "ddxd": "ddx_d", "dddxd": "dddx_d"}
+
+
+class Reference(collections.namedtuple("Reference", ["x_d", "dx_d", "ddx_d", "dddx_d"])):
+    """Reference position ``x_d`` [m] and its first three time derivatives ``dx_d, ddx_d, dddx_d`` [m/s, m/s^2, m/s^3].
+
+    The fields were ``xd, dxd, ddxd, dddxd`` until 0.2; those names still read the fields, with a
+    :class:`DeprecationWarning`, for one release (a registered controller that reads them is told so at
+    :func:`register`, and its compiled kernel gets a reference with those field names).
+    """
+
+    __slots__ = ()
+
+
+def _old_reference_field(old, new):
+    def read(self):
+        warnings.warn(f"Reference.{old} is deprecated: it is Reference.{new} (x_d everywhere)", DeprecationWarning,
+                      stacklevel=2)
+        return getattr(self, new)
+
+    read.__doc__ = f"Deprecated name of :attr:`{new}`."
+    return property(read)
+
+
+for _old, _new in OLD_REFERENCE_NAMES.items():
+    setattr(Reference, _old, _old_reference_field(_old, _new))
+
+#: The reference with 0.2's field names, for the compiled kernel of a controller that still reads them.
+LegacyReference = collections.namedtuple("LegacyReference", list(OLD_REFERENCE_NAMES))
 #: The nominal model a controller knows: ``R1`` [1/s^2] and ``R2`` at ``P_L = 0`` [m/(s^3 V)] (eq 5).
 NominalModel = collections.namedtuple("NominalModel", ["R1", "R2"])
 
@@ -411,11 +443,35 @@ def register(controller: Controller, *, replace: bool = False) -> Controller:
         raise InputError("controller", controller, "must be a Controller")
     if controller.name in _REGISTRY and not replace:
         raise InputError("controller", controller.name, "is already registered (replace=True to redefine it)")
-    _check_shapes(controller)
+    if reads_old_reference_names(controller):
+        warnings.warn(f"controller {controller.name!r} reads the reference as r.xd, r.dxd, r.ddxd or r.dddxd: these "
+                      "names are deprecated, write r.x_d, r.dx_d, r.ddx_d, r.dddx_d", DeprecationWarning, stacklevel=2)
+    with warnings.catch_warnings():     # told once above, not once per traced read
+        warnings.filterwarnings("ignore", message="Reference\\.", category=DeprecationWarning)
+        _check_shapes(controller)
     _REGISTRY[controller.name] = controller
     symbolic_equations.cache_clear()
     _linear_functions.cache_clear()
     return controller
+
+
+def _names_read(code) -> set:
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _names_read(const)
+    return names
+
+
+def reads_old_reference_names(controller) -> bool:
+    """Whether the controller's equations read the reference by 0.2's field names (``r.xd`` ...).
+
+    Looks at the attribute names its ``output``, ``rates`` and ``initial_state`` functions (and the
+    functions defined in them) read; such a controller gets :data:`LegacyReference` in its compiled kernel.
+    """
+    functions = (controller.output, controller.rates, controller.initial_state)
+    codes = [getattr(f, "__code__", None) for f in functions if f is not None]
+    return any(set(OLD_REFERENCE_NAMES) & _names_read(code) for code in codes if code is not None)
 
 
 def unregister(name: str) -> None:
@@ -566,7 +622,7 @@ def symbolic_equations(name: str) -> SymbolicEquations:
     """Trace controller ``name``'s equations with sympy symbols for every argument.
 
     The state symbols are the state names, the measurements ``x1, x2, x3``, the
-    reference ``xd, dxd, ddxd, dddxd``, the applied command ``u``, the gains their
+    reference ``x_d, dx_d, ddx_d, dddx_d``, the applied command ``u``, the gains their
     names and the model ``R1, R2``. Cached on disk by the definition's
     :func:`source_digest`.
     """
@@ -616,9 +672,9 @@ def _check_shapes(controller: Controller) -> None:
 class LinearPart(Result):
     """The controller's equations as matrices (they are linear for every built-in controller).
 
-    ``dz = A z + B w`` and ``[u, f_hat] = C z + D v`` with ``w = [x1, x2, x3, xd,
-    dxd, ddxd, dddxd, u]`` (the applied command last) and ``v = [x1, x2, x3, xd,
-    dxd, ddxd, dddxd]``; ``u`` in the output is the unsaturated command.
+    ``dz = A z + B w`` and ``[u, f_hat] = C z + D v`` with ``w = [x1, x2, x3, x_d,
+    dx_d, ddx_d, dddx_d, u]`` (the applied command last) and ``v = [x1, x2, x3, x_d,
+    dx_d, ddx_d, dddx_d]``; ``u`` in the output is the unsaturated command.
     """
 
     controller: str

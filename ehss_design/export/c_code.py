@@ -6,7 +6,7 @@ as ``<name>_controller.h`` and ``<name>_controller.c`` (``cfo`` below)::
     cfo_state s;
     cfo_init(&s);
     /* every Ts: */
-    u = cfo_step(&s, y, r);      /* y = {x1, x2, x3}, r = {xd, dxd, ddxd, dddxd} */
+    u = cfo_step(&s, y, r);      /* y = {x1, x2, x3}, r = {x_d, dx_d, ddx_d, dddx_d} */
     f_hat = cfo_estimate(&s);
 
 The arithmetic type is ``cfo_real``: ``double``, or ``float`` with
@@ -143,7 +143,7 @@ typedef struct {{
 void {name}_init({state_t} *s);
 
 /* One sample: y = {{x1 [m], x2 [m/s], x3 [m/s^2]}} (used: {", ".join(program.measurements_used) or "none"}),
- * r = {{xd [m], dxd [m/s], ddxd [m/s^2], dddxd [m/s^3]}} (used: {", ".join(program.references_used) or "none"}).
+ * r = {{x_d [m], dx_d [m/s], ddx_d [m/s^2], dddx_d [m/s^3]}} (used: {", ".join(program.references_used) or "none"}).
  * Returns the command u [V] to hold until the next sample; advances the state. */
 {real_t} {name}_step({state_t} *s, const {real_t} y[3], const {real_t} r[4]);
 
@@ -200,7 +200,7 @@ void {name}_gains({real_t} g[{max(len(gain_names), 1)}]);
         windup = program.windup if program.saturates else ()
         frozen = {i for i, _ in windup}
         if program.linear:
-            step.append("    /* state update z+ = Ad z + Bd [x1, x2, x3, xd, dxd, ddxd, dddxd, u] "
+            step.append("    /* state update z+ = Ad z + Bd [x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, u] "
                         f"({program.method}) */")
             for i, row in enumerate(program.update_rows):
                 qualifier = "" if i in frozen else "const "

@@ -145,7 +145,7 @@ def sampled_loop(discrete_controller, plant: PlantParameters, scenario, step: fl
                  duration: float = None):
     """:func:`discrete_plant` and ``discrete_controller.iosystem()`` joined by :func:`control.interconnect`.
 
-    Inputs ``xd, dxd, ddxd, dddxd``; outputs ``x1, x2, x3, P_L, u, f_hat``;
+    Inputs ``x_d, dx_d, ddx_d, dddx_d``; outputs ``x1, x2, x3, P_L, u, f_hat``;
     states the plant's, then the controller's.
     """
     import control
@@ -199,7 +199,7 @@ class SampledRun(Result):
         Time [s], position [m], velocity [m/s], acceleration [m/s^2], load
         pressure [Pa] and the command applied over the following period [V].
     reference : numpy.ndarray, shape (4, N + 1)
-        ``xd, dxd, ddxd, dddxd`` given to the controller.
+        ``x_d, dx_d, ddx_d, dddx_d`` given to the controller.
     settings : dict
     """
 
@@ -220,8 +220,8 @@ def run_controller(step_function, plant: PlantParameters, scenario, sample_perio
     Parameters
     ----------
     step_function : callable
-        Called once per sample with ``y = (x1, x2, x3)`` and ``r = (xd, dxd,
-        ddxd, dddxd)`` (tuples of floats); returns the command [V], held over
+        Called once per sample with ``y = (x1, x2, x3)`` and ``r = (x_d, dx_d,
+        ddx_d, dddx_d)`` (tuples of floats); returns the command [V], held over
         the period (e.g. ``CFOController().step`` of the generated module, or a
         wrapper around the compiled C).
     plant : PlantParameters

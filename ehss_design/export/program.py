@@ -22,7 +22,7 @@ so a Python and a C build agree bit for bit in double precision.
 
 Internal names (the generated code's locals): states ``z0..z{n-1}`` (in the
 controller's state order), next states ``zn0..``, measurements ``x1, x2, x3``,
-reference ``xd, dxd, ddxd, dddxd``, applied command ``u``, temporaries
+reference ``x_d, dx_d, ddx_d, dddx_d``, applied command ``u``, temporaries
 ``c0, c1, ...`` (output) and ``d0, d1, ...`` (Euler rates).
 """
 

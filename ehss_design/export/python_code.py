@@ -4,7 +4,7 @@
 as a module with one class (``CFOController`` for ``cfo``)::
 
     c = CFOController()
-    u = c.step((x1, x2, x3), (xd, dxd, ddxd, dddxd))   # once per sample period
+    u = c.step((x1, x2, x3), (x_d, dx_d, ddx_d, dddx_d))   # once per sample period
     c.estimate                                         # f_hat of the last step
     c.reset()
 
@@ -67,7 +67,7 @@ def python_module(program) -> str:
     for i, name in enumerate(program.measurements_used):
         body.append(f"{name} = measurement[{('x1', 'x2', 'x3').index(name)}]")
     for name in program.references_used:
-        body.append(f"{name} = reference[{('xd', 'dxd', 'ddxd', 'dddxd').index(name)}]")
+        body.append(f"{name} = reference[{('x_d', 'dx_d', 'ddx_d', 'dddx_d').index(name)}]")
     if program.initial_from_sample:
         body += ["if not self._started:",
                  "    self.z = [" + ", ".join(_print(p, e) for e in program.initial) + "]",
@@ -86,7 +86,7 @@ def python_module(program) -> str:
         body.append("u = u_raw")
     if n:
         if program.linear:
-            body.append(f"# state update z+ = Ad z + Bd [x1, x2, x3, xd, dxd, ddxd, dddxd, u] ({program.method})")
+            body.append(f"# state update z+ = Ad z + Bd [x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, u] ({program.method})")
             for i, row in enumerate(program.update_rows):
                 body.append(f"zn{i} = {text.linear_combination(row, num, '0.0')}")
         else:
@@ -136,7 +136,7 @@ class {cls}:
 
     ``step(measurement, reference) -> u`` once per sample period, with
     ``measurement = (x1, x2, x3)`` [m, m/s, m/s^2] (used: {used_m}) and
-    ``reference = (xd, dxd, ddxd, dddxd)`` [m, m/s, m/s^2, m/s^3] (used: {used_r}).
+    ``reference = (x_d, dx_d, ddx_d, dddx_d)`` [m, m/s, m/s^2, m/s^3] (used: {used_r}).
     The returned command ``u`` [V] is held until the next step.
 
     Attributes

@@ -126,7 +126,7 @@ def describe(program, precision: str = "double") -> list:
         "Measurements used: " + (", ".join(program.measurements_used) or "none")
         + " (of x1 [m], x2 [m/s], x3 [m/s^2]).",
         "Reference used: " + (", ".join(program.references_used) or "none")
-        + " (of xd [m], dxd [m/s], ddxd [m/s^2], dddxd [m/s^3]).",
+        + " (of x_d [m], dx_d [m/s], ddx_d [m/s^2], dddx_d [m/s^3]).",
         "Estimate: " + ("f_hat, the lumped disturbance f_u [m/s^3]" if r["estimates_disturbance"]
                         else "none (f_hat = 0)") + ".",
     ]

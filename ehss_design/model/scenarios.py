@@ -32,11 +32,26 @@ from ehss_design.model import expressions
 from ehss_design.results import Result
 from ehss_design.model.symbolic import t as T_SYMBOL
 
-__all__ = ["Scenario", "SIGNALS", "CASES", "case", "from_mapping", "from_args",
+__all__ = ["Scenario", "SIGNALS", "OLD_SIGNAL_NAMES", "SignalDict", "CASES", "case", "from_mapping", "from_args",
            "parse_expression", "resolve", "sized_scenarios", "SIZING"]
 
 #: Names of the evaluated signals, in the order :meth:`Scenario.signals` returns them.
-SIGNALS = ("xd", "dxd", "ddxd", "dddxd", "ddddxd", "f_d", "df_d", "delta")
+SIGNALS = ("x_d", "dx_d", "ddx_d", "dddx_d", "ddddx_d", "f_d", "df_d", "delta")
+#: 0.2's names of the reference signals (``xd`` ...), read with a DeprecationWarning for one release.
+OLD_SIGNAL_NAMES = {"xd": "x_d", "dxd": "dx_d", "ddxd": "ddx_d", "dddxd": "dddx_d", "ddddxd": "ddddx_d"}
+
+
+class SignalDict(dict):
+    """Signals by their :data:`SIGNALS` name; 0.2's names (``"xd"`` ...) still read, with a DeprecationWarning."""
+
+    def __missing__(self, key):
+        new = OLD_SIGNAL_NAMES.get(key)
+        if new is None or new not in self:
+            raise KeyError(key)
+        import warnings
+
+        warnings.warn(f"signal {key!r} is deprecated: it is {new!r} (x_d everywhere)", DeprecationWarning, stacklevel=2)
+        return self[new]
 
 #: The paper's perturbation of Section 4.
 PAPER_PERTURBATION = "0.1*sin(pi*t)"
@@ -121,7 +136,7 @@ class Scenario(Result):
     # -- symbolic --------------------------------------------------------------------------
     def expressions(self) -> dict:
         """Sympy expressions of every signal in :data:`SIGNALS` (derivatives symbolic)."""
-        return dict(zip(SIGNALS, _expressions(self.x_d, self.f_d, self.perturbation)))
+        return SignalDict(zip(SIGNALS, _expressions(self.x_d, self.f_d, self.perturbation)))
 
     # -- numeric ---------------------------------------------------------------------------
     def signals(self, times) -> np.ndarray:
@@ -130,7 +145,7 @@ class Scenario(Result):
         Returns
         -------
         numpy.ndarray, shape (8, len(times))
-            Rows ``xd [m], dxd [m/s], ddxd [m/s^2], dddxd [m/s^3], ddddxd [m/s^4],
+            Rows ``x_d [m], dx_d [m/s], ddx_d [m/s^2], dddx_d [m/s^3], ddddx_d [m/s^4],
             f_d [N], df_d [N/s], delta [-]``.
 
         Raises
@@ -181,10 +196,10 @@ class Scenario(Result):
 
 @functools.lru_cache(maxsize=64)
 def _expressions(x_d: str, f_d: str, perturbation: str):
-    xd = parse_expression("scenario.x_d", x_d)
+    position = parse_expression("scenario.x_d", x_d)
     fd = parse_expression("scenario.f_d", f_d)
     delta = parse_expression("scenario.perturbation", perturbation)
-    derivs = [xd]
+    derivs = [position]
     for _ in range(4):
         derivs.append(sp.diff(derivs[-1], T_SYMBOL))
     return (*derivs, fd, sp.diff(fd, T_SYMBOL), delta)

@@ -30,9 +30,9 @@ Kernel arguments
 ``P``   plant: ``m, A, B, beta_e, V_t, C_t, k_t, P_s, R1 (true), position limit, stroke/2``;
 ``G``   the controller's gains in :attr:`~ehss_design.design.registry.Controller.gain_names` order;
 ``M``   the nominal model ``R1, R2``;
-``Ad, Bd``  the discrete controller ``xi+ = Ad xi + Bd[:, :8] [x1, x2, x3, xd, dxd, ddxd, dddxd, u]`` of
+``Ad, Bd``  the discrete controller ``xi+ = Ad xi + Bd[:, :8] [x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, u]`` of
 its stored state ``xi`` (sampled mode 1), and in ``Bd[:, 8:15]`` the correction ``K`` of the
-state at the sample, ``z = xi + K [x1, ..., dddxd]`` (:mod:`ehss_design.design.discrete`);
+state at the sample, ``z = xi + K [x1, ..., dddx_d]`` (:mod:`ehss_design.design.discrete`);
 ``W``   per state: the sign of ``du/dz`` for integrator states (anti-windup), else 0;
 ``opts`` ``u_max`` (0: none), the three noise standard deviations, the sampled mode (0 continuous,
 1 linear discrete, 2 forward Euler), 1 if the controller estimates ``f_u``;
@@ -85,7 +85,7 @@ JIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract", "arcp", "nsz", "
 _INNER = dict(JIT_OPTIONS, no_cpython_wrapper=True)
 
 #: Bumped whenever the template changes meaning (part of every kernel's hash).
-TEMPLATE_VERSION = "12"
+TEMPLATE_VERSION = "13"
 
 _LOCK = threading.RLock()
 _MODULES: dict = {}
@@ -398,7 +398,7 @@ def _helpers(nz, integrators) -> str:
                    "return kq, x3, plant_acceleration(kq[1], kq[2], S[6, jj], *P[:3])"]
     rows = [" + ".join([f"Ad[{i}, {j}] * z[{j}]" for j in range(nz)] + [f"Bd[{i}, {k}] * w[{k}]" for k in range(8)])
             for i in range(nz)]
-    update = ["w = (y.x1, y.x2, y.x3, r.xd, r.dxd, r.ddxd, r.dddxd, u)", "if mode == 1:",
+    update = ["w = (y.x1, y.x2, y.x3, r[0], r[1], r[2], r[3], u)", "if mode == 1:",
               f"    zn = {_tuple(rows)}", "else:", "    dz = rates(z, y, r, u, g, m)",
               f"    zn = {_tuple(f'z[{i}] + period * dz[{i}]' for i in range(nz))}"]
     if integrators:
@@ -406,7 +406,7 @@ def _helpers(nz, integrators) -> str:
                                         "u != u_raw and W[{i}] * (u_raw - u) * (zn[{i}] - z[{i}]) > 0.0"))
     update.append("return zn")
     # the predictor-corrector methods' correction z = xi + K v (K in Bd's columns 8..14; zero for zoh and euler)
-    names = ("y.x1", "y.x2", "y.x3", "r.xd", "r.dxd", "r.ddxd", "r.dddxd")
+    names = ("y.x1", "y.x2", "y.x3", "r[0]", "r[1]", "r[2]", "r[3]")
     correct = ["return " + _tuple(" + ".join([f"z[{i}]"] + [f"Bd[{i}, {8 + k}] * {v}" for k, v in enumerate(names)])
                                   for i in range(nz))]
     start = ["return " + _tuple(" - ".join([f"z[{i}]"] + [f"Bd[{i}, {8 + k}] * {v}" for k, v in enumerate(names)])
@@ -731,7 +731,8 @@ def _inject(namespace, controller) -> None:
         "load_pressure_at_rest": _jitted(plant_equations.load_pressure_at_rest, done),
         "saturate": _jitted(plant_equations.saturate, done),
         "Measurement": registry.Measurement,
-        "Reference": registry.Reference,
+        # a controller still reading r.xd (0.2's names) gets a reference with those field names
+        "Reference": registry.LegacyReference if registry.reads_old_reference_names(controller) else registry.Reference,
         "NominalModel": registry.NominalModel,
         "sensor_noise": sensor_noise,
         "record": record,

@@ -282,8 +282,8 @@ def check_scenarios(design: Design, options: engine.EngineOptions = None) -> Non
 def _result(raw: engine.EngineRun, plant, nominal) -> SimulationResult:
     t = raw.column("t")
     x1 = raw.column("x1")
-    xd = raw.reference[0]
-    error = x1 - xd
+    x_d = raw.reference[0]
+    error = x1 - x_d
     u = raw.column("u")
     f_u = raw.column("f_u")
     f_hat = raw.column("f_hat")
@@ -303,7 +303,7 @@ def _result(raw: engine.EngineRun, plant, nominal) -> SimulationResult:
     if raw.actuator != "paper":   # (the paper's model is implied, so its results stay as they were)
         settings["actuator"] = raw.actuator
     return SimulationResult(
-        controller=raw.controller, scenario=raw.scenario, time=t, reference=xd, position=x1,
+        controller=raw.controller, scenario=raw.scenario, time=t, reference=x_d, position=x1,
         error=error, disturbance=f_u, estimate=f_hat, control=u, load_pressure=raw.column("P_L"),
         settings=settings, metrics=tracking_metrics(t, error),
         estimation=estimation_metrics(t, f_u, f_hat) if controller.estimates_disturbance else None,

@@ -202,11 +202,11 @@ class DesignPage:
         self.poles.xaxis.axis_label = "real part [1/s]"
         self.poles.yaxis.axis_label = "imaginary part [rad/s]"
 
-        self.time_sources = {k: ColumnDataSource({"t": [], "xd": [], "x1": [], "u": []}) for k in ("step", "scenario")}
+        self.time_sources = {k: ColumnDataSource({"t": [], "x_d": [], "x1": [], "u": []}) for k in ("step", "scenario")}
         self.step = _figure("Step (nonlinear engine)", height=230, width=420)
         self.scenario = _figure("Scenario", height=230, width=420)
         for fig, source in ((self.step, self.time_sources["step"]), (self.scenario, self.time_sources["scenario"])):
-            fig.line("t", "xd", source=source, color="#777777", line_dash="dashed", legend_label="x_d")
+            fig.line("t", "x_d", source=source, color="#777777", line_dash="dashed", legend_label="x_d")
             fig.line("t", "x1", source=source, color="#d62728", line_width=2, legend_label="x1")
             fig.legend.location = "top_left"
             fig.legend.label_text_font_size = "8pt"
@@ -480,10 +480,10 @@ class DesignPage:
             when = result.diverged.get(controller)
             self.run_labels[fig].text = f"the run diverged at t = {_fmt(when)} s"
             self._stale([fig], False)
-            self.time_sources[which].data = {"t": [], "xd": [], "x1": [], "u": []}
+            self.time_sources[which].data = {"t": [], "x_d": [], "x1": [], "u": []}
             return
-        t, x1, xd, u = decimate(run.time, run.position, run.reference, run.control)
-        self.time_sources[which].data = {"t": t, "xd": xd, "x1": x1, "u": u}
+        t, x1, x_d, u = decimate(run.time, run.position, run.reference, run.control)
+        self.time_sources[which].data = {"t": t, "x_d": x_d, "x1": x1, "u": u}
         name = "" if which == "step" else f"{result.scenario.name}: "
         self.run_labels[fig].text = (f"{name}max |e1| {_fmt(run.metrics.max_abs_error, 3, 'm')}, "
                                      f"max |u| {_fmt(run.effort.control_peak, 3, 'V')}")
