@@ -10,7 +10,7 @@ from ehss_design.design import Design
 from ehss_design.errors import InputError
 from ehss_design.model.scenarios import case, from_args
 from ehss_design.simulation import engine, reference
-from ehss_design.simulation.simulate import simulate
+from ehss_design.simulation.runs import simulate
 
 SCENARIO = from_args(x_d="0.002*sin(pi*t)", base=case(2))   # Case 2's load and perturbation, a 2-mm sine
 SHORT = {"plant": {"stroke": 0.02}}

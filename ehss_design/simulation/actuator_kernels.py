@@ -191,7 +191,9 @@ def _inject(namespace, controller, model) -> None:
         "acceleration_rate": base._jitted(model.acceleration_rate, done),
         "plant_initial_state": base._jitted(model.initial_state, done),
         "saturate": base._jitted(base.plant_equations.saturate, done),
-        "Measurement": registry.Measurement, "Reference": registry.Reference,
+        "Measurement": registry.Measurement,
+        # a controller still reading r.xd (0.2's names) gets a reference with those field names
+        "Reference": registry.LegacyReference if registry.reads_old_reference_names(controller) else registry.Reference,
         "NominalModel": registry.NominalModel,
         "sensor_noise": base.sensor_noise, "record": base.record, "check": base.check, "settle": base.settle,
         "start": base.start,

@@ -68,7 +68,7 @@ def _text(results, failures, table) -> str:
 def _open_loop(args):
     from ehss_design.errors import InputError
     from ehss_design.model.schema import SIMULATION
-    from ehss_design.simulation.simulate import simulate_open_loop
+    from ehss_design.simulation.runs import simulate_open_loop
 
     text = args.open_loop.strip()
     name, sep, expression = text.partition("=")
