@@ -45,19 +45,19 @@ cfo_real cfo_step(cfo_state *s, const cfo_real y[3], const cfo_real r[4])
     const cfo_real x1 = y[0];
     const cfo_real x2 = y[1];
     const cfo_real x3 = y[2];
-    const cfo_real xd = r[0];
-    const cfo_real dxd = r[1];
-    const cfo_real ddxd = r[2];
-    const cfo_real dddxd = r[3];
+    const cfo_real x_d = r[0];
+    const cfo_real dx_d = r[1];
+    const cfo_real ddx_d = r[2];
+    const cfo_real dddx_d = r[3];
     const cfo_real z0 = s->z[0];
     const cfo_real z1 = s->z[1];
     const cfo_real z2 = s->z[2];
     const cfo_real z3 = s->z[3];
     /* output: the unsaturated command and the estimate (traced equations, numbers substituted) */
-    const cfo_real u_raw = 8.980650842130509e-06*dddxd + 0.021104529479006696*ddxd + 4.804836794207507*dxd - 16555.86754620113*x1 - 21.81991170592109*x2 - 0.061517458268593984*x3 + 188.63138641827763*xd + 16367.236159782853*z0 + 45.4645448882857*z1 + 0.04041292878958729*z2 - 8.980650842130509e-06*z3;
+    const cfo_real u_raw = 8.980650842130509e-06*dddx_d + 0.021104529479006696*ddx_d + 4.804836794207507*dx_d - 16555.86754620113*x1 - 21.81991170592109*x2 - 0.061517458268593984*x3 + 188.63138641827763*x_d + 16367.236159782853*z0 + 45.4645448882857*z1 + 0.04041292878958729*z2 - 8.980650842130509e-06*z3;
     const cfo_real f_hat = 1822500000.0*x1 + 5062500.0*x2 + 4500.0*x3 - 1822500000.0*z0 - 5062500.0*z1 - 4500.0*z2 + z3;
     const cfo_real u = u_raw;
-    /* state update z+ = Ad z + Bd [x1, x2, x3, xd, dxd, ddxd, dddxd, u] (euler) */
+    /* state update z+ = Ad z + Bd [x1, x2, x3, x_d, dx_d, ddx_d, dddx_d, u] (euler) */
     const cfo_real zn0 = z0 + 0.0001*z1;
     const cfo_real zn1 = z1 + 0.0001*z2;
     const cfo_real zn2 = -182250.0*z0 - 506.25*z1 + 0.55*z2 + 0.0001*z3 + 182250.0*x1 + 189.46371717171718*x2 + 0.45*x3 + 11.135050427623204*u;
