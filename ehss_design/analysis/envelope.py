@@ -484,21 +484,21 @@ def _actuator_envelope(design, samples):
         for scenario in design.scenarios:
             duration = scenario.duration or design.table("simulation")["duration"]
             times = np.linspace(0.0, duration, samples)
-            xd, dxd, ddxd, _, _, f_d, _, delta = scenario.signals(times)
+            x_d, dx_d, ddx_d, _, _, f_d, _, delta = scenario.signals(times)
             guess, previous, commands = x0.copy(), None, []
             for k, t in enumerate(times):
-                found = quasi_static_state(actuator, xd[k], dxd[k], ddxd[k], f_d[k], delta[k], guess, scales)
+                found = quasi_static_state(actuator, x_d[k], dx_d[k], ddx_d[k], f_d[k], delta[k], guess, scales)
                 if found is None:           # (P_L: the lumped model's load pressure of the same motion)
                     infeasible.append({"scenario": scenario.name, "time": float(t), "uncertainty": dict(label),
-                                       "P_L": float((plant.m * ddxd[k] + plant.B * dxd[k] + f_d[k]) / plant.A)})
+                                       "P_L": float((plant.m * ddx_d[k] + plant.B * dx_d[k] + f_d[k]) / plant.A)})
                     previous = None
                     continue
                 x, u = found
                 guess = x
                 commands.append(abs(u))
                 spool = x[valve[0]] if valve else u
-                record = {"kind": "scenario", "scenario": scenario.name, "time": float(t), "x_p": float(xd[k]),
-                          "v": float(dxd[k]), "f_d": float(f_d[k]), "delta": float(delta[k])}
+                record = {"kind": "scenario", "scenario": scenario.name, "time": float(t), "x_p": float(x_d[k]),
+                          "v": float(dx_d[k]), "f_d": float(f_d[k]), "delta": float(delta[k])}
                 flips = previous is not None and previous[2] * spool < 0
                 directions = (1.0, -1.0) if spool == 0.0 else (math.copysign(1.0, spool),)
                 for direction in directions:
