@@ -18,7 +18,7 @@ from ehss_design.design import Design, loops, registry
 from ehss_design.design.registry import Controller
 
 #: The paper's design with LADRC at its earlier 450/45 rad/s (the numbers below are of it).
-PAPER = Design.paper().with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0})
+PAPER = Design.paper().with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0, "ladrc.order": 3})
 PD_GAINS = {"kp": 550.0, "kd": 0.2, "wf": 2000.0}
 
 

@@ -76,7 +76,7 @@ def _ladrc_design_model_loop(design):
 @pytest.mark.parametrize("bandwidths", [(450.0, 45.0), (200.0, 50.0), (1000.0, 80.0)])
 def test_ladrc_poles_on_its_design_model_are_omega_o_and_omega_c(bandwidths):
     wo, wc = bandwidths
-    d = PAPER.with_values({"ladrc.observer_bandwidth": wo, "ladrc.bandwidth": wc})
+    d = PAPER.with_values({"ladrc.observer_bandwidth": wo, "ladrc.bandwidth": wc, "ladrc.order": 3})
     loop = _ladrc_design_model_loop(d)
     A = np.asarray(control.linearize(loop, np.zeros(loop.nstates), np.zeros(loop.ninputs)).A)
     _polynomial_close(np.linalg.eigvals(A), [-wo] * 4 + [-wc] * 3, rtol=1e-9)
@@ -87,7 +87,7 @@ def test_ladrc_designed_eigenvalues_on_the_nominal_jerk_model():
     omega_o: the loop is not the designed one, and (like PID) unstable on (7); the physical plant's damping
     (phi P_L) makes it stable. The reported designed eigenvalues say so. (With the observer at the paper's
     450 rad/s; the default puts it above the resonance.)"""
-    below = PAPER.with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0})
+    below = PAPER.with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0, "ladrc.order": 3})
     r = closed_loop.analyze_closed_loop(below, "ladrc", sampling=False)
     R1 = PAPER.nominal_model.R1
     assert not r.designed_stable and r.stable

@@ -21,9 +21,9 @@ PREVIOUS = {
 }
 
 
-#: The previous numbers are of zoh, and LADRC's of its first (badly specified) bandwidths, 450 and 45 rad/s.
+#: The previous numbers are of zoh, and LADRC's of its first (badly specified) design: third order at 450 and 45 rad/s.
 EARLIER = Design.paper().with_values({"simulation.discretization": "zoh", "ladrc.observer_bandwidth": 450.0,
-                                      "ladrc.bandwidth": 45.0})
+                                      "ladrc.bandwidth": 45.0, "ladrc.order": 3})
 
 
 @pytest.fixture(scope="module")

@@ -191,7 +191,8 @@ def test_gains_from_a_bandwidth_are_one_type_for_every_controller():
         law = gains_from_bandwidth(design, name, 40.0).values
         assert {k: law[k] for k in bsmc.BSMCGains.__dataclass_fields__} == bsmc.gains_from_bandwidth(40.0).to_dict()
     assert gains_from_bandwidth(design, "pid", 40.0).values == pid.gains_from_bandwidth(40.0, design.plant)[0].to_dict()
-    assert gains_from_bandwidth(design, "ladrc", 40.0).values == ladrc.gains(ladrc.default_observer_bandwidth(design), 40.0)
+    assert gains_from_bandwidth(design, "ladrc", 40.0).values == ladrc.gains(
+        ladrc.default_observer_bandwidth(design), 40.0, 3, design.nominal_model.R2)
 
 
 def test_numeric_vectors_are_read_only_numpy_arrays_and_lists_in_to_dict():

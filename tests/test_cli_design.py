@@ -11,6 +11,7 @@ import pytest
 import sympy as sp
 
 from ehss_design import cli
+from ehss_design.design import Design
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -87,11 +88,20 @@ def test_law_gains_from_a_bandwidth(capsys):
     np.testing.assert_allclose(poles, [-2000.0, -200.0, -50.0], rtol=1e-9)
     assert data["theorem2"]["satisfied"] is True and data["gains"]["c1"] == pytest.approx(20.0)
     assert run_json(["gains", "--controller", "bsmc"], capsys)["bandwidth"] == 45.0
-    data = run_json(["gains", "--controller", "ladrc", "--bandwidth", "30", "--observer-bandwidth", "300"], capsys)
+    data = run_json(["gains", "--controller", "ladrc", "--bandwidth", "30", "--observer-bandwidth", "300",
+                     "--order", "3"], capsys)
     g = data["gains"]
     np.testing.assert_allclose([g["beta1"], g["beta2"], g["beta3"], g["beta4"]],
                                [4 * 300, 6 * 300 ** 2, 4 * 300 ** 3, 300 ** 4], rtol=1e-12)
     np.testing.assert_allclose([g["kp"], g["kv"], g["ka"]], [30 ** 3, 3 * 30 ** 2, 3 * 30], rtol=1e-12)
+    assert data["order"] == 3 and data["order_from"] == "--order" and len(data["poles"]) == 7
+    # 300 rad/s is below half the resonance (1780 rad/s): the rule takes order 1, b0 = -R2/R1, (s + w)^2 and s + w_c
+    data = run_json(["gains", "--controller", "ladrc", "--bandwidth", "30", "--observer-bandwidth", "300"], capsys)
+    model = Design.paper().nominal_model
+    assert data["order"] == 1 and data["order_from"] == "rule" and set(data["gains"]) == {"beta1", "beta4", "kp", "b0"}
+    np.testing.assert_allclose([data["gains"][k] for k in ("beta1", "beta4", "kp", "b0")],
+                               [2 * 300, 300 ** 2, 30, -model.R2 / model.R1], rtol=1e-12)
+    assert sorted(complex(*p).real for p in data["poles"]) == [-300.0, -300.0, -30.0]
     data = run_json(["gains", "--controller", "pid", "--bandwidth", "10"], capsys)
     assert data["rule"]["loop_gain"] == 10.0 and data["rule"]["capped"] is False
     assert data["gains"]["kp"] == pytest.approx(10.0 / data["rule"]["velocity_gain"], rel=1e-12)

@@ -14,7 +14,7 @@ from ehss_design.design import Design, loops
 from ehss_design.errors import InputError
 
 #: The paper's design with LADRC at its earlier 450/45 rad/s (the numbers below are of it).
-PAPER = Design.paper().with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0})
+PAPER = Design.paper().with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0, "ladrc.order": 3})
 PLANT = PAPER.plant
 CONTROLLERS = ("cfo", "eso", "pid", "ladrc")
 

@@ -220,7 +220,7 @@ def test_with_values_ladrc_observer_bandwidth_keeps_the_tracking_bandwidth():
     so omega_c silently became omega_o / 10)."""
     design = Design.from_dict({"ladrc": {"observer_bandwidth": 300.0, "bandwidth": 20.0}})
     faster = design.with_values({"ladrc.observer_bandwidth": 500.0})
-    assert faster.table("ladrc") == {"observer_bandwidth": 500.0, "bandwidth": 20.0}
+    assert faster.table("ladrc") == {"order": None, "observer_bandwidth": 500.0, "bandwidth": 20.0}
     provenance = faster.gains("ladrc").provenance
     assert provenance["observer"]["bandwidth"] == 500.0 and provenance["law"]["bandwidth"] == 20.0
     assert design.with_values({"ladrc.bandwidth": 30.0}).table("ladrc")["observer_bandwidth"] == 300.0

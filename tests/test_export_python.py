@@ -22,7 +22,7 @@ BUILT_IN = ("pid", "eso", "cfo", "ladrc")
 @pytest.fixture(scope="module")
 def design():
     """The paper's design with LADRC at its earlier 450/45 rad/s, whose zoh is stable at 1e-4 s."""
-    return Design.paper().with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0})   # LADRC at 450/45 rad/s
+    return Design.paper().with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0, "ladrc.order": 3})   # LADRC at 450/45 rad/s
 
 
 def discrete(design, name, method=DEFAULT_METHOD, u_max=math.inf):

@@ -13,8 +13,9 @@ form), ``R1`` and ``R2`` are derived here from them, and LADRC is Gao's:
   nonlinear loop (rtol 1e-9).
 
 The toolkit's default rule must put the observer above the resonance and give
-the same numbers; and the badly specified LADRC (observer at 450 rad/s, below
-the resonance) keeps its 6.1 deg.
+the same numbers; and the badly specified LADRC (third order with the observer
+at 450 rad/s, below the resonance) keeps its 6.1 deg. (Orders 1 and 2:
+``tests/test_ladrc_orders.py``.)
 """
 
 import math
@@ -135,7 +136,7 @@ def test_phase_margin_of_the_default_against_the_hand_derivation():
 def test_the_observer_below_the_resonance_keeps_its_six_degrees():
     pm = hand_phase_margin(450.0, 45.0)
     assert pm == pytest.approx(6.1, abs=0.05)
-    slow = PAPER.with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0})
+    slow = PAPER.with_values({"ladrc.observer_bandwidth": 450.0, "ladrc.bandwidth": 45.0, "ladrc.order": 3})
     assert analyze_closed_loop(slow, "ladrc", sampling=()).margins.phase_margin_deg == pytest.approx(pm, abs=0.05)
 
 

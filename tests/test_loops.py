@@ -49,8 +49,9 @@ def hand_rhs(controller, x, w, t=0.0, delta=None, plant=PLANT):
     elif controller == "ladrc":
         g = DESIGN.gains("ladrc").values
         z = x[3:7]
-        u = ladrc.control_law(*z, x_d, dx_d, ddx_d, dddx_d, g["kp"], g["kv"], g["ka"], jc.R2)
-        ctrl_rates = ladrc.eso_derivatives(*z, x_p, u, g["beta1"], g["beta2"], g["beta3"], g["beta4"], jc.R2)
+        u = ladrc.control_law(*z, x_d, dx_d, ddx_d, dddx_d, g["kp"], g["kv"], g["ka"], jc.R2, 0.0, 0.0, 1.0)
+        ctrl_rates = ladrc.eso_derivatives(*z, x_p, u, g["beta1"], g["beta2"], g["beta3"], g["beta4"], jc.R2,
+                                           0.0, 0.0, 1.0)
     else:
         gains = observer_gains(controller)
         z = x[3:7]

@@ -106,7 +106,8 @@ def state_scale(A, B, r, xeq, *, min_frequency_ratio: float = 0.0) -> np.ndarray
 
     The response is ``max_w |((jw I - A)^-1 B r)_i|`` over the system's own
     frequencies ``|lambda_k|`` (those above ``min_frequency_ratio`` of the largest) and 1 rad/s. Free of units (the states span 1e-3 m
-    to 1e6 Pa) and non-zero for states without a static response.
+    to 1e6 Pa) and non-zero for states without a static response; a state no
+    input reaches and at rest (a slot a lower-order LADRC does not use) gets 1.
     """
     A = np.asarray(A, dtype=float)
     n = A.shape[0]
@@ -122,7 +123,8 @@ def state_scale(A, B, r, xeq, *, min_frequency_ratio: float = 0.0) -> np.ndarray
             response = np.maximum(response, np.abs(np.linalg.solve(1j * om * np.eye(n) - A, np.asarray(B) @ r)))
         except np.linalg.LinAlgError:
             continue
-    return np.abs(np.asarray(xeq, dtype=float)) + response
+    size = np.abs(np.asarray(xeq, dtype=float)) + response
+    return np.where(size > 0.0, size, 1.0)
 
 
 def _wrapped(system, s, r):

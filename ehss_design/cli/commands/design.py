@@ -46,6 +46,9 @@ class Gains:
                                  "bandwidth (default: a tenth of the design's observer bandwidth)")
         parser.add_argument("--observer-bandwidth", default=None, metavar="OMEGA",
                             help="LADRC's observer bandwidth [rad/s] (default: the design's)")
+        parser.add_argument("--order", default=None, metavar="N",
+                            help="LADRC's order, 1, 2 or 3 (default: the design's, or the rule: 1 with the observer "
+                                 "at or below half the hydraulic resonance, else 3)")
         parser.add_argument("--pattern", choices=_PATTERNS, default=None,
                             help="observer pole pattern (default paper: (s+w)^2 (s+4w)^2)")
         parser.add_argument("--poles", default=None, metavar="P1,P2,P3,P4",
@@ -62,6 +65,8 @@ class Gains:
         from ehss_design.cli.commands import design_from_args
         from ehss_design.errors import InputError
 
+        if args.controller != "ladrc" and args.order is not None:
+            raise InputError("--order", args.order, "applies to --controller ladrc")
         if args.controller is None:
             if args.observer_bandwidth is not None:
                 raise InputError("--observer-bandwidth", args.observer_bandwidth, "applies to --controller ladrc")
@@ -103,6 +108,14 @@ def _observer_gains(args, design):
     lines.append(f"  stable: {'yes' if result.stability.stable else 'NO'}"
                  + ("" if result.unique else f"  ({len(result.solutions)} real positive solutions)"))
     return Output(data, "\n".join(lines))
+
+
+def _integer(text):
+    """``--order``'s text as an int when it is one (else unchanged, for the check to name it)."""
+    try:
+        return int(text) if str(text).strip().lstrip("+-").isdigit() else text
+    except ValueError:
+        return text
 
 
 def _as_option(exc, **shown):
@@ -160,25 +173,37 @@ def _law_gains(args, design):
         if args.bandwidth is None and (args.observer_bandwidth is not None
                                        or prov["law"]["bandwidth_from"] != "ladrc.bandwidth"):
             bandwidth = ladrc.DEFAULT_BANDWIDTH_RATIO * observer_bandwidth
-        values = ladrc.gains(observer_bandwidth, bandwidth)
-        poles = [complex(-observer_bandwidth)] * 4 + [complex(-bandwidth)] * 3
-        chosen = design.with_values({"ladrc.observer_bandwidth": observer_bandwidth, "ladrc.bandwidth": bandwidth})
+        chosen_values = {"ladrc.observer_bandwidth": observer_bandwidth, "ladrc.bandwidth": bandwidth}
+        if args.order is not None:
+            chosen_values["ladrc.order"] = ladrc.check_order(_integer(args.order), "--order")
+        chosen = design.with_values(chosen_values)
+        designed = chosen.gains("ladrc")
+        structure = designed.provenance["structure"]
+        order = structure["order"]
+        values = ladrc.used_gains(designed.values, order)
+        poles = ladrc.idealised_poles(observer_bandwidth, bandwidth, order)
         loop = analyze_closed_loop(chosen, "ladrc", sampling=())
         slowest = max(z.real for z in loop.eigenvalues)
         dominant = [z for z in loop.eigenvalues if abs(z.real - slowest) <= 1e-9 * abs(slowest) + 1e-12]
         m = loop.margins
         omega_h = ladrc.hydraulic_resonance(design.nominal_model)
         rule = args.observer_bandwidth is None and prov["observer"]["bandwidth_from"] != "ladrc.observer_bandwidth"
-        data = {"controller": "ladrc", "order": 3, "bandwidth": bandwidth, "observer_bandwidth": observer_bandwidth,
+        order_rule = structure["order_from"] != "ladrc.order" and args.order is None
+        data = {"controller": "ladrc", "order": order, "order_from": "rule" if order_rule else (
+                    "--order" if args.order is not None else "ladrc.order"),
+                "b0": structure["b0"], "b0_from": structure["b0_from"],
+                "bandwidth": bandwidth, "observer_bandwidth": observer_bandwidth,
                 "observer_bandwidth_from": "rule" if rule else ("--observer-bandwidth" if args.observer_bandwidth
                                                                  is not None else "ladrc.observer_bandwidth"),
                 "hydraulic_resonance": omega_h, "gains": values, "poles": poles,
                 "linearised": {"stable": loop.stable, "dominant_poles": dominant,
                                "phase_margin_deg": m.phase_margin_deg, "gain_margin": m.gain_margin,
                                "sensitivity_peak": m.sensitivity_peak}}
-        extra = [f"  order 3 (b0 = R2); hydraulic resonance sqrt(-R1) = {omega_h:.6g} rad/s; observer "
-                 + (f"{ladrc.OBSERVER_OVER_RESONANCE:g} times it (the default rule: above the resonance)" if rule
-                    else ("below" if observer_bandwidth < omega_h else "above") + " it (given)"),
+        where = (f"{ladrc.OBSERVER_OVER_RESONANCE:g} times it (the default rule: above the resonance)" if rule
+                 else f"{observer_bandwidth / omega_h:.3g} times it (given)" if omega_h > 0 else "(given)")
+        extra = [f"  order {order} ({'the rule: ' + structure['order_from'] if order_rule else 'given'}), "
+                 f"b0 = {structure['b0_from']} = {structure['b0']:.6g}",
+                 f"  hydraulic resonance sqrt(-R1) = {omega_h:.6g} rad/s; observer {where}",
                  f"  linearised closed loop: {'stable' if loop.stable else 'UNSTABLE'}, dominant poles "
                  + ", ".join(complex_text(z) for z in dominant)
                  + f"; phase margin {m.phase_margin_deg:.4g} deg, gain margin {m.gain_margin:.4g}, "

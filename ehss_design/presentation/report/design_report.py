@@ -550,15 +550,21 @@ def simulation_section(ctx) -> Section:
 
 
 def _ladrc_compared(design) -> str:
-    """Which LADRC the comparisons use: its bandwidths and where they come from."""
+    """Which LADRC the comparisons use: its order, ``b0``, bandwidths and where they come from."""
     from ehss_design.design import ladrc
 
     prov = design.gains("ladrc").provenance
+    structure = prov["structure"]
     wo, wc = prov["observer"]["bandwidth"], prov["law"]["bandwidth"]
     rule = prov["observer"]["bandwidth_from"] != "ladrc.observer_bandwidth"
+    order_rule = structure["order_from"] != "ladrc.order"
     omega_h = ladrc.hydraulic_resonance(design.nominal_model)
-    return (f"The LADRC compared is third order (b0 = R2), with its observer at {fmt(wo, 4)} rad/s and its tracking "
-            f"poles at {fmt(wc, 4)} rad/s"
+    order_name = {1: "first", 2: "second", 3: "third"}[structure["order"]]
+    b0 = structure["b0_from"].split(" (")[0]
+    return (f"The LADRC compared is {order_name} order (b0 = {b0} = {fmt(structure['b0'], 5)}"
+            + (f", the order by the toolkit's rule: {structure['order_from']}" if order_rule else
+               ", the design's [ladrc] order")
+            + f"), with its observer at {fmt(wo, 4)} rad/s and its tracking poles at {fmt(wc, 4)} rad/s"
             + (f": the toolkit's rule, the observer at {fmt(ladrc.OBSERVER_OVER_RESONANCE)} times the hydraulic "
                f"resonance sqrt(-R1) = {fmt(omega_h, 4)} rad/s (an ESO below the resonance cannot follow it), "
                f"the tracking bandwidth a tenth of it" if rule else " (the design's [ladrc] bandwidths)") + ".")
