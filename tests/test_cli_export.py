@@ -35,7 +35,7 @@ def cfo_c(tmp_path_factory):
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         status = main(["export", "--controller", "cfo", "--sample-period", "1e-4", "--method", "zoh",
-                       "--language", "c", "-o", str(directory), "--json"])
+                       "--allow-inaccurate", "--language", "c", "-o", str(directory), "--json"])
     return status, json.loads(buf.getvalue()), directory
 
 

@@ -11,8 +11,10 @@
   the linear form ``C xi + D v`` and ``Ad xi + Bd w``;
 * Case 2 at ``Ts = 1e-4`` s: every controller sampled by the default method
   tracks within 2x of its continuous run, and the default is the method that
-  tracks best; a method outside 2x is refused at that period by the export's
-  stability check, except foh, tustin and zoh on CFO-BSMC (recorded).
+  tracks best; every method offered either tracks within 2x or is refused at
+  that period, with the reason: by the stability check when the loop is
+  unstable, else by the tracking check (``export`` exits 2 naming the
+  method, ``export_controller`` raises an InputError, nothing is written).
 """
 
 import math
@@ -131,14 +133,56 @@ def test_the_default_method_tracks_best(case2):
 
 
 def test_what_the_other_methods_cost_cfo_bsmc(case2):
-    """Recorded, not hidden: the command hold costs foh and tustin their accuracy on CFO-BSMC (about 2.5x at
-    1e-4 s), and zoh, which also holds the measurements, biases the CFO by l3 Ts/2 times the velocity
-    (about 260x); the other controllers keep every method within 2x."""
+    """Recorded: the command hold costs foh and tustin their accuracy on CFO-BSMC (about 2.6x at 1e-4 s), and
+    zoh, which also holds the measurements, biases the CFO by l3 Ts/2 times the velocity (about 260x); the
+    export refuses the three at that period (the next test); the other controllers keep every method within 2x."""
     cfo = case2["cfo"]
     assert 2.0 < cfo.ratio["foh"] < 3.5 and 2.0 < cfo.ratio["tustin"] < 3.5
     assert cfo.ratio["zoh"] > 100.0
     for name in ("pid", "eso"):
         assert all(r is not None and r <= 2.0 for r in case2[name].ratio.values()), (name, case2[name].ratio)
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
+def test_every_method_keeps_the_case2_tracking_or_is_refused_with_the_reason(design, case2, name, tmp_path):
+    """The issue's test: CFO-BSMC, ESO-BSMC, PID and LADRC sampled at 1e-4 s on Case 2, every method: within 2x
+    of the continuous run, or refused at that period -- by the stability check (unstable) or by the tracking
+    check, whose verdict is the simulations' ratio and whose reason names the ratio and the method that keeps
+    the design; the CLI exits 2 with that one line and writes nothing."""
+    from ehss_design import cli
+    from ehss_design.errors import InputError
+    from ehss_design.export import UnstableExport, check_export, check_tracking, export_controller
+
+    t = case2[name]
+    label = registry.get(name).label
+    for method in METHODS:
+        kept = t.ratio[method] is not None and t.ratio[method] <= 2.0
+        stability = check_export(design, name, TS, method)
+        if stability.refused:
+            assert not kept, (method, t.ratio[method])
+            with pytest.raises(UnstableExport, match="unstable"):
+                export_controller(design, name, TS, method)
+            continue
+        verdict = check_tracking(design, name, TS, method)
+        assert verdict.checked and verdict.scenario == "case2"
+        assert verdict.ratio == pytest.approx(t.ratio[method], rel=1e-9) if t.ratio[method] else verdict.ratio is None
+        assert verdict.refused is not kept, (method, verdict)
+        folder = tmp_path / method
+        if kept:
+            assert export_controller(design, name, TS, method, directory=folder).tracking.within
+            continue
+        with pytest.raises(InputError) as info:
+            export_controller(design, name, TS, method, directory=folder)
+        message = str(info.value)
+        assert info.value.field == "method" and info.value.value == method and "\n" not in message
+        assert f"{label} sampled at Ts = 0.0001 s by {method}" in message and "times the continuous" in message
+        assert f"euler keeps {verdict.default_ratio:.3g} times it" in message
+        assert not folder.exists()
+        status = cli.main(["export", "--controller", name, "--method", method, "--sample-period", "1e-4",
+                           "-o", str(folder)])
+        assert status == 2 and not folder.exists()
+        marked = export_controller(design, name, TS, method, allow_inaccurate=True)
+        assert marked.tracking.refused and "WARNING: INACCURATE" in marked.sources[f"{name}_controller.h"]
 
 
 def test_ladrc_keeps_its_tracking_or_the_method_is_refused(design, case2):

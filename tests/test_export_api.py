@@ -67,7 +67,7 @@ def test_files_are_written_atomically(design, tmp_path):
 
 @pytest.mark.parametrize("name", BUILT_IN)
 def test_zoh_poles_are_python_controls(design, name):
-    result = export_controller(design, name, TS, method="zoh")
+    result = export_controller(design, name, TS, method="zoh", allow_inaccurate=True)
     sampled = control.sample_system(continuous_statespace(design, name), TS, method="zoh")
     assert same_poles(result.discrete_poles, sampled.poles())
     assert same_poles(result.continuous_poles, continuous_statespace(design, name).poles())
@@ -79,7 +79,7 @@ def test_zoh_poles_are_python_controls(design, name):
 @pytest.mark.parametrize("name", BUILT_IN)
 def test_tustin_and_euler_poles_are_recorded(design, name):
     continuous = np.array(export_controller(design, name, TS).continuous_poles)
-    tustin = export_controller(design, name, TS, method="tustin")
+    tustin = export_controller(design, name, TS, method="tustin", allow_inaccurate=True)
     bilinear = control.sample_system(continuous_statespace(design, name), TS, method="tustin")
     assert same_poles(tustin.discrete_poles, bilinear.poles())
     assert same_poles(tustin.discrete_poles, (1 + continuous * TS / 2) / (1 - continuous * TS / 2))
@@ -105,7 +105,8 @@ def test_operation_counts(design, name):
 
 
 def test_operation_counts_of_the_paper_controllers(design):
-    counts = {n: export_controller(design, n, TS, "zoh", u_max=10.0 if n == "pid" else None).operations["generated"]
+    counts = {n: export_controller(design, n, TS, "zoh", u_max=10.0 if n == "pid" else None,
+                                  allow_inaccurate=True).operations["generated"]
               for n in BUILT_IN}
     cfo = counts["cfo"]
     assert cfo["command"] == {"multiplications": 11, "divisions": 0, "additions": 10, "negations": 0, "functions": 0}

@@ -72,7 +72,7 @@ def test_sampled_loop_signals(design):
 @pytest.mark.parametrize("step", [1e-4, 5e-5])
 def test_generated_class_in_plain_loop_reproduces_engine(design, step):
     """The exported Python module in run_controller gives the engine's sampled CFO-BSMC run (2 s of Case 2)."""
-    (source,) = export_controller(design, "cfo", TS, "zoh", language="python").sources.values()
+    (source,) = export_controller(design, "cfo", TS, "zoh", language="python", allow_inaccurate=True).sources.values()
     module = types.ModuleType("cfo_controller")
     exec(compile(source, "cfo_controller.py", "exec"), module.__dict__)
     result = run_controller(module.CFOController().step, design.plant, case(2), TS, 2.0, step)

@@ -78,7 +78,7 @@ def test_one_step_equals_discrete_controller_step(design, name, method):
     """From the same state, u, f_hat and the next state agree with DiscreteController.step to round-off."""
     u_max = 2.0 if name == "pid" else None
     cls = controller_class(load(export_controller(design, name, TS, method=method, language="python",
-                                                  u_max=u_max)))
+                                                  u_max=u_max, allow_inaccurate=True)))
     dc = discrete(design, name, method, u_max or math.inf)
     samples = []
     c = cls()

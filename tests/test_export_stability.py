@@ -52,7 +52,7 @@ def test_the_three_paths_refuse_the_same_periods(design, name, capsys, tmp_path)
         # CLI
         target = tmp_path / f"cli_{period:g}"
         status, data, _ = _cli(capsys, "--controller", name, "--sample-period", repr(period), "--method", "zoh",
-                               "-o", str(target))
+                               "--allow-inaccurate", "-o", str(target))
         assert (status == 1) is refused and target.exists() is not refused
         if refused:
             assert "unstable" in data["error"]["message"]
@@ -60,13 +60,13 @@ def test_the_three_paths_refuse_the_same_periods(design, name, capsys, tmp_path)
         folder = tmp_path / f"api_{period:g}"
         if refused:
             with pytest.raises(UnstableExport) as info:
-                export_controller(design, name, period, "zoh", directory=folder)
+                export_controller(design, name, period, "zoh", directory=folder, allow_inaccurate=True)
             assert isinstance(info.value, ComputationError) and info.value.stability == verdict
             assert not folder.exists()
-            marked = export_controller(design, name, period, "zoh", allow_unstable=True)
+            marked = export_controller(design, name, period, "zoh", allow_unstable=True, allow_inaccurate=True)
             assert "WARNING: UNSTABLE" in marked.sources[f"{name}_controller.h"]
         else:
-            result = export_controller(design, name, period, "zoh", directory=folder)
+            result = export_controller(design, name, period, "zoh", directory=folder, allow_inaccurate=True)
             assert result.stability == verdict and "UNSTABLE" not in result.sources[f"{name}_controller.h"]
         # report
         d = design.with_values({"analysis.sampling_period": period, "export.controller": name,
@@ -81,7 +81,7 @@ def test_the_three_paths_refuse_the_same_periods(design, name, capsys, tmp_path)
 
 def ctx_header(design, name, period):
     """The header the report writes (the report exports with allow_unstable=True)."""
-    return export_controller(design, name, period, "zoh", allow_unstable=True).sources[f"{name}_controller.h"]
+    return export_controller(design, name, period, "zoh", allow_unstable=True, allow_inaccurate=True).sources[f"{name}_controller.h"]
 
 
 def test_the_spectral_radius_is_that_of_the_loop_assembled_here(design):

@@ -114,7 +114,8 @@ def test_stateless_controller(user_controllers):
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_user_controllers_compile_and_run_as_python(user_controllers, tmp_path, name, method, precision):
     options = dict(method=method, u_max=2.0)
-    result = export_controller(user_controllers, name, TS, precision=precision, directory=tmp_path, **options)
+    result = export_controller(user_controllers, name, TS, precision=precision, directory=tmp_path,
+                               allow_inaccurate=True, **options)
     source = next(p for p in result.paths if p.endswith(".c"))
     library = str(tmp_path / f"lib{name}.so")
     done = subprocess.run([CC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-shared", "-fPIC",

@@ -313,10 +313,12 @@ def _signals(steps):
 def test_export_python_and_c_run_the_zoh_discretisation(design_file, tmp_path):
     design = Design.load(design_file)
     period = design.table("export")["sample_period"]
+    # zoh misses the continuous tracking (about 95x on Case 2, the CFO's l3 Ts/2 bias): written on request
     status, out = _cli("export", "--design", design_file, "-o", tmp_path / "py", "--language", "python",
-                       "--method", "zoh")
+                       "--method", "zoh", "--allow-inaccurate")
     assert status == 0, out
-    status, out = _cli("export", "--design", design_file, "-o", tmp_path / "c", "--method", "zoh")
+    status, out = _cli("export", "--design", design_file, "-o", tmp_path / "c", "--method", "zoh",
+                       "--allow-inaccurate")
     assert status == 0, out
     Ad, Bd, C, D = _zoh(design, period)
     signals = _signals(200)

@@ -31,10 +31,11 @@ from ehss_design.export.stability import ExportStability, UnstableExport, check_
 from ehss_design.model.parameters import check_choice
 from ehss_design.model.schema import atomic_write_files
 from ehss_design.results import Result, vector_fields
+from ehss_design.simulation.sampled_tracking import TrackingCheck, check_tracking
 from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["export_controller", "ExportResult", "LANGUAGES", "PRECISIONS", "check_export", "ExportStability",
-           "UnstableExport", "design_command_limit"]
+           "UnstableExport", "design_command_limit", "TrackingCheck", "check_tracking"]
 
 LANGUAGES = ("c", "python")
 PRECISIONS = c_code.PRECISIONS
@@ -76,6 +77,12 @@ class ExportResult(Result):
         The sampled-data check (:func:`~ehss_design.export.stability.check_export`);
         ``stability.refused`` when the files were generated at an unstable
         period with ``allow_unstable=True`` (their header says so).
+    tracking : TrackingCheck or None
+        Whether the sampled controller keeps the continuous tracking
+        (:func:`~ehss_design.simulation.sampled_tracking.check_tracking`; None
+        when the loop is unstable, which the stability check already refuses);
+        ``tracking.refused`` when written anyway with ``allow_inaccurate=True``
+        (the header says so).
     """
 
     controller: str
@@ -90,6 +97,7 @@ class ExportResult(Result):
     pole_error: float
     settings: dict
     stability: ExportStability
+    tracking: TrackingCheck = None
 
     def __post_init__(self):
         vector_fields(self, "continuous_poles", "discrete_poles", "exact_poles")
@@ -105,7 +113,7 @@ class ExportResult(Result):
 @on_one_blas_thread
 def export_controller(design, controller, sample_period: float, method: str = "euler", language: str = "c",
                       precision: str = "double", u_max: float = None, directory=None, *,
-                      allow_unstable: bool = False) -> ExportResult:
+                      allow_unstable: bool = False, allow_inaccurate: bool = False) -> ExportResult:
     """Generate the discrete controller of ``design`` as C or Python code.
 
     Parameters
@@ -136,6 +144,14 @@ def export_controller(design, controller, sample_period: float, method: str = "e
         nothing is written. The check is
         :func:`~ehss_design.export.stability.check_export`, the one the CLI's
         ``export`` and the report apply.
+    allow_inaccurate : bool
+        Generate the code even when the controller sampled at
+        ``sample_period`` by ``method`` misses the continuous design's mean
+        tracking error by more than 2x on the design's tracking scenario
+        (:func:`~ehss_design.simulation.sampled_tracking.check_tracking`, two
+        simulations); the header then says so. Otherwise such a method raises
+        an InputError naming ``method``, the ratio and the method that keeps
+        the design, and nothing is written.
 
     Returns
     -------
@@ -149,6 +165,9 @@ def export_controller(design, controller, sample_period: float, method: str = "e
     UnstableExport
         The sampled loop is unstable at ``sample_period`` (a ComputationError;
         its ``stability`` holds the verdict), unless ``allow_unstable``.
+    InputError
+        ``method`` does not keep the continuous tracking within 2x at
+        ``sample_period``, unless ``allow_inaccurate``.
     """
     check_choice("language", language, LANGUAGES)
     check_choice("precision", precision, PRECISIONS)
@@ -161,8 +180,15 @@ def export_controller(design, controller, sample_period: float, method: str = "e
     if stability.refused and not allow_unstable:
         raise UnstableExport(stability.refusal(c.label) + "; nothing written (allow_unstable=True, or "
                              "--allow-unstable, writes it anyway)", stability)
+    tracking = None
+    if not stability.refused:
+        tracking = check_tracking(design, c, prog.discrete.sample_period, prog.discrete.method)
+        if tracking.refused and not allow_inaccurate:
+            raise InputError("method", prog.discrete.method, tracking.refusal(c.label) + "; nothing written "
+                             "(allow_inaccurate=True, or --allow-inaccurate, writes it anyway)")
     prog.record["u_max_from"] = limit_from
     prog.record["stability"] = stability.to_dict()
+    prog.record["tracking"] = None if tracking is None else tracking.to_dict()
     if language == "python":
         sources = {f"{python_code.module_name(prog)}.py": python_code.python_module(prog)}
     else:
@@ -197,7 +223,8 @@ def export_controller(design, controller, sample_period: float, method: str = "e
         controller=c.name, language=language, precision=precision, sources=sources, paths=paths,
         operations={"discrete": d.operations, "generated": prog.operations()},
         continuous_poles=list(d.continuous_poles), discrete_poles=list(d.discrete_poles),
-        exact_poles=list(d.exact_poles), pole_error=d.pole_error, settings=settings, stability=stability)
+        exact_poles=list(d.exact_poles), pole_error=d.pole_error, settings=settings, stability=stability,
+        tracking=tracking)
 
 
 def design_command_limit(design) -> tuple:

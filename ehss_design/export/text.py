@@ -84,6 +84,21 @@ def _stability_lines(stability) -> list:
             "Written anyway on request (allow_unstable / --allow-unstable): do not run it on the machine."]
 
 
+def _tracking_lines(tracking) -> list:
+    """The sampled tracking check in the header; a method it refuses is marked as INACCURATE."""
+    if tracking is None:
+        return []
+    if not tracking["checked"]:
+        return [f"Sampled tracking: not checked ({tracking['reason']})."]
+    ratio = "diverges" if tracking["ratio"] is None else f"{tracking['ratio']:.4g} times the continuous mean error"
+    line = (f"Sampled tracking ({tracking['method']}, scenario {tracking['scenario']}): {ratio} "
+            f"(the design allows {tracking['ratio_limit']:g}x)")
+    if tracking["within"]:
+        return [line + "."]
+    return ["WARNING: INACCURATE at this sample period. " + line + ".",
+            "Written anyway on request (allow_inaccurate / --allow-inaccurate)."]
+
+
 def describe(program, precision: str = "double") -> list:
     """The design record of ``program`` as lines of text (no date: the output is reproducible)."""
     r = program.record
@@ -101,6 +116,7 @@ def describe(program, precision: str = "double") -> list:
         + _LIMIT_FROM.get(r.get("u_max_from"), "") + ".",
     ]
     lines += _stability_lines(r.get("stability"))
+    lines += _tracking_lines(r.get("tracking"))
     lines += [
         "",
         "Plant parameters (SI):",

@@ -9,17 +9,29 @@ periods ``k h`` (``h`` the RK4 step, ``k = 1, 2, 3...``: the engine samples at
 multiples of its step) from the shortest up and reports the longest period
 before the first one at which the sampled error exceeds ``ratio_limit`` (2)
 times the continuous one, or the run diverges.
+
+:func:`check_tracking` is the verdict the export applies: the controller
+sampled at ``Ts`` by one method must keep the continuous design's mean error
+within ``ratio_limit`` on the design's tracking scenario
+(:func:`tracking_scenario`: ``case2`` when the design has it, else its first),
+or the export refuses that method at that period, saying by how much it
+misses and which method keeps the design there. What each method assumes, and
+so why one misses (a command held over the sample that the update does not
+account for, or measurements held as well), is in
+:mod:`ehss_design.design.discrete`.
 """
 
 import dataclasses
 import math
 
-from ehss_design.design.discrete import METHODS
+from ehss_design.design.discrete import DEFAULT_METHOD, METHODS
+from ehss_design.errors import InputError
 from ehss_design.results import Result
 from ehss_design.simulation.engine import SimulationDiverged
 from ehss_design.simulation.runs import engine_options, simulate
 
-__all__ = ["SampledTracking", "sampled_tracking", "RATIO_LIMIT", "MAX_STEPS_PER_PERIOD"]
+__all__ = ["SampledTracking", "sampled_tracking", "TrackingCheck", "check_tracking", "tracking_scenario",
+           "RATIO_LIMIT", "MAX_STEPS_PER_PERIOD"]
 
 #: Largest acceptable sampled / continuous mean error.
 RATIO_LIMIT = 2.0
@@ -127,3 +139,119 @@ def sampled_tracking(design, controller, scenario=None, sample_period: float = N
         sample_period_s=period, continuous_mae=continuous, sampled_mae=sampled, ratio=ratio, within_limit=within,
         max_period_s=longest, limited_by_scan=limited, ratio_limit=float(ratio_limit), step_s=h,
         duration_s=base.duration)
+
+
+def tracking_scenario(design) -> str:
+    """The scenario the sampled tracking is judged on: ``case2`` when the design has it, else its first."""
+    names = [s.name for s in design.scenarios]
+    return "case2" if "case2" in names else names[0]
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackingCheck(Result):
+    """The verdict of :func:`check_tracking`: does the sampled controller keep the continuous tracking?
+
+    Attributes
+    ----------
+    checked : bool
+        The sampled run could be made (False when ``Ts`` is not a multiple of
+        the engine's step; then ``reason`` says why and the numbers are None).
+    within : bool or None
+        ``sampled_mae <= ratio_limit * continuous_mae`` (False when the sampled run diverged).
+    controller, method, scenario : str
+    sample_period_s : float
+    continuous_mae, sampled_mae : float or None
+        E_MAE [m] (``sampled_mae`` None: the sampled run diverged).
+    ratio : float or None
+        ``sampled_mae / continuous_mae``.
+    ratio_limit : float
+    default_ratio : float or None
+        The ratio of :data:`~ehss_design.design.discrete.DEFAULT_METHOD` at the same period (None when
+        ``method`` is the default), for the refusal's advice.
+    reason : str or None
+    """
+
+    checked: bool
+    within: object
+    controller: str
+    method: str
+    scenario: str
+    sample_period_s: float
+    continuous_mae: object = None
+    sampled_mae: object = None
+    ratio: object = None
+    ratio_limit: float = RATIO_LIMIT
+    default_ratio: object = None
+    reason: object = None
+
+    @property
+    def refused(self) -> bool:
+        """The check ran and the sampled controller misses the continuous tracking by more than the limit."""
+        return bool(self.checked and not self.within)
+
+    def refusal(self, label: str) -> str:
+        """One sentence: by how much the method misses, and what keeps the design at this period."""
+        how = ("diverges" if self.sampled_mae is None else
+               f"tracks with {self.ratio:.3g} times the continuous mean error ({self.sampled_mae:.3g} m against "
+               f"{self.continuous_mae:.3g} m)")
+        advice = (f"; {DEFAULT_METHOD} keeps {self.default_ratio:.3g} times it" if self.default_ratio is not None
+                  and self.default_ratio <= self.ratio_limit else "; use a shorter period")
+        return (f"{label} sampled at Ts = {self.sample_period_s:g} s by {self.method} {how} on scenario "
+                f"{self.scenario}, beyond the {self.ratio_limit:g}x the design allows{advice}")
+
+
+def check_tracking(design, controller, sample_period: float, method: str, scenario=None, *,
+                   ratio_limit: float = RATIO_LIMIT) -> TrackingCheck:
+    """Whether ``controller`` sampled at ``sample_period`` by ``method`` keeps the continuous tracking.
+
+    Two runs of ``scenario`` (default :func:`tracking_scenario`), continuous and
+    sampled (three when the method is not the default: the refusal names the
+    default's ratio).
+
+    Parameters
+    ----------
+    design : Design
+    controller : str or Controller
+    sample_period : float
+        ``Ts`` [s].
+    method : str
+        One of :data:`~ehss_design.design.discrete.METHODS`.
+    scenario : optional
+        As :func:`~ehss_design.simulation.simulate.simulate`.
+    ratio_limit : float
+
+    Returns
+    -------
+    TrackingCheck
+    """
+    name = str(getattr(controller, "name", controller))
+    scenario = tracking_scenario(design) if scenario is None else scenario
+    label = scenario if isinstance(scenario, str) else getattr(scenario, "name", str(scenario))
+    period = float(sample_period)
+    base = engine_options(design, sample_period=0.0)
+    steps = period / base.step
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
+        return TrackingCheck(checked=False, within=None, controller=name, method=method, scenario=label,
+                             sample_period_s=period, ratio_limit=float(ratio_limit),
+                             reason=f"the engine samples at multiples of its step {base.step:g} s, not at {period:g} s")
+    continuous = _mae(design, controller, scenario, base)
+    if not continuous:
+        return TrackingCheck(checked=False, within=None, controller=name, method=method, scenario=label,
+                             sample_period_s=period, continuous_mae=continuous, ratio_limit=float(ratio_limit),
+                             reason="the continuous run diverged or tracks exactly")
+
+    def ratio_of(m):
+        try:
+            mae = _mae(design, controller, scenario, dataclasses.replace(base, sample_period=period, discretization=m))
+        except InputError:
+            return None, None
+        return mae, None if mae is None else mae / continuous
+
+    sampled, ratio = ratio_of(method)
+    within = ratio is not None and ratio <= ratio_limit
+    default_ratio = None
+    if not within and method != DEFAULT_METHOD:
+        default_ratio = ratio_of(DEFAULT_METHOD)[1]
+    return TrackingCheck(checked=True, within=bool(within), controller=name, method=method, scenario=label,
+                         sample_period_s=period, continuous_mae=continuous, sampled_mae=sampled, ratio=ratio,
+                         ratio_limit=float(ratio_limit), default_ratio=default_ratio)

@@ -71,6 +71,13 @@ def _text(result, gate, compile_hint) -> str:
     else:
         lines.append(f"sampled-data check: not run ({gate['reason']}); check the loop in simulation "
                      "(ehss-design simulate --sample-period)")
+    t = result.tracking
+    if t is not None and t.checked:
+        lines.append(f"sampled tracking ({t.method}, scenario {t.scenario}): "
+                     + ("diverges" if t.ratio is None else f"{_fmt(t.ratio)} times the continuous mean error")
+                     + f" ({'within' if t.within else 'BEYOND'} the {t.ratio_limit:g}x the design allows)")
+    elif t is not None:
+        lines.append(f"sampled tracking: not checked ({t.reason})")
     lines.append(compile_hint)
     return "\n".join(lines)
 
@@ -124,6 +131,9 @@ class Export:
         parser.add_argument("--allow-unstable", dest="allow_unstable", action="store_true",
                             help="write the code even when the sampled loop is unstable at Ts (a warning instead "
                                  "of exit status 1)")
+        parser.add_argument("--allow-inaccurate", dest="allow_inaccurate", action="store_true",
+                            help="write the code even when the method misses the continuous tracking by more than 2x "
+                                 "at Ts (a warning instead of exit status 2)")
         add_json(parser)
 
     @staticmethod
@@ -148,13 +158,16 @@ class Export:
         label = registry.get(controller).label
         try:
             result = export_controller(design, controller, period, method, language, precision, u_max, args.output,
-                                       allow_unstable=args.allow_unstable)
+                                       allow_unstable=args.allow_unstable, allow_inaccurate=args.allow_inaccurate)
         except UnstableExport as exc:
             raise ComputationError(exc.stability.refusal(label)
                                    + "; nothing written (--allow-unstable writes it anyway)") from None
         gate = result.stability.to_dict()
         if result.stability.refused:
             print(f"ehss-design: warning: {result.stability.refusal(label)}; written anyway (--allow-unstable)",
+                  file=sys.stderr)
+        if result.tracking is not None and result.tracking.refused:
+            print(f"ehss-design: warning: {result.tracking.refusal(label)}; written anyway (--allow-inaccurate)",
                   file=sys.stderr)
         hint = _compile_hint(result)
         data = {
@@ -163,6 +176,8 @@ class Export:
             "poles": {"continuous": result.continuous_poles, "discrete": result.discrete_poles,
                       "exact": result.exact_poles, "largest_difference": result.pole_error},
             "stability": dict(gate, allowed_unstable=result.stability.refused),
+            "tracking": None if result.tracking is None else dict(result.tracking.to_dict(),
+                                                                  allowed_inaccurate=result.tracking.refused),
             "settings": result.settings, "compile": hint,
         }
         return Output(data, _text(result, gate, hint))

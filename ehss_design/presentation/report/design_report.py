@@ -592,7 +592,8 @@ def implementation_section(ctx, directory=None) -> Section:
     outputs = {}
     for language in ("c", "python"):
         outputs[language] = export_controller(d, controller, period, method=method, language=language,
-                                              precision=table["precision"], allow_unstable=True)
+                                              precision=table["precision"], allow_unstable=True,
+                                              allow_inaccurate=True)
     ctx.results["export"] = outputs
     sec.p(f"{_label(controller)} as a discrete-time controller at Ts = {fmt(period)} s ({method}): the generated C99 "
           "(header and source, only <math.h>, no dynamic memory) and a dependency-free Python class are in "
@@ -630,7 +631,9 @@ def implementation_section(ctx, directory=None) -> Section:
         sec.check(f"Exported {_label(controller)} ({method}) keeps the continuous tracking within "
                   f"{fmt(tracking.ratio_limit)}x at Ts = {fmt(period)} s", tracking.within_limit.get(method, False),
                   f"E_MAE {fmt(tracking.sampled_mae.get(method), 4)} m against {fmt(tracking.continuous_mae, 4)} m "
-                  f"continuous (scenario {tracking.scenario})", gate=False)
+                  f"continuous (scenario {tracking.scenario})"
+                  + ("" if tracking.within_limit.get(method, False) else "; the files are written marked INACCURATE "
+                     "in their header (`ehss-design export` refuses this method at this period)"), gate=False)
     verdict = c.stability
     if verdict.checked:
         sec.check(f"Exported {_label(controller)} stable at Ts = {fmt(period)} s ({method})", verdict.stable,
@@ -657,10 +660,9 @@ def _sampled_tracking(design, controller, period):
     None when the period is not a multiple of the engine's step (the engine cannot sample at it).
     """
     from ehss_design.errors import InputError
-    from ehss_design.simulation.sampled_tracking import sampled_tracking
+    from ehss_design.simulation.sampled_tracking import sampled_tracking, tracking_scenario
 
-    names = [s.name for s in design.scenarios]
-    scenario = "case2" if "case2" in names else names[0]
+    scenario = tracking_scenario(design)
     try:
         return sampled_tracking(design, controller, scenario, period)
     except InputError:
