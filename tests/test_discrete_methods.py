@@ -176,7 +176,7 @@ def test_every_method_keeps_the_case2_tracking_or_is_refused_with_the_reason(des
         message = str(info.value)
         assert info.value.field == "method" and info.value.value == method and "\n" not in message
         assert f"{label} sampled at Ts = 0.0001 s by {method}" in message and "times the continuous" in message
-        assert f"euler keeps {verdict.default_ratio:.3g} times it" in message
+        assert f"euler keeps the design ({verdict.default_ratio:.3g} times it)" in message
         assert not folder.exists()
         status = cli.main(["export", "--controller", name, "--method", method, "--sample-period", "1e-4",
                            "-o", str(folder)])

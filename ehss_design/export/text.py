@@ -92,7 +92,8 @@ def _tracking_lines(tracking) -> list:
         return [f"Sampled tracking: not checked ({tracking['reason']})."]
     ratio = "diverges" if tracking["ratio"] is None else f"{tracking['ratio']:.4g} times the continuous mean error"
     line = (f"Sampled tracking ({tracking['method']}, scenario {tracking['scenario']}): {ratio} "
-            f"(the design allows {tracking['ratio_limit']:g}x)")
+            f"(the design allows {tracking['ratio_limit']:g}x, or a mean error below {tracking['error_floor']:.3g} m, "
+            f"1e-5 of the motion)")
     if tracking["within"]:
         return [line + "."]
     return ["WARNING: INACCURATE at this sample period. " + line + ".",

@@ -10,6 +10,15 @@ multiples of its step) from the shortest up and reports the longest period
 before the first one at which the sampled error exceeds ``ratio_limit`` (2)
 times the continuous one, or the run diverges.
 
+A ratio of two errors at the engine's numerical floor means nothing (the
+press example's continuous CFO-BSMC tracks its step to 9e-10 m, a forward
+Euler sampled one to 4e-8 m: 44 times more, and 40 nm): a sampled error below
+``ERROR_FLOOR_FRACTION`` (1e-5) times the reference's peak ``|x_d|`` (0.5 um
+for a 5 cm motion, the resolution of a 17-bit position sensor over it) keeps
+the design whatever the ratio. For the paper's Case 2 the floor is 5e-7 m,
+below the 3.5e-6 m that 2x of CFO-BSMC's continuous error allows, so the ratio
+decides there.
+
 :func:`check_tracking` is the verdict the export applies: the controller
 sampled at ``Ts`` by one method must keep the continuous design's mean error
 within ``ratio_limit`` on the design's tracking scenario
@@ -31,12 +40,14 @@ from ehss_design.simulation.engine import SimulationDiverged
 from ehss_design.simulation.runs import engine_options, simulate
 
 __all__ = ["SampledTracking", "sampled_tracking", "TrackingCheck", "check_tracking", "tracking_scenario",
-           "RATIO_LIMIT", "MAX_STEPS_PER_PERIOD"]
+           "RATIO_LIMIT", "MAX_STEPS_PER_PERIOD", "ERROR_FLOOR_FRACTION"]
 
 #: Largest acceptable sampled / continuous mean error.
 RATIO_LIMIT = 2.0
 #: The scan of the periods ``k h`` stops at this ``k``.
 MAX_STEPS_PER_PERIOD = 64
+#: A sampled mean error below this fraction of the reference's peak ``|x_d|`` keeps the design (module docstring).
+ERROR_FLOOR_FRACTION = 1e-5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,7 +66,7 @@ class SampledTracking(Result):
     ratio : dict
         Method -> ``sampled_mae / continuous_mae`` (None: diverged).
     within_limit : dict
-        Method -> ``ratio <= ratio_limit``.
+        Method -> ``ratio <= ratio_limit``, or the sampled error below ``error_floor``.
     max_period_s : dict
         Method -> the longest scanned period ``k h`` with every period up to it within the limit
         (None: not even ``h``); ``k`` at most :data:`MAX_STEPS_PER_PERIOD`.
@@ -65,6 +76,8 @@ class SampledTracking(Result):
     step_s : float
         The engine's step ``h``: the resolution of ``max_period_s`` [s].
     duration_s : float
+    error_floor : float
+        ``ERROR_FLOOR_FRACTION`` times the reference's peak ``|x_d|`` [m] (module docstring).
     """
 
     controller: str
@@ -79,13 +92,25 @@ class SampledTracking(Result):
     ratio_limit: float
     step_s: float
     duration_s: float
+    error_floor: float = 0.0
 
 
 def _mae(design, controller, scenario, options):
+    return _run(design, controller, scenario, options)[0]
+
+
+def _run(design, controller, scenario, options):
+    """``(E_MAE, peak |x_d|)`` of one run, ``(None, None)`` when it diverged."""
     try:
-        return float(simulate(design, controller, scenario, options=options).metrics.mae)
+        result = simulate(design, controller, scenario, options=options)
     except SimulationDiverged:
-        return None
+        return None, None
+    return float(result.metrics.mae), float(max(abs(result.reference).max(), 0.0))
+
+
+def _keeps(mae, continuous, ratio_limit, floor) -> bool:
+    """The sampled run keeps the design: within ``ratio_limit`` of the continuous error, or below the floor."""
+    return mae is not None and continuous is not None and (mae <= ratio_limit * continuous or mae <= floor)
 
 
 def sampled_tracking(design, controller, scenario=None, sample_period: float = None, methods=METHODS, *,
@@ -111,7 +136,8 @@ def sampled_tracking(design, controller, scenario=None, sample_period: float = N
     """
     period = design.table("analysis")["sampling_period"] if sample_period is None else float(sample_period)
     base = engine_options(design, duration=duration, sample_period=0.0)
-    continuous = _mae(design, controller, scenario, base)
+    continuous, peak = _run(design, controller, scenario, base)
+    floor = ERROR_FLOOR_FRACTION * (peak or 0.0)
     h = base.step
     sampled, ratio, within, longest, limited = {}, {}, {}, {}, {}
 
@@ -123,12 +149,12 @@ def sampled_tracking(design, controller, scenario=None, sample_period: float = N
     for method in methods:
         mae, r = run(method, period)
         sampled[method], ratio[method] = mae, r
-        within[method] = r is not None and r <= ratio_limit
+        within[method] = _keeps(mae, continuous, ratio_limit, floor)
         best, k = None, 1
         while k <= MAX_STEPS_PER_PERIOD:
             Ts = k * h
-            r_k = r if math.isclose(Ts, period, rel_tol=1e-9) else run(method, Ts)[1]
-            if r_k is None or r_k > ratio_limit:
+            mae_k = mae if math.isclose(Ts, period, rel_tol=1e-9) else run(method, Ts)[0]
+            if not _keeps(mae_k, continuous, ratio_limit, floor):
                 break
             best, k = Ts, k + 1
         longest[method] = best
@@ -138,7 +164,7 @@ def sampled_tracking(design, controller, scenario=None, sample_period: float = N
         controller=str(getattr(controller, "name", controller)), scenario=name or design.scenarios[0].name,
         sample_period_s=period, continuous_mae=continuous, sampled_mae=sampled, ratio=ratio, within_limit=within,
         max_period_s=longest, limited_by_scan=limited, ratio_limit=float(ratio_limit), step_s=h,
-        duration_s=base.duration)
+        duration_s=base.duration, error_floor=floor)
 
 
 def tracking_scenario(design) -> str:
@@ -157,7 +183,8 @@ class TrackingCheck(Result):
         The sampled run could be made (False when ``Ts`` is not a multiple of
         the engine's step; then ``reason`` says why and the numbers are None).
     within : bool or None
-        ``sampled_mae <= ratio_limit * continuous_mae`` (False when the sampled run diverged).
+        ``sampled_mae <= ratio_limit * continuous_mae``, or ``sampled_mae <= error_floor`` (False when
+        the sampled run diverged).
     controller, method, scenario : str
     sample_period_s : float
     continuous_mae, sampled_mae : float or None
@@ -168,6 +195,10 @@ class TrackingCheck(Result):
     default_ratio : float or None
         The ratio of :data:`~ehss_design.design.discrete.DEFAULT_METHOD` at the same period (None when
         ``method`` is the default), for the refusal's advice.
+    default_within : bool or None
+        Whether the default method keeps the design there.
+    error_floor : float or None
+        ``ERROR_FLOOR_FRACTION`` times the reference's peak ``|x_d|`` [m].
     reason : str or None
     """
 
@@ -182,6 +213,8 @@ class TrackingCheck(Result):
     ratio: object = None
     ratio_limit: float = RATIO_LIMIT
     default_ratio: object = None
+    default_within: object = None
+    error_floor: object = None
     reason: object = None
 
     @property
@@ -194,10 +227,13 @@ class TrackingCheck(Result):
         how = ("diverges" if self.sampled_mae is None else
                f"tracks with {self.ratio:.3g} times the continuous mean error ({self.sampled_mae:.3g} m against "
                f"{self.continuous_mae:.3g} m)")
-        advice = (f"; {DEFAULT_METHOD} keeps {self.default_ratio:.3g} times it" if self.default_ratio is not None
-                  and self.default_ratio <= self.ratio_limit else "; use a shorter period")
+        advice = "; use a shorter period"
+        if self.default_within:
+            advice = (f"; {DEFAULT_METHOD} keeps the design ({self.default_ratio:.3g} times it"
+                      + (", below the floor" if self.default_ratio > self.ratio_limit else "") + ")")
         return (f"{label} sampled at Ts = {self.sample_period_s:g} s by {self.method} {how} on scenario "
-                f"{self.scenario}, beyond the {self.ratio_limit:g}x the design allows{advice}")
+                f"{self.scenario}, beyond the {self.ratio_limit:g}x the design allows (and above "
+                f"{self.error_floor:.3g} m, 1e-5 of the motion){advice}")
 
 
 def check_tracking(design, controller, sample_period: float, method: str, scenario=None, *,
@@ -234,7 +270,8 @@ def check_tracking(design, controller, sample_period: float, method: str, scenar
         return TrackingCheck(checked=False, within=None, controller=name, method=method, scenario=label,
                              sample_period_s=period, ratio_limit=float(ratio_limit),
                              reason=f"the engine samples at multiples of its step {base.step:g} s, not at {period:g} s")
-    continuous = _mae(design, controller, scenario, base)
+    continuous, peak = _run(design, controller, scenario, base)
+    floor = ERROR_FLOOR_FRACTION * (peak or 0.0)
     if not continuous:
         return TrackingCheck(checked=False, within=None, controller=name, method=method, scenario=label,
                              sample_period_s=period, continuous_mae=continuous, ratio_limit=float(ratio_limit),
@@ -248,10 +285,12 @@ def check_tracking(design, controller, sample_period: float, method: str, scenar
         return mae, None if mae is None else mae / continuous
 
     sampled, ratio = ratio_of(method)
-    within = ratio is not None and ratio <= ratio_limit
-    default_ratio = None
+    within = _keeps(sampled, continuous, ratio_limit, floor)
+    default_ratio = default_within = None
     if not within and method != DEFAULT_METHOD:
-        default_ratio = ratio_of(DEFAULT_METHOD)[1]
+        default_mae, default_ratio = ratio_of(DEFAULT_METHOD)
+        default_within = _keeps(default_mae, continuous, ratio_limit, floor)
     return TrackingCheck(checked=True, within=bool(within), controller=name, method=method, scenario=label,
                          sample_period_s=period, continuous_mae=continuous, sampled_mae=sampled, ratio=ratio,
-                         ratio_limit=float(ratio_limit), default_ratio=default_ratio)
+                         ratio_limit=float(ratio_limit), default_ratio=default_ratio, default_within=default_within,
+                         error_floor=floor)

@@ -75,7 +75,9 @@ def _text(result, gate, compile_hint) -> str:
     if t is not None and t.checked:
         lines.append(f"sampled tracking ({t.method}, scenario {t.scenario}): "
                      + ("diverges" if t.ratio is None else f"{_fmt(t.ratio)} times the continuous mean error")
-                     + f" ({'within' if t.within else 'BEYOND'} the {t.ratio_limit:g}x the design allows)")
+                     + (f" (within the {t.ratio_limit:g}x the design allows)" if t.within and t.ratio <= t.ratio_limit
+                        else f" (beyond {t.ratio_limit:g}x, but below {_fmt(t.error_floor)} m, 1e-5 of the motion: kept)"
+                        if t.within else f" (BEYOND the {t.ratio_limit:g}x the design allows)"))
     elif t is not None:
         lines.append(f"sampled tracking: not checked ({t.reason})")
     lines.append(compile_hint)

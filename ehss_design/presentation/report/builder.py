@@ -176,6 +176,15 @@ def _limits(ctx, sec) -> tuple:
     return data, [w.to_dict() for w in warnings]
 
 
+def _compared_label(design, controller) -> str:
+    """A compared controller's label; LADRC's with its order and bandwidths (which LADRC is compared)."""
+    if controller.name != "ladrc":
+        return controller.label
+    from ehss_design.design import ladrc
+
+    return f"{controller.label} ({ladrc.describe(design.gains('ladrc').provenance)})"
+
+
 def _summary(ctx, sections, audit_sections) -> Section:
     checks = [c for s in sections for c in s.checks]
     requirements = [c for c in checks if c.kind == "requirement"]
@@ -188,7 +197,7 @@ def _summary(ctx, sections, audit_sections) -> Section:
     sec.p(f"Design `{d.name}`: {registry.get(d.controller).label} on the actuator of {fmt(d.plant.m)} kg, "
           f"ram area {fmt(d.plant.A)} m^2, supply {fmt(d.plant.P_s)} Pa; observer bandwidth "
           f"{fmt(d.observer_bandwidth)} rad/s; compared with "
-          + ", ".join(c.label for c in registry.controllers() if c.name != d.controller) + ".")
+          + ", ".join(_compared_label(d, c) for c in registry.controllers() if c.name != d.controller) + ".")
     limits_data, warnings_data = _limits(ctx, sec)
     unstable = ctx.results.get("unstable", [])
     if unstable:
