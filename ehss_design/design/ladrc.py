@@ -373,9 +373,9 @@ def design_gains(design):
 
 
 def describe(provenance) -> str:
-    """``"order 3 (b0 = R2), observer 5340 rad/s, tracking 534 rad/s"`` from a LADRC gains' provenance."""
+    """``"order 3, b0 = R2 = 1.1135e+05, observer 5340 rad/s, tracking 534 rad/s"`` from a LADRC gains' provenance."""
     s = provenance["structure"]
-    return (f"order {s['order']} (b0 = {s['b0_from'].split(' (')[0]} = {s['b0']:.5g}), observer "
+    return (f"order {s['order']}, b0 = {s['b0_from'].split(' (')[0]} = {s['b0']:.5g}, observer "
             f"{provenance['observer']['bandwidth']:.4g} rad/s, tracking {provenance['law']['bandwidth']:.4g} rad/s")
 
 
