@@ -5,6 +5,7 @@ Do not edit: regenerate with ehss_design.export.export_controller().
 Sample period Ts = 0.0001 s; discretisation: euler; arithmetic: double.
 Valve command limit: none (no saturation) (the design's [simulation] u_max, the limit of its simulations).
 Sampled-data check (euler, plant linearised at f_d0 = 0.0 N): spectral radius 0.995016; stable for Ts up to 0.000383693 s at rest, 0.000104867 s over the operating envelope with a computation delay of 1 sample(s): the analysis assumes the command computed from the measurements of sample k reaches the valve at sample k + 1.
+Sampled tracking (euler, scenario case2): 1.04 times the continuous mean error (the design allows 2x, or a mean error below 5e-07 m, 1e-5 of the motion).
 
 Plant parameters (SI):
   m = 30.0 kg  (load mass)
