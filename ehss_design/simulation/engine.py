@@ -165,6 +165,12 @@ class EngineOptions(Result):
         continuous controller. An integer multiple of ``step``.
     discretization : {"euler", "foh", "tustin", "zoh"}
         How the sampled controller advances its state (:mod:`ehss_design.design.discrete`).
+    computation_delay : int
+        Whole samples between reading the measurements and applying the command
+        they give (0..10; 1: read-compute-write, the usual timing). The controller's
+        own state update uses its command at once, as the exported code does; the
+        valve is centred until the first command reaches it. Ignored by a
+        continuous controller.
 
     Raises
     ------
@@ -182,9 +188,15 @@ class EngineOptions(Result):
     seed: int = 0
     sample_period: float = 0.0
     discretization: str = DEFAULT_METHOD
+    computation_delay: int = 0
 
     def __post_init__(self):
         setattr_ = object.__setattr__
+        delay = self.computation_delay
+        if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or not 0 <= delay <= kernels.MAX_DELAY:
+            raise InputError("computation_delay", delay,
+                             f"must be a whole number of samples in 0..{kernels.MAX_DELAY}")
+        setattr_(self, "computation_delay", int(delay))
         setattr_(self, "duration", _positive("duration", self.duration, high=1e6))
         setattr_(self, "step", _positive("step", self.step, high=1.0))
         setattr_(self, "output_period", _positive("output_period", self.output_period, high=1e6))
@@ -262,6 +274,7 @@ class EngineOptions(Result):
             "seed": self.seed,
             "sample_period_s": self.sample_period,
             "discretization": self.discretization if self.sample_period else None,
+            **({"computation_delay_samples": self.computation_delay} if self.sample_period else {}),
         }
 
 
@@ -323,7 +336,7 @@ def _prepare(controller, gains, nominal, options):
             mode = 2.0
     W = windup_signs(controller, linear) if controller.integrators else np.zeros(max(nz, 1))
     opts = _floats([options.u_max if math.isfinite(options.u_max) else 0.0, *options.noise_std, mode,
-                    1.0 if controller.estimates_disturbance else 0.0])
+                    1.0 if controller.estimates_disturbance else 0.0, options.computation_delay])
     return controller, gains, _floats(gains.vector()), _floats([model.R1, model.R2]), Ad, Bd, _floats(W), opts
 
 

@@ -485,9 +485,10 @@ def _source(controller, digest, *, minimal: bool) -> str:
                 "        rs = Reference(S[0, j], S[1, j], S[2, j], S[3, j])",
                 "        urh, fh = output(discrete_corrected(z, ys, rs, Bd), ys, rs, g, m)",
                 "        uh = saturate(urh, u_max)",
-                "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)",
-                "    u_raw = urh", "    u = uh", "    fhat = fh", "    k1, x3, jerk = plant_stage(q, uh, S, j, P)"] + record("q")
-               + _step("q", 3, "plant_stage({at}, uh, S, {jj}, P)") + [
+                "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)"]
+               + _delay_line() + [
+                "    u_raw = ura", "    u = ua", "    fhat = fh", "    k1, x3, jerk = plant_stage(q, ua, S, j, P)"] + record("q")
+               + _step("q", 3, "plant_stage({at}, ua, S, {jj}, P)") + [
                   "    finite = " + " and ".join(["finite_3(q)"] + [f"math.isfinite(z[{i}])" for i in range(nz)])]
                + finish("q"))
     state_init = init + [
@@ -499,7 +500,9 @@ def _source(controller, digest, *, minimal: bool) -> str:
                     # the stored state xi_0 = z_0 - K v_0, so that the first corrected state is z_0
                     "z = discrete_start(z, Measurement(0.0, 0.0, plant_acceleration(0.0, pl0, S[5, 0], *P[:3])), "
                     "Reference(S[0, 0], S[1, 0], S[2, 0], S[3, 0]), Bd)",
-                    "n1 = 0.0", "n2 = 0.0", "n3 = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0"]
+                    "n1 = 0.0", "n2 = 0.0", "n3 = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0", "ua = 0.0",
+                    "ura = 0.0", "delay = int(opts[6])"] + [
+        f"{v}{i} = 0.0" for i in range(1, MAX_DELAY + 1) for v in ("w", "r")]
     tail = ["settle(acc, events, n_steps, h, n_steps < 0)", "return 0"]
     signature = "S, h, n_steps, out_every, hold, P, G, M, Ad, Bd, W, opts, seed, run_index, store, out, acc"
     kernel = "dict(JIT, cache=True, nogil=True)"
@@ -514,6 +517,27 @@ def _source(controller, digest, *, minimal: bool) -> str:
             + _function(kernel, f"run_sampled({signature})",
                         [doc.format("sampled controller, a new command every ``hold`` steps")]
                         + state_init + sampled_init + sampled + tail))
+
+
+#: The longest computation delay the sampled kernel holds commands for [samples].
+MAX_DELAY = 10
+#: Entries of the kernels' ``opts``: u_max, the three noise sds, the discrete mode, estimates, the delay.
+N_OPTS = 7
+
+
+def _delay_line() -> list:
+    """Kernel lines of the computation delay: the valve gets the command computed ``delay`` samples ago.
+
+    ``w1 .. w{MAX_DELAY}`` hold the last commands (``w1`` the newest) and ``r1 ..`` their unsaturated
+    values (the saturation record compares the two); before the first command reaches it the valve
+    is centred (0 V).
+    """
+    lines = ["        if delay == 0:", "            ua = uh", "            ura = urh"]
+    for i in range(1, MAX_DELAY + 1):
+        lines += [f"        elif delay == {i}:", f"            ua = w{i}", f"            ura = r{i}"]
+    for i in range(MAX_DELAY, 1, -1):
+        lines += [f"        w{i} = w{i - 1}", f"        r{i} = r{i - 1}"]
+    return lines + ["        w1 = uh", "        r1 = urh"]
 
 
 def _digest(controller, minimal) -> str:
@@ -649,7 +673,7 @@ def _dummy_signals():
 def _dummy_arguments(controller):
     nz = max(len(controller.states), 1)
     return (_dummy_signals(), 1e-4, 1, 1, 1, (1.0,) * N_PLANT, (1.0,) * len(controller.gain_names), (1.0, 1.0),
-            np.zeros((nz, nz)), np.zeros((nz, 15)), (0.0,) * nz, (0.0,) * 6, 0, 0, False, np.zeros((1, 9)),
+            np.zeros((nz, nz)), np.zeros((nz, 15)), (0.0,) * nz, (0.0,) * N_OPTS, 0, 0, False, np.zeros((1, 9)),
             np.zeros(N_ACC))
 
 

@@ -41,8 +41,13 @@ ARRAYS = {"time": "s", "reference": "m", "position": "m", "error": "m", "disturb
 
 
 def engine_options(design: Design, **overrides) -> engine.EngineOptions:
-    """The :class:`~ehss_design.simulation.engine.EngineOptions` of the design's ``[simulation]`` table."""
+    """The :class:`~ehss_design.simulation.engine.EngineOptions` of the design's ``[simulation]`` table.
+
+    A sampled controller's computation delay is the design's ``[analysis] computation_delay``
+    (default one sample), the delay its sampled-data limits are computed with.
+    """
     table = design.table("simulation")
+    table["computation_delay"] = design.table("analysis")["computation_delay"]
     table.update({k: v for k, v in overrides.items() if v is not None})
     return engine.EngineOptions(**table)
 

@@ -22,7 +22,7 @@ def _scenario(args, design):
 def _options(args, design):
     from ehss_design.errors import InputError
     from ehss_design.model.parameters import check_range
-    from ehss_design.model.schema import SIMULATION
+    from ehss_design.model.schema import ANALYSIS, SIMULATION
     from ehss_design.simulation.runs import engine_options
 
     overrides = {}
@@ -30,6 +30,9 @@ def _options(args, design):
         value = getattr(args, key)
         if value is not None:
             overrides[key] = SIMULATION.key(key).check("--" + key.replace("_", "-"), value)
+    if args.computation_delay is not None:
+        overrides["computation_delay"] = ANALYSIS.key("computation_delay").check("--computation-delay",
+                                                                               args.computation_delay)
     if args.noise is not None:
         noise = parse_assignments(args.noise, "--noise")
         unknown = set(noise) - {"x1", "x2", "x3"}
@@ -123,6 +126,9 @@ class Simulate:
                             help="sampled-data controller at this period [s] (default continuous)")
         parser.add_argument("--discretization", default=None, choices=("euler", "foh", "tustin", "zoh"),
                             help="how the sampled controller advances its state (default: [simulation] discretization, euler)")
+        parser.add_argument("--computation-delay", dest="computation_delay", default=None, metavar="N",
+                            help="whole samples from a measurement to its command reaching the valve "
+                                 "(default: [analysis] computation_delay, 1)")
         parser.add_argument("--open-loop", dest="open_loop", default=None, metavar='"u=EXPR"',
                             help="no controller: drive the design's actuator model with the valve command "
                                  "u(t) [V] (and the load --f-d, default 0) and report its states by name")
