@@ -106,7 +106,7 @@ def _limit_for(value, scenario):
     return value
 
 
-def requirement_values(key, limit, closed=None, runs=None) -> list:
+def requirement_values(key, limit, closed=None, runs=None, *, envelope_margins=None, sampled=None) -> list:
     """``[(scenario or None, measured, limit)]`` of one requirement from the results of the ordinary analyses.
 
     Parameters
@@ -120,6 +120,13 @@ def requirement_values(key, limit, closed=None, runs=None) -> list:
     runs : dict, optional
         ``{scenario: SimulationResult or None}`` (None: the run diverged), for
         the per-scenario requirements.
+    envelope_margins : dict, optional
+        :func:`ehss_design.analysis.limits.envelope_margins` of the controller: a margin
+        requirement is then its worst case over the operating envelope (or at rest, if worse).
+    sampled : SampledEnvelope, optional
+        :func:`ehss_design.analysis.sampled.analyze_sampled` of the controller with the
+        design's discretisation: ``sampling_period`` is then also bounded by the
+        envelope's largest stable period with the computation delay.
     """
     if key in SCENARIO_REQUIREMENTS:
         out = []
@@ -135,17 +142,22 @@ def requirement_values(key, limit, closed=None, runs=None) -> list:
         return out
     if closed is None:
         return []
+    worst = envelope_margins or {}
     if key == "phase_margin_deg":
-        value = closed.margins.phase_margin_deg
+        value = min(closed.margins.phase_margin_deg, worst.get("phase_margin_deg", {}).get("worst", math.inf))
     elif key == "disk_margin_deg":
-        value = closed.margins.disk_phase_margin_deg
+        value = min(closed.margins.disk_phase_margin_deg,
+                    worst.get("disk_phase_margin_deg", {}).get("worst", math.inf))
     elif key == "sensitivity_peak":
-        value = closed.margins.sensitivity_peak
+        value = max(closed.margins.sensitivity_peak, worst.get("sensitivity_peak", {}).get("worst", 0.0))
     elif key == "noise_gain":
         value = closed.noise_gain
     else:  # sampling_period
         check = (closed.sampling or {}).get(closed.sampling_method)
         value = check.max_period_for_phase_margin_s if check is not None else None
+        if value is not None and sampled is not None and closed.sampling_method in sampled.methods:
+            # stable over the operating envelope with the computation delay, too
+            value = min(value, sampled.methods[closed.sampling_method]["envelope_with_delay"])
     return [(None, value, limit)]
 
 
@@ -177,7 +189,7 @@ def check_requirements(table: dict, measured: dict) -> tuple:
     return tuple(out)
 
 
-def measure(design, controller=None, *, table=None, loop: bool = True) -> dict:
+def measure(design, controller=None, *, table=None, loop: bool = True, envelope: bool = True) -> dict:
     """What ``[requirements]`` asks of ``design``'s controller, measured by the ordinary analyses.
 
     The linearised loop (:func:`~ehss_design.analysis.closed_loop.analyze_closed_loop`,
@@ -193,7 +205,14 @@ def measure(design, controller=None, *, table=None, loop: bool = True) -> dict:
         "sensitivity_peak": ..., "noise_gain": ..., ["sampling_period": ...],
         ["max_tracking_error": {scenario: m}, "max_command": {scenario: V}]}``
         (JSON-safe numbers; ``None`` where not measured). With ``loop=False``
-        only the scenarios are measured (``"stable"`` is then ``None``).
+        only the scenarios are measured (``"stable"`` is then ``None``). With
+        ``envelope`` (the default) the margins are their worst case over the
+        operating envelope and ``sampling_period`` is bounded by the envelope's
+        largest stable period with the computation delay, as in the report
+        (:func:`~ehss_design.analysis.limits.envelope_margins`,
+        :func:`~ehss_design.analysis.sampled.analyze_sampled`; the envelope covers
+        the corners of ``[uncertainty]``, so a corner's own measurement can leave
+        it out).
     """
     from ehss_design.analysis.closed_loop import analyze_closed_loop
     from ehss_design.simulation.engine import SimulationDiverged
@@ -207,10 +226,25 @@ def measure(design, controller=None, *, table=None, loop: bool = True) -> dict:
     if loop:
         closed = analyze_closed_loop(design, controller, sampling=sampling)
         out["stable"] = bool(closed.stable)
+        sampled_envelope, margins = None, None
+        if envelope:
+            from ehss_design.analysis.envelope import EnvelopeLoops
+            from ehss_design.analysis.limits import envelope_margins
+            from ehss_design.analysis.sampled import analyze_sampled
+            from ehss_design.design.registry import NotLinear
+
+            if sampling and closed.sampling:
+                sampled_envelope = analyze_sampled(design, controller, methods=(method,))
+            if any(k in table for k in ("phase_margin_deg", "disk_margin_deg", "sensitivity_peak")):
+                try:
+                    margins = envelope_margins(EnvelopeLoops(design, controller))
+                except NotLinear:
+                    margins = None
         for key in LOOP_REQUIREMENTS:
             if key == "sampling_period" and not sampling:
                 continue
-            [(_, value, _)] = requirement_values(key, 0.0, closed=closed)
+            [(_, value, _)] = requirement_values(key, 0.0, closed=closed, envelope_margins=margins,
+                                                 sampled=sampled_envelope)
             out[key] = _number(value)
     if any(k in table for k in SCENARIO_REQUIREMENTS):
         options = engine_options(design)

@@ -251,7 +251,8 @@ def _measure_task(task):
 
 def _measure(design, controller, requirements, loop=True):
     try:
-        return measure(design, controller, table=requirements, loop=loop)
+        # the nominal design's envelope covers every corner of [uncertainty]: a corner leaves it out
+        return measure(design, controller, table=requirements, loop=loop, envelope=not design.tables["true_plant"])
     except (ComputationError, InputError) as exc:   # the analysis itself failed: nothing met
         return {"stable": False, "error": f"{type(exc).__name__}: {exc}"}
 

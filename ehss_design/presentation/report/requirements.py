@@ -13,7 +13,7 @@ failed requirement names its measured cause and the knob that moves it (:func:`d
 import math
 
 from ehss_design.presentation.report.blocks import Section, fmt
-from ehss_design.studies.requirements import REQUIREMENTS, _limit_for, check_requirement_tables
+from ehss_design.studies.requirements import REQUIREMENTS, _limit_for, check_requirement_tables, requirement_values
 
 __all__ = ["diagnose", "check_requirement_tables", "requirements_section", "REQUIREMENTS"]
 
@@ -124,25 +124,11 @@ def requirements_section(ctx) -> Section:
                 value = run.metrics.max_abs_error if key == "max_tracking_error" else run.effort.control_peak
                 measured.append((f"{what}, scenario {scenario}", value, bound, scenario))
         elif closed is not None:
-            # the margins' worst case over the operating envelope, where the design has one
+            # the margins' worst case over the operating envelope, the sampling period's envelope limit
             limits = ctx.results.get("limits")
             worst = (limits.controllers.get(controller, {}).get("envelope_margins") or {}) if limits else {}
-            if key == "phase_margin_deg":
-                value = min(closed.margins.phase_margin_deg, worst.get("phase_margin_deg", {}).get("worst", math.inf))
-            elif key == "disk_margin_deg":
-                value = min(closed.margins.disk_phase_margin_deg,
-                            worst.get("disk_phase_margin_deg", {}).get("worst", math.inf))
-            elif key == "sensitivity_peak":
-                value = max(closed.margins.sensitivity_peak, worst.get("sensitivity_peak", {}).get("worst", 0.0))
-            elif key == "noise_gain":
-                value = closed.noise_gain
-            else:  # sampling_period
-                check = (closed.sampling or {}).get(closed.sampling_method)
-                value = check.max_period_for_phase_margin_s if check is not None else None
-                envelope = ctx.results.get("sampled_envelope", {}).get(controller)
-                if value is not None and envelope is not None and closed.sampling_method in envelope.methods:
-                    # stable over the operating envelope with the computation delay, too
-                    value = min(value, envelope.methods[closed.sampling_method]["envelope_with_delay"])
+            sampled = ctx.results.get("sampled_envelope", {}).get(controller)
+            [(_, value, _)] = requirement_values(key, limit, closed=closed, envelope_margins=worst, sampled=sampled)
             measured.append((what, value, limit, None))
         for name, value, bound, scenario in measured:
             passed = None if value is None else (value >= bound if op == ">=" else value <= bound)
