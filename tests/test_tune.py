@@ -111,6 +111,13 @@ controller = "p_law"
 [analysis]
 bandwidth_sweep = false
 
+# held at rest without a load or perturbation: the operating envelope is the point at rest (both
+# valve directions alike at P_L = 0), so the margin tune measures over it is the hand-derived loop's
+[scenario.hold]
+x_d = "0"
+f_d = "0"
+perturbation = "0"
+
 [requirements]
 phase_margin_deg = {phase_margin}
 
