@@ -95,6 +95,8 @@ def evaluate_engine(tasks, spec: SweepSpec) -> list:
     """
     from ehss_design.simulation.engine import BatchRun, simulate_batch
 
+    if not spec.design.actuator.is_paper:
+        return _evaluate_on_actuator(tasks, spec)
     options = spec.engine_options()
     scenario = spec.scenario_object
     nominal = spec.design.plant
@@ -118,6 +120,52 @@ def evaluate_engine(tasks, spec: SweepSpec) -> list:
         batch = simulate_batch(scenario, [run for _, run in group], options=opts, threads=threads)
         for j, (i, _) in enumerate(group):
             rows[i] = _engine_row(batch, j)
+    return rows
+
+
+def _simulation_row(run) -> dict:
+    """A row of :func:`evaluate_engine` from one :class:`~ehss_design.simulation.simulate.SimulationResult`."""
+    m, e, est = run.metrics, run.effort, run.estimation
+    values = {"mae": m.mae, "rmse_eq47": m.rmse_eq47, "rmse": m.rmse, "itae_eq48": m.itae_eq48, "itae": m.itae,
+              "max_abs_error": m.max_abs_error, "control_rms": e.control_rms, "control_peak": e.control_peak,
+              "estimation_rms": est.rms_error if est is not None else None,
+              "estimation_max": est.max_abs_error if est is not None else None}
+    row = {"status": "ok", **{name: _finite_or_none(values[name]) if values[name] is not None else None
+                              for name in METRICS}}
+    row.update({name: bool(run.validity[name]) for name in FLAGS})
+    row["valid"] = not (row["pressure_limit_reached"] or row["stroke_exceeded"])
+    return row
+
+
+def _evaluate_on_actuator(tasks, spec) -> list:
+    """:func:`evaluate_engine` for a design with an ``[actuator]``: each run on that model, one at a time.
+
+    The drawn plant is the design's ``[true_plant]`` (the actuator model takes its ``[plant]``-derived
+    parameters from it); the controller keeps the design's nominal model.
+    """
+    from ehss_design.simulation.engine import SimulationDiverged
+    from ehss_design.simulation.simulate import simulate
+
+    options = spec.engine_options()
+    rows = []
+    for task in tasks:
+        try:
+            design = spec.design.with_values({f"true_plant.{k}": v for k, v in task.plant.items()})
+            design.actuator
+        except InputError as exc:
+            rows.append({"status": "invalid_plant", "invalid_parameter": _invalid_parameter(exc, task.plant)})
+            continue
+        gains = spec.point(task.controller, task.point).gains
+        opts = options
+        if any(v > 0 for v in options.noise_std):
+            opts = options.replace(seed=noise_seed(options.seed, spec.uncertainty.seed, task.draw))
+        try:
+            run = simulate(design, task.controller, spec.scenario_object, options=opts, gains=gains)
+        except SimulationDiverged as exc:
+            rows.append({"status": "diverged", "failure_time": float(exc.time), "valid": None,
+                         **{name: None for name in FLAGS}})
+            continue
+        rows.append(_simulation_row(run))
     return rows
 
 

@@ -381,7 +381,7 @@ class SweepSpec:
                              "split the study into several sweeps")
         from ehss_design.simulation.runs import check_load
 
-        check_load(self.scenario_object, self.design.plant, options)   # as simulate refuses it
+        check_load(self.scenario_object, self.design.true_plant, options)   # as simulate refuses it
 
     # -- construction -----------------------------------------------------------------
 
@@ -500,7 +500,7 @@ class SweepSpec:
     @functools.cached_property
     def draws(self) -> tuple:
         """The drawn parameter values of every draw (``({},)`` without distributions)."""
-        return tuple(self.uncertainty.draw(j, self.design.plant) for j in range(self.uncertainty.count))
+        return tuple(self.uncertainty.draw(j, self.design.true_plant) for j in range(self.uncertainty.count))
 
     @functools.cached_property
     def _tasks(self) -> tuple:
