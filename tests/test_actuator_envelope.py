@@ -158,3 +158,19 @@ def test_the_actuator_example_report_is_computed_on_its_actuator(tmp_path):
     assert abscissa[env.rest].max() < 0
     ends = [i for i, p in enumerate(env.points) if p["kind"] == "rest" and p["x_p"] != 0 and not p["uncertainty"]]
     assert max(abscissa[ends]) > 0
+
+
+@pytest.mark.parametrize("time_constant, warned", [(5e-3, True), (1e-5, False)])
+def test_a_real_valve_below_the_crossover_is_warned_about(time_constant, warned):
+    from ehss_design.analysis.limits import design_warnings
+
+    d = Design.from_dict({**SINGLE_ROD, "valve": {"dynamics": "first_order", "time_constant": time_constant}})
+    limits = design_limits(d)
+    assert limits.valve_bandwidth_rad_s == pytest.approx(1.0 / time_constant)
+    crossovers = {c: v["crossover_rad_s"] for c, v in limits.controllers.items()}
+    above = {c for c, w in crossovers.items() if w is not None and math.isfinite(w) and w > 1.0 / time_constant}
+    assert bool(above) == warned          # the case is what it claims: a valve slower than some loop, or not
+    found = [w for w in design_warnings(d, limits) if w.code == "crossover_above_valve_bandwidth"]
+    assert bool(found) == warned
+    if warned:
+        assert set(found[0].details["crossover_rad_s"]) == above
