@@ -93,3 +93,28 @@ def test_pressure_noise_becomes_acceleration_noise_of_the_derived_size():
     p = d.actuator.parameters
     opts = engine._actuator_options((0.0, 0.0, 0.0, 0.0, 0.0, 1.0), d.actuator)
     assert opts[3] == pytest.approx(1e4 * math.sqrt(p.A1 ** 2 + p.A2 ** 2) / p.m)
+
+
+@pytest.mark.parametrize("method, delay", [("zoh", 1), ("euler", 0)])
+def test_sampled_controller_on_the_symmetric_two_chamber_model_matches_the_papers_model(method, delay):
+    """The sampled kernel on the actuator model against the paper's sampled kernel, where the models agree
+    (symmetric cylinder, matched orifices, static valve, short stroke: ``(A x_p / V0)^2`` apart)."""
+    from tests.test_actuators import SHORT, TWO_CHAMBER, _short
+
+    paper, two = Design.from_dict(SHORT), Design.from_dict(TWO_CHAMBER)
+    scenario = _short(2)
+    options = engine.EngineOptions(duration=1.0, step=2.5e-5, output_period=2.5e-5, sample_period=1e-4,
+                                   discretization=method, computation_delay=delay)
+    lumped = simulate(paper, "cfo", scenario, options=options)
+    chambers = simulate(two, "cfo", scenario, options=options)
+    assert chambers.settings["actuator"] == "two_chamber"
+    p = two.actuator.parameters
+    bound = (p.A1 * np.max(np.abs(chambers.position)) / p.V1_0) ** 2
+    assert bound < 1e-4
+    scale = np.max(np.abs(lumped.position))
+    assert np.max(np.abs(chambers.position - lumped.position)) <= 10 * bound * scale
+    assert np.max(np.abs(chambers.control - lumped.control)) <= 10 * bound * np.max(np.abs(lumped.control))
+    # and it is the sampled loop: the command is held over each sample of four steps (and moves between them)
+    held = chambers.control[:-1].reshape(-1, 4)
+    assert np.all(held == held[:, :1]) and np.ptp(held[:, 0]) > 0
+    assert np.all(chambers.control[:4 * delay] == 0.0)          # the valve is centred until the first command

@@ -18,8 +18,16 @@ Kernel arguments
 ``Q``   the actuator model's parameters, in :attr:`PlantModel.parameters` order;
 ``G``, ``M``, ``W``  gains, nominal model, windup signs (as for the paper's kernels);
 ``opts`` ``u_max`` (0: none), the three noise standard deviations, 1 if the controller estimates
-``f_u``, 1 if the acceleration is reconstructed from the pressures, the position resolution [m];
+``f_u``, 1 if the acceleration is reconstructed from the pressures, the position resolution [m],
+the sampled controller's mode (1: linear, ``Ad, Bd``; 2: Euler steps of its rates) and its
+computation delay [samples];
+``Ad``, ``Bd``  the sampled controller's matrices (:mod:`ehss_design.design.discrete`; ``run_sampled``);
 ``states`` (output) the plant states at every output sample.
+
+``run_sampled`` is the sampled-data loop of :mod:`ehss_design.simulation.kernels`' ``run_sampled``
+on the actuator model: every ``hold`` steps the controller reads the sensors, computes its command
+and updates its state (the same generated ``discrete_*`` functions), the command reaches the valve
+``delay`` samples later and is held; the plant alone is integrated between samples.
 
 Sensors: the controller receives ``x1`` quantised to the position resolution
 (``round(x / q) q``), ``x2`` and ``x3`` (true, or from the pressures), each
@@ -39,9 +47,9 @@ from ehss_design.simulation import kernels as base
 __all__ = ["kernel", "compile_kernel", "N_OPTIONS"]
 
 #: Entries of ``opts``.
-N_OPTIONS = 7
+N_OPTIONS = 9
 #: Bumped whenever the template changes meaning.
-TEMPLATE_VERSION = "1"
+TEMPLATE_VERSION = "2"
 
 _MODULES: dict = {}
 
@@ -85,8 +93,12 @@ def _stage(nq, nz, integrators) -> str:
               "jerk = acceleration_rate(q, kq, fd, S[6, jj], p)",
               "return " + t([f"kq[{i}]" for i in range(nq)] + [f"kz[{i}]" for i in range(nz)])
               + ", u_raw, u, fh, o[2], jerk, o[3]"]
-    return base._function("STAGE", "stage(x, S, jj, p, g, m, n1, n2, n3, u_max, W, from_pressures, resolution)",
-                          lines)
+    plant = ["fd = S[5, jj]", "kq = plant_derivatives(q, u, fd, S[7, jj], p)", "o = plant_outputs(q, fd, p)",
+             "return kq, o[2], acceleration_rate(q, kq, fd, S[6, jj], p), o[3]"]
+    return (base._function("STAGE", "stage(x, S, jj, p, g, m, n1, n2, n3, u_max, W, from_pressures, resolution)",
+                           lines)
+            + base._function("STAGE", "plant_stage(q, u, S, jj, p)", plant)
+            + base.discrete_helpers(nz, integrators))
 
 
 def _source(controller, model, digest, minimal: bool) -> str:
@@ -143,6 +155,44 @@ def _source(controller, model, digest, minimal: bool) -> str:
     ] + init
     tail = ["settle(acc, events, n_steps, h, n_steps < 0)", "return 0"]
     signature = "S, h, n_steps, out_every, P, Q, G, M, W, opts, seed, run_index, store, out, states, acc"
+
+    plant_call = "plant_stage({at}, ua, S, {jj}, p)"
+    stored = [f"            states[i, {k}] = q[{k}]" for k in range(nq)]
+    sampled_init = (
+        ["mode = int(opts[7])", "delay = int(opts[8])", "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0",
+         "period = hold * h", "q = " + base._tuple(f"x[{i}]" for i in range(nq)),
+         "z = " + base._tuple(f"x[{nq + i}]" for i in range(nz)),
+         "o0 = plant_outputs(q, S[5, 0], p)",
+         # the stored state xi_0 = z_0 - K v_0, so that the first corrected state is z_0
+         "z = discrete_start(z, Measurement(o0[0], o0[1], o0[4] if from_pressures else o0[2]), "
+         "Reference(S[0, 0], S[1, 0], S[2, 0], S[3, 0]), Bd)",
+         "n1 = 0.0", "n2 = 0.0", "n3 = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0", "ua = 0.0", "ura = 0.0"]
+        + [f"{v}{i} = 0.0" for i in range(1, base.MAX_DELAY + 1) for v in ("w", "r")])
+    sampled = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if n % hold == 0:",
+                "        if noisy:",
+                "            n1, n2, n3 = sensor_noise(seed, run_index, n // hold, sd1, sd2, sd3)",
+                "        o = plant_outputs(q, S[5, j], p)",
+                "        x1 = math.floor(o[0] / resolution + 0.5) * resolution if resolution > 0.0 else o[0]",
+                "        ys = Measurement(x1 + n1, o[1] + n2, (o[4] if from_pressures else o[2]) + n3)",
+                "        rs = Reference(S[0, j], S[1, j], S[2, j], S[3, j])",
+                "        urh, fh = output(discrete_corrected(z, ys, rs, Bd), ys, rs, g, m)",
+                "        uh = saturate(urh, u_max)",
+                "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)"]
+               + base.delay_line()
+               + ["    u_raw = ura", "    u = ua", "    fhat = fh",
+                  "    k1, x3, jerk, pl = " + plant_call.format(at="q", jj="j"),
+                  "    if n == next_out:",
+                  "        i = n // out_every",
+                  "        record(acc, out, store, i, t, ts, q[0], q[1], pl, x3, jerk, u, u_raw, fhat, S, j, M, "
+                  "estimates)",
+                  "        if store:"] + stored
+               + ["        next_out += out_every", "    if n == n_steps:", "        break"]
+               + base._step("q", nq, plant_call)
+               + ["    finite = " + " and ".join([f"finite_{nq}(q)"] + [f"math.isfinite(z[{i}])" for i in range(nz)]),
+                  "    stop, events = check(n, h, t, finite, q[0], q[1], pl, u, u_raw, P, events)",
+                  "    if stop:", "        settle(acc, events, n + 1, h, stop)", "        return 1"])
+    sampled_signature = ("S, h, n_steps, out_every, hold, P, Q, G, M, Ad, Bd, W, opts, seed, run_index, store, out, "
+                         "states, acc")
     kernel_options = "dict(JIT, cache=True, nogil=True)"
     return (header + helpers
             + base._function(kernel_options, f"run({signature})",
@@ -150,7 +200,10 @@ def _source(controller, model, digest, minimal: bool) -> str:
                              + state_init + loop(False) + tail)
             + base._function(kernel_options, f"run_noisy({signature})",
                              ['"""The closed loop on the actuator model, noisy measurements."""']
-                             + state_init + loop(True) + tail))
+                             + state_init + loop(True) + tail)
+            + base._function(kernel_options, f"run_sampled({sampled_signature})",
+                             ['"""The sampled controller on the actuator model, a new command every ``hold`` steps."""']
+                             + state_init + sampled_init + sampled + tail))
 
 
 def _model_functions(model):
@@ -183,7 +236,7 @@ def _cacheable(controller, model) -> bool:
 def _inject(namespace, controller, model) -> None:
     done = base._COPIES
     nq, nz = len(model.states), len(controller.states)
-    namespace.update({**base._tuple_functions(nq + nz),
+    namespace.update({**base._tuple_functions(nq + nz), **base._tuple_functions(nq),
         "output": base._jitted(controller.output, done),
         "rates": base._jitted(controller.rates, done),
         "plant_derivatives": base._jitted(model.derivatives, done),
@@ -216,13 +269,13 @@ def _module(controller, model, minimal):
     return module
 
 
-def kernel(controller, model, *, noisy: bool = False, minimal: bool = False):
+def kernel(controller, model, *, noisy: bool = False, minimal: bool = False, sampled: bool = False):
     """The compiled kernel of ``controller`` on plant model ``model`` (names or definitions).
 
-    ``run`` (exact measurements), ``run_noisy`` or ``minimal`` (the benchmark's
-    bare loop: no recording, metrics or options); each compiles on first call
-    and is kept in numba's on-disk cache when every function it calls can be
-    imported by name.
+    ``run`` (exact measurements), ``run_noisy``, ``run_sampled`` (the sampled
+    controller, noisy or not) or ``minimal`` (the benchmark's bare loop: no
+    recording, metrics or options); each compiles on first call and is kept in
+    numba's on-disk cache when every function it calls can be imported by name.
     """
     controller = registry.get(controller)
     model = actuators.get(model)
@@ -230,7 +283,9 @@ def kernel(controller, model, *, noisy: bool = False, minimal: bool = False):
         raise ValueError("the paper's model runs on ehss_design.simulation.kernels")
     with base._LOCK:
         module = _module(controller, model, minimal)
-        return module.minimal if minimal else (module.run_noisy if noisy else module.run)
+        if minimal:
+            return module.minimal
+        return module.run_sampled if sampled else (module.run_noisy if noisy else module.run)
 
 
 def compile_kernel(controller, model, *, noisy: bool = False) -> None:

@@ -453,7 +453,7 @@ def run(scenario, controller, gains, plant: PlantParameters = PlantParameters(),
     options = scenario_options(scenario, options)
     controller, gains, G, M, Ad, Bd, W, opts = _prepare(controller, gains, nominal or plant, options)
     if actuator is not None and not actuator.is_paper:
-        return _run_actuator(scenario, controller, gains, plant, G, M, W, opts, options, actuator)
+        return _run_actuator(scenario, controller, gains, plant, G, M, Ad, Bd, W, opts, options, actuator)
     S = signal_grid(scenario, options)
     n_out = options.n_steps // options.out_every + 1
     out = np.empty((n_out, len(OUTPUT_COLUMNS)))
@@ -478,7 +478,7 @@ def _actuator_options(opts, actuator) -> tuple:
         extra = sensors["pressure_noise"] * math.hypot(p.A1, p.A2) / p.m
         sd3 = math.hypot(sd3, extra)
     return _floats([opts[0], opts[1], opts[2], sd3, opts[5], 1.0 if actuator.acceleration_from_pressures else 0.0,
-                    sensors.get("position_resolution", 0.0)])
+                    sensors.get("position_resolution", 0.0), opts[4], opts[6]])
 
 
 def _check_actuator_step(actuator, options) -> None:
@@ -494,23 +494,24 @@ def _check_actuator_step(actuator, options) -> None:
                          f"least {options.step * (p.F_c + p.F_s) / p.m:.3g} m/s or shorten the step")
 
 
-def _run_actuator(scenario, controller, gains, plant, G, M, W, opts, options, actuator) -> EngineRun:
+def _run_actuator(scenario, controller, gains, plant, G, M, Ad, Bd, W, opts, options, actuator) -> EngineRun:
     from ehss_design.simulation import actuator_kernels
 
-    if options.hold_steps:
-        raise InputError("simulation.sample_period", options.sample_period,
-                         f"a sampled controller is not simulated on the actuator model {actuator.name} yet "
-                         "(only on the paper's model); use 0 (continuous)")
     _check_actuator_step(actuator, options)
     S = signal_grid(scenario, options)
     n_out = options.n_steps // options.out_every + 1
     out = np.empty((n_out, len(OUTPUT_COLUMNS)))
     states = np.empty((n_out, len(actuator.model.states)))
     acc = np.zeros(kernels.N_ACC)
-    kernel = actuator_kernels.kernel(controller, actuator.model, noisy=options.noisy)
-    status = kernel(S, options.step, options.n_steps, options.out_every, _plant_vector(plant),
-                    _floats(actuator.parameters), G, M, W, _actuator_options(opts, actuator), options.seed, 0,
-                    True, out, states, acc)
+    Q, aopts = _floats(actuator.parameters), _actuator_options(opts, actuator)
+    if options.hold_steps:
+        kernel = actuator_kernels.kernel(controller, actuator.model, sampled=True)
+        status = kernel(S, options.step, options.n_steps, options.out_every, options.hold_steps, _plant_vector(plant),
+                        Q, G, M, Ad, Bd, W, aopts, options.seed, 0, True, out, states, acc)
+    else:
+        kernel = actuator_kernels.kernel(controller, actuator.model, noisy=options.noisy)
+        status = kernel(S, options.step, options.n_steps, options.out_every, _plant_vector(plant),
+                        Q, G, M, W, aopts, options.seed, 0, True, out, states, acc)
     if status != 0:
         reached = int(acc[_A["steps"]]) // options.out_every + 1
         out[reached:] = np.nan

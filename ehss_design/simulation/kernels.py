@@ -396,6 +396,19 @@ def _helpers(nz, integrators) -> str:
     plant_stage = ["kq = plant_derivatives(q[0], q[1], q[2], u, S[5, jj], S[7, jj], *P[:9])",
                    "x3 = plant_acceleration(q[1], q[2], S[5, jj], *P[:3])",
                    "return kq, x3, plant_acceleration(kq[1], kq[2], S[6, jj], *P[:3])"]
+    return (_function("STAGE", "stage(x, S, jj, P, g, m, n1, n2, n3, u_max, W)", stage)
+            + _function("STAGE", "plant_stage(q, u, S, jj, P)", plant_stage)
+            + discrete_helpers(nz, integrators))
+
+
+def discrete_helpers(nz, integrators) -> str:
+    """The sampled controller's functions on its state tuple ``z`` (shared with the actuator kernels).
+
+    ``discrete_update`` advances ``z`` by one sample (the discrete matrices ``Ad, Bd`` of
+    :mod:`ehss_design.design.discrete` for a linear controller, else a forward-Euler
+    step of its rates), ``discrete_corrected`` and ``discrete_start`` map between the
+    stored state and the corrected one of the predictor-corrector methods.
+    """
     rows = [" + ".join([f"Ad[{i}, {j}] * z[{j}]" for j in range(nz)] + [f"Bd[{i}, {k}] * w[{k}]" for k in range(8)])
             for i in range(nz)]
     update = ["w = (y.x1, y.x2, y.x3, r[0], r[1], r[2], r[3], u)", "if mode == 1:",
@@ -411,10 +424,8 @@ def _helpers(nz, integrators) -> str:
                                   for i in range(nz))]
     start = ["return " + _tuple(" - ".join([f"z[{i}]"] + [f"Bd[{i}, {8 + k}] * {v}" for k, v in enumerate(names)])
                                 for i in range(nz))]
-    return (_function("STAGE", "stage(x, S, jj, P, g, m, n1, n2, n3, u_max, W)", stage)
-            + _function("INNER", "discrete_corrected(z, y, r, Bd)", correct)
+    return (_function("INNER", "discrete_corrected(z, y, r, Bd)", correct)
             + _function("INNER", "discrete_start(z, y, r, Bd)", start)
-            + _function("STAGE", "plant_stage(q, u, S, jj, P)", plant_stage)
             + _function("INNER", "discrete_update(z, y, r, u, u_raw, g, m, Ad, Bd, W, period, mode)", update))
 
 
@@ -486,7 +497,7 @@ def _source(controller, digest, *, minimal: bool) -> str:
                 "        urh, fh = output(discrete_corrected(z, ys, rs, Bd), ys, rs, g, m)",
                 "        uh = saturate(urh, u_max)",
                 "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)"]
-               + _delay_line() + [
+               + delay_line() + [
                 "    u_raw = ura", "    u = ua", "    fhat = fh", "    k1, x3, jerk = plant_stage(q, ua, S, j, P)"] + record("q")
                + _step("q", 3, "plant_stage({at}, ua, S, {jj}, P)") + [
                   "    finite = " + " and ".join(["finite_3(q)"] + [f"math.isfinite(z[{i}])" for i in range(nz)])]
@@ -525,7 +536,7 @@ MAX_DELAY = 10
 N_OPTS = 7
 
 
-def _delay_line() -> list:
+def delay_line() -> list:
     """Kernel lines of the computation delay: the valve gets the command computed ``delay`` samples ago.
 
     ``w1 .. w{MAX_DELAY}`` hold the last commands (``w1`` the newest) and ``r1 ..`` their unsaturated
