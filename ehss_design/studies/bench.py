@@ -69,6 +69,8 @@ TARGETS = {
     "engine_vs_minimal": ("<=", 1.3, ""),
     "max_abs_difference_m": ("<=", 1e-9, "m"),
     "speedup": (">=", 100.0, ""),
+    "actuator_engine_ms": ("<=", 15.0, "ms"),
+    "actuator_vs_minimal": ("<=", 1.3, ""),
     "monte_carlo_1000_s": ("<=", 15.0, "s"),
     "report_cold_s": ("<=", 20.0, "s"),
     "report_warm_s": ("<=", 10.0, "s"),
@@ -191,6 +193,56 @@ def _engine(repeat, context) -> dict:
             "engine_vs_minimal": engine_ms / minimal_ms,
             "max_abs_difference_m": float(np.max(np.abs(result.column("x1") - tight.y[0]))),
             "reference_s": time.perf_counter() - start, "engine_step_s": options.step, "engine": c.data()}
+
+
+#: The actuator the ``actuator`` group runs (issue 21's benchmark), relative to the repository: a
+#: second-order valve (-90 deg at 200 Hz), a single-rod cylinder (area ratio 0.5), Coulomb friction, a
+#: spring, the acceleration from the chamber pressures; and the controller it runs Case 2 with.
+ACTUATOR_DESIGN = "examples/servo_actuator.toml"
+ACTUATOR_BENCH_CONTROLLER = "eso"
+
+
+def _actuator(repeat) -> dict:
+    """A 10-s Case 2 on :data:`ACTUATOR_DESIGN`: the engine, its bare generated loop, the scipy reference."""
+    import numpy as np
+
+    from pathlib import Path
+
+    from ehss_design.design import Design
+    from ehss_design.model.scenarios import case
+    from ehss_design.simulation import actuator_kernels, engine, reference
+
+    source = Path(__file__).resolve().parents[2] / ACTUATOR_DESIGN
+    if not source.is_file():
+        raise RuntimeError(f"{ACTUATOR_DESIGN} is not in this installation")
+    design, scenario = Design.load(source), case(2)
+    name = ACTUATOR_BENCH_CONTROLLER
+    actuator, gains, options = design.actuator, design.gains(name), engine.EngineOptions()
+    run = lambda: engine.run(scenario, name, gains, design.plant, options=options, actuator=actuator)  # noqa: E731
+    result = run()                                                       # compile or load; signals cached
+    minimal = actuator_kernels.kernel(name, actuator.model, minimal=True)
+    _, _, G, M, *_ = engine._prepare(name, gains, design.plant, options)
+    S, Q = engine.signal_grid(scenario, options), tuple(float(v) for v in actuator.parameters)
+    minimal(S, options.step, options.n_steps, Q, G, M)
+    full, bare = [], []
+    with _Conditions() as c:
+        for _ in range(max(3 * repeat, 9)):
+            start = time.perf_counter()
+            result = run()
+            full.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            minimal(S, options.step, options.n_steps, Q, G, M)
+            bare.append(time.perf_counter() - start)
+    engine_ms, minimal_ms = 1e3 * statistics.median(full), 1e3 * statistics.median(bare)
+    times = np.arange(result.outputs.shape[0]) * options.output_period
+    tight = reference.reference_solution(scenario, name, gains, times, design.plant, actuator=actuator)
+    return {"actuator_engine_ms": engine_ms, "actuator_minimal_ms": minimal_ms,
+            "actuator_vs_minimal": engine_ms / minimal_ms,
+            # RK4 at the engine's step against the tight reference: the valve's and the friction's fast modes
+            # (h omega ~ 0.13) leave ~1e-8 m; the tests check 1e-9 m at a finer step
+            "actuator_max_abs_difference_m": float(np.max(np.abs(result.column("x1") - tight.y[0]))),
+            "actuator_step_s": options.step,
+            "actuator_model": actuator.name, "actuator_controller": name, "actuator": c.data()}
 
 
 def _python_control(context) -> dict:
@@ -317,7 +369,8 @@ def _tune() -> dict:
 
 
 #: Benchmark groups in the order they run.
-GROUPS = ("cli", "compile", "engine", "python_control", "monte_carlo", "report", "identify", "app", "tune")
+GROUPS = ("cli", "compile", "engine", "actuator", "python_control", "monte_carlo", "report", "identify", "app",
+          "tune")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -369,6 +422,8 @@ def run_benchmarks(groups=None, *, repeat: int = 9) -> BenchReport:
                 found = _compile()
             elif group == "engine":
                 found = _engine(repeat, results)
+            elif group == "actuator":
+                found = _actuator(repeat)
             elif group == "python_control":
                 found = _python_control(results)
             elif group == "monte_carlo":
