@@ -144,7 +144,7 @@ def _evaluate_on_actuator(tasks, spec) -> list:
     parameters from it); the controller keeps the design's nominal model.
     """
     from ehss_design.simulation.engine import SimulationDiverged
-    from ehss_design.simulation.simulate import simulate
+    from ehss_design.simulation.runs import simulate
 
     options = spec.engine_options()
     rows = []
