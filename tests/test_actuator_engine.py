@@ -91,7 +91,7 @@ def test_pressure_noise_becomes_acceleration_noise_of_the_derived_size():
     d = Design.from_dict({**MODELS["second_order_valve_friction_spring_pressure_sensors"],
                           "sensors": {"acceleration": "pressures", "pressure_noise": 1e4}})
     p = d.actuator.parameters
-    opts = engine._actuator_options((0.0, 0.0, 0.0, 0.0, 0.0, 1.0), d.actuator)
+    opts = engine._actuator_options((0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), d.actuator)
     assert opts[3] == pytest.approx(1e4 * math.sqrt(p.A1 ** 2 + p.A2 ** 2) / p.m)
 
 
