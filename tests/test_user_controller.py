@@ -376,9 +376,13 @@ def test_the_report_is_about_the_users_controller(design_file, tmp_path):
     assert sections["gains"][NAME]["gains"] == pytest.approx(_expected_gains())
     assert NAME in sections["closed_loop"] and sections["closed_loop"][NAME]["stable"] is True
     assert NAME in sections["simulation"]["case2"]["controllers"]
-    # the requirement is checked on the design's controller, with the closed loop's phase margin
+    # the requirement is checked on the design's controller, with the closed loop's phase margin at its
+    # worst over the operating envelope (or at rest, where that is lower)
     (check,) = sections["summary"]["requirements"]
-    assert check["measured"] == sections["closed_loop"][NAME]["margins"]["phase_margin_deg"] and check["passed"]
+    at_rest = sections["closed_loop"][NAME]["margins"]["phase_margin_deg"]
+    envelope = sections["summary"]["limits"]["controllers"][NAME]["envelope_margins"]["phase_margin_deg"]
+    assert envelope["at_rest"] == pytest.approx(at_rest, abs=0.05)          # the envelope's grid at rest
+    assert check["measured"] == min(at_rest, envelope["worst"]) and check["passed"]
     assert sections["requirements"]["controller"] == NAME
     md = (out_dir / "report.md").read_text()
     assert "Design `lsf`: CFO-LSF on the actuator" in md
