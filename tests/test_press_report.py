@@ -320,10 +320,13 @@ def test_every_requirement_is_checked_with_its_measured_value(report):
     closed = sections["closed_loop"]["cfo"]
     simulation = sections["simulation"]
     # where each requirement's measured value is shown elsewhere in the report, and its direction
+    # the margins at their worst over the operating envelope (or at rest, where that is worse)
+    envelope = sections["summary"]["limits"]["controllers"]["cfo"]["envelope_margins"]
     sources = {
-        "phase_margin_deg": [(closed["margins"]["phase_margin_deg"], ">=")],
-        "disk_margin_deg": [(closed["margins"]["disk_phase_margin_deg"], ">=")],
-        "sensitivity_peak": [(closed["margins"]["sensitivity_peak"], "<=")],
+        "phase_margin_deg": [(min(closed["margins"]["phase_margin_deg"], envelope["phase_margin_deg"]["worst"]), ">=")],
+        "disk_margin_deg": [(min(closed["margins"]["disk_phase_margin_deg"],
+                                 envelope["disk_phase_margin_deg"]["worst"]), ">=")],
+        "sensitivity_peak": [(max(closed["margins"]["sensitivity_peak"], envelope["sensitivity_peak"]["worst"]), "<=")],
         "noise_gain": [(closed["noise_gain"], "<=")],
         # the phase margin at rest, and stability over the operating envelope with the computation delay
         "sampling_period": [(min(closed["sampling"][closed["sampling_method"]]["max_period_for_phase_margin_s"],
@@ -365,7 +368,7 @@ def test_an_impossible_requirement_fails_the_report_with_exit_1(tmp_path):
     failed = [c for c in summary["requirements"] if c["passed"] is False]
     assert len(failed) == 1 and summary["requirements_failed"] == 1 and summary["all_passed"] is False
     assert failed[0]["limit"] == 89.0 and failed[0]["measured"] < 89.0
-    assert "cause: margins at rest" in failed[0]["detail"] and "change: the tracking and observer" in failed[0]["detail"]
+    assert "cause: margins" in failed[0]["detail"] and "change: the tracking and observer" in failed[0]["detail"]
     assert [d["requirement"] for d in results["sections"]["requirements"]["diagnosis"]] == [failed[0]["name"]]
     assert all(c["passed"] for c in summary["requirements"] if c is not failed[0])
     # the command's output and the report's summary name it
