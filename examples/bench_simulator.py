@@ -24,6 +24,9 @@ from scipy.integrate import solve_ivp
 PRESS = {"m": 500.0, "A": 2.5e-3, "P_s": 21.0e6, "V_t": 1.2e-4, "beta_e": 1.0e9, "k_t": 4.0e-8,
          "B": 5.0e3, "C_t": 2.0e-12}
 HIDDEN = dict(PRESS, beta_e=0.82e9, B=6.5e3, C_t=6.0e-12, k_t=4.3e-8)
+#: The same press as a two-chamber cylinder behind a first-order valve with Coulomb friction
+#: (examples/press.toml with [actuator] model = "two_chamber", a 5 ms valve and 200 N of Coulomb friction).
+HIDDEN_TWO_CHAMBER = dict(HIDDEN, tau_v=3.5e-3, F_c=450.0, v_eps=1e-3)
 #: Sensor noise: position [m], load pressure [Pa].
 NOISE = {"x_p": 2e-6, "P_L": 3e4}
 
@@ -36,18 +39,44 @@ def rhs(t, x, u, p):
     return [v, (p["A"] * P_L - p["B"] * v) / p["m"], 4.0 * p["beta_e"] / p["V_t"] * (Q - p["A"] * v - p["C_t"] * P_L)]
 
 
-def run_test(t, x_ref, kp, params, u_max=10.0):
-    """The noise-free states and commands of the P loop at the sample times ``t`` (rows: samples)."""
-    x = np.zeros(3)
-    states = np.empty((t.size, 3))
+def rhs_two_chamber(t, x, u, p):
+    """A symmetric two-chamber cylinder behind a first-order valve, with Coulomb friction.
+
+    ``tau dx_v/dt = u - x_v``; metering edges ``Q1 = k_o (x_v+ sqrt(P_s - P1) + x_v- sqrt(P1))``,
+    ``Q2 = k_o (x_v+ sqrt(P2) + x_v- sqrt(P_s - P2))`` with ``k_o = sqrt(2) k_t`` (tank at 0 Pa);
+    chambers ``(V_t/2 +- A x_p) / beta_e dP/dt = +-(Q - A v) - C_t (P1 - P2)``;
+    ``m dv/dt = A (P1 - P2) - B v - F_c tanh(v / v_eps)``.
+    """
+    x_p, v, P1, P2, x_v = x
+    k_o = math.sqrt(2.0) * p["k_t"]
+    opening, closing = max(x_v, 0.0), min(x_v, 0.0)
+    Q1 = k_o * (opening * math.sqrt(max(p["P_s"] - P1, 0.0)) + closing * math.sqrt(max(P1, 0.0)))
+    Q2 = k_o * (opening * math.sqrt(max(P2, 0.0)) + closing * math.sqrt(max(p["P_s"] - P2, 0.0)))
+    leak = p["C_t"] * (P1 - P2)
+    V1, V2 = p["V_t"] / 2.0 + p["A"] * x_p, p["V_t"] / 2.0 - p["A"] * x_p
+    friction = p["B"] * v + p["F_c"] * math.tanh(v / p["v_eps"])
+    return [v, (p["A"] * (P1 - P2) - friction) / p["m"], p["beta_e"] / V1 * (Q1 - p["A"] * v - leak),
+            p["beta_e"] / V2 * (-Q2 + p["A"] * v + leak), (u - x_v) / p["tau_v"]]
+
+
+def run_test(t, x_ref, kp, params, u_max=10.0, two_chamber=False):
+    """The noise-free states and commands of the P loop at the sample times ``t`` (rows: samples).
+
+    The lumped model's states are ``x_p, v, P_L``; the two-chamber one's ``x_p, v, P1, P2, x_v``, starting
+    at rest with both chambers at ``P_s / 2``.
+    """
+    x = np.array([0.0, 0.0, params["P_s"] / 2, params["P_s"] / 2, 0.0]) if two_chamber else np.zeros(3)
+    f = rhs_two_chamber if two_chamber else rhs
+    tol = [1e-13, 1e-11, 1e-4, 1e-4, 1e-12] if two_chamber else [1e-13, 1e-11, 1e-4]
+    states = np.empty((t.size, x.size))
     commands = np.empty(t.size)
     for k in range(t.size):
         states[k] = x
         u = float(np.clip(kp * (x_ref[k] - x[0]), -u_max, u_max))
         commands[k] = u
         if k + 1 < t.size:
-            x = solve_ivp(rhs, (t[k], t[k + 1]), x, args=(u, params), method="LSODA", rtol=1e-10,
-                          atol=[1e-13, 1e-11, 1e-4]).y[:, -1]
+            x = solve_ivp(f, (t[k], t[k + 1]), x, args=(u, params), method="LSODA", rtol=1e-10,
+                          atol=tol).y[:, -1]
     return states, commands
 
 

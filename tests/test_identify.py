@@ -294,3 +294,46 @@ def test_identification_plot_draws_each_signal_and_its_residual(design, plan, hi
     assert cp.axes.shape == (2, 2)
     assert "fit" in cp.axes[0, 0].get_legend_handles_labels()[1][1]
     plt.close(cp.figure)
+
+
+# ----------------------------------------------------------------------------- a two-chamber actuator with a valve
+
+
+@pytest.fixture(scope="module")
+def valve_design(design):
+    """The press as a two-chamber cylinder behind a 5 ms first-order valve, with 200 N of Coulomb friction.
+
+    Over a 4 cm stroke, so that the lumped model's V_t (both chambers at mid-stroke) holds it.
+    """
+    return design.with_values({"plant.stroke": 0.04, "actuator.model": "two_chamber",
+                               "valve.dynamics": "first_order", "valve.time_constant": 5e-3,
+                               "friction.coulomb": 200.0})
+
+
+@pytest.mark.slow
+def test_a_valve_time_constant_and_coulomb_friction_are_recovered_from_chamber_pressures(valve_design):
+    hidden = bench.HIDDEN_TWO_CHAMBER
+    plan = experiment(valve_design, duration=3.0)
+    states, commands = bench.run_test(plan.t, plan.x_ref, plan.proportional_gain, hidden, two_chamber=True)
+    rng = np.random.default_rng(5)
+    noise_p = 2e4
+    log = BenchLog(plan.t, {"u": commands, "x_p": states[:, 0] + rng.normal(0, bench.NOISE["x_p"], plan.t.size),
+                            "P1": states[:, 2] + rng.normal(0, noise_p, plan.t.size),
+                            "P2": states[:, 3] + rng.normal(0, noise_p, plan.t.size)}, "two-chamber bench")
+    fit = ("beta_e", "B", "C_t", "k_t", "valve.time_constant", "friction.coulomb")
+    result = identify(valve_design, log, fit, confidence=0.999, bootstrap=0)
+    truth = {"beta_e": hidden["beta_e"], "B": hidden["B"], "C_t": hidden["C_t"], "k_t": hidden["k_t"],
+             "valve.time_constant": hidden["tau_v"], "friction.coulomb": hidden["F_c"]}
+    assert result.settings["model"] == "two_chamber_first_order_valve"
+    assert {s.name for s in result.signals} == {"x_p", "P1", "P2"}
+    for p in result.parameters:
+        assert p.identifiable, p.name
+        assert p.interval[0] <= truth[p.name] <= p.interval[1], (p.name, truth[p.name], p.interval)
+    assert result.parameter("valve.time_constant").key == "valve.time_constant"
+    identified = result.design
+    assert identified.table("valve")["time_constant"] == result.parameter("valve.time_constant").estimate
+    assert identified.table("friction")["coulomb"] == result.parameter("friction.coulomb").estimate
+    # the default fit of a design with a valve adds its time constant
+    from ehss_design.studies.identify import default_fit
+
+    assert default_fit(valve_design)[-1] == "valve.time_constant"

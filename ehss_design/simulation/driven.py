@@ -1,62 +1,70 @@
-"""The plant alone, driven by a sampled valve command: what a bench log's command does to the model.
+"""An actuator alone, driven by a sampled valve command: what a bench log's command does to the model.
 
-:func:`driven_response` integrates the plant of eqs (1)-(3)
-(:func:`ehss_design.model.plant.plant_derivatives`, the one source of the
-plant's right-hand side) with RK4 while the command is held between the
-samples of ``t`` (a zero-order hold, as a DAC does), and returns the states at
-the sample times. It is compiled with numba (one loop, no Python in it), so a
-5-s log at 1 kHz costs about a millisecond; identification
-(:mod:`ehss_design.studies.identify`) runs it hundreds of times.
+:func:`driven_response` integrates a design's actuator model
+(:class:`~ehss_design.model.actuators.Actuator`: the paper's lumped model or a
+two-chamber cylinder with its valve, friction and loads -- the one definition
+the engine, the scipy reference and the linearisation come from) with RK4
+while the command is held between the samples of ``t`` (a zero-order hold, as
+a DAC does), and returns the states and the load pressure at the sample times.
+The loop is generated for the model's number of states and compiled with numba
+(no Python in it, the GIL released), so a 5-s log at 1 kHz costs about a
+millisecond; identification (:mod:`ehss_design.studies.identify`) runs it
+hundreds of times.
 """
 
 import dataclasses
 import functools
 import math
+import threading
 
 import numba
 import numpy as np
 
 from ehss_design.errors import InputError
-from ehss_design.model import plant as plant_equations
-from ehss_design.model.jerk_form import jerk_coefficients
-from ehss_design.model.parameters import PlantParameters
 from ehss_design.results import Result, attached
 
-__all__ = ["DrivenResponse", "driven_response", "step_size", "STATES"]
+__all__ = ["DrivenResponse", "driven_response", "step_size"]
 
-#: The states of the response, by name.
-STATES = ("x_p", "v", "P_L")
-
-#: RK4 step as a fraction of the plant's fastest time constant: 0.2 keeps the local error of a
+#: RK4 step as a fraction of the model's fastest time constant: 0.2 keeps the local error of a
 #: mode at (0.2)^5/120, about 3e-6 of its amplitude a step, far below a position sensor's noise.
 _STEP_FRACTION = 0.2
 
+_LOCK = threading.Lock()
 
-def step_size(plant: PlantParameters, sample_period: float) -> tuple:
-    """``(h, substeps)``: the RK4 step [s] and the steps per sample for ``plant`` at ``sample_period``.
 
-    The step is ``0.2`` of the fastest of the hydraulic natural frequency
-    ``omega_h = sqrt(4 beta_e A^2 / (V_t m))``, the pressure's own pole
-    ``4 beta_e (C_t + dQ/dP) / V_t`` at full command, and the friction pole ``B/m``.
+def step_size(actuator, sample_period: float, command: float = 10.0) -> tuple:
+    """``(h, substeps)``: the RK4 step [s] and the steps per sample for ``actuator`` at ``sample_period``.
+
+    The step is ``0.2`` over the largest eigenvalue magnitude of the model's
+    exact linearisation (:func:`~ehss_design.model.actuators.linearize`) at
+    rest, with the valve closed and at ``command`` [V] (where the flow-pressure
+    slope adds to the pressures' own pole): the hydraulic resonance, the
+    pressure poles, the valve's and the smoothed friction's.
     """
-    p = plant
-    omega_h = math.sqrt(4.0 * p.beta_e * p.A**2 / (p.V_t * p.m))
-    flow_slope = p.k_t * 10.0 / (2.0 * math.sqrt(p.P_s))  # dQ/dP_L at 10 V, P_L = 0
-    fastest = max(omega_h, 4.0 * p.beta_e * (p.C_t + flow_slope) / p.V_t, p.B / p.m, 1e-9)
+    from ehss_design.model.actuators import linearize
+
+    x0 = actuator.initial_state(0.0)
+    fastest = 1e-9
+    for u in (0.0, abs(command)):
+        A = linearize(actuator, x0, u=u).A
+        if A.size:
+            fastest = max(fastest, float(np.max(np.abs(np.linalg.eigvals(A)))))
     substeps = max(1, int(math.ceil(sample_period * fastest / _STEP_FRACTION)))
     return sample_period / substeps, substeps
 
 
 @dataclasses.dataclass(frozen=True)
 class DrivenResponse(Result):
-    """States of the plant driven by a logged command, at the log's sample times.
+    """States of an actuator driven by a logged command, at the log's sample times.
 
-    ``states`` is ``{name: array}`` for :data:`STATES`; ``valid`` is False when
-    the pressure reached the supply pressure (the orifice law no longer holds)
-    or a state diverged.
+    ``states`` is ``{name: array}`` for the model's states, plus ``P_L`` (the
+    load pressure output) when it is not a state; ``valid`` is False when
+    ``|P_L|`` reached the supply pressure (the orifice law no longer holds) or
+    a state diverged.
     """
 
-    plant: PlantParameters
+    model: str
+    parameters: dict
     substeps: int
     valid: bool
     t: np.ndarray = attached()
@@ -66,60 +74,71 @@ class DrivenResponse(Result):
         return self.states[name]
 
     def to_dict(self) -> dict:
-        return {"plant": self.plant.to_dict(), "substeps": self.substeps, "valid": self.valid,
+        return {"model": self.model, "parameters": self.parameters, "substeps": self.substeps, "valid": self.valid,
                 "final_state": {k: float(v[-1]) for k, v in self.states.items()}}
 
 
-@functools.cache
-def _kernel():
+def _source(n: int) -> str:
+    """The RK4 loop for a model of ``n`` states (tuples written out: numba keeps them in registers)."""
+    def tup(terms):
+        return "(" + ", ".join(terms) + ",)"
+
+    def shifted(k, c):
+        return tup(f"x[{j}] + {c} * {k}[{j}]" for j in range(n))
+
+    combined = tup(f"x[{j}] + h / 6.0 * (k1[{j}] + 2.0 * k2[{j}] + 2.0 * k3[{j}] + k4[{j}])" for j in range(n))
+    finite = " and ".join(f"math.isfinite(x[{j}])" for j in range(n))
+    def store(row, indent):
+        return "\n".join(f"{indent}out[{row}, {j}] = x[{j}]" for j in range(n))
+
+    return f'''
+def run(t, u, x0, p, P_s, substeps, out, load_pressure):
+    x = {tup(f"x0[{j}]" for j in range(n))}
+{store("0", "    ")}
+    load_pressure[0] = outputs(x, 0.0, p)[3]
+    for i in range(t.size - 1):
+        h = (t[i + 1] - t[i]) / substeps
+        c = u[i]
+        for _ in range(substeps):
+            k1 = derivatives(x, c, 0.0, 0.0, p)
+            k2 = derivatives({shifted("k1", "0.5 * h")}, c, 0.0, 0.0, p)
+            k3 = derivatives({shifted("k2", "0.5 * h")}, c, 0.0, 0.0, p)
+            k4 = derivatives({shifted("k3", "h")}, c, 0.0, 0.0, p)
+            x = {combined}
+        pl = outputs(x, 0.0, p)[3]
+        if not ({finite} and abs(pl) < P_s):
+            for r in range(i + 1, t.size):
+                for j in range({n}):
+                    out[r, j] = out[i, j]
+                load_pressure[r] = load_pressure[i]
+            return False
+{store("i + 1", "        ")}
+        load_pressure[i + 1] = pl
+    return True
+'''
+
+
+@functools.lru_cache(maxsize=None)
+def _kernel(model):
     from ehss_design.simulation.kernels import _jitted
 
-    derivatives = _jitted(plant_equations.plant_derivatives)
-
-    @numba.njit(error_model="numpy", nogil=True)
-    def run(t, u, x0, P, substeps, out):
-        m, A, B, beta_e, V_t, C_t, k_t, P_s, R1 = P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8]
-        x, v, pl = x0[0], x0[1], x0[2]
-        out[0, 0], out[0, 1], out[0, 2] = x, v, pl
-        valid = True
-        for i in range(t.size - 1):
-            h = (t[i + 1] - t[i]) / substeps
-            c = u[i]
-            for _ in range(substeps):
-                k1 = derivatives(x, v, pl, c, 0.0, 0.0, m, A, B, beta_e, V_t, C_t, k_t, P_s, R1)
-                k2 = derivatives(x + 0.5 * h * k1[0], v + 0.5 * h * k1[1], pl + 0.5 * h * k1[2], c, 0.0, 0.0,
-                                 m, A, B, beta_e, V_t, C_t, k_t, P_s, R1)
-                k3 = derivatives(x + 0.5 * h * k2[0], v + 0.5 * h * k2[1], pl + 0.5 * h * k2[2], c, 0.0, 0.0,
-                                 m, A, B, beta_e, V_t, C_t, k_t, P_s, R1)
-                k4 = derivatives(x + h * k3[0], v + h * k3[1], pl + h * k3[2], c, 0.0, 0.0,
-                                 m, A, B, beta_e, V_t, C_t, k_t, P_s, R1)
-                x += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-                v += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-                pl += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-            if abs(pl) >= P_s or not (math.isfinite(x) and math.isfinite(v) and math.isfinite(pl)):
-                valid = False
-                for j in range(i + 1, t.size):
-                    out[j, 0], out[j, 1], out[j, 2] = x, v, pl
-                return valid
-            out[i + 1, 0], out[i + 1, 1], out[i + 1, 2] = x, v, pl
-        return valid
-
-    return run
+    namespace = {"math": math, "derivatives": _jitted(model.derivatives), "outputs": _jitted(model.outputs)}
+    exec(compile(_source(len(model.states)), f"<driven {model.name}>", "exec"), namespace)
+    return numba.njit(error_model="numpy", nogil=True)(namespace["run"])
 
 
-def driven_response(plant: PlantParameters, t, u, initial_state=(0.0, 0.0, 0.0), substeps: int = None
-                    ) -> DrivenResponse:
-    """The plant ``plant`` driven by command ``u`` held between the samples ``t``.
+def driven_response(actuator, t, u, initial_state=None, substeps: int = None) -> DrivenResponse:
+    """The actuator ``actuator`` driven by command ``u`` held between the samples ``t``.
 
     Parameters
     ----------
-    plant : PlantParameters
-        The plant (eqs 1-3, no perturbation, no load force).
+    actuator : Actuator
+        The model with its parameters (``design.actuator``); no load force, no perturbation.
     t, u : array_like
-        Sample times [s] (strictly increasing) and the command at each [V],
-        held until the next sample.
-    initial_state : tuple
-        ``(x_p, v, P_L)`` at ``t[0]`` [m, m/s, Pa].
+        Sample times [s] (strictly increasing) and the command at each [V], held until the next sample.
+    initial_state : tuple, optional
+        The model's states at ``t[0]``; default its rest state
+        (:meth:`~ehss_design.model.actuators.Actuator.initial_state`).
     substeps : int, optional
         RK4 steps per sample; default from :func:`step_size`.
 
@@ -131,10 +150,19 @@ def driven_response(plant: PlantParameters, t, u, initial_state=(0.0, 0.0, 0.0),
     u = np.ascontiguousarray(u, dtype=float)
     if t.ndim != 1 or t.size < 2 or u.shape != t.shape:
         raise InputError("u", int(u.size), f"must have one value per sample time ({t.size})")
+    model = actuator.model
+    names = model.state_names
+    x0 = actuator.initial_state(0.0) if initial_state is None else tuple(float(v) for v in initial_state)
+    if len(x0) != len(names):
+        raise InputError("initial_state", x0, f"must have one value per state ({', '.join(names)})")
     if substeps is None:
-        _, substeps = step_size(plant, float(np.max(np.diff(t))))
-    p = plant
-    P = np.array([p.m, p.A, p.B, p.beta_e, p.V_t, p.C_t, p.k_t, p.P_s, jerk_coefficients(p).R1])
-    out = np.empty((t.size, 3))
-    valid = _kernel()(t, u, np.asarray(initial_state, dtype=float), P, int(substeps), out)
-    return DrivenResponse(plant, int(substeps), bool(valid), t, dict(zip(STATES, out.T)))
+        _, substeps = step_size(actuator, float(np.max(np.diff(t))), float(np.max(np.abs(u))))
+    with _LOCK:
+        run = _kernel(model)
+    out = np.empty((t.size, len(names)))
+    load_pressure = np.empty(t.size)
+    p = actuator.parameters
+    valid = run(t, u, np.asarray(x0, dtype=float), p, float(p.P_s), int(substeps), out, load_pressure)
+    states = dict(zip(names, out.T))
+    states.setdefault("P_L", load_pressure)
+    return DrivenResponse(model.name, dict(p._asdict()), int(substeps), bool(valid), t, states)

@@ -325,7 +325,8 @@ def _identify() -> dict:
     from ehss_design.studies.identify import identify
 
     design = Design.from_dict({"design": {"name": "press"}, "plant": IDENTIFY_PLANT})
-    hidden = design.plant.replace(beta_e=0.82e9, B=6.5e3, C_t=6e-12, k_t=4.3e-8)
+    hidden = design.with_values({"plant.beta_e": 0.82e9, "plant.B": 6.5e3, "plant.C_t": 6e-12,
+                                 "plant.k_t": 4.3e-8}).actuator
     t = np.arange(5001) * 1e-3
     f = np.geomspace(0.4, 150.0, 20)
     u = 0.15 + 2.0 * np.sum(np.sin(2 * np.pi * f[:, None] * t - np.pi * np.arange(20)[:, None] ** 2 / 20), axis=0) / 20

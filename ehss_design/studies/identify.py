@@ -41,16 +41,14 @@ from ehss_design.model.parameters import PlantParameters
 from ehss_design.results import Result, attached
 from ehss_design.simulation.driven import driven_response, step_size
 
-__all__ = ["identify", "IdentificationResult", "ParameterEstimate", "SignalFit", "FITTABLE", "DEFAULT_FIT",
-           "IDENTIFIABLE_RELATIVE_ERROR", "FLAT_DIRECTION"]
+__all__ = ["identify", "fittable", "default_fit", "IdentificationResult", "ParameterEstimate", "SignalFit",
+           "DEFAULT_FIT", "IDENTIFIABLE_RELATIVE_ERROR", "FLAT_DIRECTION"]
 
-#: Parameters ``--fit`` may name: the plant's (Table 1) and the command offset ``u_offset`` [V]
-#: (a valve's null bias: the command at which the spool is centred).
-FITTABLE = tuple(f.name for f in dataclasses.fields(PlantParameters) if f.name not in ("stroke",)) + ("u_offset",)
-#: Fitted by default: bulk modulus, viscous friction, leakage and valve flow gain.
+#: Fitted by default: bulk modulus, viscous friction, leakage and valve flow gain (and the valve's
+#: time constant or natural frequency when the design has a valve with dynamics; :func:`default_fit`).
 DEFAULT_FIT = ("beta_e", "B", "C_t", "k_t")
-#: Fitted with every parameter set: the initial position and load pressure, as offsets from the first samples.
-_NUISANCE = ("x_p0", "P_L0")
+#: The actuator tables whose numeric keys ``--fit`` may name by their bare name when it is unique.
+_ACTUATOR_TABLES = ("valve", "friction", "cylinder", "load")
 #: A relative standard error above this (50 %) marks a parameter as not identifiable from the data.
 IDENTIFIABLE_RELATIVE_ERROR = 0.5
 #: Fewest bootstrap refits for comparing their spread with the Jacobian's standard error (the sample
@@ -59,14 +57,13 @@ MIN_BOOTSTRAP_CHECK = 10
 #: A singular value of the scaled Jacobian below this fraction of the largest is a flat direction.
 FLAT_DIRECTION = 1e-4
 
-_UNITS = {f.name: f.metadata.get("unit", "") for f in dataclasses.fields(PlantParameters)}
-_UNITS["u_offset"] = "V"
-
 
 @dataclasses.dataclass(frozen=True)
 class ParameterEstimate(Result):
     """One fitted parameter: start, estimate, standard error and intervals (SI units).
 
+    ``key`` is the design-file key the value goes to (``plant.beta_e``,
+    ``valve.time_constant``; ``u_offset`` for the command offset).
     ``interval`` is the Jacobian interval at ``confidence``;
     ``bootstrap_interval`` the percentile interval of the bootstrap refits
     (``None`` without them). ``identifiable`` is False when the data cannot fix
@@ -74,6 +71,7 @@ class ParameterEstimate(Result):
     """
 
     name: str
+    key: str
     unit: str
     initial: float
     estimate: float
@@ -145,47 +143,127 @@ class IdentificationResult(Result):
         return {p.name: p.estimate for p in self.parameters}
 
 
-def _check_fit(fit) -> tuple:
+def _numeric_keys(table) -> dict:
+    return {k.name: k for k in table.keys if k.kind == "number"}
+
+
+def _tables():
+    from ehss_design.design import schema
+
+    return {t.name: t for t in schema()}
+
+
+@dataclasses.dataclass(frozen=True)
+class _Unknown:
+    """A fitted quantity: the user's name, its design-file key, unit, lower bound and start value."""
+
+    name: str
+    key: str
+    unit: str
+    low: float
+    start: float
+
+
+def _resolve(design, name: str, tables) -> _Unknown:
+    """What ``--fit`` name ``name`` means for ``design`` (see :func:`fittable`)."""
+    if name == "u_offset":
+        return _Unknown(name, "u_offset", "V", -math.inf, 0.0)
+    if "." in name:
+        table, key = name.split(".", 1)
+    elif name in design.tables["plant"]:
+        table, key = "plant", name
+        two_chamber = design.actuator.model.name.startswith("two_chamber")
+        override = {"B": ("friction", "viscous"), "C_t": ("cylinder", "internal_leakage")}.get(name)
+        if two_chamber and override and design.table(override[0]).get(override[1]) is not None:
+            table, key = override                          # the design sets it in the actuator's own table
+    else:
+        owners = [t for t in _ACTUATOR_TABLES if name in _numeric_keys(tables[t]) and design.tables.get(t)]
+        if len(owners) != 1:
+            raise InputError("--fit", name, f"cannot be fitted for this design (fittable: {', '.join(fittable(design))})"
+                             if not owners else f"is a key of {' and '.join(owners)}: write table.key")
+        table, key = owners[0], name
+    spec = _numeric_keys(tables[table]).get(key) if table in tables else None
+    if spec is None or table == "plant" and key == "stroke":
+        raise InputError("--fit", name, f"cannot be fitted (fittable: {', '.join(fittable(design))})")
+    start = design.table(table).get(key)
+    if start is None:
+        raise InputError("--fit", name, f"{table}.{key} has no value in the design to start from; give one in [{table}]")
+    low = spec.low if spec.low is not None else -math.inf
+    if not spec.low_inclusive and math.isfinite(low):
+        low = low + 1e-9 * max(abs(start), 1e-300)
+    return _Unknown(name, f"{table}.{key}", spec.unit, float(low), float(start))
+
+
+def fittable(design) -> tuple:
+    """The names ``--fit`` accepts for ``design``: its ``[plant]`` parameters (but the stroke), the numeric
+    keys the design gives in ``[valve]``, ``[friction]``, ``[cylinder]``, ``[load]`` (bare when unique,
+    else ``table.key``), and ``u_offset`` (a valve's null bias [V], the command that centres the spool)."""
+    tables = _tables()
+    names = [n for n in design.tables["plant"] if n != "stroke"]
+    for table in _ACTUATOR_TABLES:
+        if design.tables.get(table):
+            names += [f"{table}.{k}" for k in _numeric_keys(tables[table]) if design.table(table).get(k) is not None]
+    return tuple(names) + ("u_offset",)
+
+
+def default_fit(design) -> tuple:
+    """:data:`DEFAULT_FIT`, and the valve's time constant (first order) or natural frequency (second
+    order, or its -90 deg frequency when the design gives that) when the design's valve has dynamics."""
+    valve = design.table("valve") if design.tables.get("valve") else {}
+    extra = ()
+    if valve.get("dynamics") == "first_order":
+        extra = ("valve.time_constant",)
+    elif valve.get("dynamics") == "second_order":
+        extra = ("valve.natural_frequency",) if valve.get("natural_frequency") is not None \
+            else ("valve.phase_90_frequency",)
+    return DEFAULT_FIT + extra
+
+
+def _check_fit(design, fit) -> tuple:
     names = tuple(fit)
     if not names:
         raise InputError("--fit", "", "name at least one parameter")
-    for name in names:
-        if name not in FITTABLE:
-            raise InputError("--fit", name, f"cannot be fitted (fittable: {', '.join(FITTABLE)})")
     if len(set(names)) != len(names):
         raise InputError("--fit", ",".join(names), "a parameter is named twice")
-    return names
+    tables = _tables()
+    unknowns = tuple(_resolve(design, n, tables) for n in names)
+    keys = [u.key for u in unknowns]
+    if len(set(keys)) != len(keys):
+        raise InputError("--fit", ",".join(names), "two names mean the same design key")
+    return unknowns
 
 
-def _typical(name: str, plant: PlantParameters) -> float:
-    """A scale for a parameter whose start value is zero (so the scaled problem stays O(1))."""
+def _typical(unknown: _Unknown, plant: PlantParameters) -> float:
+    """A scale for a quantity whose start value is zero (so the scaled problem stays O(1))."""
     flow = plant.k_t * 10.0 * math.sqrt(plant.P_s)            # no-load flow at 10 V [m^3/s]
-    if name == "C_t":
+    key = unknown.key
+    if key in ("plant.C_t", "cylinder.internal_leakage", "cylinder.external_leakage"):
         return 0.01 * flow / plant.P_s                         # 1 % of the flow leaks at P_s
-    if name == "B":
+    if key in ("plant.B", "friction.viscous"):
         return 0.1 * plant.P_s * plant.A / (flow / plant.A)    # 10 % of the force at full speed
-    if name == "u_offset":
+    if key in ("friction.coulomb", "friction.stribeck"):
+        return 0.01 * plant.P_s * plant.A                      # 1 % of the force capacity
+    if key == "u_offset":
         return 0.1                                             # V
     return 1.0
 
 
-def _measured(log: BenchLog) -> dict:
-    """The log's signals the lumped model can be compared with: x_p, v, and P_L (or P1 - P2)."""
+def _measured(log: BenchLog, states) -> dict:
+    """The log's signals the model is compared with: x_p, v, and the pressures.
+
+    A model with chamber pressures (``P1``, ``P2`` states) is compared with logged ``P1`` and ``P2``;
+    otherwise the load pressure is compared, logged as ``P_L`` or (symmetric cylinder) ``P1 - P2``.
+    """
     out = {"x_p": log["x_p"]}
     if "v" in log.signals:
         out["v"] = log["v"]
-    if "P_L" in log.signals:
+    if {"P1", "P2"} <= set(states) and {"P1", "P2"} <= set(log.signals):
+        out["P1"], out["P2"] = log["P1"], log["P2"]
+    elif "P_L" in log.signals:
         out["P_L"] = log["P_L"]
     elif "P1" in log.signals and "P2" in log.signals:
         out["P_L"] = log["P1"] - log["P2"]
     return out
-
-
-def _initial_state(log: BenchLog, measured: dict) -> tuple:
-    x0 = float(measured["x_p"][0])
-    v0 = float(measured["v"][0]) if "v" in measured else 0.0
-    p0 = float(measured["P_L"][0]) if "P_L" in measured else 0.0
-    return x0, v0, p0
 
 
 def _check_log(log: BenchLog, plant: PlantParameters) -> None:
@@ -219,51 +297,72 @@ def _check_log(log: BenchLog, plant: PlantParameters) -> None:
 
 
 class _Problem:
-    """The scaled least-squares problem: theta_i = value_i / scale_i, residuals weighted by 1/noise."""
+    """The scaled least-squares problem: theta_i = value_i / scale_i, residuals weighted by 1/noise.
 
-    def __init__(self, design, log, names):
+    The unknowns are the fitted design keys, then nuisance offsets of the initial position and of
+    each logged pressure state: a first sample's noise would otherwise stay in the integrated
+    position (and the pressures' start) and bias the fitted parameters.
+    """
+
+    def __init__(self, design, log, unknowns):
+        self.design = design
         self.plant = design.plant
         self.log = log
-        self.measured = _measured(log)
-        self.x0 = _initial_state(log, self.measured)
-        self.noise = {k: max(log.noise_level(k) if k in log.signals else _noise_of_difference(log, k),
-                             1e-9 * float(np.ptp(v)) + 1e-300) for k, v in self.measured.items()}
-        # the initial position and load pressure are nuisance parameters (offsets from the first samples):
-        # a first sample's noise would otherwise stay in the integrated position and bias the plant's
-        self.names = names + _NUISANCE
-        start = {n: (0.0 if n in ("u_offset",) + _NUISANCE else getattr(self.plant, n)) for n in names + _NUISANCE}
-        self.start = start
-        nuisance_scale = {"x_p0": self.noise["x_p"], "P_L0": self.noise.get("P_L", 1e-3 * self.plant.P_s)}
-        self.scale = np.array([nuisance_scale[n] if n in _NUISANCE else abs(start[n]) if start[n]
-                               else _typical(n, self.plant) for n in self.names])
-        lows = []
-        for n in self.names:
-            if n in ("u_offset",) + _NUISANCE:
-                lows.append(-np.inf)
+        actuator = design.actuator
+        names = actuator.model.state_names
+        self.states = names
+        self.measured = _measured(log, names)
+        self.noise = {k: max(_noise_level(log, k), 1e-9 * float(np.ptp(v)) + 1e-300)
+                      for k, v in self.measured.items()}
+        rest = list(actuator.initial_state(0.0))
+        rest[0] = float(self.measured["x_p"][0])
+        if "v" in self.measured:
+            rest[1] = float(self.measured["v"][0])
+        nuisance = [("x_p", 0)]
+        for i, state in enumerate(names):
+            if state in self.measured and state not in ("x_p", "v"):
+                rest[i] = float(self.measured[state][0])
+                nuisance.append((state, i))
+        self.x0 = tuple(rest)
+        self.unknowns = tuple(unknowns) + tuple(
+            _Unknown(f"{state}_0", f"initial.{state}", "", -math.inf, 0.0) for state, _ in nuisance)
+        self.nuisance = tuple(i for _, i in nuisance)
+        self.names = tuple(u.name for u in self.unknowns)
+        self.fitted = len(unknowns)
+        self.start = {u.name: u.start for u in self.unknowns}
+        scales = []
+        for u in self.unknowns:
+            if u.key.startswith("initial."):
+                state = u.key.split(".", 1)[1]
+                scales.append(self.noise.get(state, 1e-3 * self.plant.P_s))
             else:
-                meta = next(f.metadata for f in dataclasses.fields(PlantParameters) if f.name == n)
-                lows.append(meta.get("low", 0.0) / self.scale[len(lows)])
-        self.bounds = (np.array(lows), np.full(len(self.names), np.inf))
+                scales.append(abs(u.start) if u.start else _typical(u, self.plant))
+        self.scale = np.array(scales)
+        self.bounds = (np.array([u.low / s for u, s in zip(self.unknowns, self.scale)]),
+                       np.full(len(self.unknowns), np.inf))
         self.count = sum(v.size for v in self.measured.values())
-        _, self.substeps = step_size(self.plant, float(np.max(np.diff(log.t))))
+        _, self.substeps = step_size(actuator, float(np.max(np.diff(log.t))), float(np.max(np.abs(log["u"]))))
         self.evaluations = 0
 
     def start_of(self, name) -> float:
-        """The design's value of a parameter (0 for the command offset)."""
-        return 0.0 if name == "u_offset" else getattr(self.plant, name)
+        """The design's value of a fitted quantity (0 for the command offset)."""
+        return self.start[name]
 
     def values(self, theta) -> dict:
         return {n: float(th * s) for n, th, s in zip(self.names, theta, self.scale)}
 
     def simulate(self, theta, substeps=None) -> dict:
         values = self.values(theta)
-        offset = values.pop("u_offset", 0.0)
-        x0 = (self.x0[0] + values.pop("x_p0"), self.x0[1], self.x0[2] + values.pop("P_L0"))
+        offset = values.get("u_offset", 0.0)
+        x0 = list(self.x0)
+        for u, i in zip(self.unknowns[self.fitted:], self.nuisance):
+            x0[i] += values[u.name]
+        keys = {u.key: values[u.name] for u in self.unknowns[:self.fitted] if u.key != "u_offset"}
         try:
-            plant = self.plant.replace(**values)
+            actuator = self.design.with_values(keys).actuator if keys else self.design.actuator
         except InputError:
             return None
-        response = driven_response(plant, self.log.t, self.log["u"] - offset, x0,
+        response = driven_response(actuator, self.log.t, self.log["u"] - offset, x0,
                                    substeps=substeps or self.substeps)
         self.evaluations += 1
         return response.states if response.valid else None
@@ -271,14 +370,15 @@ class _Problem:
     def residuals(self, theta, measured=None) -> np.ndarray:
         measured = self.measured if measured is None else measured
         states = self.simulate(theta)
-        if states is None:   # an invalid plant or a run beyond P_s: a large, smooth penalty
+        if states is None:   # an invalid parameter set or a run beyond P_s: a large, smooth penalty
             return np.full(self.count, 1e3)
         return np.concatenate([(states[k] - measured[k]) / self.noise[k] for k in measured])
 
 
-def _noise_of_difference(log, key):
-    p = log["P1"] - log["P2"]
-    d2 = np.diff(p, 2)
+def _noise_level(log, key) -> float:
+    if key in log.signals:
+        return log.noise_level(key)
+    d2 = np.diff(log["P1"] - log["P2"], 2)                     # P_L = P1 - P2 of a symmetric cylinder
     return float(np.std(d2) / math.sqrt(6.0))
 
 
@@ -296,7 +396,7 @@ def _block_resample(residuals, rng, block):
     return np.concatenate([residuals[s:s + block] for s in starts])[:n]
 
 
-def identify(design, log: BenchLog, fit=DEFAULT_FIT, *, confidence: float = 0.95, bootstrap: int = 20,
+def identify(design, log: BenchLog, fit=None, *, confidence: float = 0.95, bootstrap: int = 20,
              seed: int = 0, workers: int = 1) -> IdentificationResult:
     """Fit ``fit`` parameters of ``design``'s plant to ``log`` (output error, noise-weighted least squares).
 
@@ -307,8 +407,8 @@ def identify(design, log: BenchLog, fit=DEFAULT_FIT, *, confidence: float = 0.95
         parameter not fitted keeps its value.
     log : BenchLog
         The measured signals (:func:`~ehss_design.model.bench_log.read_log`).
-    fit : sequence of str
-        Parameters to fit (:data:`FITTABLE`; default :data:`DEFAULT_FIT`).
+    fit : sequence of str, optional
+        What to fit (names of :func:`fittable`); default :func:`default_fit`.
     confidence : float
         Level of the intervals (0.5 to 0.9999).
     bootstrap : int
@@ -323,7 +423,9 @@ def identify(design, log: BenchLog, fit=DEFAULT_FIT, *, confidence: float = 0.95
     IdentificationResult
     """
     started = time.perf_counter()
-    names = _check_fit(fit)
+    unknowns = _check_fit(design, default_fit(design) if fit is None else fit)
+    names = tuple(u.name for u in unknowns)
+    by_name = {u.name: u for u in unknowns}
     if isinstance(confidence, bool) or not isinstance(confidence, (int, float)) or not 0.5 <= confidence <= 0.9999:
         raise InputError("--confidence", confidence, "must be in 0.5..0.9999")
     if isinstance(bootstrap, bool) or not isinstance(bootstrap, int) or not 0 <= bootstrap <= 10000:
@@ -333,17 +435,17 @@ def identify(design, log: BenchLog, fit=DEFAULT_FIT, *, confidence: float = 0.95
     _check_log(log, design.plant)
     # a parameter in a flat direction at the start (e.g. beta_e with V_t: only their ratio is in the model)
     # would let the search wander along it: fit the first of each such group, the others fixed at the design's
-    first = _Problem(design, log, names)
+    first = _Problem(design, log, unknowns)
     groups = _flat_groups(first, np.array([first.start[n] / s for n, s in zip(first.names, first.scale)]))
     pre_fixed = tuple(n for n in names if any(n in g and n != min(g, key=names.index) for g in groups))
-    fitted = _solve(design, log, tuple(n for n in names if n not in pre_fixed), confidence,
+    fitted = _solve(design, log, tuple(by_name[n] for n in names if n not in pre_fixed), confidence,
                     evaluations=first.evaluations)
     fitted["flagged_with"].update({n: g for g in groups for n in g if n in pre_fixed})
     fixed = pre_fixed + tuple(n for n in names if n in fitted["flagged"] and n not in pre_fixed)
     if len(fixed) > len(pre_fixed) and len(fixed) < len(names):
         # a parameter the data cannot fix would carry the others along its flat direction: fix it at the
         # design's value and fit the rest again
-        again = _solve(design, log, tuple(n for n in names if n not in fixed), confidence,
+        again = _solve(design, log, tuple(by_name[n] for n in names if n not in fixed), confidence,
                        evaluations=fitted["problem"].evaluations)
         again["flagged_with"].update(fitted["flagged_with"])
         fitted = again
@@ -360,9 +462,10 @@ def identify(design, log: BenchLog, fit=DEFAULT_FIT, *, confidence: float = 0.95
             interval = (estimate - fitted["quantile"] * std, estimate + fitted["quantile"] * std)
             b_int = tuple(float(q) for q in np.quantile(boot[:, i], [alpha, 1.0 - alpha])) if boot is not None else None
         else:                                       # fixed at the design's value after the first fit
-            estimate, std, identifiable, interval, b_int = float(problem.start_of(name)), math.nan, False, \
+            estimate, std, identifiable, interval, b_int = by_name[name].start, math.nan, False, \
                 (math.nan, math.nan), None
-        parameters.append(ParameterEstimate(name, _UNITS[name], float(problem.start_of(name)), estimate, std,
+        parameters.append(ParameterEstimate(name, by_name[name].key, by_name[name].unit, by_name[name].start,
+                                            estimate, std,
                                             tuple(float(x) for x in interval), b_int, bool(identifiable)))
     states = problem.simulate(fitted["theta"])
     signals = []
@@ -390,16 +493,17 @@ def identify(design, log: BenchLog, fit=DEFAULT_FIT, *, confidence: float = 0.95
                 warnings.append({"code": "intervals_disagree", "parameter": p.name, "ratio": ratio,
                                  "message": f"{p.name}: the bootstrap's spread is {ratio:.2g} times the Jacobian's "
                                             "standard error: the residuals are not white noise (a model error?)"})
-    values = {f"plant.{p.name}": p.estimate for p in parameters if p.name != "u_offset" and p.identifiable}
-    uncertainty = {f"uncertainty.{p.name}": {"distribution": "normal", "sd": p.std_error}
-                   for p in parameters if p.name != "u_offset" and p.identifiable and p.std_error > 0}
+    values = {p.key: p.estimate for p in parameters if p.key != "u_offset" and p.identifiable}
+    # [uncertainty] draws [plant] parameters only; the other keys' intervals are in the result
+    uncertainty = {f"uncertainty.{p.key.split('.', 1)[1]}": {"distribution": "normal", "sd": p.std_error}
+                   for p in parameters if p.key.startswith("plant.") and p.identifiable and p.std_error > 0}
     identified = design.with_values({**values, **uncertainty}) if values or uncertainty else design
     settings = {"fit": list(names), "fixed_after_check": list(fixed) if len(fixed) < len(names) else [],
                 "confidence": confidence, "bootstrap": bootstrap, "seed": seed,
                 "block_length": _block_length(log), "substeps": problem.substeps,
                 "signals": list(problem.measured), "noise": dict(problem.noise), "log": log.to_dict(),
-                "initial_state": {"x_p": problem.x0[0] + float(fitted["estimate"][-2]), "v": problem.x0[1],
-                                  "P_L": problem.x0[2] + float(fitted["estimate"][-1])}}
+                "model": design.actuator.model.name, "keys": {p.name: p.key for p in parameters},
+                "initial_state": _initial_state(problem, fitted["estimate"])}
     return IdentificationResult(tuple(parameters), tuple(signals), float(confidence), fitted["cost"],
                                 int(problem.evaluations), 0 if boot is None else int(len(boot)),
                                 fitted["condition"], tuple(warnings), settings, time.perf_counter() - started,
@@ -432,7 +536,8 @@ def _directions(problem, J) -> tuple:
     for value, direction in zip(sv, Vt):
         if value < FLAT_DIRECTION * sv[0]:
             weights = np.abs(direction)
-            group = {problem.names[i] for i in np.flatnonzero(weights >= 0.3 * weights.max())} - set(_NUISANCE)
+            group = {problem.names[i] for i in np.flatnonzero(weights >= 0.3 * weights.max())
+                     if i < problem.fitted}
             if group:
                 groups.append(group)
     return condition, groups
@@ -443,15 +548,23 @@ def _flat_groups(problem, theta) -> list:
     return _directions(problem, _jacobian(problem, theta))[1]
 
 
+def _initial_state(problem, estimate) -> dict:
+    """The fitted initial state by name: the first samples plus the nuisance offsets."""
+    x0 = list(problem.x0)
+    for k, i in enumerate(problem.nuisance):
+        x0[i] += float(estimate[problem.fitted + k])
+    return dict(zip(problem.states, x0))
+
+
 def _block_length(log) -> int:
     return max(1, int(round(log.t.size ** (1.0 / 3.0))))
 
 
-def _solve(design, log, names, confidence, evaluations=0) -> dict:
-    """One fit of ``names`` with its Jacobian statistics and the parameters in flat directions."""
+def _solve(design, log, unknowns, confidence, evaluations=0) -> dict:
+    """One fit of ``unknowns`` with its Jacobian statistics and the parameters in flat directions."""
     from scipy import stats
 
-    problem = _Problem(design, log, names)
+    problem = _Problem(design, log, unknowns)
     problem.evaluations = evaluations
     theta0 = np.array([problem.start[n] / s for n, s in zip(problem.names, problem.scale)])
     solution = _fit(problem, theta0)
@@ -479,7 +592,7 @@ def _solve(design, log, names, confidence, evaluations=0) -> dict:
     std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
     estimate = solution.x * problem.scale
     flagged = set(flagged_with)
-    for i, name in enumerate(problem.names[:len(names)]):
+    for i, name in enumerate(problem.names[:problem.fitted]):
         if (std[i] / abs(estimate[i]) if estimate[i] else math.inf) > IDENTIFIABLE_RELATIVE_ERROR:
             flagged.add(name)
     return {"problem": problem, "theta": solution.x, "estimate": estimate, "std": std, "cost": float(solution.cost),

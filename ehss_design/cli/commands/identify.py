@@ -73,7 +73,9 @@ class Identify:
         parser.add_argument("-o", "--output", metavar="FILE", default=None,
                             help="write the identified design (its [plant] and an [uncertainty] table) to FILE")
         parser.add_argument("--fit", default=None, metavar="NAME[,NAME...]",
-                            help="parameters to fit (default beta_e,B,C_t,k_t; also m, A, V_t, P_s, u_offset)")
+                            help="what to fit: [plant] names, table.key of the actuator's tables (valve.time_constant, "
+                                 "friction.coulomb, ...), u_offset (default beta_e,B,C_t,k_t and the valve's time "
+                                 "constant or natural frequency when it has dynamics)")
         parser.add_argument("--bootstrap", default="20", metavar="N", help="bootstrap refits (default 20; 0: none)")
         parser.add_argument("--confidence", default="0.95", metavar="C", help="level of the intervals (default 0.95)")
         parser.add_argument("--seed", default="0", metavar="N", help="seed of the bootstrap resampling")
@@ -86,7 +88,7 @@ class Identify:
         from ehss_design.cli.commands import number
         from ehss_design.errors import InputError
         from ehss_design.model.bench_log import read_log
-        from ehss_design.studies.identify import DEFAULT_FIT, identify
+        from ehss_design.studies.identify import identify
 
         check_output(args.output, "--output", kind="file")
         check_output(args.plot, "--plot")
@@ -99,7 +101,7 @@ class Identify:
 
         design = design_from_args(args)
         log = read_log(args.data)
-        fit = parse_list(args.fit) if args.fit is not None else DEFAULT_FIT
+        fit = parse_list(args.fit) if args.fit is not None else None
         result = identify(design, log, fit, confidence=number("--confidence", args.confidence),
                           bootstrap=integer("--bootstrap", args.bootstrap), seed=integer("--seed", args.seed),
                           workers=integer("--workers", args.workers))
