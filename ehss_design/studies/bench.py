@@ -24,10 +24,11 @@
     ``report_cold_s`` (fresh caches) and ``report_warm_s``: ``ehss-design report`` in fresh
     processes;
 ``identify``
-    ``identify_s``: :func:`ehss_design.studies.identify.identify` of five parameters (``beta_e``,
-    ``B``, ``C_t``, ``k_t``, ``u_offset``) of the press (``examples/press.toml``'s plant) from a 5-s
-    log at 1 kHz (the plant driven by a multisine command, position and load pressure with sensor
-    noise), with 20 bootstrap refits on every core, the compiled plant warm;
+    ``identify_s``: :func:`ehss_design.studies.identify.identify` of the five default parameters
+    (``beta_e``, ``B``, ``C_t``, ``k_t``, ``valve.time_constant``) of the press as a two-chamber
+    cylinder behind a first-order valve, from a 5-s log at 1 kHz (the actuator driven by a
+    multisine command; position and chamber pressures with sensor noise), with 20 bootstrap refits
+    on every core, the compiled model warm;
 ``app``
     ``app_linear_ms`` and ``app_all_views_ms``: the design page's stages after a change of the
     observer bandwidth of the paper's design, median of seven changes, in a fresh process
@@ -322,30 +323,36 @@ def _identify() -> dict:
     from ehss_design.design import Design
     from ehss_design.model.bench_log import BenchLog
     from ehss_design.simulation.driven import driven_response
-    from ehss_design.studies.identify import identify
+    from ehss_design.studies.identify import default_fit, identify
 
-    design = Design.from_dict({"design": {"name": "press"}, "plant": IDENTIFY_PLANT})
+    design = Design.from_dict({"design": {"name": "press"}, "plant": IDENTIFY_PLANT, **IDENTIFY_ACTUATOR})
     hidden = design.with_values({"plant.beta_e": 0.82e9, "plant.B": 6.5e3, "plant.C_t": 6e-12,
-                                 "plant.k_t": 4.3e-8}).actuator
+                                 "plant.k_t": 4.3e-8, "valve.time_constant": 3.5e-3}).actuator
     t = np.arange(5001) * 1e-3
     f = np.geomspace(0.4, 150.0, 20)
-    u = 0.15 + 2.0 * np.sum(np.sin(2 * np.pi * f[:, None] * t - np.pi * np.arange(20)[:, None] ** 2 / 20), axis=0) / 20
+    u = 2.0 * np.sum(np.sin(2 * np.pi * f[:, None] * t - np.pi * np.arange(20)[:, None] ** 2 / 20), axis=0) / 20
     response = driven_response(hidden, t, u)
     rng = np.random.default_rng(0)
     log = BenchLog(t, {"u": u, "x_p": response["x_p"] + rng.normal(0, 2e-6, t.size),
-                       "P_L": response["P_L"] + rng.normal(0, 3e4, t.size)}, "bench")
+                       "P1": response["P1"] + rng.normal(0, 2e4, t.size),
+                       "P2": response["P2"] + rng.normal(0, 2e4, t.size)}, "bench")
     identify(design, log, ("beta_e", "k_t"), bootstrap=0)              # compiled before timing
+    fit = default_fit(design)
     with _Conditions() as c:
         start = time.perf_counter()
-        result = identify(design, log, ("beta_e", "B", "C_t", "k_t", "u_offset"), bootstrap=20,
-                          workers=os.cpu_count() or 1)
+        result = identify(design, log, fit, bootstrap=20, workers=os.cpu_count() or 1)
         seconds = time.perf_counter() - start
-    return {"identify_s": seconds, "identify_simulations": result.evaluations, "identify": c.data()}
+    return {"identify_s": seconds, "identify_parameters": list(fit), "identify_simulations": result.evaluations,
+            "identify": c.data()}
 
 
-#: The plant of the identification benchmark: examples/press.toml's.
+#: The plant of the identification benchmark: examples/press.toml's over a 4 cm stroke (which its V_t holds
+#: as two chambers)...
 IDENTIFY_PLANT = {"m": 500.0, "A": 2.5e-3, "P_s": 21e6, "V_t": 1.2e-4, "beta_e": 1e9, "k_t": 4e-8, "C_t": 2e-12,
-                  "B": 5e3, "stroke": 0.5}
+                  "B": 5e3, "stroke": 0.04}
+#: ... as a two-chamber cylinder behind a first-order valve (five parameters by default).
+IDENTIFY_ACTUATOR = {"actuator": {"model": "two_chamber"},
+                     "valve": {"dynamics": "first_order", "time_constant": 5e-3}}
 
 
 def _tune() -> dict:
