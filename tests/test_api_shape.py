@@ -208,6 +208,7 @@ def test_numeric_vectors_are_read_only_numpy_arrays_and_lists_in_to_dict():
 
     design = Design.paper()
     loop = analyze_closed_loop(design, "cfo", sampling=False)
+    check = analyze_closed_loop(design, "cfo", sampling=("zoh",)).sampling["zoh"]
     m = loop.margins
     stability = check_stability(cfo_gains(design.observer_bandwidth))
     discrete = discretize(design, "cfo", 1e-4, "zoh")
@@ -217,7 +218,8 @@ def test_numeric_vectors_are_read_only_numpy_arrays_and_lists_in_to_dict():
                "axis_poles": m.axis_poles, "roots": stability.roots, "coefficients": stability.coefficients,
                "routh_first_column": stability.routh_first_column, "continuous_poles": discrete.continuous_poles,
                "discrete_poles": discrete.discrete_poles, "exact_poles": discrete.exact_poles,
-               "error_eigenvalues": theorem2(PAPER_GAINS).error_eigenvalues}
+               "error_eigenvalues": theorem2(PAPER_GAINS).error_eigenvalues, "periods": check.periods,
+               "spectral_radius": check.spectral_radius, "sampled_phase_margin_deg": check.phase_margin_deg}
     for name, vector in vectors.items():
         assert isinstance(vector, np.ndarray) and vector.ndim == 1 and vector.dtype.kind in "fc", name
         assert not vector.flags.writeable, name

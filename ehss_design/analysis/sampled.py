@@ -37,7 +37,7 @@ from ehss_design.analysis.margins import sampled_phase_margin
 from ehss_design.design import discrete, registry
 from ehss_design.design.loops import design_plant_system
 from ehss_design.errors import InputError
-from ehss_design.results import Result
+from ehss_design.results import Result, vector_fields
 from ehss_design.threads import on_one_blas_thread
 
 __all__ = ["PERIOD_RANGE", "PERIOD_POINTS", "METHODS", "DEFAULT_DELAY", "SampledLoop", "SamplingCheck",
@@ -170,12 +170,12 @@ class SamplingCheck(Result):
 
     Attributes
     ----------
-    method : {"zoh", "tustin", "euler"}
-    periods : list of float
+    method : {"euler", "foh", "tustin", "zoh"}
+    periods : numpy.ndarray
         ``Ts`` grid [s] (it stops a few points past the first instability).
-    spectral_radius : list of float
+    spectral_radius : numpy.ndarray
         Largest ``|z|`` of the sampled closed loop per ``Ts`` (< 1: stable).
-    phase_margin_deg : list of float
+    phase_margin_deg : numpy.ndarray
         Phase margin of the sampled loop per ``Ts`` (nan where unstable or past
         the first period below the required margin).
     max_stable_period_s : float
@@ -190,13 +190,16 @@ class SamplingCheck(Result):
     """
 
     method: str
-    periods: list
-    spectral_radius: list
-    phase_margin_deg: list
+    periods: np.ndarray
+    spectral_radius: np.ndarray
+    phase_margin_deg: np.ndarray
     max_stable_period_s: float
     min_phase_margin_deg: float
     max_period_for_phase_margin_s: object
     limited_by_grid: bool
+
+    def __post_init__(self):
+        vector_fields(self, "periods", "spectral_radius", "phase_margin_deg")
 
 
 def _bisect(ok, lo, hi, rtol=BISECTION_RTOL):
