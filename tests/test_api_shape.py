@@ -209,6 +209,9 @@ def test_numeric_vectors_are_read_only_numpy_arrays_and_lists_in_to_dict():
     design = Design.paper()
     loop = analyze_closed_loop(design, "cfo", sampling=False)
     check = analyze_closed_loop(design, "cfo", sampling=("zoh",)).sampling["zoh"]
+    from ehss_design.analysis.tracking import analyze_observer
+
+    tracking = analyze_observer(cfo_gains(design.observer_bandwidth), simulate=False)
     m = loop.margins
     stability = check_stability(cfo_gains(design.observer_bandwidth))
     discrete = discretize(design, "cfo", 1e-4, "zoh")
@@ -219,7 +222,9 @@ def test_numeric_vectors_are_read_only_numpy_arrays_and_lists_in_to_dict():
                "routh_first_column": stability.routh_first_column, "continuous_poles": discrete.continuous_poles,
                "discrete_poles": discrete.discrete_poles, "exact_poles": discrete.exact_poles,
                "error_eigenvalues": theorem2(PAPER_GAINS).error_eigenvalues, "periods": check.periods,
-               "spectral_radius": check.spectral_radius, "sampled_phase_margin_deg": check.phase_margin_deg}
+               "spectral_radius": check.spectral_radius, "sampled_phase_margin_deg": check.phase_margin_deg,
+               "steady_state_error": tracking.steady_state_error,
+               "static_error_constants": tracking.static_error_constants}
     for name, vector in vectors.items():
         assert isinstance(vector, np.ndarray) and vector.ndim == 1 and vector.dtype.kind in "fc", name
         assert not vector.flags.writeable, name

@@ -345,7 +345,7 @@ def test_analyze_observers_reads_the_design():
     assert paper.settings["bandwidth"] == 450.0 and paper.settings["pattern"] == "paper"
     assert paper.settings["frequency"] == pytest.approx(math.pi)
     assert (paper.cfo.system_type, paper.eso.system_type) == (4, 1)
-    assert paper.cfo.steady_state_error[:4] == (0.0, 0.0, 0.0, 0.0)
+    assert tuple(paper.cfo.steady_state_error[:4]) == (0.0, 0.0, 0.0, 0.0)
     assert paper.cfo.steady_state_error[4] == pytest.approx(1.5241579027587257e-12, rel=1e-9)
     assert paper.eso.steady_state_error[:2] == pytest.approx((0.0, 1 / 180.0))
     assert math.isinf(paper.eso.steady_state_error[2])

@@ -64,7 +64,7 @@ from ehss_design.errors import InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import MAX_BANDWIDTH, MIN_BANDWIDTH, PlantParameters, check_range
 from ehss_design.numerics import canonical_roots
-from ehss_design.results import Result, attached, data_fields, jsonable
+from ehss_design.results import Result, attached, data_fields, jsonable, vector_fields
 from ehss_design.threads import on_one_blas_thread
 
 __all__ = [
@@ -101,9 +101,9 @@ class ObserverTracking(Result):
         The same, symbolic in the gains (sympy's ``sstr``).
     system_type : int
         Zeros of ``E/F`` at ``s = 0`` (key ``"type"`` in :meth:`to_dict`).
-    static_error_constants : tuple of float
+    static_error_constants : numpy.ndarray
         ``K_0..K_4`` of the loop ``G = Fhat/E`` (``inf`` where unbounded).
-    steady_state_error : tuple of float
+    steady_state_error : numpy.ndarray
         For ``f_u = t^k/k!``, ``k = 0..4`` (``inf`` where unbounded) [m/s^3].
     steady_state_error_symbolic : tuple of str
     poles, zeros : numpy.ndarray
@@ -129,8 +129,8 @@ class ObserverTracking(Result):
     error_tf_symbolic: str
     estimate_tf_symbolic: str
     system_type: int
-    static_error_constants: tuple
-    steady_state_error: tuple
+    static_error_constants: np.ndarray
+    steady_state_error: np.ndarray
     steady_state_error_symbolic: tuple
     poles: np.ndarray
     zeros: np.ndarray
@@ -140,6 +140,9 @@ class ObserverTracking(Result):
     noise: dict
     time_domain: tuple
     response: FrequencyResponse = attached()
+
+    def __post_init__(self):
+        vector_fields(self, "static_error_constants", "steady_state_error")
 
     def to_dict(self) -> dict:
         """JSON-safe dictionary, the transfer functions as numerator and denominator coefficients."""
