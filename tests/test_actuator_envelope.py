@@ -174,3 +174,18 @@ def test_a_real_valve_below_the_crossover_is_warned_about(time_constant, warned)
     assert bool(found) == warned
     if warned:
         assert set(found[0].details["crossover_rad_s"]) == above
+
+
+def test_sized_scenarios_keep_a_single_rod_cylinder_with_a_spring_inside_each_directions_capacity():
+    from ehss_design.analysis.limits import THRESHOLDS
+
+    d = Design.load("examples/servo_actuator.toml")
+    q = d.actuator.parameters
+    fraction = THRESHOLDS["scenario_beyond_force_capacity"]["ratio"]
+    for scenario in d.scenarios:
+        t = np.linspace(0.0, scenario.duration, 4001)
+        x, v, a, _, _, f_d, _, _ = scenario.signals(t)
+        force = q.m * a + q.B * v + f_d + q.k_s * x            # what the cylinder must push (+) or pull (-)
+        assert force.max() <= fraction * q.P_s * q.A1 * (1 + 1e-9)
+        assert -force.min() <= fraction * q.P_s * q.A2 * (1 + 1e-9)
+    assert not [w for w in scenario_warnings(d) if w.code == "scenario_beyond_force_capacity"]

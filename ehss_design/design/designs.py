@@ -381,9 +381,15 @@ class Design:
         """Every scenario the report simulates, as :class:`~ehss_design.model.scenarios.Scenario` objects."""
         if self.tables["scenario"]:
             return tuple(self.scenario(n) for n in self.tables["scenario"])
+        sizing = {}
+        if not self.actuator.is_paper:   # the actuator's own capacity in each direction and its spring
+            q = self.actuator.parameters
+            if hasattr(q, "A2") and hasattr(q, "P_s"):
+                sizing["retraction_capacity"] = q.P_s * q.A2
+            sizing["stiffness"] = float(getattr(q, "k_s", 0.0))
         return tuple(scenario_model.sized_scenarios(self.plant, self.tracking_bandwidth,
                                                     load=self.tables["analysis"]["load"],
-                                                    u_max=self.tables["simulation"]["u_max"]))
+                                                    u_max=self.tables["simulation"]["u_max"], **sizing))
 
     @property
     def is_paper(self) -> bool:

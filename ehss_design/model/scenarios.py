@@ -283,7 +283,8 @@ SIZING = {
 }
 
 
-def sized_scenarios(plant, bandwidth, load: float = 0.0, u_max: float = float("inf")) -> list:
+def sized_scenarios(plant, bandwidth, load: float = 0.0, u_max: float = float("inf"), *,
+                    retraction_capacity: float = None, stiffness: float = 0.0) -> list:
     """A step and a sine sized for the actuator (the default scenarios of a design without any).
 
     * ``step``: a smooth (C^4) step of ``0.1 stroke`` rising over ``10/omega_c``
@@ -317,6 +318,14 @@ def sized_scenarios(plant, bandwidth, load: float = 0.0, u_max: float = float("i
         Constant load force [N] added to both scenarios.
     u_max : float
         Valve command limit [V] (inf: none).
+    retraction_capacity : float, optional
+        The force [N] the actuator can push against a pulling load (``P_s A2`` of a
+        single-rod cylinder; default ``P_s A``). With it, or with ``stiffness``, the
+        sine's peak force is kept within ``peak_force_of_capacity`` of the capacity
+        *in each direction*: the load scaled down, and the amplitude too when the
+        spring force alone would take more than half of it.
+    stiffness : float
+        A spring load ``k_s x_p`` [N/m] of the actuator, counted in the sine's force.
     """
     from ehss_design.model.parameters import MAX_BANDWIDTH, MIN_BANDWIDTH, check_range
     from ehss_design.errors import InputError
@@ -345,9 +354,25 @@ def sized_scenarios(plant, bandwidth, load: float = 0.0, u_max: float = float("i
     mean, swing = rule["sine_mean_load_of_capacity"] * capacity, rule["sine_load_amplitude_of_capacity"] * capacity
     top = rule["peak_force_of_capacity"] * capacity
     inertia = plant.m * amplitude * w ** 2 + plant.B * amplitude * w
-    room = top - abs(load) - inertia
-    if mean + swing > room:            # the varying load shrinks so that the peak force stays at 2/3 P_s A
-        scale = max(room, 0.0) / (mean + swing)
+    if retraction_capacity is None and not stiffness:
+        room = top - abs(load) - inertia
+        if mean + swing > room:        # the varying load shrinks so that the peak force stays at 2/3 P_s A
+            scale = max(room, 0.0) / (mean + swing)
+            mean, swing = mean * scale, swing * scale
+    else:                              # a cylinder whose two directions differ, or a spring: each direction
+        top_in = rule["peak_force_of_capacity"] * (capacity if retraction_capacity is None else retraction_capacity)
+        moving = plant.m * amplitude * w ** 2 + plant.B * amplitude * w + stiffness * amplitude
+        limit = 0.5 * min(top - load, top_in + load)
+        if moving > limit:             # the motion itself (inertia, friction, spring) takes at most half of it
+            amplitude *= max(limit, 0.0) / moving
+            moving = max(limit, 0.0)
+        inertia = moving
+        # peak pushing force load + s (mean + swing) + moving <= top; peak pulling force
+        # -(load + s (mean - swing) - moving) <= top_in; the varying load scaled by s in [0, 1]
+        bounds = [1.0, (top - load - moving) / (mean + swing)]
+        if swing > mean:
+            bounds.append((top_in + load - moving) / (swing - mean))
+        scale = min(max(b, 0.0) for b in bounds)
         mean, swing = mean * scale, swing * scale
     if math.isfinite(u_max):           # and the velocity within half the flow-limited one at the peak load
         peak_pressure = min(abs(load) + mean + swing + inertia, capacity) / plant.A
