@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
 
 from ehss_design.analysis import envelope as envelope_
 from ehss_design.analysis.limits import design_limits, scenario_warnings
@@ -124,10 +123,17 @@ def test_force_capacity_of_a_single_rod_cylinder_is_per_direction(single_rod):
 
 
 def test_paper_design_envelope_is_unchanged_by_the_actuator_path():
+    from ehss_design.analysis.limits import hydraulic_resonance
+
     paper = Design.paper()
     env = envelope_.operating_envelope(paper)
     assert env.actuator == "paper" and env.A.shape[1:] == (3, 3)
-    assert_allclose(env.resonance["mid"], env.A[env.rest[0]])
+    # the lumped model's constant volume V_t, eqs (1)-(2) at rest: omega_h^2 = 4 beta_e (A^2 + C_t B)/(V_t m)
+    # at mid-stroke and at both ends alike
+    p = paper.plant
+    omega = math.sqrt(4 * p.beta_e * (p.A ** 2 + p.C_t * p.B) / (p.V_t * p.m))
+    for A in [env.resonance["mid"], *env.resonance["ends"]]:
+        assert hydraulic_resonance(A)[0] == pytest.approx(omega, rel=1e-7)
 
 
 @pytest.mark.slow

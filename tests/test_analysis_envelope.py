@@ -83,9 +83,10 @@ def test_grid_margins_at_rest_agree_with_loop_margins(paper):
         assert g["delay_margin_s"] == pytest.approx(m.delay_margin_s, rel=1e-5)
 
 
-def _simulate_sampled(design, Ts, delay, duration=2.0, substeps=8):
+def _simulate_sampled(design, Ts, delay, duration=2.0, substeps=8, applied=False):
     """Case 2 on the nonlinear plant (eqs 1-3, delta(t), RK4 between samples) with the discrete CFO-BSMC
-    sampled at Ts (zoh), its command applied ``delay`` samples after the measurement. Returns the commands."""
+    sampled at Ts (zoh), its command applied ``delay`` samples after the measurement. Returns the commands
+    (with ``applied``: those the valve got, sample by sample) and whether the run stayed finite."""
     p = design.plant
     R1 = jerk_coefficients(p).R1
     scenario = case(2)
@@ -101,7 +102,7 @@ def _simulate_sampled(design, Ts, delay, duration=2.0, substeps=8):
     x = np.array([0.0, 0.0, plant_equations.load_pressure_at_rest(sig[5, 0], p.A)])
     z = None
     queue = [0.0] * delay
-    commands = []
+    commands, valve = [], []
     h = Ts / substeps
     for k in range(steps):
         t = k * Ts
@@ -113,6 +114,7 @@ def _simulate_sampled(design, Ts, delay, duration=2.0, substeps=8):
         commands.append(u)
         queue.append(u)
         applied = queue.pop(0)
+        valve.append(applied)
         for j in range(substeps):
             s = t + j * h
             k1 = rhs(s, x, applied)
@@ -121,8 +123,8 @@ def _simulate_sampled(design, Ts, delay, duration=2.0, substeps=8):
             k4 = rhs(s + h, x + h * k3, applied)
             x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         if not np.all(np.isfinite(x)) or abs(x[2]) > 10 * p.P_s:
-            return np.array(commands), False
-    return np.array(commands), True
+            return np.array(valve if applied else commands), False
+    return np.array(valve if applied else commands), True
 
 
 def _chatter(commands, Ts):

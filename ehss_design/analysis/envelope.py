@@ -235,30 +235,40 @@ def _scenario_samples(plant, scenario, duration, samples):
     return out, [tuple(map(float, r)) for r in rows[~ok]]
 
 
+class _Points:
+    """The envelope's points and their linearised plants; a linearisation already kept (to 1e-8 in
+    log magnitude, same signs) is kept once, under the first point that gave it."""
+
+    def __init__(self):
+        self.points, self.A, self.B, self.C, self._seen = [], [], [], [], {}
+
+    def add(self, point, a, b, c) -> int:
+        """Index of ``(a, b, c)`` among the kept points (``point`` is kept with it when it is new)."""
+        signature = np.concatenate([a.ravel(), b, c.ravel()])
+        size = np.where(signature == 0, 1.0, np.abs(signature))
+        key = tuple(np.round(np.log(size) * 1e8).astype(np.int64)) + tuple(np.sign(signature).astype(int))
+        if key not in self._seen:
+            self._seen[key] = len(self.points)
+            self.points.append(point)
+            self.A.append(a)
+            self.B.append(b)
+            self.C.append(c)
+        return self._seen[key]
+
+
 @functools.lru_cache(maxsize=16)
 def _envelope_cached(design, samples):
     if not design.actuator.is_paper:
         return _actuator_envelope(design, samples)
-    points, A, B, C, infeasible, peak = [], [], [], [], [], {}
+    kept, infeasible, peak = _Points(), [], {}
     corners = _corners(design)
     load = design.table("analysis")["load"]
-    seen = {}
 
     def add(plant, label, record, direction):
         a, b = plant_linearisation(plant, record["x_p"], record["v"], record["P_L"], record["u"], record["f_d"],
                                    record["delta"], direction)
-        c = _output_matrix(plant)
-        signature = np.concatenate([a.ravel(), b, c.ravel()])
-        scale = np.where(signature == 0, 1.0, np.abs(signature))
-        key = tuple(np.round(np.log(scale) * 1e8).astype(np.int64)) + tuple(np.sign(signature).astype(int))
-        if key in seen:
-            return seen[key]
-        seen[key] = len(points)
-        points.append(dict(record, valve_direction=int(direction), uncertainty=dict(label)))
-        A.append(a)
-        B.append(b)
-        C.append(c)
-        return seen[key]
+        return kept.add(dict(record, valve_direction=int(direction), uncertainty=dict(label)), a, b,
+                        _output_matrix(plant))
 
     rest = []
     for label, plant in corners:
@@ -284,10 +294,10 @@ def _envelope_cached(design, samples):
     p = design.true_plant
     P0 = plant_equations.load_pressure_at_rest(load, p.A)
     ends = [plant_linearisation(p, x, 0.0, P0, 0.0, load, 0.0, 1.0)[0] for x in (-p.stroke / 2, p.stroke / 2)]
-    return OperatingEnvelope(points=points, rest=sorted(set(rest)), infeasible=infeasible, peak_command=peak,
-                             samples_per_scenario=samples, corners=len(corners), A=np.array(A), B=np.array(B),
-                             C=np.array(C), state_scales=_state_scales(design.plant),
-                             resonance={"mid": A[rest[0]], "ends": ends})
+    return OperatingEnvelope(points=kept.points, rest=sorted(set(rest)), infeasible=infeasible, peak_command=peak,
+                             samples_per_scenario=samples, corners=len(corners), A=np.array(kept.A),
+                             B=np.array(kept.B), C=np.array(kept.C), state_scales=_state_scales(design.plant),
+                             resonance={"mid": kept.A[rest[0]], "ends": ends})
 
 
 # ----------------------------------------------------------------------------- an actuator model's envelope
@@ -438,7 +448,7 @@ def _actuator_envelope(design, samples):
     base = design.actuator
     scales = _actuator_scales(base, design.plant)
     valve = _valve_states(base)
-    points, A, B, C, infeasible, peak, rest, seen = [], [], [], [], [], {}, [], {}
+    kept, infeasible, peak, rest = _Points(), [], {}, []
     resonance = {}
 
     def add(actuator, label, record, x, u, direction):
@@ -448,19 +458,10 @@ def _actuator_envelope(design, samples):
             for i in valve[:1]:
                 x[i] = u
         a, b, c = _controllable_padded(*_actuator_linear(actuator, x, u, record["f_d"]), scales)
-        signature = np.concatenate([a.ravel(), b, c.ravel()])
-        size = np.where(signature == 0, 1.0, np.abs(signature))
-        key = tuple(np.round(np.log(size) * 1e8).astype(np.int64)) + tuple(np.sign(signature).astype(int))
-        if key in seen:
-            return seen[key]
-        seen[key] = len(points)
-        states = dict(zip(actuator.model.state_names, map(float, x)))
-        points.append(dict(record, u=float(u), P_L=float(actuator.outputs(x, record["f_d"])[3]),
-                           valve_direction=int(direction), uncertainty=dict(label), state=states))
-        A.append(a)
-        B.append(b)
-        C.append(c)
-        return seen[key]
+        point = dict(record, u=float(u), P_L=float(actuator.outputs(x, record["f_d"])[3]),
+                     valve_direction=int(direction), uncertainty=dict(label),
+                     state=dict(zip(actuator.model.state_names, map(float, x))))
+        return kept.add(point, a, b, c)
 
     others = [i for i in range(len(base.model.states)) if i not in valve]
     for label, plant in corners:
@@ -510,10 +511,10 @@ def _actuator_envelope(design, samples):
             if not label:
                 bad = any(r["scenario"] == scenario.name and not r["uncertainty"] for r in infeasible)
                 peak[scenario.name] = math.inf if bad else max(commands, default=math.nan)
-    return OperatingEnvelope(points=points, rest=sorted(set(rest)), infeasible=infeasible, peak_command=peak,
-                             samples_per_scenario=samples, corners=len(corners), A=np.array(A), B=np.array(B),
-                             C=np.array(C), state_scales=np.ones(len(scales)), resonance=resonance,
-                             actuator=base.name)
+    return OperatingEnvelope(points=kept.points, rest=sorted(set(rest)), infeasible=infeasible, peak_command=peak,
+                             samples_per_scenario=samples, corners=len(corners), A=np.array(kept.A),
+                             B=np.array(kept.B), C=np.array(kept.C), state_scales=np.ones(len(scales)),
+                             resonance=resonance, actuator=base.name)
 
 
 def operating_envelope(design, samples: int = SAMPLES_PER_SCENARIO) -> OperatingEnvelope:
