@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from ehss_design.analysis.sampled import log_bisect
 from ehss_design.results import Result
 
 __all__ = ["THRESHOLDS", "DesignWarning", "DesignLimits", "hydraulic_resonance", "closed_loop_bandwidth",
@@ -155,13 +156,7 @@ def max_valve_time_constant(loops, index=None, start=None, rtol: float = 1e-3) -
         lo = lo_start / 2.0
         while worst(lo, chosen).max() >= 0.0:
             lo /= 2.0
-        top = lo_start
-        while top / lo > 1 + rtol:
-            mid = math.sqrt(lo * top)
-            if worst(mid, chosen).max() < 0.0:
-                lo = mid
-            else:
-                top = mid
+        lo, top = log_bisect(lambda tau: worst(tau, chosen).max() < 0.0, lo, lo_start, rtol)
         bad = every[worst(lo, every) >= 0.0]
         if bad.size == 0:
             break

@@ -202,15 +202,16 @@ class SamplingCheck(Result):
         vector_fields(self, "periods", "spectral_radius", "phase_margin_deg")
 
 
-def _bisect(ok, lo, hi, rtol=BISECTION_RTOL):
-    """Largest Ts in [lo, hi] with ok(Ts), given ok(lo) and not ok(hi) (log bisection)."""
+def log_bisect(ok, lo, hi, rtol=BISECTION_RTOL) -> tuple:
+    """``(lo, hi)`` within ``rtol`` of each other around the largest value with ``ok``, given ``ok(lo)`` and
+    not ``ok(hi)`` (bisection in the logarithm: periods and time constants span decades)."""
     while hi / lo > 1 + rtol:
         mid = math.sqrt(lo * hi)
         if ok(mid):
             lo = mid
         else:
             hi = mid
-    return lo
+    return lo, hi
 
 
 @on_one_blas_thread
@@ -248,13 +249,13 @@ def sampling_check(sampled: SampledLoop, min_phase_margin_deg: float = 30.0, con
     elif first_bad == 0:
         max_stable = 0.0
     else:
-        max_stable = _bisect(lambda Ts: sampled.radius(Ts) < 1.0, periods[first_bad - 1], periods[first_bad])
+        max_stable = log_bisect(lambda Ts: sampled.radius(Ts) < 1.0, periods[first_bad - 1], periods[first_bad])[0]
     if (continuous_pm is not None and not continuous_pm >= min_phase_margin_deg) or first_low == 0:
         max_pm = None
     elif first_low is None:
         max_pm = float(periods[-1])
     else:
-        max_pm = _bisect(meets, periods[first_low - 1], periods[first_low])
+        max_pm = log_bisect(meets, periods[first_low - 1], periods[first_low])[0]
     return SamplingCheck(
         method=sampled.method, periods=[float(p) for p in periods], spectral_radius=radius, phase_margin_deg=pms,
         max_stable_period_s=float(max_stable), min_phase_margin_deg=float(min_phase_margin_deg),
@@ -400,13 +401,7 @@ def _scan_limit(radius, index, start=None):
             hi, lo = lo, lo / 1.25
             if lo < PERIOD_RANGE[0]:
                 return 0.0, hi
-    while hi / lo > 1 + BISECTION_RTOL:
-        mid = math.sqrt(lo * hi)
-        if radius(mid, index).max() < 1.0:
-            lo = mid
-        else:
-            hi = mid
-    return lo, hi
+    return log_bisect(lambda Ts: radius(Ts, index).max() < 1.0, lo, hi)
 
 
 def envelope_limit(sampled: EnvelopeSampled, delay: int = 0, index=None, start=None, candidates: int = 6
