@@ -163,6 +163,20 @@ def _case2():
     return Design.paper(), case(2)
 
 
+def _interleaved(run, minimal, count) -> tuple:
+    """``count`` timings [s] of ``run()`` and of ``minimal()``, interleaved, the last result and the conditions."""
+    full, bare = [], []
+    with _Conditions() as c:
+        for _ in range(count):
+            start = time.perf_counter()
+            result = run()
+            full.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            minimal()
+            bare.append(time.perf_counter() - start)
+    return full, bare, result, c.data()
+
+
 def _engine(repeat, context) -> dict:
     import numpy as np
 
@@ -176,15 +190,9 @@ def _engine(repeat, context) -> dict:
     _, _, G, M, *_ = engine._prepare("cfo", gains, design.plant, options)
     S, P = engine.signal_grid(scenario, options), engine._plant_vector(design.plant)
     minimal(S, options.step, options.n_steps, P, G, M)
-    full, bare = [], []
-    with _Conditions() as c:
-        for _ in range(max(5 * repeat, 15)):          # 15 ms each: enough for a stable median
-            start = time.perf_counter()
-            result = engine.run(scenario, "cfo", gains, design.plant, options=options)
-            full.append(time.perf_counter() - start)
-            start = time.perf_counter()
-            minimal(S, options.step, options.n_steps, P, G, M)
-            bare.append(time.perf_counter() - start)
+    full, bare, result, conditions = _interleaved(      # 15 ms each: enough runs for a stable median
+        lambda: engine.run(scenario, "cfo", gains, design.plant, options=options),
+        lambda: minimal(S, options.step, options.n_steps, P, G, M), max(5 * repeat, 15))
     engine_ms, minimal_ms = 1e3 * statistics.median(full), 1e3 * statistics.median(bare)
     times = np.arange(result.outputs.shape[0]) * options.output_period
     start = time.perf_counter()
@@ -193,7 +201,7 @@ def _engine(repeat, context) -> dict:
     return {"engine_ms": engine_ms, "engine_min_ms": 1e3 * min(full), "engine_minimal_ms": minimal_ms,
             "engine_vs_minimal": engine_ms / minimal_ms,
             "max_abs_difference_m": float(np.max(np.abs(result.column("x1") - tight.y[0]))),
-            "reference_s": time.perf_counter() - start, "engine_step_s": options.step, "engine": c.data()}
+            "reference_s": time.perf_counter() - start, "engine_step_s": options.step, "engine": conditions}
 
 
 #: The actuator the ``actuator`` group runs (issue 21's benchmark), relative to the repository: a
@@ -219,21 +227,16 @@ def _actuator(repeat) -> dict:
     design, scenario = Design.load(source), case(2)
     name = ACTUATOR_BENCH_CONTROLLER
     actuator, gains, options = design.actuator, design.gains(name), engine.EngineOptions()
-    run = lambda: engine.run(scenario, name, gains, design.plant, options=options, actuator=actuator)  # noqa: E731
-    result = run()                                                       # compile or load; signals cached
+    def run():
+        return engine.run(scenario, name, gains, design.plant, options=options, actuator=actuator)
+
+    run()                                                                # compile or load; signals cached
     minimal = actuator_kernels.kernel(name, actuator.model, minimal=True)
     _, _, G, M, *_ = engine._prepare(name, gains, design.plant, options)
     S, Q = engine.signal_grid(scenario, options), tuple(float(v) for v in actuator.parameters)
     minimal(S, options.step, options.n_steps, Q, G, M)
-    full, bare = [], []
-    with _Conditions() as c:
-        for _ in range(max(3 * repeat, 9)):
-            start = time.perf_counter()
-            result = run()
-            full.append(time.perf_counter() - start)
-            start = time.perf_counter()
-            minimal(S, options.step, options.n_steps, Q, G, M)
-            bare.append(time.perf_counter() - start)
+    full, bare, result, conditions = _interleaved(run, lambda: minimal(S, options.step, options.n_steps, Q, G, M),
+                                                  max(3 * repeat, 9))
     engine_ms, minimal_ms = 1e3 * statistics.median(full), 1e3 * statistics.median(bare)
     times = np.arange(result.outputs.shape[0]) * options.output_period
     tight = reference.reference_solution(scenario, name, gains, times, design.plant, actuator=actuator)
@@ -243,7 +246,7 @@ def _actuator(repeat) -> dict:
             # (h omega ~ 0.13) leave ~1e-8 m; the tests check 1e-9 m at a finer step
             "actuator_max_abs_difference_m": float(np.max(np.abs(result.column("x1") - tight.y[0]))),
             "actuator_step_s": options.step,
-            "actuator_model": actuator.name, "actuator_controller": name, "actuator": c.data()}
+            "actuator_model": actuator.name, "actuator_controller": name, "actuator": conditions}
 
 
 def _python_control(context) -> dict:
