@@ -56,6 +56,7 @@ def assert_one_line(status, out, err, expected=2, field=None):
     assert len(lines) == 1, err
     if field is not None:
         assert field in lines[0], lines[0]
+    return lines[0]
 
 
 def _args(tmp_path, name, design):

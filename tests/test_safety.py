@@ -24,23 +24,13 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "my_controller.py"
 
 #: Every command that takes --design, with arguments that keep it cheap (the hostile tests' table).
-from test_cli_hostile import DESIGN_COMMANDS  # noqa: E402
+from test_cli_hostile import DESIGN_COMMANDS, assert_one_line as one_line  # noqa: E402
 
 
 def run(capsys, argv):
     status = cli.main([str(a) for a in argv])
     out, err = capsys.readouterr()
     return status, out, err
-
-
-def one_line(status, out, err, expected, field=None):
-    assert "Traceback" not in err and "Traceback" not in out, err[-2000:]
-    assert status == expected, (status, err[-500:])
-    lines = [line for line in err.strip().splitlines() if line.strip()]
-    assert len(lines) == 1, err
-    if field is not None:
-        assert field in lines[0], lines[0]
-    return lines[0]
 
 
 def _with_output(tmp_path, name):

@@ -134,6 +134,19 @@ def number(field: str, value) -> float:
     return check_range(field, value)
 
 
+def worker_count(field: str, value) -> int:
+    """A number of worker processes from the command line: an integer >= 1."""
+    from ehss_design.errors import InputError
+
+    try:
+        workers = int(value)
+    except ValueError:
+        workers = 0
+    if workers < 1:
+        raise InputError(field, value, "must be an integer >= 1")
+    return workers
+
+
 def parse_assignments(text: str, field: str) -> dict:
     """``"a=1,b=2"`` -> ``{"a": 1.0, "b": 2.0}``; bad items are an InputError."""
     from ehss_design.model.parameters import parse_number

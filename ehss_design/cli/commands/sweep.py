@@ -3,7 +3,7 @@
 import sys
 
 from ehss_design.cli.commands import (Output, add_controller, add_design, add_json, add_plot, add_quiet, check_output,
-                                      controllers_from_args, design_from_args, named_values)
+                                      controllers_from_args, design_from_args, named_values, worker_count)
 
 __all__ = ["Sweep", "COMMANDS", "spec_from_args"]
 
@@ -139,12 +139,7 @@ class Sweep:
         if args.workers is not None:
             if args.dask != "local":
                 raise InputError("--workers", args.workers, "only with --dask local")
-            try:
-                workers = int(args.workers)
-            except ValueError:
-                workers = 0
-            if workers < 1:
-                raise InputError("--workers", args.workers, "must be an integer >= 1")
+            workers = worker_count("--workers", args.workers)
         spec = spec_from_args(args)
         client = None
         if args.dask is not None:

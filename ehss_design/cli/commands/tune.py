@@ -1,6 +1,7 @@
 """``ehss-design tune``: the best design whose requirements hold over the uncertainty (the studies API)."""
 
-from ehss_design.cli.commands import Output, add_design, add_json, add_plot, add_quiet, check_output, design_from_args
+from ehss_design.cli.commands import (Output, add_design, add_json, add_plot, add_quiet, check_output, design_from_args,
+                                      worker_count)
 
 __all__ = ["Tune", "COMMANDS", "summary_text"]
 
@@ -100,12 +101,7 @@ class Tune:
         from ehss_design.results import json_text, jsonable
         from ehss_design.studies.tune import tune, tuned_design_text
 
-        try:
-            workers = int(args.workers)
-        except ValueError:
-            workers = 0
-        if workers < 1:
-            raise InputError("--workers", args.workers, "must be an integer >= 1")
+        workers = worker_count("--workers", args.workers)
         if args.dask is not None and workers != 1:
             raise InputError("--workers", args.workers, "not with --dask (the cluster has its workers)")
         if args.output is not None:
