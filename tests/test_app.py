@@ -8,6 +8,7 @@ page in a real browser is ``tests/test_app_browser.py``.
 """
 
 import json
+import math
 import socket
 import threading
 from pathlib import Path
@@ -160,7 +161,7 @@ def press_stages(press):
 def test_stages_come_in_order_and_every_scenario_has_one(press_stages):
     design, stages = press_stages
     assert list(stages) == ["linear", "sampled", "step"] + [f"scenario:{n}" for n in design.scenario_names] \
-        + ["requirements"]
+        + ["limits", "requirements"]
     assert all(not isinstance(s.result, Exception) for s in stages.values())
     assert all(s.seconds >= s.cpu_seconds * 0 and s.seconds >= 0 for s in stages.values())
 
@@ -216,10 +217,94 @@ def test_requirements_stage_is_the_reports_evaluation(press_stages):
     assert len(checks) == len(table) - 2 + per_scenario
     closed = stages["sampled"].result
     by_name = {c.name: c for c in checks}
-    assert by_name["phase margin"].measured == closed.margins.phase_margin_deg
-    assert by_name["phase margin"].passed == (closed.margins.phase_margin_deg >= table["phase_margin_deg"])
+    # as in the report: the margin at its worst over the operating envelope (the limits stage's), or at rest
+    worst = stages["limits"].result[0].controllers[design.controller]["envelope_margins"]["phase_margin_deg"]["worst"]
+    phase_margin = min(closed.margins.phase_margin_deg, worst)
+    assert by_name["phase margin"].measured == phase_margin
+    assert by_name["phase margin"].passed == (phase_margin >= table["phase_margin_deg"])
     step_run = stages["scenario:step"].result.results[design.controller]
     assert by_name["largest |x1 - x_d|, scenario step"].measured == step_run.metrics.max_abs_error
+
+
+def _omega_h(plant) -> float:
+    """The lumped model's hydraulic natural frequency, sqrt(4 beta_e (A^2 + C_t B) / (V_t m)) (eqs 1-3)."""
+    return math.sqrt(4 * plant["beta_e"] * (plant["A"] ** 2 + plant["C_t"] * plant["B"]) / (plant["V_t"] * plant["m"]))
+
+
+def test_limits_stage_is_the_reports_design_limits(press_stages):
+    """The report's call (every controller's loop, the design's envelope) gives the stage's numbers, bit for bit;
+    the actuator's limits are the closed forms of the file's [plant]."""
+    import tomllib
+
+    from ehss_design.analysis.closed_loop import analyze_all
+    from ehss_design.analysis.envelope import operating_envelope
+    from ehss_design.analysis.limits import design_limits
+
+    design, stages = press_stages
+    limits, warnings = stages["limits"].result
+    report = design_limits(design, analyze_all(design, sampling=False), operating_envelope(design))
+    ours, theirs = limits.to_dict(), report.to_dict()
+    assert list(ours["controllers"]) == [design.controller] and len(theirs["controllers"]) == len(registry.names())
+    assert json.dumps(ours.pop("controllers"), sort_keys=True) == \
+        json.dumps({design.controller: theirs.pop("controllers")[design.controller]}, sort_keys=True)
+    assert json.dumps(ours, sort_keys=True) == json.dumps(theirs, sort_keys=True)
+    raw = tomllib.loads(PRESS.read_text())
+    plant, u_max = raw["plant"], raw["simulation"]["u_max"]
+    assert limits.natural_frequency_rad_s == pytest.approx(_omega_h(plant), rel=1e-9)
+    assert limits.max_velocity_m_s == pytest.approx(plant["k_t"] * u_max * math.sqrt(plant["P_s"]) / plant["A"],
+                                                    rel=1e-12)
+    assert limits.force_capacity_N == pytest.approx(plant["P_s"] * plant["A"], rel=1e-12)
+    assert limits.nyquist_frequency_rad_s == pytest.approx(math.pi / design.table("analysis")["sampling_period"])
+    closed = stages["linear"].result[0]
+    assert limits.controllers["cfo"]["crossover_rad_s"] == closed.margins.gain_crossover_frequency
+    # at 410 rad/s the loop crosses over above 0.5 / Ts (Astrom and Wittenmark's rule): the report's warning
+    wc, Ts = closed.margins.gain_crossover_frequency, design.table("analysis")["sampling_period"]
+    assert wc * Ts > 0.5
+    assert [(w.code, w.details["frequencies_rad_s"]) for w in warnings] == \
+        [("sampling_too_slow_for_bandwidth", {"cfo loop crossover": wc})]
+
+
+def test_limits_are_the_committed_reports_for_the_paper():
+    """The paper's limits and its CFO-BSMC's crossover and closed-loop bandwidth: examples/paper-report/results.json's."""
+    from ehss_design.presentation.app.session import design_limits_and_warnings
+
+    design = Design.paper()
+    limits, _ = design_limits_and_warnings(design, "cfo", analyze_closed_loop(design, "cfo", sampling=False))
+    committed = json.loads((ROOT / "examples" / "paper-report" / "results.json").read_text())
+    summary = committed["sections"]["summary"]["limits"]
+
+    def same(value, stored):                      # results.json holds no limit (inf) as null
+        return (stored is None and value in (None, math.inf)) or value == pytest.approx(stored, rel=1e-6)
+
+    for key in ("natural_frequency_rad_s", "damping_ratio", "nyquist_frequency_rad_s", "force_capacity_N",
+                "max_velocity_m_s", "valve_bandwidth_rad_s"):
+        assert same(getattr(limits, key), summary[key]), key
+    for key in ("crossover_rad_s", "closed_loop_bandwidth_rad_s", "delay_margin_s"):
+        assert same(limits.controllers["cfo"][key], summary["controllers"]["cfo"][key]), key
+    assert summary["controllers"]["cfo"]["crossover_rad_s"] > 0
+    table1 = {"beta_e": design.plant.beta_e, "A": design.plant.A, "C_t": design.plant.C_t, "B": design.plant.B,
+              "V_t": design.plant.V_t, "m": design.plant.m}
+    assert limits.natural_frequency_rad_s == pytest.approx(_omega_h(table1), rel=1e-9)
+
+
+def test_limits_warnings_are_the_reports_for_the_scenarios():
+    """A servo actuator whose sine needs more flow than the valve gives: the report's scenario warning, on the page."""
+    from ehss_design.analysis.closed_loop import analyze_all
+    from ehss_design.analysis.envelope import operating_envelope
+    from ehss_design.analysis.limits import design_limits, design_warnings, direction_warning
+    from ehss_design.presentation.app.session import design_limits_and_warnings
+
+    design = Design.load(ROOT / "examples" / "servo_actuator.toml")
+    closed = analyze_closed_loop(design, design.controller, sampling=False)
+    limits, warnings = design_limits_and_warnings(design, design.controller, closed)
+    envelope = operating_envelope(design)
+    report = design_warnings(design, design_limits(design, analyze_all(design, sampling=False), envelope),
+                             envelope) + direction_warning(design)
+    scenario_codes = ("scenario_beyond_flow_capacity", "scenario_beyond_force_capacity", "plant_default_used",
+                      "one_valve_direction")       # the warnings that do not depend on the controllers compared
+    assert "scenario_beyond_flow_capacity" in [w.code for w in warnings]
+    assert [w.to_dict() for w in warnings if w.code in scenario_codes] == \
+        [w.to_dict() for w in report if w.code in scenario_codes]
 
 
 def test_a_failing_stage_is_yielded_as_its_error_and_stops_the_rest(monkeypatch):

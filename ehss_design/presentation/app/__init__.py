@@ -7,8 +7,13 @@ set ``ehss-design tune`` searches) and its plant, and live views of what the
 command line computes for the same design: the loop's Bode plot with its
 margins, the Nyquist plot, the closed-loop, designed and observer poles, a step
 and a scenario run of the nonlinear engine, the command, and the
-``[requirements]`` as pass/fail lights with the measured values. Buttons save
-the design file, write the report and run ``tune``.
+``[requirements]`` as pass/fail lights with the measured values, and beside
+them the design's limits as the report computes them
+(:func:`ehss_design.analysis.limits.design_limits`: the hydraulic natural
+frequency, the valve bandwidth, the flow-limited velocity, the loop's crossover
+and closed-loop bandwidth...) with the report's warnings. Buttons save the
+design file, write the report and run ``tune`` from the shown design (the tuned
+design then replaces it on the page).
 
 Why Bokeh's server: it is pure Python with no build step (the page's
 JavaScript ships inside the ``bokeh`` wheel and is served by the server itself,

@@ -5,8 +5,9 @@ thread). A change of a field is checked at once (a bad value: the
 command line's one-line error beside the field, the views stay); a valid one
 is sent to the worker (:class:`~ehss_design.presentation.app.session.LatestOnly`),
 whose stages replace the views one by one as they arrive. Until then the
-views being recomputed are outlined in orange, and the status line names the
-change and the stages done, with their times.
+views being recomputed are outlined in orange (the requirements and the limits
+get an orange rule), and the status line names the change and the stages done,
+with their times.
 """
 
 import functools
@@ -29,7 +30,7 @@ from ehss_design.errors import InputError
 from ehss_design.presentation.app.session import (DesignSession, LatestOnly, compute_stages, decimate,
                                                   plant_parameters, setting_parameters)
 
-__all__ = ["DesignPage", "css_class", "NYQUIST_LIMIT", "DRAWN_EVERY", "TUNE_AVAILABLE"]
+__all__ = ["DesignPage", "css_class", "NYQUIST_LIMIT", "DRAWN_EVERY"]
 
 log = logging.getLogger("ehss_design.app")
 
@@ -39,16 +40,6 @@ NYQUIST_LIMIT = 3.0
 DRAWN_EVERY = 4
 _TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
 _LIGHT = {True: ("#1a9850", "PASS"), False: ("#d73027", "FAIL"), None: ("#999999", "N/A")}
-
-
-def _tune_available() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("ehss_design.cli.commands.tune") is not None
-
-
-#: Whether the toolkit has ``ehss-design tune`` (the page's "run tune" button is shown only then).
-TUNE_AVAILABLE = _tune_available()
 
 
 def css_class(key: str) -> str:
@@ -142,17 +133,17 @@ class DesignPage:
                                      css_classes=["ehss-report-path"], width=300)
         self.report_button = Button(label="Write the report", css_classes=["ehss-report"], width=300)
         self.report_button.on_click(self.report)
-        actions = [self.scenario_select, self.save_path, self.save_button, self.report_path, self.report_button]
-        if TUNE_AVAILABLE:
-            self.tune_button = Button(label="Run tune from this point", css_classes=["ehss-tune"], width=300)
-            self.tune_button.on_click(self.tune)
-            actions.append(self.tune_button)
+        self.tune_button = Button(label="Run tune from this point", css_classes=["ehss-tune"], width=300)
+        self.tune_button.on_click(self.tune)
+        actions = [self.scenario_select, self.save_path, self.save_button, self.report_path, self.report_button,
+                   self.tune_button]
         self.message = Div(text="", css_classes=["ehss-message"], width=300)
         actions.append(self.message)
         controls = column(*parameter_rows, _rule(), *actions, _rule(), *plant_rows, width=330)
 
         self.numbers = Div(text="", css_classes=["ehss-numbers"], width=520, height=215)
         self.requirements = Div(text="", css_classes=["ehss-requirements"], width=520)
+        self.limits = Div(text="", css_classes=["ehss-limits"], width=420)
 
         self.bode_source = ColumnDataSource({"w": [], "db": [], "phase": []})
         self.margin_source = ColumnDataSource({"x0": [], "y0": [], "x1": [], "y1": []})
@@ -228,8 +219,9 @@ class DesignPage:
                                          background_fill_color="white", background_fill_alpha=0.8)
             fig.add_layout(self.run_labels[fig])
 
-        views = row(column(self.numbers, self.mag, self.phase, self.command, self.requirements),
-                    column(self.nyquist, self.poles, self.step, self.scenario))
+        views = column(row(column(self.numbers, self.mag, self.phase, self.command),
+                           column(self.nyquist, self.poles, self.step, self.scenario)),
+                       row(self.requirements, self.limits))
         self.doc.add_root(column(self.header, self.status, row(controls, views)))
         self.doc.title = f"ehss-design: {d.name}"
 
@@ -333,6 +325,7 @@ class DesignPage:
         generation = self.worker.submit(self.session.design)
         self._changed[generation] = (key, value, started)
         self._stale(self.linear_figures + self.run_figures, True)
+        self._stale_panels(True)
         what = "the design" if key is None else f"{html.escape(key)} = {html.escape(str(value))}"
         self.status.text = f"<b>computing</b> {what}:"
 
@@ -370,6 +363,8 @@ class DesignPage:
         elif stage.name.startswith("scenario:"):
             self.scenario_runs[stage.name.split(":", 1)[1]] = stage.result
             self._show_scenario()
+        elif stage.name == "limits":
+            self._show_limits(*stage.result)
         elif stage.name == "requirements":
             self._show_requirements(stage.result)
         self.status.text += f" {html.escape(stage.name)} {1e3 * latency:.0f} ms;"
@@ -385,6 +380,7 @@ class DesignPage:
             if key is not None and key in self.errors:
                 self.errors[key].text = _error(exc)
             self._stale(self.linear_figures + self.run_figures, False)
+            self._stale_panels(False)
             values = self.session.values(self.good)
             if key in self.fields:
                 p = next((q for q in self.session.parameters if q.key == key), None)
@@ -400,6 +396,12 @@ class DesignPage:
         """Mark views being recomputed with an orange outline (paint only: no new layout in the browser)."""
         for fig in figures:
             fig.outline_line_color, fig.outline_line_width = ("#ff7f0e", 3) if stale else ("#e5e5e5", 1)
+
+    def _stale_panels(self, stale: bool, panels=None):
+        """Mark the requirements and the limits (or ``panels``) being recomputed with an orange rule on their left."""
+        for div in panels or (self.requirements, self.limits):
+            div.styles = {"border-left": "3px solid #ff7f0e" if stale else "3px solid transparent",
+                          "padding-left": "6px"}
 
     def _show_linear(self, closed, observer_poles):
         m = closed.margins
@@ -494,7 +496,46 @@ class DesignPage:
         if run is not None:
             self._show_run("scenario", run)
 
+    def _show_limits(self, limits, warnings):
+        """The report's limits of the design and of its controller, and the warnings (code and message)."""
+        c = limits.controllers.get(self.session.controller, {})
+        tau = c.get("max_valve_time_constant_s") or {}
+        worst = ((c.get("envelope_margins") or {}).get("phase_margin_deg") or {}).get("worst")
+        wh = limits.natural_frequency_rad_s
+        rows = [
+            ("hydraulic natural frequency omega_h", "natural_frequency_rad_s",
+             f"{_fmt(wh, 4, 'rad/s')} ({_fmt(wh / (2 * math.pi), 4, 'Hz')})", wh),
+            ("hydraulic damping zeta_h", "damping_ratio", _fmt(limits.damping_ratio, 3), limits.damping_ratio),
+            ("valve bandwidth", "valve_bandwidth_rad_s", "ideal valve (eq 3)" if limits.valve_bandwidth_rad_s is None
+             else _fmt(limits.valve_bandwidth_rad_s, 4, "rad/s"), limits.valve_bandwidth_rad_s),
+            ("sampling Nyquist frequency pi/Ts", "nyquist_frequency_rad_s",
+             _fmt(limits.nyquist_frequency_rad_s, 4, "rad/s"), limits.nyquist_frequency_rad_s),
+            ("flow-limited velocity k_t u_max sqrt(P_s)/A", "max_velocity_m_s",
+             _fmt(limits.max_velocity_m_s, 4, "m/s") if math.isfinite(limits.max_velocity_m_s)
+             else "no command limit", limits.max_velocity_m_s),
+            ("force capacity P_s A", "force_capacity_N", _fmt(limits.force_capacity_N, 4, "N"),
+             limits.force_capacity_N),
+            ("loop crossover", "crossover_rad_s", _fmt(c.get("crossover_rad_s"), 4, "rad/s"), c.get("crossover_rad_s")),
+            ("closed-loop -3 dB bandwidth x_d -> x_p", "closed_loop_bandwidth_rad_s",
+             _fmt(c.get("closed_loop_bandwidth_rad_s"), 4, "rad/s"), c.get("closed_loop_bandwidth_rad_s")),
+            ("phase margin, worst over the envelope", "envelope_phase_margin_deg", _fmt(worst, 4, "deg"), worst),
+            ("largest valve lag tau, envelope", "max_valve_time_constant_s", _fmt(tau.get("envelope"), 4, "s"),
+             tau.get("envelope")),
+        ]
+        cells = "".join(
+            f"<tr><td>{html.escape(label)}</td><td class='ehss-limit' data-limit='{key}' "
+            f"data-value='{html.escape(repr(raw))}' style='text-align:right;padding-left:12px'>"
+            f"<b>{html.escape(text)}</b></td></tr>" for label, key, text, raw in rows)
+        lines = "".join(f"<li class='ehss-warning' data-code='{html.escape(w.code)}'><b>{html.escape(w.code)}</b>: "
+                        f"{html.escape(w.message)}</li>" for w in warnings)
+        said = (f"<ul style='margin:2px 0;padding-left:18px;font-size:90%'>{lines}</ul>" if warnings
+                else "<br><span style='color:#555'>no warnings</span>")
+        self.limits.text = (f"<b>Limits</b> (the report's; {html.escape(registry.get(self.session.controller).label)})"
+                            f"<table style='font-size:90%'>{cells}</table><b>Warnings</b>{said}")
+        self._stale_panels(False, [self.limits])
+
     def _show_requirements(self, section):
+        self._stale_panels(False, [self.requirements])
         checks = section.checks
         if not checks:
             self.requirements.text = ("<b>Requirements</b><br>The design file has no [requirements]; only the "

@@ -15,9 +15,18 @@ the command line prints), and the stages computed for it by
    for the design's ``[simulation] discretization``;
 3. ``step`` and one stage per scenario: :func:`ehss_design.simulation.simulate_all`
    of the design's controller on the engine (the report's call);
-4. ``requirements``: the report's own evaluation
+4. ``limits``: the report's :func:`ehss_design.analysis.limits.design_limits`
+   (the hydraulic natural frequency and damping, the valve bandwidth, the
+   sampling Nyquist frequency, the flow-limited velocity, the force capacity,
+   and the controller's crossover, closed-loop bandwidth and margins over the
+   operating envelope) of the linear stage's loop, with the report's warnings
+   (:func:`~ehss_design.analysis.limits.design_warnings` and
+   :func:`~ehss_design.analysis.limits.direction_warning`) for the design's
+   controller;
+5. ``requirements``: the report's own evaluation
    (:func:`ehss_design.presentation.report.requirements.requirements_section`)
-   of the results above.
+   of the results above (a margin requirement at its worst over the operating
+   envelope, as in the report).
 
 :class:`LatestOnly` runs them on one worker thread: a newer change replaces
 a waiting one, and a computation whose change is no longer the latest stops at
@@ -35,10 +44,11 @@ from ehss_design.errors import ComputationError, InputError
 from ehss_design.model.parameters import check_range
 
 __all__ = ["Parameter", "parameters", "plant_parameters", "setting_parameters", "SETTINGS", "DesignSession", "Stage", "compute_stages",
-           "LatestOnly", "step_scenario", "decimate", "STAGES"]
+           "LatestOnly", "step_scenario", "decimate", "STAGES",
+           "design_limits_and_warnings"]
 
 #: The stages of :func:`compute_stages`, in order (``scenario:NAME`` stands for one stage per scenario).
-STAGES = ("linear", "sampled", "step", "scenario:NAME", "requirements")
+STAGES = ("linear", "sampled", "step", "scenario:NAME", "limits", "requirements")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -298,9 +308,34 @@ def compute_stages(design: Design, controller: str = None, current=lambda: True)
             runs[name.split(":", 1)[1]] = stage.result
     if not current():
         return
-    context = types.SimpleNamespace(design=design, results={"closed_loop": {controller: closed},
-                                                            "simulation": runs})
+    limits = timed("limits", lambda: design_limits_and_warnings(design, controller, linear.result[0]))
+    yield limits
+    results = {"closed_loop": {controller: closed}, "simulation": runs}
+    if not isinstance(limits.result, Exception):
+        results["limits"], results["design_warnings"] = limits.result
+    if not current():
+        return
+    context = types.SimpleNamespace(design=design, results=results)
     yield timed("requirements", lambda: requirements_section(context))
+
+
+def design_limits_and_warnings(design: Design, controller: str, closed) -> tuple:
+    """``(DesignLimits, [DesignWarning])`` of ``design`` for ``controller``, as the report computes them.
+
+    The report's calls (:func:`ehss_design.presentation.report.design_report.closed_loop_section`):
+    :func:`~ehss_design.analysis.limits.design_limits` with the controller's
+    linearised loop ``closed`` (its ``ClosedLoopAnalysis``) and the design's
+    operating envelope, then :func:`~ehss_design.analysis.limits.design_warnings`
+    and :func:`~ehss_design.analysis.limits.direction_warning`. The report
+    passes every controller's loop; the page the design's controller's only,
+    so its limits hold that controller's entry and its warnings concern it.
+    """
+    from ehss_design.analysis.envelope import operating_envelope
+    from ehss_design.analysis.limits import design_limits, design_warnings, direction_warning
+
+    envelope = operating_envelope(design)
+    limits = design_limits(design, {controller: closed}, envelope)
+    return limits, design_warnings(design, limits, envelope) + direction_warning(design)
 
 
 def decimate(time_values, *signals, points: int = 1000):
