@@ -13,6 +13,14 @@
     recorded, metrics in the loop); ``engine_minimal_ms``: the same closed loop in the bare
     kernel (no recording, metrics or options), in the same process; ``engine_vs_minimal``;
     ``max_abs_difference_m``: the engine's x1 against scipy LSODA at ``rtol = 1e-10``;
+``actuator``
+    ``actuator_engine_ms``: median of 10-s Case 2 ESO-BSMC runs on :data:`ACTUATOR_DESIGN` (a
+    second-order valve, a single-rod two-chamber cylinder); ``actuator_hand_written_ms``: the same
+    closed loop written out by hand (:mod:`ehss_design.studies.bench_hand_written`), interleaved in
+    the same process, and ``actuator_vs_hand_written``; ``actuator_minimal_ms`` and
+    ``actuator_vs_minimal``: the generated bare loop; ``actuator_hand_written_difference_m``: the
+    hand-written positions against the engine's; ``actuator_max_abs_difference_m``: the engine
+    against the scipy reference;
 ``python_control``
     ``python_control_ms``: :func:`control.input_output_response` of the same closed loop
     (LSODA, ``rtol = 1e-8``), ``speedup`` = python_control_ms / engine_ms, and its own error
@@ -71,7 +79,7 @@ TARGETS = {
     "max_abs_difference_m": ("<=", 1e-9, "m"),
     "speedup": (">=", 100.0, ""),
     "actuator_engine_ms": ("<=", 15.0, "ms"),
-    "actuator_vs_minimal": ("<=", 1.3, ""),
+    "actuator_vs_hand_written": ("<=", 1.3, ""),
     "monte_carlo_1000_s": ("<=", 15.0, "s"),
     "report_cold_s": ("<=", 20.0, "s"),
     "report_warm_s": ("<=", 10.0, "s"),
@@ -163,17 +171,18 @@ def _case2():
     return Design.paper(), case(2)
 
 
-def _interleaved(run, minimal, count) -> tuple:
-    """``count`` timings [s] of ``run()`` and of ``minimal()``, interleaved, the last result and the conditions."""
-    full, bare = [], []
+def _interleaved(run, yardsticks, count) -> tuple:
+    """``count`` timings [s] of ``run()`` and of each of ``yardsticks``, interleaved; the last result; the conditions."""
+    full, bare = [], [[] for _ in yardsticks]
     with _Conditions() as c:
         for _ in range(count):
             start = time.perf_counter()
             result = run()
             full.append(time.perf_counter() - start)
-            start = time.perf_counter()
-            minimal()
-            bare.append(time.perf_counter() - start)
+            for timings, yardstick in zip(bare, yardsticks):
+                start = time.perf_counter()
+                yardstick()
+                timings.append(time.perf_counter() - start)
     return full, bare, result, c.data()
 
 
@@ -190,9 +199,9 @@ def _engine(repeat, context) -> dict:
     _, _, G, M, *_ = engine._prepare("cfo", gains, design.plant, options)
     S, P = engine.signal_grid(scenario, options), engine._plant_vector(design.plant)
     minimal(S, options.step, options.n_steps, P, G, M)
-    full, bare, result, conditions = _interleaved(      # 15 ms each: enough runs for a stable median
+    full, (bare,), result, conditions = _interleaved(      # 15 ms each: enough runs for a stable median
         lambda: engine.run(scenario, "cfo", gains, design.plant, options=options),
-        lambda: minimal(S, options.step, options.n_steps, P, G, M), max(5 * repeat, 15))
+        [lambda: minimal(S, options.step, options.n_steps, P, G, M)], max(5 * repeat, 15))
     engine_ms, minimal_ms = 1e3 * statistics.median(full), 1e3 * statistics.median(bare)
     times = np.arange(result.outputs.shape[0]) * options.output_period
     start = time.perf_counter()
@@ -212,7 +221,15 @@ ACTUATOR_BENCH_CONTROLLER = "eso"
 
 
 def _actuator(repeat) -> dict:
-    """A 10-s Case 2 on :data:`ACTUATOR_DESIGN`: the engine, its bare generated loop, the scipy reference."""
+    """A 10-s Case 2 on :data:`ACTUATOR_DESIGN`: the engine, the hand-written kernel, the bare generated loop, scipy.
+
+    ``actuator_vs_hand_written`` (the issue's target) is the engine's median over
+    the median of :func:`ehss_design.studies.bench_hand_written.eso_bsmc_two_chamber`,
+    the same closed loop written out by hand (same model, sensors, controller,
+    step and signal grid; it stores only the position); ``actuator_vs_minimal``
+    is over the generated bare loop (the same generated plant and controller
+    functions without recording, metrics or options: what the template costs).
+    """
     import numpy as np
 
     from pathlib import Path
@@ -220,6 +237,7 @@ def _actuator(repeat) -> dict:
     from ehss_design.design import Design
     from ehss_design.model.scenarios import case
     from ehss_design.simulation import actuator_kernels, engine, reference
+    from ehss_design.studies import bench_hand_written
 
     source = Path(__file__).resolve().parents[2] / ACTUATOR_DESIGN
     if not source.is_file():
@@ -234,14 +252,26 @@ def _actuator(repeat) -> dict:
     minimal = actuator_kernels.kernel(name, actuator.model, minimal=True)
     _, _, G, M, *_ = engine._prepare(name, gains, design.plant, options)
     S, Q = engine.signal_grid(scenario, options), tuple(float(v) for v in actuator.parameters)
+    hand_arguments = bench_hand_written.arguments(design, S[5, 0], name)
+    positions = np.empty(options.n_steps // options.out_every + 1)
+
+    def hand_written():
+        return bench_hand_written.eso_bsmc_two_chamber(S, options.step, options.n_steps, options.out_every,
+                                                       *hand_arguments, positions)
+
     minimal(S, options.step, options.n_steps, Q, G, M)
-    full, bare, result, conditions = _interleaved(run, lambda: minimal(S, options.step, options.n_steps, Q, G, M),
-                                                  max(3 * repeat, 9))
+    hand_written()
+    full, (bare, hand), result, conditions = _interleaved(
+        run, [lambda: minimal(S, options.step, options.n_steps, Q, G, M), hand_written], max(3 * repeat, 9))
     engine_ms, minimal_ms = 1e3 * statistics.median(full), 1e3 * statistics.median(bare)
+    hand_ms = 1e3 * statistics.median(hand)
     times = np.arange(result.outputs.shape[0]) * options.output_period
     tight = reference.reference_solution(scenario, name, gains, times, design.plant, actuator=actuator)
-    return {"actuator_engine_ms": engine_ms, "actuator_minimal_ms": minimal_ms,
-            "actuator_vs_minimal": engine_ms / minimal_ms,
+    return {"actuator_engine_ms": engine_ms, "actuator_hand_written_ms": hand_ms,
+            "actuator_vs_hand_written": engine_ms / hand_ms,
+            "actuator_minimal_ms": minimal_ms, "actuator_vs_minimal": engine_ms / minimal_ms,
+            # the same trajectory: the hand-written loop's positions against the engine's
+            "actuator_hand_written_difference_m": float(np.max(np.abs(positions - result.column("x1")))),
             # RK4 at the engine's step against the tight reference: the valve's and the friction's fast modes
             # (h omega ~ 0.13) leave ~1e-8 m; the tests check 1e-9 m at a finer step
             "actuator_max_abs_difference_m": float(np.max(np.abs(result.column("x1") - tight.y[0]))),
