@@ -488,8 +488,9 @@ def test_the_latency_measure_times_the_stages(monkeypatch):
 
     found = latency.measure(Design.load(PRESS), bandwidths=(350.0, 420.0))
     assert found["changes"] == 2 and found["warm_up_s"] > 0
-    assert 0 < found["app_linear_ms"] <= found["app_all_views_ms"]
-    assert 0 < found["app_linear_cpu_ms"] <= found["app_all_views_cpu_ms"]
+    assert 0 < found["app_linear_ms"] <= found["app_runs_ms"] <= found["app_all_views_ms"]
+    assert 0 < found["app_linear_cpu_ms"] <= found["app_runs_cpu_ms"] <= found["app_all_views_cpu_ms"]
     assert bench.TARGETS["app_linear_ms"] == ("<=", 300.0, "ms")
+    assert bench.TARGETS["app_runs_ms"] == ("<=", 1000.0, "ms")
     assert bench.TARGETS["app_all_views_ms"] == ("<=", 1000.0, "ms")
     assert "app" in bench.GROUPS

@@ -38,10 +38,11 @@
     multisine command; position and chamber pressures with sensor noise), with 20 bootstrap refits
     on every core, the compiled model warm;
 ``app``
-    ``app_linear_ms`` and ``app_all_views_ms``: the design page's stages after a change of the
-    observer bandwidth of the paper's design, median of seven changes, in a fresh process
-    (``python -m ehss_design.presentation.app.latency``: the server side, without the
-    browser's drawing); skipped without Bokeh;
+    ``app_linear_ms``, ``app_runs_ms`` and ``app_all_views_ms``: the design page's linear
+    views, its nonlinear runs and every view (the limits and the requirements included) after a
+    change of the observer bandwidth of the paper's design, median of seven changes, in a fresh
+    process (``python -m ehss_design.presentation.app.latency``: the server side, without the
+    browser's drawing), each with its CPU time (``app_*_cpu_ms``); skipped without Bokeh;
 ``tune``
     ``tune_s``: ``ehss-design tune --workers 2`` of :data:`TUNE_DESIGN` (the press with four
     uncertain parameters: 16 corners) in a fresh process with empty caches (kernel
@@ -85,6 +86,7 @@ TARGETS = {
     "report_warm_s": ("<=", 10.0, "s"),
     "identify_s": ("<=", 30.0, "s"),
     "app_linear_ms": ("<=", 300.0, "ms"),
+    "app_runs_ms": ("<=", 1000.0, "ms"),
     "app_all_views_ms": ("<=", 1000.0, "ms"),
     "tune_s": ("<=", 60.0, "s"),
     "tune_changed_fraction": ("<=", 0.5, ""),
@@ -346,8 +348,8 @@ def _app() -> dict:
     if done.returncode != 0:
         raise RuntimeError(f"the page's latency process failed: {done.stderr.strip().splitlines()[-1:]}")
     found = json.loads(done.stdout.strip().splitlines()[-1])
-    return {key: found[key] for key in ("app_linear_ms", "app_all_views_ms", "app_linear_cpu_ms",
-                                        "app_all_views_cpu_ms")} | {"app": dict(c.data(), warm_up_s=found["warm_up_s"])}
+    keys = [f"app_{k}{cpu}_ms" for cpu in ("", "_cpu") for k in ("linear", "runs", "all_views")]
+    return {key: found[key] for key in keys} | {"app": dict(c.data(), warm_up_s=found["warm_up_s"])}
 
 
 def _identify() -> dict:

@@ -4,8 +4,9 @@ What ``ehss-design bench --only app`` measures, in a fresh process: the
 page's warm-up (kernels loaded, first views), then, for changes of the
 observer bandwidth of a design, the time from the change to each stage of
 :func:`~ehss_design.presentation.app.session.compute_stages` being ready on the
-server: ``linear`` (the Bode, Nyquist and pole views, the margins) and the
-last stage (every nonlinear run and the requirements). The browser's drawing
+server: ``linear`` (the Bode, Nyquist and pole views, the margins), the last
+nonlinear run (the step and every scenario) and the last stage (the limits
+and the requirements too). The browser's drawing
 is not included (``tests/test_app_browser.py`` measures it and prints it).
 Prints one JSON object; a design file may be given as the only argument.
 """
@@ -19,7 +20,11 @@ __all__ = ["measure", "main"]
 
 
 def measure(design=None, bandwidths=(380.0, 420.0, 470.0, 520.0, 580.0, 640.0, 700.0)) -> dict:
-    """Warm-up time [s] and the median times [ms] from a change to the linear views and to every view.
+    """Warm-up time [s] and the median times [ms] from a change to the linear views, the runs and every view.
+
+    Each time is given as wall-clock time (``app_*_ms``) and as the CPU time
+    of the process over the same span (``app_*_cpu_ms``): on a shared machine
+    the first grows with the load, the second hardly.
 
     Parameters
     ----------
@@ -35,20 +40,26 @@ def measure(design=None, bandwidths=(380.0, 420.0, 470.0, 520.0, 580.0, 640.0, 7
     design = design or Design.paper()
     warm = warm_up(design)
     session = DesignSession(design)
-    linear, every, cpu_linear, cpu_every = [], [], [], []
+    wall, cpu_time = {"linear": [], "runs": [], "all_views": []}, {"linear": [], "runs": [], "all_views": []}
     for bandwidth in bandwidths:
         start, cpu = time.perf_counter(), time.process_time()
         changed = session.propose("observer.bandwidth", str(bandwidth))
         session.accept(changed)
+        runs = None
         for stage in compute_stages(changed):
             if stage.name == "linear":
-                linear.append(1e3 * (time.perf_counter() - start))
-                cpu_linear.append(1e3 * (time.process_time() - cpu))
-        every.append(1e3 * (time.perf_counter() - start))
-        cpu_every.append(1e3 * (time.process_time() - cpu))
-    return {"design": design.name, "changes": len(bandwidths), "warm_up_s": warm,
-            "app_linear_ms": statistics.median(linear), "app_all_views_ms": statistics.median(every),
-            "app_linear_cpu_ms": statistics.median(cpu_linear), "app_all_views_cpu_ms": statistics.median(cpu_every)}
+                wall["linear"].append(1e3 * (time.perf_counter() - start))
+                cpu_time["linear"].append(1e3 * (time.process_time() - cpu))
+            if stage.name == "step" or stage.name.startswith("scenario:"):
+                runs = (1e3 * (time.perf_counter() - start), 1e3 * (time.process_time() - cpu))
+        wall["runs"].append(runs[0])
+        cpu_time["runs"].append(runs[1])
+        wall["all_views"].append(1e3 * (time.perf_counter() - start))
+        cpu_time["all_views"].append(1e3 * (time.process_time() - cpu))
+    out = {"design": design.name, "changes": len(bandwidths), "warm_up_s": warm}
+    out.update({f"app_{k}_ms": statistics.median(v) for k, v in wall.items()})
+    out.update({f"app_{k}_cpu_ms": statistics.median(v) for k, v in cpu_time.items()})
+    return out
 
 
 def main(argv=None) -> int:
