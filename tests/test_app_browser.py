@@ -208,7 +208,7 @@ def test_moving_the_observer_bandwidth_slider_gives_the_command_lines_phase_marg
     page.mouse.move(box["x"] + box["width"] / 2, y)
     page.mouse.down()
     start = time.perf_counter()
-    page.mouse.move(box["x"] + box["width"] / 2 + 45, y, steps=4)
+    page.mouse.move(box["x"] + box["width"] / 2 + 15, y, steps=4)    # about 1.5 times the bandwidth
     page.mouse.up()
     new_bandwidth = None
     while time.perf_counter() - start < 120:
@@ -241,8 +241,10 @@ def test_moving_the_observer_bandwidth_slider_gives_the_command_lines_phase_marg
               f"margin shown {1e3 * shown:.0f} ms after the slider moved, every view {1e3 * every:.0f} ms "
               f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
     screenshot = os.environ.get("EHSS_APP_SCREENSHOT")
-    if screenshot:
-        page.screenshot(path=screenshot, full_page=True)
+    if screenshot:                 # down to the requirements and the limits (the fields go on below)
+        bottom = max(page.locator(f".{c}").bounding_box()["y"] + page.locator(f".{c}").bounding_box()["height"]
+                     for c in ("ehss-requirements", "ehss-limits"))
+        page.screenshot(path=screenshot, full_page=True, clip={"x": 0, "y": 0, "width": 1400, "height": bottom + 12})
 
 
 def test_the_saved_design_file_loads_with_the_new_bandwidth(app, page):

@@ -531,7 +531,8 @@ class DesignPage:
         said = (f"<ul style='margin:2px 0;padding-left:18px;font-size:90%'>{lines}</ul>" if warnings
                 else "<br><span style='color:#555'>no warnings</span>")
         self.limits.text = (f"<b>Limits</b> (the report's; {html.escape(registry.get(self.session.controller).label)})"
-                            f"<table style='font-size:90%'>{cells}</table><b>Warnings</b>{said}")
+                            f"<table style='font-size:90%'>{cells}</table><span style='color:#555;font-size:85%'>inf: no "
+                            f"limit within the analysed range</span><br><b>Warnings</b>{said}")
         self._stale_panels(False, [self.limits])
 
     def _show_requirements(self, section):
