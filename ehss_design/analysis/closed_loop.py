@@ -353,8 +353,8 @@ def _linearised(design, c, load):
     """Operating point, state scales, linearised closed loop and loop state space of controller ``c``."""
     cl = loops.closed_loop(design, c)
     actuator = design.actuator
-    guess = None if actuator.is_paper else dict(zip((f"plant_{n}" for n in actuator.model.state_names),
-                                                    actuator.initial_state(load)))
+    guess = None if actuator.is_paper else dict(zip((f"plant_{n}" for n in actuator.loop_state_names),
+                                                    actuator.loop_initial_state(load)))
     # a two-chamber actuator's pressure level is a neutral mode at rest: left out of the state scales
     ratio = 0.0 if actuator.is_paper else NEUTRAL_MODE_RATIO
     op = lin_.operating_point(cl, design.true_plant, load, guess=guess, min_frequency_ratio=ratio)

@@ -320,16 +320,27 @@ def _actuator_scales(actuator, plant) -> np.ndarray:
     sizes = {"m": plant.stroke, "m/s": plant.k_t * math.sqrt(plant.P_s) / plant.A, "Pa": plant.P_s, "V": 1.0}
     rates = [abs(z) for z in np.linalg.eigvals(_actuator_linear(actuator, actuator.initial_state(0.0), 0.0, 0.0)[0])]
     sizes["V/s"] = max(rates + [1.0])                      # a spool velocity: 1 V over the fastest mode's time
-    return np.array([sizes.get(state.unit, 1.0) for state in actuator.model.states])
+    units = [state.unit for state in actuator.model.states] + list(actuator.sensor_filter.units)
+    return np.array([sizes.get(unit, 1.0) for unit in units])
 
 
 def _actuator_linear(actuator, x, u, f_d):
-    """``(A, b, C)`` of ``actuator`` at ``x``: the state matrix, the command column, the measured ``x1, x2, x3`` rows."""
+    """``(A, b, C)`` of ``actuator`` and its sensors at the model state ``x``: the state matrix, the command
+    column, the rows of the ``x1, x2, x3`` the controller reads (through the sensor filter, whose states follow
+    the model's; :class:`~ehss_design.model.sensors.SensorFilter`)."""
     from ehss_design.model import actuators as models
 
     lin = models.linearize(actuator, x, u, f_d)
-    rows = [0, 1, 4 if actuator.acceleration_from_pressures else 2]    # the controller's x3: true or from pressures
-    return np.asarray(lin.A, float), np.asarray(lin.B, float)[:, 0], np.asarray(lin.C, float)[rows]
+    rows = [0, 1, 4 if actuator.acceleration_from_pressures else 2]    # the raw x3: true or from pressures
+    A, b, C = np.asarray(lin.A, float), np.asarray(lin.B, float)[:, 0], np.asarray(lin.C, float)[rows]
+    sensors = actuator.sensor_filter
+    if sensors.direct:
+        return A, b, C
+    n, ns = A.shape[0], sensors.n_states
+    As, Bs, Cs, Ds = (np.asarray(M, float).reshape(shape) for M, shape in
+                      ((sensors.A, (ns, ns)), (sensors.B, (ns, 3)), (sensors.C, (3, ns)), (sensors.D, (3, 3))))
+    return (np.block([[A, np.zeros((n, ns))], [Bs @ C, As]]), np.concatenate([b, np.zeros(ns)]),
+            np.hstack([Ds @ C, Cs]))
 
 
 def _valve_states(actuator) -> list:

@@ -152,7 +152,7 @@ class SampledLoop:
 def sampled_loop(design, controller, op, method: str = "zoh") -> SampledLoop:
     """The :class:`SampledLoop` of ``controller`` of ``design`` at the operating point ``op``."""
     c = registry.get(controller)
-    xp = [op.states[f"plant_{name}"] for name in design.actuator.model.state_names]
+    xp = [op.states[f"plant_{name}"] for name in design.actuator.loop_state_names]   # the sensors' states too
     psys = design_plant_system(design)
     ratio = 0.0 if design.actuator.is_paper else 1e-9   # an actuator's neutral pressure level (see closed_loop)
     lin = linearize_scaled(psys, xp, [op.control, op.load_force], min_frequency_ratio=ratio)

@@ -46,5 +46,6 @@ CONTROLLER = register(Controller(
     observer="cfo",
     style={"color": "#d62728", "linestyle": "-"},
     order=30,
+    measurements=("x1", "x2", "x3"),   # the CFO and the law read all three
     checks=bsmc.law_checks,
 ))

@@ -27,6 +27,7 @@ from ehss_design.model import scenarios as scenario_model
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters
 from ehss_design.model.schema import FIXED_TABLES, _check_name, read_toml, write_toml
+from ehss_design.model.sensors import check_served
 from ehss_design.results import frozen, thawed
 
 __all__ = ["Design", "schema", "gains_from_bandwidth", "bandwidth_key", "PAPER_NAME", "DEFAULT_SCENARIO"]
@@ -182,6 +183,10 @@ class Design:
             self.scenario(name)
         if any(complete[t.name] for t in actuator_models.TABLES):
             self.actuator                                                  # the actuator model's own checks
+            try:                                                           # the sensors serve the design's controller
+                check_served(registry.get(complete["design"]["controller"]), self.actuator.sensor_filter)
+            except InputError as exc:
+                raise InputError(f"{where}: {exc.field}", exc.value, exc.reason) from None
 
     # -- construction ---------------------------------------------------------------------
 

@@ -45,5 +45,6 @@ CONTROLLER = register(Controller(
     observer="eso",
     style={"color": "#1f77b4", "linestyle": "--"},
     order=20,
+    measurements=("x1", "x2", "x3"),   # f_k = R1 x2 in the ESO, x2 and x3 in the law
     checks=bsmc.law_checks,
 ))

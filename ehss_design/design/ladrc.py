@@ -393,4 +393,5 @@ CONTROLLER = register(Controller(
     tunables=TUNABLES,
     style={"color": "#2ca02c", "linestyle": "-."},
     order=40,
+    measurements=("x1",),   # its ESO is driven by the position only
 ))

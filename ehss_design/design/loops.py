@@ -89,31 +89,44 @@ def plant_system(plant: PlantParameters = PlantParameters(), *, perturbation=Non
 
 
 def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str = "plant"):
-    """An actuator model (:mod:`ehss_design.model.actuators`) as a :class:`control.NonlinearIOSystem`.
+    """An actuator model (:mod:`ehss_design.model.actuators`) and its sensors as a :class:`control.NonlinearIOSystem`.
 
-    Generated from the model's one definition: its ``derivatives`` and
-    ``outputs``. States the model's (``x_p, v, P1, P2, x_v ...``); inputs ``u``
-    [V], ``f_d`` [N]; outputs ``x1, x2, x3, P_L``, where ``x3`` is what the
-    controllers receive: the true acceleration, or the one reconstructed from
-    the chamber pressures when ``[sensors] acceleration = "pressures"``.
+    Generated from the model's one definition, its ``derivatives`` and
+    ``outputs``, with the sensors' filter in series
+    (:class:`~ehss_design.model.sensors.SensorFilter`: ``ds/dt = A s + B m``).
+    States the model's (``x_p, v, P1, P2, x_v ...``), then the sensors' (none
+    without filters); inputs ``u`` [V], ``f_d`` [N]; outputs ``x1, x2, x3``, what
+    the controllers receive (``C s + D m`` of the raw signals ``m``: position,
+    velocity, and the true acceleration or the one reconstructed from the
+    chamber pressures), and ``P_L``.
     """
     import control
 
     if perturbation is not None and not callable(perturbation):
         raise InputError("perturbation", perturbation, "must be a function of time t [s]")
     model, p = actuator.model, actuator.parameters
-    acceleration = 4 if actuator.acceleration_from_pressures else 2
+    n = len(model.states)
+    sensors = actuator.sensor_filter
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sensors.A, sensors.B, sensors.C, sensors.D))
 
     def updfcn(t, x, w, params):
         delta = perturbation(t) if perturbation is not None else 0.0
-        return np.array(model.derivatives(tuple(map(float, x)), float(w[0]), float(w[1]), delta, p), dtype=float)
+        q = tuple(map(float, x[:n]))
+        rates = model.derivatives(q, float(w[0]), float(w[1]), delta, p)
+        if not sensors.n_states:
+            return np.array(rates, dtype=float)
+        raw = np.array(actuator.raw_measurements(q, float(w[1])))
+        return np.concatenate([np.array(rates, dtype=float), A @ np.asarray(x[n:], float) + B @ raw])
 
     def outfcn(t, x, w, params):
-        out = model.outputs(tuple(map(float, x)), float(w[1]), p)
-        return np.array([out[0], out[1], out[acceleration], out[3]], dtype=float)
+        q = tuple(map(float, x[:n]))
+        out = model.outputs(q, float(w[1]), p)
+        raw = np.array([out[0], out[1], out[4] if actuator.acceleration_from_pressures else out[2]])
+        y = C @ np.asarray(x[n:], float) + D @ raw if not sensors.direct else raw
+        return np.array([y[0], y[1], y[2], out[3]], dtype=float)
 
     return control.nlsys(updfcn, outfcn, inputs=[u_name, "f_d"], outputs=PLANT_OUTPUTS,
-                         states=list(model.state_names), name=name)
+                         states=list(actuator.loop_state_names), name=name)
 
 
 def design_plant_system(design, *, perturbation=None, u_name: str = "u", name: str = "plant"):
@@ -223,7 +236,10 @@ def controller_system(controller, gains, model, *, u_max=math.inf, name: str = N
 
 
 def _blocks(design, controller, u_max, measurements=None):
+    from ehss_design.model.sensors import check_served
+
     c = registry.get(controller)
+    check_served(c, design.actuator.sensor_filter)
     return c, controller_system(c, design.gains(c), design.nominal_model, u_max=u_max, measurements=measurements)
 
 
@@ -319,9 +335,9 @@ def scenario_response(design, controller, scenario, times, *, method: str = "LSO
     x0 = np.zeros(loop.nstates)
     f_d0 = signals[SIGNALS.index("f_d"), 0]
     actuator = design.actuator
-    n = len(actuator.model.states)
-    x0[:n] = actuator.initial_state(f_d0)
-    meas0 = registry.Measurement(0.0, 0.0, actuator.measured_acceleration(x0[:n], f_d0))
+    n = len(actuator.loop_state_names)
+    x0[:n] = actuator.loop_initial_state(f_d0)
+    meas0 = registry.Measurement(0.0, *actuator.measurements_at_rest(f_d0)[1:])
     ref0 = registry.Reference(*signals[:4, 0])
     x0[n:] = c.initial_values(meas0, ref0, design.gains(c).as_tuple(c), design.nominal_model)
     response = control.input_output_response(loop, times, inputs, x0, solve_ivp_method=method,

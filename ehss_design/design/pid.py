@@ -170,6 +170,7 @@ CONTROLLER = register(Controller(
     integrators=("integral",),
     style={"color": "#7f7f7f", "linestyle": ":"},
     order=10,
+    measurements=("x1", "x2"),   # the derivative term on the measured velocity
 ))
 
 

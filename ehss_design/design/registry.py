@@ -278,6 +278,11 @@ class Controller:
         The free parameters of the design (bandwidths, ratios, orders), each a
         key of one of :attr:`tables`; what ``ehss-design tune`` chooses and a
         user interface offers as sliders. Empty: nothing to tune.
+    measurements : tuple of str
+        The measurements ``output`` and ``rates`` read, among ``x1, x2, x3``
+        (default all three). A design whose ``[sensors]`` give one of them as
+        ``none`` cannot run the controller (:mod:`ehss_design.model.sensors`);
+        the tests check each declaration against the equations.
     """
 
     name: str
@@ -297,6 +302,7 @@ class Controller:
     order: int = 100
     checks: Callable = None
     tunables: tuple = ()
+    measurements: tuple = ("x1", "x2", "x3")
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.isidentifier() or self.name != self.name.lower():
@@ -315,6 +321,10 @@ class Controller:
                 raise InputError(f"controller.{attr}", getattr(self, attr), "must be callable")
         object.__setattr__(self, "tables", tuple(self.tables))
         object.__setattr__(self, "tunables", tuple(self.tunables))
+        object.__setattr__(self, "measurements", tuple(self.measurements))
+        if not self.measurements or not set(self.measurements) <= set(MEASUREMENTS) \
+                or len(set(self.measurements)) != len(self.measurements):
+            raise InputError("controller.measurements", self.measurements, f"must be distinct among {', '.join(MEASUREMENTS)}")
         self._check_tunables()
 
     def _check_tunables(self):

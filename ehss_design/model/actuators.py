@@ -50,6 +50,7 @@ from ehss_design.errors import InputError
 from ehss_design.model import plant as plant_equations
 from ehss_design.model.parameters import PlantParameters, check_range
 from ehss_design.model.schema import Key, Table
+from ehss_design.model.sensors import ACCELERATION_SOURCES, VELOCITY_SOURCES, sensor_filter
 
 __all__ = [
     "State", "Parameter", "PlantModel", "Actuator", "register", "unregister", "get", "names", "models",
@@ -59,8 +60,6 @@ __all__ = [
 
 #: Standard gravity [m/s^2].
 GRAVITY = 9.80665
-#: Where the controllers' acceleration x3 comes from (``[sensors] acceleration``).
-ACCELERATION_SOURCES = ("measured", "pressures")
 #: A spool limit of "none" in the kernels' parameter tuples [V] (finite, so the clip stays arithmetic).
 _NO_LIMIT = 1e30
 
@@ -192,6 +191,36 @@ class Actuator:
         """The state at rest at ``x_p = 0`` under the load ``f_d`` [N]."""
         return tuple(float(v) for v in self.model.initial_state(float(f_d), self.parameters))
 
+    @functools.cached_property
+    def sensor_filter(self):
+        """The :class:`~ehss_design.model.sensors.SensorFilter` of :attr:`sensors` (no states: exact sensors)."""
+        return sensor_filter(self.sensors)
+
+    @property
+    def loop_state_names(self) -> tuple:
+        """The plant states the controller's loop integrates: the model's, then the sensors' filter states."""
+        return self.model.state_names + self.sensor_filter.states
+
+    def raw_measurements(self, x, f_d=0.0) -> tuple:
+        """``m = (m1, m2, m3)`` at the model state ``x``: position, velocity, acceleration source (no noise)."""
+        out = self.outputs(x, f_d)
+        return out[0], out[1], out[4] if self.acceleration_from_pressures else out[2]
+
+    def loop_initial_state(self, f_d: float = 0.0) -> tuple:
+        """:attr:`loop_state_names` at rest under ``f_d`` [N]: the model's rest state and the filters' at rest."""
+        x = self.initial_state(f_d)
+        return x + tuple(float(v) for v in self.sensor_filter.rest_state(self.raw_measurements(x, f_d)))
+
+    def measurements_at_rest(self, f_d: float = 0.0) -> tuple:
+        """``y = (x1, x2, x3)`` the controller reads at rest under ``f_d`` [N] (through the sensor filter)."""
+        import numpy as np
+
+        x = self.loop_initial_state(f_d)
+        n = len(self.model.states)
+        f = self.sensor_filter
+        m = np.array(self.raw_measurements(x[:n], f_d))
+        return tuple(float(v) for v in f.C @ np.array(x[n:]) + f.D @ m)
+
     def derivatives(self, x, u, f_d=0.0, delta=0.0) -> tuple:
         """The model's state rates at ``x`` for command ``u`` [V], load ``f_d`` [N], perturbation ``delta``."""
         return self.model.derivatives(tuple(float(v) for v in x), float(u), float(f_d), float(delta),
@@ -202,14 +231,14 @@ class Actuator:
         return self.model.outputs(tuple(float(v) for v in x), float(f_d), self.parameters)
 
     def measured_acceleration(self, x, f_d=0.0) -> float:
-        """The acceleration the controllers receive (true, or reconstructed from the pressures)."""
-        out = self.outputs(x, f_d)
-        return out[4] if self.acceleration_from_pressures else out[2]
+        """The acceleration source's signal (true, or reconstructed from the pressures), before the sensor filter."""
+        return self.raw_measurements(x, f_d)[2]
 
     def to_dict(self) -> dict:
         """Model, label, states, parameters and sensors, JSON-safe."""
         return {"model": self.model.name, "label": self.model.label, "states": list(self.model.state_names),
-                "parameters": dict(self.parameters._asdict()), "sensors": dict(self.sensors)}
+                "parameters": dict(self.parameters._asdict()), "sensors": dict(self.sensors),
+                "sensor_states": list(self.sensor_filter.states)}
 
 
 # ----------------------------------------------------------------------------- the registry
@@ -654,18 +683,30 @@ LOAD_TABLE = Table("load", "State-dependent loads of the two_chamber model, on t
          "extension)", "deg", 0.0, -90.0, 90.0),
 ), owner="model.actuators")
 
-SENSORS_DEFAULT = {"acceleration": "measured", "position_resolution": 0.0, "pressure_noise": 0.0}
+SENSORS_DEFAULT = {"velocity": "measured", "acceleration": "measured", "position_resolution": 0.0,
+                   "pressure_noise": 0.0, "anti_aliasing_bandwidth": None, "derivative_filter_bandwidth": None}
 
-SENSORS_TABLE = Table("sensors", "What the controllers measure on the actuator: position (with a "
-                      "resolution), velocity, and the acceleration x3 either measured or reconstructed from "
-                      "the chamber pressures (m x3 = A1 P1 - A2 P2 - friction - modelled loads, the external "
-                      "f_d unknown). Noise on x1, x2, x3 is [simulation] noise_std.", (
-    _key("acceleration", "choice", "measured (exact or with noise_std[2]) or pressures (reconstructed)",
-         default="measured", choices=ACCELERATION_SOURCES),
+SENSORS_TABLE = Table("sensors", "What the controllers measure on the actuator (:mod:`ehss_design.model.sensors`): "
+                      "the position (with a resolution), the velocity (measured, estimated by the filtered "
+                      "differentiator, or none), the acceleration x3 (measured, reconstructed from the chamber "
+                      "pressures m x3 = A1 P1 - A2 P2 - friction - modelled loads with the external f_d unknown, "
+                      "estimated by the differentiator, or none), and an anti-aliasing filter on every measured "
+                      "channel. Noise on x1, x2, x3 is [simulation] noise_std. Each controller reads what it "
+                      "declares; one reading a signal given as none is refused.", (
+    _key("velocity", "choice", "measured (exact or with noise_std[1]), filter (s w_f^2/(s + w_f)^2 of the "
+         "position) or none", default="measured", choices=VELOCITY_SOURCES),
+    _key("acceleration", "choice", "measured (exact or with noise_std[2]), pressures (reconstructed), filter "
+         "(s^2 w_f^2/(s + w_f)^2 of the position) or none", default="measured", choices=ACCELERATION_SOURCES),
     _key("position_resolution", "number", "quantisation step of the position sensor (0: none)", "m", 0.0,
          0.0, 1.0),
     _key("pressure_noise", "number", "standard deviation of each pressure sensor's noise (acceleration from "
          "pressures)", "Pa", 0.0, 0.0, 1e9),
+    _key("derivative_filter_bandwidth", "number", "w_f of the filtered differentiator H(s) = w_f^2/(s + w_f)^2 "
+         "of the position (velocity s H, acceleration s^2 H)", "rad/s", None, 0.0, 1e8, False,
+         default_doc="required for velocity or acceleration = filter"),
+    _key("anti_aliasing_bandwidth", "number", "w_a of the first-order anti-aliasing low-pass w_a/(s + w_a) on "
+         "every measured channel, before the controller (and its sampling)", "rad/s", None, 0.0, 1e8, False,
+         default_doc="none (no filter)"),
 ), owner="model.actuators")
 
 #: The design-file tables of the actuator models (optional: absent means the paper's model and exact sensors).
@@ -793,7 +834,16 @@ def actuator_of(tables: dict) -> Actuator:
     if model.validate is not None:
         model.validate(bound.parameters, tables)
     sensors = _table(tables, "sensors")
-    return dataclasses.replace(bound, sensors=sensors)
+    filtered = sensor_filter(sensors)                       # its own checks (a missing bandwidth, ...)
+    if name == "paper":
+        for key, plain in (("velocity", "measured"), ("acceleration", None), ("anti_aliasing_bandwidth", None)):
+            value = sensors[key]
+            if (key == "acceleration" and value in ("filter", "none")) or (key != "acceleration" and value != plain):
+                raise InputError(f"sensors.{key}", value, "needs an [actuator] model (the paper's lumped model runs "
+                                 "with exact sensors): add [actuator] model = \"two_chamber\"")
+    actuator = dataclasses.replace(bound, sensors=sensors)
+    actuator.__dict__["sensor_filter"] = filtered
+    return actuator
 
 
 # ----------------------------------------------------------------------------- sympy: equations and Jacobians
@@ -957,9 +1007,22 @@ Choices stated once for the two-chamber models:
 * **A centred ideal valve** holds the pressure level `A2 P1 + A1 P2` by nothing: at rest that
   mode has an eigenvalue at 0, uncontrollable from `u` (the sampled-data check leaves it out).
   With external leakage and no valve underlap the pressures drain to tank at rest.
-* **Sensors** (`[sensors]`): the acceleration is measured, or reconstructed from the pressures as
-  `m x3 = A1 P1 - A2 P2 - friction - spring - gravity` without the unknown external `f_d` (which the
-  controllers then see as an acceleration error `f_d / m`); the position may be quantised.
+* **Sensors** (`[sensors]`, `ehss_design.model.sensors`): each controller reads the measurements it
+  declares (PID `x1, x2`, LADRC `x1`, CFO-BSMC and ESO-BSMC `x1, x2, x3`); one reading a signal the
+  sensors give as `none` is refused, naming the key. The position may be quantised. The velocity is
+  measured or estimated by the filter below; the acceleration is measured, reconstructed from the
+  pressures as `m x3 = A1 P1 - A2 P2 - friction - spring - gravity` without the unknown external
+  `f_d` (which the controllers then see as an acceleration error `f_d / m`), or estimated by the filter.
+  *Filtered differentiator* (`derivative_filter_bandwidth` `w_f`): the critically damped state-variable
+  filter `dp_f/dt = v_f`, `dv_f/dt = w_f^2 (p - p_f) - 2 w_f v_f` of the position `p`, i.e.
+  `H(s) = w_f^2/(s + w_f)^2`; the velocity is `v_f = s H p`, the acceleration `dv_f/dt = s^2 H p`.
+  *Anti-aliasing* (`anti_aliasing_bandwidth` `w_a`): a first-order low-pass `w_a/(s + w_a)` on every
+  measured channel, before the controller reads (and samples) it; the differentiator reads the
+  anti-aliased position. Both are continuous-time filters (analog, or digital far above the control
+  rate): the simulations integrate their states with the plant's in the same RK4 steps (the sampled
+  controller samples their outputs), the linearised loop has them in series between the plant and the
+  controller, and the sampled-data analysis discretises plant and filters together under the
+  zero-order hold. Noise enters the raw signals, before the filters.
 * **End stops** are a validity event (the run records leaving the stroke); a chamber volume at or
   below zero anywhere in the stroke is refused when the design is read.
 """

@@ -22,6 +22,8 @@ Kernel arguments
 the sampled controller's mode (1: linear, ``Ad, Bd``; 2: Euler steps of its rates) and its
 computation delay [samples];
 ``Ad``, ``Bd``  the sampled controller's matrices (:mod:`ehss_design.design.discrete`; ``run_sampled``);
+``F``   the sensor filter's ``A, B, C, D`` and rest gain, flattened
+(:meth:`ehss_design.model.sensors.SensorFilter.flat`; ``(0.0,)`` without sensor dynamics);
 ``states`` (output) the plant states at every output sample.
 
 ``run_sampled`` is the sampled-data loop of :mod:`ehss_design.simulation.kernels`' ``run_sampled``
@@ -29,9 +31,17 @@ on the actuator model: every ``hold`` steps the controller reads the sensors, co
 and updates its state (the same generated ``discrete_*`` functions), the command reaches the valve
 ``delay`` samples later and is held; the plant alone is integrated between samples.
 
-Sensors: the controller receives ``x1`` quantised to the position resolution
+Sensors: the raw signals are ``x1`` quantised to the position resolution
 (``round(x / q) q``), ``x2`` and ``x3`` (true, or from the pressures), each
-plus the seeded Gaussian noise of ``opts`` held over the step.
+plus the seeded Gaussian noise of ``opts`` held over the step. Without sensor
+dynamics the controller reads them as they are (the kernel is the plain one).
+With a sensor filter (:mod:`ehss_design.model.sensors`: anti-aliasing, the
+filtered differentiator) its ``n_s`` states follow the plant's in the state
+tuple ``(plant..., sensors..., z...)``, integrated in the same RK4 steps
+(``ds = A s + B m``), and the controller reads ``y = C s + D m``; one module is
+generated per filter structure (the number of states and whether there is a
+filter; the bandwidths are the runtime ``F``). The sampled kernel integrates
+the filter between samples too and then draws the noise every step.
 """
 
 import hashlib
@@ -49,7 +59,7 @@ __all__ = ["kernel", "compile_kernel", "N_OPTIONS"]
 #: Entries of ``opts``.
 N_OPTIONS = 9
 #: Bumped whenever the template changes meaning.
-TEMPLATE_VERSION = "2"
+TEMPLATE_VERSION = "3"
 
 _MODULES: dict = {}
 
@@ -72,16 +82,53 @@ STAGE = dict(INNER, forceinline=True)
 '''
 
 
-def _stage(nq, nz, integrators) -> str:
+def _sensor_lines(ns, direct) -> list:
+    """Body of ``measure``: the raw signals, the controller's ``y`` and the sensor states' rates ``ds``.
+
+    ``F`` holds the sensor filter's ``A (ns x ns), B (ns x 3), C (3 x ns), D (3 x 3)`` row by row
+    (:meth:`ehss_design.model.sensors.SensorFilter.flat`); with ``direct`` there is no filter (``y = m``).
+    """
+    t = base._tuple
+    lines = ["o = plant_outputs(q, fd, p)",
+             "x1 = math.floor(o[0] / resolution + 0.5) * resolution if resolution > 0.0 else o[0]",
+             "m1 = x1 + n1", "m2 = o[1] + n2", "m3 = (o[4] if from_pressures else o[2]) + n3"]
+    if direct:
+        return lines + ["return Measurement(m1, m2, m3), (), o"]
+    b, c, d = ns * ns, ns * ns + 3 * ns, ns * ns + 6 * ns
+    raw = ("m1", "m2", "m3")
+
+    def row(first, columns, terms):
+        return " + ".join([f"F[{first + k}] * {v}" for k, v in enumerate(terms)][:columns]) or "0.0"
+
+    states = [f"s[{j}]" for j in range(ns)]
+    ys = [" + ".join(x for x in (row(c + i * ns, ns, states) if ns else "", row(d + 3 * i, 3, raw)) if x)
+          for i in range(3)]
+    ds = [row(i * ns, ns, states) + " + " + row(b + 3 * i, 3, raw) for i in range(ns)]
+    return lines + [f"return Measurement({', '.join(ys)}), {t(ds)}, o"]
+
+
+def _rest_lines(ns, direct) -> list:
+    """Body of ``sensor_rest``: the sensor states at rest under the raw signals ``m`` and the ``y`` they give."""
+    if direct:
+        return ["return (), Measurement(m[0], m[1], m[2])"]
+    t = base._tuple
+    s0 = ns * ns + 6 * ns + 9
+    rest = [" + ".join(f"F[{s0 + 3 * i + k}] * m[{k}]" for k in range(3)) for i in range(ns)]
+    c, d = ns * ns + 3 * ns, ns * ns + 6 * ns
+    ys = [" + ".join([f"F[{c + i * ns + j}] * s[{j}]" for j in range(ns)] + [f"F[{d + 3 * i + k}] * m[{k}]"
+                                                                            for k in range(3)]) for i in range(3)]
+    return [f"s = {t(rest)}", f"return s, Measurement({', '.join(ys)})"]
+
+
+def _stage(nq, ns, nz, integrators, direct) -> str:
     t = base._tuple
     lines = [
         "q = " + t(f"x[{i}]" for i in range(nq)),
-        "z = " + t(f"x[{nq + i}]" for i in range(nz)),
+        "s = " + t(f"x[{nq + i}]" for i in range(ns)),
+        "z = " + t(f"x[{nq + ns + i}]" for i in range(nz)),
         "fd = S[5, jj]",
         "r = Reference(S[0, jj], S[1, jj], S[2, jj], S[3, jj])",
-        "o = plant_outputs(q, fd, p)",
-        "x1 = math.floor(o[0] / resolution + 0.5) * resolution if resolution > 0.0 else o[0]",
-        "y = Measurement(x1 + n1, o[1] + n2, (o[4] if from_pressures else o[2]) + n3)",
+        "y, ds, o = measure(q, s, fd, p, F, n1, n2, n3, from_pressures, resolution)",
         "u_raw, fh = output(z, y, r, g, m)",
         "u = saturate(u_raw, u_max)",
         "kz = rates(z, y, r, u, g, m)",
@@ -91,38 +138,49 @@ def _stage(nq, nz, integrators) -> str:
                                             "u != u_raw and W[{i}] * (u_raw - u) * kz[{i}] > 0.0"))
     lines += ["kq = plant_derivatives(q, u, fd, S[7, jj], p)",
               "jerk = acceleration_rate(q, kq, fd, S[6, jj], p)",
-              "return " + t([f"kq[{i}]" for i in range(nq)] + [f"kz[{i}]" for i in range(nz)])
+              "return " + t([f"kq[{i}]" for i in range(nq)] + [f"ds[{i}]" for i in range(ns)]
+                            + [f"kz[{i}]" for i in range(nz)])
               + ", u_raw, u, fh, o[2], jerk, o[3]"]
-    plant = ["fd = S[5, jj]", "kq = plant_derivatives(q, u, fd, S[7, jj], p)", "o = plant_outputs(q, fd, p)",
-             "return kq, o[2], acceleration_rate(q, kq, fd, S[6, jj], p), o[3]"]
-    return (base._function("STAGE", "stage(x, S, jj, p, g, m, n1, n2, n3, u_max, W, from_pressures, resolution)",
-                           lines)
-            + base._function("STAGE", "plant_stage(q, u, S, jj, p)", plant)
+    # the plant and the sensors under a held command (the sampled loop), the noise held over the step
+    plant = ["q = " + t(f"x[{i}]" for i in range(nq)), "s = " + t(f"x[{nq + i}]" for i in range(ns)),
+             "fd = S[5, jj]", "kq = plant_derivatives(q, u, fd, S[7, jj], p)",
+             "y, ds, o = measure(q, s, fd, p, F, n1, n2, n3, from_pressures, resolution)",
+             "return " + t([f"kq[{i}]" for i in range(nq)] + [f"ds[{i}]" for i in range(ns)])
+             + ", o[2], acceleration_rate(q, kq, fd, S[6, jj], p), o[3]"]
+    return (base._function("STAGE", "measure(q, s, fd, p, F, n1, n2, n3, from_pressures, resolution)",
+                           _sensor_lines(ns, direct))
+            + base._function("STAGE", "sensor_rest(m, F)", _rest_lines(ns, direct))
+            + base._function("STAGE", "stage(x, S, jj, p, g, m, n1, n2, n3, u_max, W, from_pressures, resolution, F)",
+                             lines)
+            + base._function("STAGE", "plant_stage(x, u, S, jj, p, F, n1, n2, n3, from_pressures, resolution)",
+                             plant)
             + base.discrete_helpers(nz, integrators))
 
 
-def _source(controller, model, digest, minimal: bool) -> str:
+def _source(controller, model, digest, minimal: bool, ns: int = 0, direct: bool = True) -> str:
     nq, nz = len(model.states), len(controller.states)
-    n = nq + nz
+    nqs = nq + ns                         # the plant's and the sensors' states, integrated together
+    n = nqs + nz
     integrators = [controller.states.index(s) for s in controller.integrators]
     header = _HEADER.format(name=controller.name, plant=model.name, version=TEMPLATE_VERSION, digest=digest,
                             gains=list(controller.gain_names), params=[q.name for q in model.parameters],
                             jit=base._options_source(base.JIT_OPTIONS))
     init = ["g = Gains(*G)", "m = NominalModel(*M)", "p = Params(*Q)",
-            "q0 = plant_initial_state(S[5, 0], p)"]
+            "q0 = plant_initial_state(S[5, 0], p)", "o0 = plant_outputs(q0, S[5, 0], p)",
+            # the sensors at rest under the rest state's (exact) signals, and what the controller reads there
+            "s0, y0 = sensor_rest((o0[0], o0[1], o0[4] if from_pressures else o0[2]), F)"]
     if controller.initial_state is not None:
-        init += ["o0 = plant_outputs(q0, S[5, 0], p)",
-                 "y0 = Measurement(o0[0], o0[1], o0[4] if from_pressures else o0[2])",
-                 "r0 = Reference(S[0, 0], S[1, 0], S[2, 0], S[3, 0])", "z = initial_state(y0, r0, g, m)",
+        init += ["r0 = Reference(S[0, 0], S[1, 0], S[2, 0], S[3, 0])", "z = initial_state(y0, r0, g, m)",
                  "z = " + base._tuple(f"float(z[{i}])" for i in range(nz))]
     else:
         init += ["z = " + base._tuple("0.0" for _ in range(nz))]
-    init.append("x = " + base._tuple([f"float(q0[{i}])" for i in range(nq)] + [f"z[{i}]" for i in range(nz)]))
-    call = "stage({at}, S, {jj}, p, g, m, %s, u_max, W, from_pressures, resolution)"
-    helpers = _stage(nq, nz, integrators)
+    init.append("x = " + base._tuple([f"float(q0[{i}])" for i in range(nq)] + [f"s0[{i}]" for i in range(ns)]
+                                     + [f"z[{i}]" for i in range(nz)]))
+    call = "stage({at}, S, {jj}, p, g, m, %s, u_max, W, from_pressures, resolution, F)"
+    helpers = _stage(nq, ns, nz, integrators, direct)
     if minimal:
         noise = "0.0, 0.0, 0.0"
-        body = (["u_max = 0.0", "from_pressures = False", "resolution = 0.0"]
+        body = (["u_max = 0.0", "from_pressures = False", "resolution = 0.0", "F = (0.0,)"]
                 + ["W = " + base._tuple("0.0" for _ in range(max(nz, 1)))] + init
                 + ["for n in range(n_steps):", "    j = 2 * n",
                    "    k1 = " + (call % noise).format(at="x", jj="j") + "[0]"]
@@ -154,30 +212,35 @@ def _source(controller, model, digest, minimal: bool) -> str:
         "start(acc)", "next_out = 0", f"events = {base.EVENTS_AT_START!r}",
     ] + init
     tail = ["settle(acc, events, n_steps, h, n_steps < 0)", "return 0"]
-    signature = "S, h, n_steps, out_every, P, Q, G, M, W, opts, seed, run_index, store, out, states, acc"
+    signature = "S, h, n_steps, out_every, P, Q, G, M, W, opts, F, seed, run_index, store, out, states, acc"
 
-    plant_call = "plant_stage({at}, ua, S, {jj}, p)"
+    noise = "n1, n2, n3"
+    plant_call = "plant_stage({at}, ua, S, {jj}, p, F, %s, from_pressures, resolution)" % noise
     stored = [f"            states[i, {k}] = q[{k}]" for k in range(nq)]
     sampled_init = (
         ["mode = int(opts[7])", "delay = int(opts[8])", "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0",
-         "period = hold * h", "q = " + base._tuple(f"x[{i}]" for i in range(nq)),
-         "z = " + base._tuple(f"x[{nq + i}]" for i in range(nz)),
-         "o0 = plant_outputs(q, S[5, 0], p)",
+         "period = hold * h", "q = " + base._tuple(f"x[{i}]" for i in range(nqs)),
+         "z = " + base._tuple(f"x[{nqs + i}]" for i in range(nz)),
          # the stored state xi_0 = z_0 - K v_0, so that the first corrected state is z_0
-         "z = discrete_start(z, Measurement(o0[0], o0[1], o0[4] if from_pressures else o0[2]), "
-         "Reference(S[0, 0], S[1, 0], S[2, 0], S[3, 0]), Bd)",
+         "z = discrete_start(z, y0, Reference(S[0, 0], S[1, 0], S[2, 0], S[3, 0]), Bd)",
          "n1 = 0.0", "n2 = 0.0", "n3 = 0.0", "urh = 0.0", "uh = 0.0", "fh = 0.0", "ua = 0.0", "ura = 0.0"]
         + [f"{v}{i} = 0.0" for i in range(1, base.MAX_DELAY + 1) for v in ("w", "r")])
-    sampled = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h", "    if n % hold == 0:",
-                "        if noisy:",
-                "            n1, n2, n3 = sensor_noise(seed, run_index, n // hold, sd1, sd2, sd3)",
-                "        o = plant_outputs(q, S[5, j], p)",
-                "        x1 = math.floor(o[0] / resolution + 0.5) * resolution if resolution > 0.0 else o[0]",
-                "        ys = Measurement(x1 + n1, o[1] + n2, (o[4] if from_pressures else o[2]) + n3)",
-                "        rs = Reference(S[0, j], S[1, j], S[2, j], S[3, j])",
-                "        urh, fh = output(discrete_corrected(z, ys, rs, Bd), ys, rs, g, m)",
-                "        uh = saturate(urh, u_max)",
-                "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)"]
+    # without sensor dynamics the noise is drawn at the samples (what the controller reads); a sensor
+    # filter sees the noise between samples too: then it is drawn every step, held over the step
+    every_step = ns > 0
+    sampled = (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h"]
+               + (["    if noisy:", "        n1, n2, n3 = sensor_noise(seed, run_index, n, sd1, sd2, sd3)"]
+                  if every_step else [])
+               + ["    if n % hold == 0:"]
+               + ([] if every_step else
+                  ["        if noisy:", "            n1, n2, n3 = sensor_noise(seed, run_index, n // hold, sd1, sd2, sd3)"])
+               + ["        ys = measure(" + base._tuple(f"q[{i}]" for i in range(nq)) + ", "
+                  + base._tuple(f"q[{nq + i}]" for i in range(ns)) + ", S[5, j], p, F, n1, n2, n3, from_pressures, "
+                  "resolution)[0]",
+                  "        rs = Reference(S[0, j], S[1, j], S[2, j], S[3, j])",
+                  "        urh, fh = output(discrete_corrected(z, ys, rs, Bd), ys, rs, g, m)",
+                  "        uh = saturate(urh, u_max)",
+                  "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)"]
                + base.delay_line()
                + ["    u_raw = ura", "    u = ua", "    fhat = fh",
                   "    k1, x3, jerk, pl = " + plant_call.format(at="q", jj="j"),
@@ -187,12 +250,12 @@ def _source(controller, model, digest, minimal: bool) -> str:
                   "estimates)",
                   "        if store:"] + stored
                + ["        next_out += out_every", "    if n == n_steps:", "        break"]
-               + base._step("q", nq, plant_call)
-               + ["    finite = " + " and ".join([f"finite_{nq}(q)"] + [f"math.isfinite(z[{i}])" for i in range(nz)]),
+               + base._step("q", nqs, plant_call)
+               + ["    finite = " + " and ".join([f"finite_{nqs}(q)"] + [f"math.isfinite(z[{i}])" for i in range(nz)]),
                   "    stop, events = check(n, h, t, finite, q[0], q[1], pl, u, u_raw, P, events)",
                   "    if stop:", "        settle(acc, events, n + 1, h, stop)", "        return 1"])
-    sampled_signature = ("S, h, n_steps, out_every, hold, P, Q, G, M, Ad, Bd, W, opts, seed, run_index, store, out, "
-                         "states, acc")
+    sampled_signature = ("S, h, n_steps, out_every, hold, P, Q, G, M, Ad, Bd, W, opts, F, seed, run_index, store, "
+                         "out, states, acc")
     kernel_options = "dict(JIT, cache=True, nogil=True)"
     return (header + helpers
             + base._function(kernel_options, f"run({signature})",
@@ -210,8 +273,9 @@ def _model_functions(model):
     return (model.derivatives, model.outputs, model.acceleration_rate, model.initial_state)
 
 
-def _digest(controller, model, minimal) -> str:
+def _digest(controller, model, minimal, structure=(0, True)) -> str:
     h = hashlib.sha256()
+    h.update(repr(structure).encode())
     h.update((TEMPLATE_VERSION + base.TEMPLATE_VERSION + numba.__version__).encode())
     h.update(registry.source_digest(controller).encode())
     for fn in _model_functions(model):
@@ -233,10 +297,10 @@ def _cacheable(controller, model) -> bool:
     return all(base._importable(f) for f in functions if f is not None)
 
 
-def _inject(namespace, controller, model) -> None:
+def _inject(namespace, controller, model, ns=0) -> None:
     done = base._COPIES
     nq, nz = len(model.states), len(controller.states)
-    namespace.update({**base._tuple_functions(nq + nz), **base._tuple_functions(nq),
+    namespace.update({**base._tuple_functions(nq + ns + nz), **base._tuple_functions(nq + ns),
         "output": base._jitted(controller.output, done),
         "rates": base._jitted(controller.rates, done),
         "plant_derivatives": base._jitted(model.derivatives, done),
@@ -255,34 +319,40 @@ def _inject(namespace, controller, model) -> None:
         namespace["initial_state"] = base._jitted(controller.initial_state, done)
 
 
-def _module(controller, model, minimal):
-    key = (controller.name, id(controller), model.name, id(model), minimal)
+def _module(controller, model, minimal, structure=(0, True)):
+    key = (controller.name, id(controller), model.name, id(model), minimal, structure)
     found = _MODULES.get(key)
     if found is not None:
         return found
-    digest = _digest(controller, model, minimal)
-    source = _source(controller, model, digest, minimal)
-    name = f"ehss_design_actuator_kernel_{controller.name}_{model.name}_{'min_' if minimal else ''}{digest}"
+    ns, direct = structure
+    digest = _digest(controller, model, minimal, structure)
+    source = _source(controller, model, digest, minimal, ns, direct)
+    sensors = "" if direct else f"s{ns}_"
+    name = f"ehss_design_actuator_kernel_{controller.name}_{model.name}_{'min_' if minimal else ''}{sensors}{digest}"
     path = base.cache_directory() / f"{name}.py" if _cacheable(controller, model) else None
-    module = base._load(name, source, path, lambda namespace: _inject(namespace, controller, model))
+    module = base._load(name, source, path, lambda namespace: _inject(namespace, controller, model, ns))
     _MODULES[key] = module
     return module
 
 
-def kernel(controller, model, *, noisy: bool = False, minimal: bool = False, sampled: bool = False):
+def kernel(controller, model, *, noisy: bool = False, minimal: bool = False, sampled: bool = False, sensors=None):
     """The compiled kernel of ``controller`` on plant model ``model`` (names or definitions).
 
     ``run`` (exact measurements), ``run_noisy``, ``run_sampled`` (the sampled
     controller, noisy or not) or ``minimal`` (the benchmark's bare loop: no
     recording, metrics or options); each compiles on first call and is kept in
     numba's on-disk cache when every function it calls can be imported by name.
+    ``sensors`` (a :class:`~ehss_design.model.sensors.SensorFilter`) sets the
+    sensor states the kernel integrates (their values are the runtime argument
+    ``F``); None or a direct one: none.
     """
     controller = registry.get(controller)
     model = actuators.get(model)
     if model.name == "paper":
         raise ValueError("the paper's model runs on ehss_design.simulation.kernels")
+    structure = (0, True) if sensors is None or minimal else (sensors.n_states, sensors.direct)
     with base._LOCK:
-        module = _module(controller, model, minimal)
+        module = _module(controller, model, minimal, structure)
         if minimal:
             return module.minimal
         return module.run_sampled if sampled else (module.run_noisy if noisy else module.run)
@@ -297,5 +367,5 @@ def compile_kernel(controller, model, *, noisy: bool = False) -> None:
     p = [max(q.low, 1.0) if q.high >= 1.0 else q.low for q in model.parameters]
     kernel(controller, model, noisy=noisy)(
         base._dummy_signals(), 1e-4, 1, 1, (1.0,) * base.N_PLANT, tuple(float(v) for v in p),
-        (1.0,) * len(controller.gain_names), (1.0, 1.0), (0.0,) * nz, (0.0,) * N_OPTIONS, 0, 0, False,
+        (1.0,) * len(controller.gain_names), (1.0, 1.0), (0.0,) * nz, (0.0,) * N_OPTIONS, (0.0,), 0, 0, False,
         np.zeros((1, len(base.OUTPUT_COLUMNS))), np.zeros((1, len(model.states))), np.zeros(base.N_ACC))

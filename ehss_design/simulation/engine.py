@@ -61,6 +61,7 @@ from ehss_design.errors import ComputationError, InputError
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.parameters import PlantParameters, check_choice, parse_number
 from ehss_design.model.schema import MAX_STEPS
+from ehss_design.model.sensors import check_served
 from ehss_design.results import Result
 from ehss_design.simulation import kernels
 
@@ -504,14 +505,17 @@ def _run_actuator(scenario, controller, gains, plant, G, M, Ad, Bd, W, opts, opt
     states = np.empty((n_out, len(actuator.model.states)))
     acc = np.zeros(kernels.N_ACC)
     Q, aopts = _floats(actuator.parameters), _actuator_options(opts, actuator)
+    sensors = actuator.sensor_filter
+    check_served(controller, sensors)
+    F = (0.0,) if sensors.direct else sensors.flat()
     if options.hold_steps:
-        kernel = actuator_kernels.kernel(controller, actuator.model, sampled=True)
+        kernel = actuator_kernels.kernel(controller, actuator.model, sampled=True, sensors=sensors)
         status = kernel(S, options.step, options.n_steps, options.out_every, options.hold_steps, _plant_vector(plant),
-                        Q, G, M, Ad, Bd, W, aopts, options.seed, 0, True, out, states, acc)
+                        Q, G, M, Ad, Bd, W, aopts, F, options.seed, 0, True, out, states, acc)
     else:
-        kernel = actuator_kernels.kernel(controller, actuator.model, noisy=options.noisy)
+        kernel = actuator_kernels.kernel(controller, actuator.model, noisy=options.noisy, sensors=sensors)
         status = kernel(S, options.step, options.n_steps, options.out_every, _plant_vector(plant),
-                        Q, G, M, W, aopts, options.seed, 0, True, out, states, acc)
+                        Q, G, M, W, aopts, F, options.seed, 0, True, out, states, acc)
     if status != 0:
         reached = int(acc[_A["steps"]]) // options.out_every + 1
         out[reached:] = np.nan

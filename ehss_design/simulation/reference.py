@@ -28,8 +28,10 @@ def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantPar
     Continuous controller, no noise. The state is ``y = [x_p, v, P_L, z...]``
     (the controller's states after the plant's). With ``actuator`` (an
     :class:`~ehss_design.model.actuators.Actuator` other than the paper's) the
-    plant is that model's definition, ``y = [its states..., z...]``, and the
-    controller receives its measured acceleration (true, or from the pressures).
+    plant is that model's definition and its sensors' filter
+    (:mod:`ehss_design.model.sensors`), ``y = [its states..., sensor states...,
+    z...]``, and the controller receives what the sensors give (no quantisation
+    or noise here).
 
     Returns
     -------
@@ -70,23 +72,28 @@ def reference_rhs(scenario, controller, gains, plant: PlantParameters = PlantPar
 
 
 def _actuator_rhs(actuator, controller, gains, m, step, xd_f, dxd_f, ddxd_f, dddxd_f, fd_f, delta_f):
+    from ehss_design.model.sensors import check_served
+
     model, p = actuator.model, actuator.parameters
     n = len(model.states)
-    acceleration = 4 if actuator.acceleration_from_pressures else 2
+    sensors = actuator.sensor_filter
+    check_served(controller, sensors)
+    ns = sensors.n_states
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sensors.A, sensors.B, sensors.C, sensors.D))
 
     def rhs(t, y):
         x = tuple(float(q) for q in y[:n])
-        z = tuple(float(q) for q in y[n:])
+        s = np.asarray(y[n:n + ns], dtype=float)
+        z = tuple(float(q) for q in y[n + ns:])
         f_d = fd_f(t)
-        out = model.outputs(x, f_d, p)
-        meas = registry.Measurement(out[0], out[1], out[acceleration])
+        raw = np.array(actuator.raw_measurements(x, f_d))
+        meas = registry.Measurement(*(float(v) for v in C @ s + D @ raw))
         ref = registry.Reference(xd_f(t), dxd_f(t), ddxd_f(t), dddxd_f(t))
         _, u, _, dz = step(z, meas, ref)
-        return [*model.derivatives(x, u, f_d, delta_f(t), p), *dz]
+        return [*model.derivatives(x, u, f_d, delta_f(t), p), *(A @ s + B @ raw), *dz]
 
-    x0 = actuator.initial_state(fd_f(0.0))
-    out0 = model.outputs(x0, fd_f(0.0), p)
-    meas0 = registry.Measurement(out0[0], out0[1], out0[acceleration])
+    x0 = actuator.loop_initial_state(fd_f(0.0))
+    meas0 = registry.Measurement(*actuator.measurements_at_rest(fd_f(0.0)))
     ref0 = registry.Reference(xd_f(0.0), dxd_f(0.0), ddxd_f(0.0), dddxd_f(0.0))
     y0 = np.array([*x0, *controller.initial_values(meas0, ref0, gains.as_tuple(controller), m)], dtype=float)
     return rhs, y0

@@ -41,12 +41,14 @@ def modelling_choices(design) -> tuple:
     if actuator.is_paper:
         return MODELLING_CHOICES
     model = actuator.model
-    source = ("reconstructed from the chamber pressures, m x3 = A1 P1 - A2 P2 - friction - modelled loads "
-              "(the external f_d unknown)" if actuator.acceleration_from_pressures else "measured")
+    from ehss_design.model.sensors import describe_source
+
     resolution = actuator.sensors.get("position_resolution", 0.0)
+    filtered = actuator.sensor_filter
+    x1, x2, x3 = (describe_source(y, filtered, resolution) for y in ("x1", "x2", "x3"))
     return (MODELLING_CHOICES[0],
-            f"x1 (position{f', quantised to {fmt(resolution)} m' if resolution else ''}), x2 (velocity) and x3 "
-            f"(acceleration, {source}) reach the controllers; noise as [simulation] noise_std.",
+            f"x1 (position: {x1}), x2 (velocity: {x2}) and x3 (acceleration: {x3}) reach the controllers, each "
+            "reading the ones it declares; noise as [simulation] noise_std, on the raw signals before the filters.",
             f"The true plant is the actuator model `{model.name}` ({model.label}): {model.equations}; with each "
             "scenario's perturbation delta(t) on the jerk.",
             "Every run starts at rest at x_p = 0: v = 0, the chamber pressures that hold f_d(0) with the valve "
@@ -81,10 +83,32 @@ def _actuator_rows(d):
              f"tanh(v / {fmt(p.v_eps)} m/s)"],
             ["loads", "f_d(t)", f"f_d(t) + spring {fmt(p.k_s)} N/m + gravity {fmt(p.F_g)} N"],
         ]
-    rows.append(["acceleration x3", "measured", "from the pressures" if actuator.acceleration_from_pressures
-                 else "measured"])
+    filtered = actuator.sensor_filter
+    rows.append(["velocity x2", "measured", filtered.sources["x2"]])
+    rows.append(["acceleration x3", "measured", {"pressures": "from the pressures"}.get(filtered.sources["x3"],
+                                                                                       filtered.sources["x3"])])
+    if filtered.derivative_filter_bandwidth is not None:
+        rows.append(["filtered differentiator", "none", f"w_f^2/(s + w_f)^2 of the position, w_f = "
+                     f"{fmt(filtered.derivative_filter_bandwidth)} rad/s"])
+    rows.append(["anti-aliasing filter", "none", "none" if filtered.anti_aliasing_bandwidth is None else
+                 f"w_a/(s + w_a) on each measured channel, w_a = {fmt(filtered.anti_aliasing_bandwidth)} rad/s"])
     rows.append(["position sensor", "exact", f"resolution {fmt(sensors.get('position_resolution', 0.0))} m"])
     return rows
+
+
+def _source_rows(d):
+    """Per controller, where each measurement it reads comes from (``not read`` for the others)."""
+    from ehss_design.design import registry
+    from ehss_design.model.sensors import describe_source
+
+    sensors, resolution = d.actuator.sensor_filter, d.actuator.sensors.get("position_resolution", 0.0)
+    rows, data = [], {}
+    for c in registry.controllers():
+        sources = {y: describe_source(y, sensors, resolution) if y in c.measurements else "not read"
+                   for y in registry.MEASUREMENTS}
+        rows.append([c.label] + [sources[y] for y in registry.MEASUREMENTS])
+        data[c.name] = sources
+    return rows, data
 
 
 def _label(name):
@@ -169,7 +193,12 @@ def plant_section(ctx) -> Section:
         sec.table(["", "design model", "actuator model (verification)"], _actuator_rows(d),
                   "Design model and actuator model")
         sec.p(f"Actuator equations: {d.actuator.model.equations}.")
+        rows, sources = _source_rows(d)
+        sec.table(["controller", "x1 (position)", "x2 (velocity)", "x3 (acceleration)"], rows,
+                  "What each controller reads, and from which source ([sensors]; a controller reading a signal "
+                  "given as none cannot run on this actuator)")
         sec.data["actuator"] = d.actuator.to_dict()
+        sec.data["measurement_sources"] = sources
     return sec
 
 
