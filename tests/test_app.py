@@ -161,7 +161,7 @@ def press_stages(press):
 def test_stages_come_in_order_and_every_scenario_has_one(press_stages):
     design, stages = press_stages
     assert list(stages) == ["linear", "sampled", "step"] + [f"scenario:{n}" for n in design.scenario_names] \
-        + ["limits", "requirements"]
+        + ["limits", "sampled_envelope", "requirements"]
     assert all(not isinstance(s.result, Exception) for s in stages.values())
     assert all(s.seconds >= s.cpu_seconds * 0 and s.seconds >= 0 for s in stages.values())
 
@@ -224,6 +224,23 @@ def test_requirements_stage_is_the_reports_evaluation(press_stages):
     assert by_name["phase margin"].passed == (phase_margin >= table["phase_margin_deg"])
     step_run = stages["scenario:step"].result.results[design.controller]
     assert by_name["largest |x1 - x_d|, scenario step"].measured == step_run.metrics.max_abs_error
+    # the sampling period: the phase margin's limit at rest and stability over the envelope with the delay
+    method = closed.sampling_method
+    at_rest = closed.sampling[method].max_period_for_phase_margin_s
+    envelope = stages["sampled_envelope"].result.methods[method]["envelope_with_delay"]
+    [sampling] = [c for c in checks if c.name.startswith("longest sampling period")]
+    assert envelope < at_rest and sampling.measured == envelope      # the envelope binds for the press
+
+
+def test_sampled_envelope_stage_is_analyze_sampled(press_stages):
+    """The report's (and ``analyze sampled``'s) envelope of the design's controller with its discretisation."""
+    from ehss_design.analysis.sampled import analyze_sampled
+
+    design, stages = press_stages
+    method = design.table("simulation")["discretization"]
+    direct = analyze_sampled(design, design.controller, methods=(method,))
+    assert json.dumps(stages["sampled_envelope"].result.to_dict(), sort_keys=True) == \
+        json.dumps(direct.to_dict(), sort_keys=True)
 
 
 def _omega_h(plant) -> float:

@@ -191,6 +191,12 @@ def test_the_page_shows_the_closed_loop_the_runs_and_the_requirements(app, page)
         cli["controllers"][design.controller]["margins"]["gain_crossover_frequency"]
     assert _limit(page, "force_capacity_N") == pytest.approx(plant.P_s * plant.A, rel=1e-12)
     assert "no warnings" in _text(page, "ehss-limits")
+    # the largest stable sampling period over the envelope with the delay: analyze sampled's
+    done, sampled = _cli_json("analyze", "sampled", "--design", str(app["design"]), "--controller", design.controller,
+                              cwd=app["folder"])
+    assert done.returncode == 0, done.stderr
+    method = design.table("simulation")["discretization"]
+    assert _limit(page, "envelope_with_delay_s") == sampled[method]["envelope_with_delay"]
     titles = page.evaluate("() => [...Bokeh.documents[0].all_models].filter(m => m.type === 'Title').map(m => m.text)")
     for view in ("Loop L(jw)", "Phase", "Nyquist", "Poles", "Step", "Scenario", "Command u"):
         assert any(t.startswith(view) for t in titles), (view, titles)

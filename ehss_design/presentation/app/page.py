@@ -91,6 +91,7 @@ class DesignPage:
         self.address = address
         self._syncing = False
         self._changed = {}              # generation -> (key, value text, time of the change)
+        self._limits_shown = None       # (limits, warnings) of the limits panel
         self.latencies = []             # (key, stage, seconds from the change to the view update)
         self.worker = LatestOnly(self._work, self._deliver)
         self._build()
@@ -323,6 +324,7 @@ class DesignPage:
                 if new is not None:
                     self._sync(key, position=p.position(new))
         generation = self.worker.submit(self.session.design)
+        self._limits_shown = None
         self._changed[generation] = (key, value, started)
         self._stale(self.linear_figures + self.run_figures, True)
         self._stale_panels(True)
@@ -364,7 +366,11 @@ class DesignPage:
             self.scenario_runs[stage.name.split(":", 1)[1]] = stage.result
             self._show_scenario()
         elif stage.name == "limits":
-            self._show_limits(*stage.result)
+            self._limits_shown = stage.result
+            self._show_limits(*self._limits_shown, pending=True)
+        elif stage.name == "sampled_envelope":
+            if self._limits_shown is not None:
+                self._show_limits(*self._limits_shown, sampled=stage.result)
         elif stage.name == "requirements":
             self._show_requirements(stage.result)
         self.status.text += f" {html.escape(stage.name)} {1e3 * latency:.0f} ms;"
@@ -496,9 +502,16 @@ class DesignPage:
         if run is not None:
             self._show_run("scenario", run)
 
-    def _show_limits(self, limits, warnings):
-        """The report's limits of the design and of its controller, and the warnings (code and message)."""
+    def _show_limits(self, limits, warnings, sampled=None, pending=False):
+        """The report's limits of the design and of its controller, and the warnings (code and message).
+
+        ``sampled``: the controller's ``SampledEnvelope`` (the ``sampled_envelope``
+        stage), for the largest stable sampling period over the envelope;
+        ``pending``: that stage is still to come.
+        """
         c = limits.controllers.get(self.session.controller, {})
+        method = self.session.design.table("simulation")["discretization"]
+        envelope_ts = (sampled.methods.get(method) or {}).get("envelope_with_delay") if sampled is not None else None
         tau = c.get("max_valve_time_constant_s") or {}
         worst = ((c.get("envelope_margins") or {}).get("phase_margin_deg") or {}).get("worst")
         wh = limits.natural_frequency_rad_s
@@ -521,6 +534,8 @@ class DesignPage:
             ("phase margin, worst over the envelope", "envelope_phase_margin_deg", _fmt(worst, 4, "deg"), worst),
             ("largest valve lag tau, envelope", "max_valve_time_constant_s", _fmt(tau.get("envelope"), 4, "s"),
              tau.get("envelope")),
+            (f"largest stable Ts, envelope with delay ({method})", "envelope_with_delay_s",
+             "computing..." if pending else _fmt(envelope_ts, 4, "s"), envelope_ts),
         ]
         cells = "".join(
             f"<tr><td>{html.escape(label)}</td><td class='ehss-limit' data-limit='{key}' "

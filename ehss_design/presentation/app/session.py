@@ -23,10 +23,16 @@ the command line prints), and the stages computed for it by
    (:func:`~ehss_design.analysis.limits.design_warnings` and
    :func:`~ehss_design.analysis.limits.direction_warning`) for the design's
    controller;
-5. ``requirements``: the report's own evaluation
+5. ``sampled_envelope``: the report's
+   :func:`ehss_design.analysis.sampled.analyze_sampled` of the controller for
+   the design's ``[simulation] discretization`` (the largest stable sampling
+   period over the operating envelope, with the computation delay), or None
+   when the ``sampled`` stage did not check the loop;
+6. ``requirements``: the report's own evaluation
    (:func:`ehss_design.presentation.report.requirements.requirements_section`)
    of the results above (a margin requirement at its worst over the operating
-   envelope, as in the report).
+   envelope, ``sampling_period`` also bounded by the envelope's limit, as in
+   the report).
 
 :class:`LatestOnly` runs them on one worker thread: a newer change replaces
 a waiting one, and a computation whose change is no longer the latest stops at
@@ -48,7 +54,7 @@ __all__ = ["Parameter", "parameters", "plant_parameters", "setting_parameters", 
            "design_limits_and_warnings"]
 
 #: The stages of :func:`compute_stages`, in order (``scenario:NAME`` stands for one stage per scenario).
-STAGES = ("linear", "sampled", "step", "scenario:NAME", "limits", "requirements")
+STAGES = ("linear", "sampled", "step", "scenario:NAME", "limits", "sampled_envelope", "requirements")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -269,6 +275,7 @@ def compute_stages(design: Design, controller: str = None, current=lambda: True)
     need it are not computed.
     """
     from ehss_design.analysis.closed_loop import analyze_closed_loop, with_sampling_check
+    from ehss_design.analysis.sampled import analyze_sampled
     from ehss_design.presentation.report.requirements import requirements_section
     from ehss_design.simulation.runs import engine_options, simulate_all
 
@@ -313,6 +320,14 @@ def compute_stages(design: Design, controller: str = None, current=lambda: True)
     results = {"closed_loop": {controller: closed}, "simulation": runs}
     if not isinstance(limits.result, Exception):
         results["limits"], results["design_warnings"] = limits.result
+    if not current():
+        return
+    method = closed.sampling_method      # the report's condition: the loop's sampled check ran (else None)
+    envelope = timed("sampled_envelope", lambda: analyze_sampled(design, controller, methods=(method,))
+                     if closed.sampling else None)
+    yield envelope
+    if envelope.result is not None and not isinstance(envelope.result, Exception):
+        results["sampled_envelope"] = {controller: envelope.result}
     if not current():
         return
     context = types.SimpleNamespace(design=design, results=results)
