@@ -9,7 +9,7 @@ import pytest
 
 from ehss_design.analysis import linearize, sampled
 from ehss_design.analysis.closed_loop import analyze_closed_loop
-from ehss_design.analysis.envelope import EnvelopeLoops, grid_margins, operating_envelope
+from ehss_design.analysis.envelope import EnvelopeLoops, grid_margins, grid_margins_many, operating_envelope
 from ehss_design.analysis.margins import frequency_grid
 from ehss_design.cli import main
 from ehss_design.design import Design, discrete, loops
@@ -81,6 +81,54 @@ def test_grid_margins_at_rest_agree_with_loop_margins(paper):
         assert g["sensitivity_peak"] == pytest.approx(m.sensitivity_peak, rel=1e-4)
         assert g["disk_margin"] == pytest.approx(m.disk_margin, rel=1e-4)
         assert g["delay_margin_s"] == pytest.approx(m.delay_margin_s, rel=1e-5)
+
+
+def test_loop_response_at_every_kind_of_point_is_python_controls_series_connection(paper):
+    """L(jw) from the modal sum equals -K(jw) P(jw), each block's response evaluated by python-control, at
+    rest, along Case 2 in both valve directions and at the uncertainty corners of the press. (The series
+    system's own evaluation loses digits at low frequency: the blocks' scales differ by 1e10.)"""
+    press = Design.load("examples/press_tune.toml")
+    w = frequency_grid(1e-2, 1e6, 200)
+    for design in (paper, press):
+        env = operating_envelope(design)
+        loops_ = EnvelopeLoops(design, "cfo", env)
+        rng = np.random.default_rng(3)
+        picks = np.unique(np.concatenate([env.rest, rng.choice(len(env.points), 12, replace=False)]))
+        got = loops_.loop_response(w, picks)
+        controller = control.ss(loops_.Ak, loops_.Bk, loops_.Ck, loops_.Dk)
+        for row, i in enumerate(picks):
+            plant = control.ss(env.A[i], env.B[i][:, None], env.C[i], np.zeros((3, 1)))
+            expected = -np.einsum("iw,iw->w", controller(1j * w)[0], plant(1j * w)[:, 0])
+            assert np.max(np.abs(got[row] - expected) / np.abs(expected)) < 1e-9
+
+
+def test_grid_margins_of_many_loops_at_once_are_python_controls_margins_of_each():
+    """A batch of loops k / (s (s + 1) (s + 2)) (two crossings or none, closed forms known) and a
+    loop with three gain crossovers: each row's margins equal control.stability_margins of that loop."""
+    w = frequency_grid(1e-3, 1e3, 20000)
+    s = control.tf("s")
+    systems = [k / (s * (s + 1) * (s + 2)) for k in (0.5, 1.0, 3.0, 5.9)]
+    systems.append(0.05 / (s + 1) ** 2)                                        # |L| < 1: no crossover
+    systems.append(300 * (s + 1) ** 2 / (s ** 2 * (s + 10) * (s ** 2 + 0.4 * s + 100)))   # several crossovers
+    L = np.array([sys(1j * w) for sys in systems])
+    batch = grid_margins_many(L, w)
+    for row, sys in enumerate(systems):
+        gm, pm, _, wpc, wgc, _ = control.stability_margins(sys)
+        crossovers = control.stability_margins(sys, returnall=True)
+        one = grid_margins(L[row], w)
+        assert {k: float(v[row]) for k, v in batch.items()} == pytest.approx(one, nan_ok=True)
+        if np.isinf(pm) or np.isnan(wgc):
+            assert batch["phase_margin_deg"][row] == math.inf and batch["delay_margin_s"][row] == math.inf
+        else:
+            assert batch["phase_margin_deg"][row] == pytest.approx(pm, abs=2e-3)
+            assert batch["gain_crossover_frequency"][row] == pytest.approx(wgc, rel=1e-4)
+            delays = [math.radians(p % 360) / wc for p, wc in zip(crossovers[1], crossovers[4])]
+            assert batch["delay_margin_s"][row] == pytest.approx(min(delays), rel=1e-3)
+        if np.isfinite(gm):
+            assert batch["gain_margin"][row] == pytest.approx(gm, rel=1e-3)   # linear interpolation by a sharp resonance
+        assert batch["sensitivity_peak"][row] == pytest.approx(1.0 / np.min(np.abs(1 + L[row])))
+    assert batch["gain_margin"][0] == pytest.approx(6 / 0.5, rel=1e-4)                  # 6 / k: closed form
+    assert batch["gain_crossover_frequency"][1] == pytest.approx(0.4457, abs=1e-4)      # |L| = 1 at k = 1
 
 
 def _simulate_sampled(design, Ts, delay, duration=2.0, substeps=8, applied=False):

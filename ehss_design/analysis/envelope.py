@@ -42,8 +42,8 @@ and with the modes the command cannot reach (a pressure level behind a
 centred valve) replaced by decoupled fast ones.
 """
 
+import collections
 import dataclasses
-import functools
 import itertools
 import math
 
@@ -56,7 +56,7 @@ from ehss_design.model.uncertainty import Uncertainty
 from ehss_design.results import Result, attached
 
 __all__ = ["SAMPLES_PER_SCENARIO", "NORMAL_CORNER_SD", "MAX_CORNER_PARAMETERS", "OperatingEnvelope",
-           "operating_envelope", "plant_linearisation", "required_command", "EnvelopeLoops", "grid_margins"]
+           "operating_envelope", "plant_linearisation", "required_command", "EnvelopeLoops", "grid_margins", "grid_margins_many"]
 
 #: Reference samples per scenario (prime: a periodic reference is not sampled at one phase per period).
 SAMPLES_PER_SCENARIO = 97
@@ -256,8 +256,32 @@ class _Points:
         return self._seen[key]
 
 
-@functools.lru_cache(maxsize=16)
+#: The design-file tables an envelope is computed from (the controller's tables do not move it).
+_ENVELOPE_TABLES = ("plant", "true_plant", "simulation", "analysis", "uncertainty", "actuator", "valve", "cylinder",
+                    "friction", "load", "sensors")
+_ENVELOPES = collections.OrderedDict()
+_ENVELOPES_KEPT = 16
+
+
+def _envelope_key(design, samples) -> str:
+    """What an envelope depends on: the plant's tables, the scenarios (sized from a bandwidth when not given), plug-ins."""
+    tables = {name: design.tables.get(name) for name in _ENVELOPE_TABLES}
+    return repr((sorted(tables.items()), design.tables["design"].get("plugins"), design.scenarios, samples))
+
+
 def _envelope_cached(design, samples):
+    key = _envelope_key(design, samples)
+    if key in _ENVELOPES:
+        _ENVELOPES.move_to_end(key)
+        return _ENVELOPES[key]
+    envelope = _envelope(design, samples)
+    _ENVELOPES[key] = envelope
+    while len(_ENVELOPES) > _ENVELOPES_KEPT:
+        _ENVELOPES.popitem(last=False)
+    return envelope
+
+
+def _envelope(design, samples):
     if not design.actuator.is_paper:
         return _actuator_envelope(design, samples)
     kept, infeasible, peak = _Points(), [], {}
@@ -529,7 +553,8 @@ def _actuator_envelope(design, samples):
 
 
 def operating_envelope(design, samples: int = SAMPLES_PER_SCENARIO) -> OperatingEnvelope:
-    """The :class:`OperatingEnvelope` of ``design`` (cached per design)."""
+    """The :class:`OperatingEnvelope` of ``design`` (cached on what it depends on: designs that differ only in their
+    controller share one)."""
     return _envelope_cached(design, int(samples))
 
 
@@ -606,7 +631,13 @@ class EnvelopeLoops:
         return np.linalg.eigvals(self.closed_matrices(lag, index)).real.max(axis=1)
 
     def loop_response(self, omega, index=None) -> np.ndarray:
-        """``L(j w)`` per point, ``(N, len(omega))``."""
+        """``L(j w)`` per point, ``(N, len(omega))``.
+
+        From the plant's modes: ``C (sI - A)^-1 B = sum_k r_k / (s - lambda_k)``
+        with residues ``r_k = (C v_k)(w_k^T B)``, so that each point costs a
+        few elementwise operations per mode on the frequency grid (the
+        envelope has thousands of points).
+        """
         e = self.envelope
         idx = slice(None) if index is None else np.asarray(index)
         w = np.asarray(omega, dtype=float)
@@ -615,11 +646,26 @@ class EnvelopeLoops:
         K = (np.linalg.solve(s[:, None, None] * np.eye(nz) - self.Ak[None], np.broadcast_to(
             self.Bk.astype(complex), (w.size, nz, 3))) if nz else np.zeros((w.size, 0, 3)))
         K = (self.Ck[None] @ K)[:, 0, :] + self.Dk[0][None, :]                       # (W, 3)
-        lam, V = np.linalg.eig(e.A[idx])                                              # (N, 3), (N, 3, 3)
-        left = e.C[idx] @ V                                                           # (N, 3, 3)
-        right = np.linalg.solve(V, e.B[idx][:, :, None].astype(complex))[:, :, 0]     # (N, 3)
-        KV = np.einsum("wi,nik->nwk", K, left)                                        # K C V
-        return -np.einsum("nwk,nwk->nw", KV * right[:, None, :], 1.0 / (s[None, :, None] - lam[:, None, :]))
+        lam, V = np.linalg.eig(e.A[idx])                                              # (N, n), (N, n, n)
+        left = e.C[idx] @ V                                                           # (N, 3, n)
+        right = np.linalg.solve(V, e.B[idx][:, :, None].astype(complex))[:, :, 0]     # (N, n)
+        residues = left * right[:, None, :]                                           # (N, 3, n)
+        out = np.empty((lam.shape[0], w.size), dtype=complex)
+        for start in range(0, lam.shape[0], _CHUNK):
+            chunk = slice(start, start + _CHUNK)
+            r, poles = residues[chunk], lam[chunk]
+            total = np.zeros((poles.shape[0], w.size), dtype=complex)
+            for k in range(poles.shape[1]):
+                numerator = K[None, :, 0] * r[:, 0, k, None]
+                for i in range(1, K.shape[1]):
+                    numerator += K[None, :, i] * r[:, i, k, None]
+                total += numerator / (s[None, :] - poles[:, k, None])
+            out[chunk] = -total
+        return out
+
+
+#: Operating points per block of :meth:`EnvelopeLoops.loop_response` (keeps the block's arrays in cache).
+_CHUNK = 64
 
 
 def _crossings(x, y):
@@ -636,35 +682,56 @@ def grid_margins(L, omega) -> dict:
     the smallest ``|log gm|``), ``delay_margin_s``, ``sensitivity_peak`` (``max
     1/|1 + L|``), ``disk_margin`` (``min 2|1 + L|/|1 - L|``) and its
     ``disk_gain_margin`` ``(2 + a)/(2 - a)`` and ``disk_phase_margin_deg``
-    ``2 atan(a/2)``.
+    ``2 atan(a/2)``. One loop of :func:`grid_margins_many`.
     """
-    w = np.asarray(omega, dtype=float)
-    lw = np.log(w)
+    return {key: float(value[0]) for key, value in grid_margins_many(np.asarray(L)[None, :], omega).items()}
+
+
+def _first_of_each(rows, key, count):
+    """Per row ``0..count-1``: the index (into ``rows``) of its entry with the smallest ``key`` (-1: none)."""
+    best = np.full(count, -1)
+    if rows.size:
+        order = np.lexsort((key, rows))
+        first = np.unique(rows[order], return_index=True)
+        best[first[0]] = order[first[1]]
+    return best
+
+
+def grid_margins_many(L, omega) -> dict:
+    """:func:`grid_margins` of every row of ``L`` (``(N, W)``, ``L(j w)`` of N loops): ``{name: (N,) array}``."""
+    L = np.asarray(L)
+    N = L.shape[0]
+    lw = np.log(np.asarray(omega, dtype=float))
     mag = np.log(np.abs(L))
-    k, f = _crossings(lw, mag)
-    pms, wgc = [], []
-    for kk, ff in zip(k, f):
-        wc = math.exp(lw[kk] + ff * (lw[kk + 1] - lw[kk]))
-        phase = np.unwrap(np.angle(L[kk:kk + 2]))
-        angle = math.degrees(phase[0] + ff * (phase[1] - phase[0]))
-        pms.append((angle + 360.0) % 360.0 - 180.0)
-        wgc.append(wc)
-    k2, f2 = _crossings(lw, L.imag)
-    gms = []
-    for kk, ff in zip(k2, f2):
-        re = L.real[kk] + ff * (L.real[kk + 1] - L.real[kk])
-        if re < 0:
-            gms.append(-1.0 / re)
-    i_pm = int(np.argmin(np.abs(pms))) if pms else None
-    delays = [math.radians(pm % 360.0) / wc for pm, wc in zip(pms, wgc)]
-    dm = float(np.min(2.0 * np.abs(1.0 + L) / np.abs(1.0 - L)))
+    rows, k = np.nonzero(np.sign(mag[:, :-1]) * np.sign(mag[:, 1:]) < 0)
+    f = mag[rows, k] / (mag[rows, k] - mag[rows, k + 1])
+    wc = np.exp(lw[k] + f * (lw[k + 1] - lw[k]))
+    phase0, phase1 = np.angle(L[rows, k]), np.angle(L[rows, k + 1])
+    step = phase1 - phase0                                        # as numpy.unwrap of the pair
+    wrapped = np.mod(step + np.pi, 2.0 * np.pi) - np.pi
+    wrapped[(wrapped == -np.pi) & (step > 0)] = np.pi
+    step = np.where(np.abs(step) < np.pi, step, (phase1 + (wrapped - step)) - phase0)
+    pm = (np.degrees(phase0 + f * step) + 360.0) % 360.0 - 180.0
+    best = _first_of_each(rows, np.abs(pm), N)
+    delays = np.radians(pm % 360.0) / wc
+    delay_margin = np.full(N, np.inf)
+    np.minimum.at(delay_margin, rows, delays)
+    rows2, k2 = np.nonzero(np.sign(L.imag[:, :-1]) * np.sign(L.imag[:, 1:]) < 0)
+    f2 = L.imag[rows2, k2] / (L.imag[rows2, k2] - L.imag[rows2, k2 + 1])
+    re = L.real[rows2, k2] + f2 * (L.real[rows2, k2 + 1] - L.real[rows2, k2])
+    negative = re < 0
+    rows2, gm = rows2[negative], -1.0 / re[negative]
+    best_gm = _first_of_each(rows2, np.abs(np.log(gm)), N)
+    disk = np.min(2.0 * np.abs(1.0 + L) / np.abs(1.0 - L), axis=1)
+    with np.errstate(divide="ignore"):
+        disk_gain = np.where(disk < 2.0, (2.0 + disk) / (2.0 - disk), np.inf)
     return {
-        "phase_margin_deg": float(pms[i_pm]) if pms else math.inf,
-        "gain_crossover_frequency": float(wgc[i_pm]) if pms else math.nan,
-        "gain_margin": float(min(gms, key=lambda g: abs(math.log(g)))) if gms else math.inf,
-        "delay_margin_s": float(min(delays)) if delays else math.inf,
-        "sensitivity_peak": float(np.max(1.0 / np.abs(1.0 + L))),
-        "disk_margin": dm,
-        "disk_gain_margin": (2.0 + dm) / (2.0 - dm) if dm < 2.0 else math.inf,
-        "disk_phase_margin_deg": math.degrees(2.0 * math.atan(dm / 2.0)),
+        "phase_margin_deg": np.append(pm, np.inf)[best],          # index -1 (no crossing): the appended value
+        "gain_crossover_frequency": np.append(wc, np.nan)[best],
+        "gain_margin": np.append(gm, np.inf)[best_gm],
+        "delay_margin_s": delay_margin,
+        "sensitivity_peak": np.max(1.0 / np.abs(1.0 + L), axis=1),
+        "disk_margin": disk,
+        "disk_gain_margin": disk_gain,
+        "disk_phase_margin_deg": np.degrees(2.0 * np.arctan(disk / 2.0)),
     }

@@ -283,21 +283,21 @@ def envelope_margins(loops) -> dict:
     (closest to 1 in log), ``sensitivity_peak`` and ``delay_margin_s``:
     ``{"at_rest", "worst", "worst_point"}``.
     """
-    from ehss_design.analysis.envelope import grid_margins
+    from ehss_design.analysis.envelope import grid_margins_many
     from ehss_design.analysis.margins import FREQUENCY_RANGE, frequency_grid
 
     env = loops.envelope
     w = frequency_grid(FREQUENCY_RANGE[0], FREQUENCY_RANGE[1], ENVELOPE_FREQUENCY_POINTS)
-    response = loops.loop_response(w)
-    margins = [grid_margins(response[i], w) for i in range(response.shape[0])]
-    rest = margins[env.rest[0]]
+    margins = grid_margins_many(loops.loop_response(w), w)
+    rest = env.rest[0]
     out = {}
-    for key, worse in (("phase_margin_deg", lambda m: abs(m)), ("disk_phase_margin_deg", lambda m: m),
-                       ("delay_margin_s", lambda m: m), ("sensitivity_peak", lambda m: -m),
-                       ("gain_margin", lambda m: abs(math.log(m)) if 0 < m < math.inf else math.inf)):
-        values = [m[key] for m in margins]
-        i = int(np.argmin([worse(v) for v in values]))
-        out[key] = {"at_rest": rest[key], "worst": values[i], "worst_point": env.point(i)}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for key, worse in (("phase_margin_deg", np.abs), ("disk_phase_margin_deg", lambda m: m),
+                           ("delay_margin_s", lambda m: m), ("sensitivity_peak", np.negative),
+                           ("gain_margin", lambda m: np.where((m > 0) & (m < math.inf), np.abs(np.log(m)), math.inf))):
+            values = margins[key]
+            i = int(np.argmin(worse(values)))
+            out[key] = {"at_rest": float(values[rest]), "worst": float(values[i]), "worst_point": env.point(i)}
     return out
 
 
