@@ -24,7 +24,7 @@ The floors, and why:
 
 import numpy as np
 
-__all__ = ["ROUNDOFF_FLOOR", "CLUSTER_RTOL", "canonical_roots", "clean_complex"]
+__all__ = ["ROUNDOFF_FLOOR", "CLUSTER_RTOL", "canonical_roots", "clean_complex", "stacked_expm"]
 
 #: Relative floor below which a real or imaginary part is round-off (see the module docstring).
 ROUNDOFF_FLOOR = 1e-12
@@ -120,3 +120,45 @@ def canonical_roots(values, rtol: float = CLUSTER_RTOL, floor: float = ROUNDOFF_
         pairs = [complex((a.real + b.real) / 2, (a.imag + b.imag) / 2) for a, b in zip(upper, lower)]
         z = np.array([v for v in z if v.imag == 0] + pairs + [p.conjugate() for p in pairs])
     return np.array(sorted(z, key=lambda v: (v.real, v.imag)), dtype=complex)
+
+
+#: Coefficients of the degree-13 Pade approximant of exp (Higham 2005, Table 2.3's b_0..b_13).
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0, 40840800.0,
+           960960.0, 16380.0, 182.0, 1.0)
+#: The largest 1-norm for which the degree-13 approximant is accurate to double precision (Higham 2005).
+_THETA13 = 5.371920351148152
+
+
+def stacked_expm(M) -> np.ndarray:
+    """``expm`` of every matrix of the stack ``M`` (``(N, m, m)``, real), at once.
+
+    Scaling and squaring with the degree-13 Pade approximant (N. J. Higham, The
+    scaling and squaring method for the matrix exponential revisited, SIAM J.
+    Matrix Anal. Appl. 26 (2005) 1179-1193, Algorithm 2.3 at its top degree):
+    each matrix is scaled by ``2**-s`` with its own ``s`` so that its 1-norm is at
+    most ``theta_13``, and squared ``s`` times. :func:`scipy.linalg.expm` does the
+    same one matrix at a time (with lower degrees for small norms), which for the
+    thousands of operating points of an envelope costs a Python call each; the two
+    agree to about 1e-14 relative.
+    """
+    M = np.asarray(M, dtype=float)
+    if M.ndim != 3 or M.shape[1] != M.shape[2]:
+        raise ValueError(f"stacked_expm takes an (N, m, m) stack, not shape {M.shape}")
+    norms = np.abs(M).sum(axis=1).max(axis=1)
+    with np.errstate(divide="ignore"):
+        squarings = np.maximum(0, np.ceil(np.log2(norms / _THETA13))).astype(int)
+    squarings[~np.isfinite(norms) | (norms == 0)] = 0
+    A = M / (2.0 ** squarings)[:, None, None]
+    b = _PADE13
+    eye = np.broadcast_to(np.eye(M.shape[1]), M.shape)
+    A2 = A @ A
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * eye)
+    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * eye
+    E = np.linalg.solve(V - U, V + U)
+    for k in range(int(squarings.max(initial=0))):
+        more = squarings > k
+        E[more] = E[more] @ E[more]
+    return E

@@ -7,6 +7,7 @@ paper's envelope for the two-chamber model that reduces to it.
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,3 +196,86 @@ def test_sized_scenarios_keep_a_single_rod_cylinder_with_a_spring_inside_each_di
         assert force.max() <= fraction * q.P_s * q.A1 * (1 + 1e-9)
         assert -force.min() <= fraction * q.P_s * q.A2 * (1 + 1e-9)
     assert not [w for w in scenario_warnings(d) if w.code == "scenario_beyond_force_capacity"]
+
+
+#: A single-rod cylinder without leakage, friction or tank pressure: the orifice equations in closed form.
+TIGHT_SINGLE_ROD = {"actuator": {"model": "two_chamber"}, "plant": {"stroke": 0.2},
+                    "cylinder": {"type": "single_rod", "area_ratio": 0.5, "dead_volume_1": 2e-5, "dead_volume_2": 3e-5,
+                                 "internal_leakage": 0.0, "tank_pressure": 0.0}}
+
+
+@pytest.mark.parametrize("side", [0.99, 1.01])
+def test_extending_pull_beyond_alpha_squared_P_s_A2_cavitates_the_piston_chamber(side):
+    """Extending with a symmetric valve: (P_s - P1)/P2 = (A1/A2)^2 from the two orifices, and A1 P1 - A2 P2 = F,
+    so P1 >= 0 only for F >= -alpha^2 P_s A2: a quasi-static state just inside that pull, none just beyond."""
+    d = Design.from_dict(TIGHT_SINGLE_ROD)
+    act = d.actuator
+    q = act.parameters
+    alpha = q.A2 / q.A1
+    pull = side * alpha ** 2 * q.P_s * q.A2
+    v = 0.05
+    f_d = -pull - q.B * v                    # the load that leaves -pull for the cylinder to give at constant v
+    scales = envelope_._actuator_scales(act, d.plant)
+    found = envelope_.quasi_static_state(act, 0.0, v, 0.0, f_d, 0.0, act.initial_state(0.0), scales)
+    if side < 1:
+        x, _ = found
+        P2 = (q.A1 * q.P_s + pull) / (q.A1 / alpha ** 2 + q.A2)
+        assert x[3] == pytest.approx(P2, rel=1e-6) and x[2] == pytest.approx(q.P_s - P2 / alpha ** 2, rel=1e-4)
+    else:
+        assert found is None
+        found, cause = envelope_._quasi_static_retry(act, (0.0, v, 0.0, f_d, 0.0), act.initial_state(0.0), scales)
+        assert found is None and cause == "capacity"
+
+
+@pytest.mark.parametrize("leakage, warned", [(None, True), (0.0, False)])
+def test_leakage_reverses_valve(leakage, warned):
+    """The servo example's sine: at a sample where its cross-piston leakage takes more than one chamber's
+    displacement flow no steady opening exists (warned; scipy finds none either, but one without leakage);
+    without leakage, no such sample."""
+    import tomllib
+
+    tables = tomllib.loads(Path("examples/servo_actuator.toml").read_text())
+    if leakage is not None:
+        tables.setdefault("cylinder", {})["internal_leakage"] = leakage
+    d = Design.from_dict(tables)
+    env = envelope_.operating_envelope(d)
+    leaking = [b for b in env.infeasible if b["cause"] == "leakage"]
+    found = [w for w in scenario_warnings(d) if w.code == "leakage_reverses_valve"]
+    assert bool(leaking) == warned and bool(found) == warned
+    if warned:
+        assert found[0].details["samples"] == len([b for b in leaking if not b["uncertainty"]])
+        act = d.actuator
+        tight = actuators.Actuator(act.model, act.parameters._replace(C_i=0.0, C_e=0.0), act.sensors)
+        for b in [b for b in leaking if not b["uncertainty"]][:2]:
+            [sine] = [s for s in d.scenarios if s.name == b["scenario"]]
+            motion = [float(z[0]) for z in sine.signals(np.array([b["time"]]))]
+            assert _steady_residual(act, motion) > 1e-6           # no steady state from any start ...
+            assert _steady_residual(tight, motion) < 1e-12        # ... but one without leakage
+
+
+def _steady_residual(act, motion):
+    """Smallest residual of the steady two-chamber equations (P1, P2 and the opening u, a second-order valve at
+    rest at u) for the motion ``x, v, a, ..., f_d, ..., delta``: scipy least squares from a grid of starts,
+    flows scaled by the piston's displacement flow."""
+    import scipy.optimize
+
+    x, v, a, _, _, f_d, _, delta = motion
+    q = act.parameters
+
+    def residual(z):
+        P1, P2, u = z
+        state = (x, v, P1, P2, u, 0.0)
+        rates = act.derivatives(state, u, f_d, delta)
+        V1, V2 = q.V1_0 + q.A1 * x, q.V2_0 - q.A2 * x
+        flow = q.A1 * abs(v)
+        return [rates[2] * V1 / q.beta_e / flow, rates[3] * V2 / q.beta_e / flow,
+                (act.outputs(state, f_d)[2] - a) / (abs(a) + 1.0)]
+
+    best = math.inf
+    for P1 in np.linspace(0.1, 0.9, 5) * q.P_s:
+        for P2 in np.linspace(0.1, 0.9, 5) * q.P_s:
+            for u in (-0.1, -0.01, 0.01, 0.1):
+                sol = scipy.optimize.least_squares(residual, [P1, P2, u], x_scale=[1e6, 1e6, 0.01],
+                                                   bounds=([q.P_t, q.P_t, -q.spool_limit], [q.P_s, q.P_s, q.spool_limit]))
+                best = min(best, 2 * sol.cost)
+    return best

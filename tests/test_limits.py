@@ -139,7 +139,8 @@ def test_one_valve_direction(paper):
 def test_every_code_has_a_threshold_with_a_source():
     assert set(THRESHOLDS) == {"bandwidth_above_natural_frequency", "crossover_above_valve_bandwidth",
                                "sampling_too_slow_for_bandwidth", "scenario_beyond_flow_capacity",
-                               "scenario_beyond_force_capacity", "plant_default_used", "one_valve_direction"}
+                               "scenario_beyond_force_capacity", "plant_default_used", "one_valve_direction",
+                               "leakage_reverses_valve"}
     assert all(t["source"] and t["rule"] for t in THRESHOLDS.values())
 
 

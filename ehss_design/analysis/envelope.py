@@ -168,8 +168,10 @@ class OperatingEnvelope(Result):
     rest : list of int
         Indices of the points at rest (mid-stroke, nominal plant).
     infeasible : list of dict
-        Scenario samples the plant cannot follow at any command (``|P_L| >= P_s``
-        on the side the flow needs): ``scenario``, ``time``, ``P_L``, ``uncertainty``.
+        Scenario samples at which the plant has no quasi-static state at any command:
+        ``scenario``, ``time``, ``P_L``, ``uncertainty``, ``cause`` (``"capacity"``: ``|P_L| >= P_s``
+        on the side the flow needs, or a chamber below tank pressure; ``"leakage"``: the
+        leakage reverses the valve's opening there, see ``_quasi_static_retry``).
     peak_command : dict
         Scenario name -> largest ``|u|`` [V] the reference needs (nominal plant).
     samples_per_scenario : int
@@ -306,7 +308,8 @@ def _envelope(design, samples):
         for scenario in design.scenarios:
             duration = scenario.duration or design.table("simulation")["duration"]
             rows, bad = _scenario_samples(plant, scenario, duration, samples)
-            infeasible += [{"scenario": scenario.name, "time": r[0], "P_L": r[3], "uncertainty": dict(label)}
+            infeasible += [{"scenario": scenario.name, "time": r[0], "P_L": r[3], "uncertainty": dict(label),
+                           "cause": "capacity"}
                            for r in bad]
             if not label:
                 peak[scenario.name] = max((abs(r[6]) for r, _ in rows), default=math.nan) if not bad else math.inf
@@ -433,6 +436,33 @@ def quasi_static_state(actuator, x_p, v, a, f_d, delta, guess, scales):
     return None
 
 
+#: The leakage coefficients of a plant model (``_quasi_static_retry`` sets them to zero).
+_LEAKAGE_PARAMETERS = ("C_i", "C_e")
+
+
+def _quasi_static_retry(actuator, motion, rest, scales):
+    """``(found, cause)``: the quasi-static state from the motion's leak-free state, or None and why there is none.
+
+    Newton from the previous sample stalls where the opening changes sign; it is
+    restarted from the state of the same motion without leakage. That failing too,
+    the cause is ``"leakage"`` when the motion has a leak-free state, else ``"capacity"``.
+    With leakage, the flow the valve must give chamber 1, ``A1 v + C_i (P1 - P2) + C_e P1``,
+    and the flow it must take from chamber 2, ``A2 v + C_i (P1 - P2) - C_e P2``, can have
+    opposite signs (a single-rod cylinder at low speed): no valve opening gives both. That
+    is no lack of flow or force.
+    """
+    names = actuator.parameters._fields
+    leaks = {k: 0.0 for k in _LEAKAGE_PARAMETERS if k in names and getattr(actuator.parameters, k)}
+    tight = None
+    if leaks:
+        tight = quasi_static_state(dataclasses.replace(actuator, parameters=actuator.parameters._replace(**leaks)),
+                                   *motion, rest, scales)
+    if tight is None:
+        return None, "capacity"
+    found = quasi_static_state(actuator, *motion, tight[0], scales)
+    return (found, None) if found is not None else (None, "leakage")
+
+
 def _controllable_padded(A, b, C, scales):
     """``(A, b, C)`` in scaled states with the modes the command does not reach replaced by decoupled fast ones.
 
@@ -523,10 +553,14 @@ def _actuator_envelope(design, samples):
             x_d, dx_d, ddx_d, _, _, f_d, _, delta = scenario.signals(times)
             guess, previous, commands = x0.copy(), None, []
             for k, t in enumerate(times):
-                found = quasi_static_state(actuator, x_d[k], dx_d[k], ddx_d[k], f_d[k], delta[k], guess, scales)
+                motion = (x_d[k], dx_d[k], ddx_d[k], f_d[k], delta[k])
+                found = quasi_static_state(actuator, *motion, guess, scales)
+                if found is None:           # Newton from the last point may stall where the opening changes sign
+                    found, cause = _quasi_static_retry(actuator, motion, x0, scales)
                 if found is None:           # (P_L: the lumped model's load pressure of the same motion)
                     infeasible.append({"scenario": scenario.name, "time": float(t), "uncertainty": dict(label),
-                                       "P_L": float((plant.m * ddx_d[k] + plant.B * dx_d[k] + f_d[k]) / plant.A)})
+                                       "P_L": float((plant.m * ddx_d[k] + plant.B * dx_d[k] + f_d[k]) / plant.A),
+                                       "cause": cause})
                     previous = None
                     continue
                 x, u = found
@@ -544,7 +578,8 @@ def _actuator_envelope(design, samples):
                     add(actuator, label, precord, px, pu, -math.copysign(1.0, previous[2]))
                 previous = (x.copy(), u, spool, record)
             if not label:
-                bad = any(r["scenario"] == scenario.name and not r["uncertainty"] for r in infeasible)
+                bad = any(r["scenario"] == scenario.name and not r["uncertainty"] and r["cause"] == "capacity"
+                          for r in infeasible)
                 peak[scenario.name] = math.inf if bad else max(commands, default=math.nan)
     return OperatingEnvelope(points=kept.points, rest=sorted(set(rest)), infeasible=infeasible, peak_command=peak,
                              samples_per_scenario=samples, corners=len(corners), A=np.array(kept.A),
@@ -638,6 +673,15 @@ class EnvelopeLoops:
         few elementwise operations per mode on the frequency grid (the
         envelope has thousands of points).
         """
+        return np.concatenate(list(self._responses(omega, index)), axis=0)
+
+    def margins(self, omega, index=None) -> dict:
+        """:func:`grid_margins_many` of every point's ``L(j w)``, block by block (``{name: (N,) array}``)."""
+        blocks = [grid_margins_many(L, omega) for L in self._responses(omega, index)]
+        return {key: np.concatenate([b[key] for b in blocks]) for key in blocks[0]}
+
+    def _responses(self, omega, index=None):
+        """``L(j w)`` of blocks of :data:`_CHUNK` points, in order."""
         e = self.envelope
         idx = slice(None) if index is None else np.asarray(index)
         w = np.asarray(omega, dtype=float)
@@ -650,8 +694,7 @@ class EnvelopeLoops:
         left = e.C[idx] @ V                                                           # (N, 3, n)
         right = np.linalg.solve(V, e.B[idx][:, :, None].astype(complex))[:, :, 0]     # (N, n)
         residues = left * right[:, None, :]                                           # (N, 3, n)
-        out = np.empty((lam.shape[0], w.size), dtype=complex)
-        for start in range(0, lam.shape[0], _CHUNK):
+        for start in range(0, max(lam.shape[0], 1), _CHUNK):
             chunk = slice(start, start + _CHUNK)
             r, poles = residues[chunk], lam[chunk]
             total = np.zeros((poles.shape[0], w.size), dtype=complex)
@@ -660,8 +703,7 @@ class EnvelopeLoops:
                 for i in range(1, K.shape[1]):
                     numerator += K[None, :, i] * r[:, i, k, None]
                 total += numerator / (s[None, :] - poles[:, k, None])
-            out[chunk] = -total
-        return out
+            yield -total
 
 
 #: Operating points per block of :meth:`EnvelopeLoops.loop_response` (keeps the block's arrays in cache).

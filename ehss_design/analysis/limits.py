@@ -71,6 +71,13 @@ THRESHOLDS = {
         "source": "Merritt 1967, ch. 5: a valve delivers its largest power at P_L = 2 P_s / 3; above it the "
                   "flow, and with it the velocity, falls to zero at P_L = P_s",
     },
+    "leakage_reverses_valve": {
+        "rule": "scenario samples with no steady valve opening because the cylinder's leakage exceeds one "
+                "chamber's displacement flow (single-rod cylinder at low speed): the valve's opening reverses "
+                "there, and the envelope has no linearisation at those samples",
+        "source": "flow continuity of each chamber (Merritt 1967, ch. 6): A1 v + C_i (P1 - P2) + C_e P1 in and "
+                  "A2 v + C_i (P1 - P2) - C_e P2 out need one sign of the opening",
+    },
     "plant_default_used": {
         "rule": "a [plant] key left out of the design file, so that the paper's value (Table 1) is used",
         "source": "the design file: the toolkit cannot know the actuator's parameters",
@@ -283,12 +290,11 @@ def envelope_margins(loops) -> dict:
     (closest to 1 in log), ``sensitivity_peak`` and ``delay_margin_s``:
     ``{"at_rest", "worst", "worst_point"}``.
     """
-    from ehss_design.analysis.envelope import grid_margins_many
     from ehss_design.analysis.margins import FREQUENCY_RANGE, frequency_grid
 
     env = loops.envelope
     w = frequency_grid(FREQUENCY_RANGE[0], FREQUENCY_RANGE[1], ENVELOPE_FREQUENCY_POINTS)
-    margins = grid_margins_many(loops.loop_response(w), w)
+    margins = loops.margins(w)
     rest = env.rest[0]
     out = {}
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -365,7 +371,18 @@ def scenario_warnings(design, envelope=None) -> list:
                 f"(above {100 * limit:.3g} % the valve's flow falls, to none at 100 %)",
                 {"scenario": s.name, "peak_force_N": peak_force, "force_capacity_N": float(capacity[k]),
                  "fraction": ratio, "threshold": limit}))
-        bad = [b for b in env.infeasible if b["scenario"] == s.name and not b["uncertainty"]]
+        own = [b for b in env.infeasible if b["scenario"] == s.name and not b["uncertainty"]]
+        bad = [b for b in own if b.get("cause", "capacity") == "capacity"]
+        leaking = [b for b in own if b.get("cause") == "leakage"]
+        if leaking:
+            out.append(DesignWarning(
+                "leakage_reverses_valve",
+                f"scenario {s.name} has no steady valve opening at {len(leaking)} of its "
+                f"{env.samples_per_scenario} samples (first at t = {leaking[0]['time']:.4g} s): the cylinder's "
+                "leakage exceeds one chamber's displacement flow there, so the valve's opening reverses; the "
+                "margins over the envelope leave these samples out (without leakage the motion has a steady state)",
+                {"scenario": s.name, "samples": len(leaking), "first_time_s": leaking[0]["time"],
+                 "times_s": [b["time"] for b in leaking]}))
         need = env.peak_command.get(s.name, math.nan)
         if bad or (math.isfinite(u_max) and need > u_max):
             v = float(np.abs(dx_d).max())

@@ -37,6 +37,7 @@ from ehss_design.analysis.margins import sampled_phase_margin
 from ehss_design.design import discrete, registry
 from ehss_design.design.loops import design_plant_system
 from ehss_design.errors import InputError
+from ehss_design.numerics import stacked_expm
 from ehss_design.results import Result, vector_fields
 from ehss_design.threads import on_one_blas_thread
 
@@ -306,7 +307,7 @@ class EnvelopeSampled:
             block = np.zeros((N, n + 1, n + 1))
             block[:, :n, :n] = A * Ts
             block[:, :n, n] = B * Ts
-            phi = scipy.linalg.expm(block)
+            phi = stacked_expm(block)
             if len(self._plant_cache) > 64:
                 self._plant_cache.clear()
             self._plant_cache[key] = (phi[:, :n, :n], phi[:, :n, n:], self._C[idx])
