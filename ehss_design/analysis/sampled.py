@@ -297,6 +297,7 @@ class EnvelopeSampled:
         self._B = env.B / scale[None, :]
         self._C = env.C * scale[None, None, :]
         self._plant_cache = {}
+        self._radii = {}
 
     def _plant(self, Ts, index):
         key = (float(Ts), None if index is None else tuple(index))
@@ -346,7 +347,12 @@ class EnvelopeSampled:
 
     def radii(self, Ts, delay: int = 0, index=None) -> np.ndarray:
         """Spectral radius of the sampled closed loop per point (< 1: stable)."""
-        return np.abs(np.linalg.eigvals(self.closed(Ts, delay, index))).max(axis=1)
+        key = (float(Ts), int(delay), None if index is None else tuple(np.asarray(index).tolist()))
+        if key not in self._radii:
+            if len(self._radii) > 256:
+                self._radii.clear()
+            self._radii[key] = np.abs(np.linalg.eigvals(self.closed(Ts, delay, index))).max(axis=1)
+        return self._radii[key]
 
 
 @dataclasses.dataclass(frozen=True)
