@@ -11,6 +11,7 @@ import json
 import math
 import socket
 import threading
+import time
 from pathlib import Path
 
 import control
@@ -349,6 +350,36 @@ def test_compute_stages_stops_when_no_longer_current():
     calls = iter([True, False])
     names = [s.name for s in compute_stages(Design.paper(), current=lambda: next(calls, False))]
     assert names == ["linear"]
+
+
+def test_the_page_computes_a_value_it_already_computes_once(press):
+    """A slider sends its last value twice: the second is no new change (no new computation); a new value is."""
+    pytest.importorskip("bokeh")
+    from bokeh.document import Document
+
+    from ehss_design.presentation.app.page import DesignPage
+
+    page = DesignPage(Document(), press)
+    try:
+        first = page.worker.generation                  # the first views
+        page.change("observer.bandwidth", 410.0)
+        page.change("observer.bandwidth", "410")        # the same design, as typed
+        assert page.worker.generation == first + 1
+        page.change("observer.bandwidth", 420.0)
+        assert page.worker.generation == first + 2
+        page.change("observer.bandwidth", "-1")         # refused: nothing computed, the error beside the field
+        assert page.worker.generation == first + 2 and "observer.bandwidth" in page.errors["observer.bandwidth"].text
+        deadline = time.monotonic() + 120
+        while page.good != page.session.design:        # until the views show 420 rad/s (its linear stage)
+            assert time.monotonic() < deadline
+            for callback in list(page.doc.session_callbacks):    # what the server's loop would run
+                page.doc.remove_next_tick_callback(callback)
+                callback.callback()
+            time.sleep(0.05)
+        page.change("observer.bandwidth", "420")        # back to the shown value: the error goes, nothing computed
+        assert page.worker.generation == first + 2 and page.errors["observer.bandwidth"].text == ""
+    finally:
+        page.worker.close()
 
 
 # ----------------------------------------------------------------------------- the frequency response

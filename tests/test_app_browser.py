@@ -13,7 +13,8 @@ bandwidths move. On ``examples/servo_actuator.toml`` the ``[valve]`` fields
 for the same file; on a small press with a quick ``[tune]`` the tune button
 runs ``ehss-design tune`` and the page shows the tuned design. The latencies (change
 to the phase margin shown; change to every view updated) are printed and
-written to the server's log; nothing is asserted on them. Set
+written to the server's log; nothing is asserted on them (the drag itself takes
+seconds on a loaded machine: the browser handles each mouse step). Set
 ``EHSS_APP_SCREENSHOT=FILE.png`` to keep a screenshot of the page (the README's).
 Skips, saying why, only without Chromium or the ``playwright`` package.
 """
@@ -216,6 +217,7 @@ def test_moving_the_observer_bandwidth_slider_gives_the_command_lines_phase_marg
     start = time.perf_counter()
     page.mouse.move(box["x"] + box["width"] / 2 + 15, y, steps=4)    # about 1.5 times the bandwidth
     page.mouse.up()
+    released = time.perf_counter()
     new_bandwidth = None
     while time.perf_counter() - start < 120:
         text = page.locator(".ehss-observer-bandwidth input").input_value()
@@ -226,7 +228,7 @@ def test_moving_the_observer_bandwidth_slider_gives_the_command_lines_phase_marg
     shown = time.perf_counter() - start
     assert new_bandwidth is not None and new_bandwidth > old_bandwidth
     _wait_updated(page)
-    every = time.perf_counter() - start
+    every = time.perf_counter() - released
     while True:           # the drag may send several values: the one shown once the page stays updated
         new_bandwidth = float(page.locator(".ehss-observer-bandwidth input").input_value())
         page.wait_for_timeout(1000)
@@ -244,7 +246,8 @@ def test_moving_the_observer_bandwidth_slider_gives_the_command_lines_phase_marg
     assert _limit(page, "crossover_rad_s") != crossover_before
     with capsys.disabled():
         print(f"\napp latency (browser): observer bandwidth {old_bandwidth:g} -> {new_bandwidth:g} rad/s: phase "
-              f"margin shown {1e3 * shown:.0f} ms after the slider moved, every view {1e3 * every:.0f} ms "
+              f"margin changed {1e3 * shown:.0f} ms after the drag began (the drag took {1e3 * (released - start):.0f} "
+              f"ms), every view updated {1e3 * max(every, 0.0):.0f} ms after the release "
               f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
     screenshot = os.environ.get("EHSS_APP_SCREENSHOT")
     if screenshot:                 # down to the requirements and the limits (the fields go on below)

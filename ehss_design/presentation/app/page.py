@@ -92,6 +92,7 @@ class DesignPage:
         self._syncing = False
         self._changed = {}              # generation -> (key, value text, time of the change)
         self._limits_shown = None       # (limits, warnings) of the limits panel
+        self._submitted = None          # the design last sent to the worker
         self.latencies = []             # (key, stage, seconds from the change to the view update)
         self.worker = LatestOnly(self._work, self._deliver)
         self._build()
@@ -313,6 +314,12 @@ class DesignPage:
                 self.status.text = f"<span style='color:#b2182b'>not applied: {html.escape(str(exc))}</span>"
                 log.info("change %s = %r refused: %s", key, value, exc)
                 return
+            if design == self._submitted:   # the design last computed (a slider sends its last value twice)
+                if design == self.good:
+                    self.errors[key].text = ""
+                    self.status.text = (f"<b>updated</b> {html.escape(key)} = {html.escape(str(value))}: "
+                                        "the views show this design")
+                return
             self.errors[key].text = ""
             controller = self.session.controller
             self.session.accept(design)
@@ -324,6 +331,7 @@ class DesignPage:
                 if new is not None:
                     self._sync(key, position=p.position(new))
         generation = self.worker.submit(self.session.design)
+        self._submitted = self.session.design
         self._limits_shown = None
         self._changed[generation] = (key, value, started)
         self._stale(self.linear_figures + self.run_figures, True)
