@@ -462,6 +462,11 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     pairs = _pairs(designed, eig)
     w = margins_.frequency_grid()
     margins = margins_.loop_margins(loop, w)
+    delay = design.actuator.transport_delay
+    if delay > 0.0:      # the loop has the delay's Pade approximant: its margins with the exact delay instead
+        from ehss_design.model.actuators import pade_state_space
+
+        margins = margins_.with_exact_delay(margins, delay, control.ss2tf(control.ss(*pade_state_space(delay))), w)
     curves = _curves(closed, margins.loop, w)
 
     noise_gain, noise_frequency = _noise_gain(design, c, op, scale, w)
@@ -483,6 +488,13 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
         settings["true_plant"] = design.true_plant.to_dict()
     if not design.actuator.is_paper:   # (the paper's model is implied, so its results stay as they were)
         settings["actuator"] = design.actuator.to_dict()
+    if delay > 0.0:
+        from ehss_design.model.actuators import PADE_ORDER
+
+        settings["transport_delay"] = {
+            "delay_s": delay, "pade_order": PADE_ORDER,
+            "exact": ["gain_margin", "phase_margin_deg", "delay_margin_s", "modulus_margin", "sensitivity_peak"],
+            "pade": ["eigenvalues", "disk margins", "nyquist", "curves", "sampling"]}
     analysis = ClosedLoopAnalysis(
         controller=c.name, settings=settings, operating_point=op, eigenvalues=eig,
         stable=bool(np.all(computed.real < 0)), designed_eigenvalues=designed,

@@ -51,6 +51,7 @@ import numpy as np
 
 from ehss_design.errors import InputError
 from ehss_design.model import plant as plant_equations
+from ehss_design.model.actuators import PADE_ORDER
 from ehss_design.model.jerk_form import jerk_coefficients
 from ehss_design.model.uncertainty import Uncertainty
 from ehss_design.results import Result, attached
@@ -347,7 +348,8 @@ def _actuator_scales(actuator, plant) -> np.ndarray:
     sizes = {"m": plant.stroke, "m/s": plant.k_t * math.sqrt(plant.P_s) / plant.A, "Pa": plant.P_s, "V": 1.0}
     rates = [abs(z) for z in np.linalg.eigvals(_actuator_linear(actuator, actuator.initial_state(0.0), 0.0, 0.0)[0])]
     sizes["V/s"] = max(rates + [1.0])                      # a spool velocity: 1 V over the fastest mode's time
-    units = [state.unit for state in actuator.model.states] + list(actuator.sensor_filter.units)
+    units = [state.unit for state in actuator.model.states] + ["V"] * (PADE_ORDER if actuator.transport_delay else 0) \
+        + list(actuator.sensor_filter.units)
     return np.array([sizes.get(unit, 1.0) for unit in units])
 
 
@@ -360,6 +362,12 @@ def _actuator_linear(actuator, x, u, f_d):
     lin = models.linearize(actuator, x, u, f_d)
     rows = [0, 1, 4 if actuator.acceleration_from_pressures else 2]    # the raw x3: true or from pressures
     A, b, C = np.asarray(lin.A, float), np.asarray(lin.B, float)[:, 0], np.asarray(lin.C, float)[rows]
+    delay = actuator.delay_state_space()
+    if delay is not None:                # the transport delay's Pade approximant before the valve: states last
+        Ad, Bd, Cd, Dd = delay
+        nd = Ad.shape[0]
+        A = np.block([[A, b[:, None] @ Cd], [np.zeros((nd, A.shape[0])), Ad]])
+        b, C = np.concatenate([b * Dd[0, 0], Bd[:, 0]]), np.hstack([C, np.zeros((3, nd))])
     sensors = actuator.sensor_filter
     if sensors.direct:
         return A, b, C

@@ -46,6 +46,7 @@ from ehss_design.results import Result, attached, vector_fields
 __all__ = [
     "FREQUENCY_RANGE", "FREQUENCY_POINTS", "frequency_grid", "as_transfer_function",
     "LoopMargins", "loop_margins", "axis_poles", "delay_margin", "modulus_margin", "sampled_phase_margin",
+    "with_exact_delay",
 ]
 
 #: Dense loop sweep [rad/s] and its number of (log-spaced) points.
@@ -334,6 +335,66 @@ def loop_margins(loop, omega=None) -> LoopMargins:
         frequency_grid={"min": float(w[0]), "max": float(w[-1]), "points": int(w.size)},
         loop=tf,
     )
+
+
+# ----------------------------------------------------------------------------- a pure delay in the loop
+
+def _roots_on_grid(fun, omega):
+    """Every sign change of ``fun`` between neighbours of the grid ``omega``, refined by :func:`scipy.optimize.brentq`."""
+    values = np.array([fun(w) for w in omega])
+    roots = []
+    for k in np.nonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)[0]:
+        roots.append(float(scipy.optimize.brentq(fun, omega[k], omega[k + 1], xtol=1e-14, rtol=1e-13)))
+    return roots
+
+
+def with_exact_delay(margins: LoopMargins, delay: float, approximant=None, omega=None) -> LoopMargins:
+    """``margins`` of ``L`` with the gain, phase, delay and modulus margins of ``L(s) e^{-s delay}``, exactly.
+
+    ``margins.loop`` is ``L`` without the delay, or with the rational
+    ``approximant`` of it in series (a Pade all-pass, divided out exactly on the
+    imaginary axis). On ``s = jw`` the delay is the unit-modulus factor
+    ``e^{-j w delay}``: the gain crossovers stay where they are, the phase
+    margin at each drops by ``w delay`` (in degrees), the phase crossovers are
+    the roots of ``Im L(jw) e^{-j w delay} = 0`` with a negative real part
+    (sign changes on the grid, refined), the modulus margin is ``inf |1 +
+    L e^{-j w delay}|`` over the grid (refined around its minimum). The disk
+    margins, the poles and the Nyquist count stay those of ``margins.loop``
+    (the approximant's, where one is given).
+    """
+    tf = margins.loop
+    w = frequency_grid() if omega is None else np.asarray(omega, dtype=float)
+
+    def L(freq):
+        value = complex(evaluate(tf, 1j * freq)) * complex(np.exp(-1j * freq * delay))
+        return value / complex(evaluate(approximant, 1j * freq)) if approximant is not None else value
+
+    wgcs = [float(v) for v in margins.gain_crossover_frequencies]
+    pms = [float((math.degrees(np.angle(L(f))) + 180.0 + 180.0) % 360.0 - 180.0) for f in wgcs]
+    i_pm = int(np.argmin(np.abs(pms))) if pms else None
+    wpcs = [f for f in _roots_on_grid(lambda f: L(f).imag, w) if L(f).real < 0]
+    gms = [1.0 / abs(L(f)) for f in wpcs]
+    with np.errstate(divide="ignore"):
+        i_gm = int(np.argmin(np.abs(np.log(gms)))) if gms else None
+    rd = np.array([abs(1.0 + L(f)) for f in w])
+    k = int(np.argmin(rd))
+    mm, w_mm = float(rd[k]), float(w[k])
+    lw = np.log(w)
+    lo, hi = lw[max(k - 1, 0)], lw[min(k + 1, lw.size - 1)]
+    if hi > lo:
+        res = scipy.optimize.minimize_scalar(lambda t: abs(1.0 + L(math.exp(t))), bounds=(lo, hi), method="bounded",
+                                             options={"xatol": 1e-10})
+        if res.fun < mm:
+            mm, w_mm = float(res.fun), math.exp(res.x)
+    gm = float(gms[i_gm]) if i_gm is not None else math.inf
+    return dataclasses.replace(
+        margins, gain_margin=gm, gain_margin_db=_db(gm),
+        phase_margin_deg=float(pms[i_pm]) if i_pm is not None else math.inf,
+        delay_margin_s=delay_margin(wgcs, pms), modulus_margin=mm,
+        sensitivity_peak=1.0 / mm if mm > 0 else math.inf, sensitivity_peak_frequency=w_mm,
+        stationary_modulus_margin=mm, stationary_modulus_margin_frequency=w_mm,
+        phase_crossover_frequency=float(wpcs[i_gm]) if i_gm is not None else math.nan,
+        phase_margins_deg=pms, phase_crossover_frequencies=wpcs, gain_margins=gms)
 
 
 # ----------------------------------------------------------------------------- discrete loops

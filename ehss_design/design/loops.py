@@ -98,7 +98,9 @@ def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str
     without filters); inputs ``u`` [V], ``f_d`` [N]; outputs ``x1, x2, x3``, what
     the controllers receive (``C s + D m`` of the raw signals ``m``: position,
     velocity, and the true acceleration or the one reconstructed from the
-    chamber pressures), and ``P_L``.
+    chamber pressures), and ``P_L``. With ``[valve] transport_delay`` the command
+    passes its (:data:`~ehss_design.model.actuators.PADE_ORDER`) Pade approximant
+    first (states ``delay_1 ...`` after the sensors').
     """
     import control
 
@@ -107,22 +109,32 @@ def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str
     model, p = actuator.model, actuator.parameters
     n = len(model.states)
     sensors = actuator.sensor_filter
+    ns = sensors.n_states
     A, B, C, D = (np.asarray(M, dtype=float) for M in (sensors.A, sensors.B, sensors.C, sensors.D))
+    delay = actuator.delay_state_space()      # the transport delay's Pade approximant before the valve
+
+    def valve_command(x, w):
+        if delay is None:
+            return float(w[0])
+        Ad, Bd, Cd, Dd = delay
+        return float(Cd[0] @ np.asarray(x[n + ns:], float) + Dd[0, 0] * w[0])
 
     def updfcn(t, x, w, params):
         delta = perturbation(t) if perturbation is not None else 0.0
         q = tuple(map(float, x[:n]))
-        rates = model.derivatives(q, float(w[0]), float(w[1]), delta, p)
-        if not sensors.n_states:
-            return np.array(rates, dtype=float)
-        raw = np.array(actuator.raw_measurements(q, float(w[1])))
-        return np.concatenate([np.array(rates, dtype=float), A @ np.asarray(x[n:], float) + B @ raw])
+        rates = [np.array(model.derivatives(q, valve_command(x, w), float(w[1]), delta, p), dtype=float)]
+        if ns:
+            raw = np.array(actuator.raw_measurements(q, float(w[1])))
+            rates.append(A @ np.asarray(x[n:n + ns], float) + B @ raw)
+        if delay is not None:
+            rates.append(delay[0] @ np.asarray(x[n + ns:], float) + delay[1][:, 0] * float(w[0]))
+        return np.concatenate(rates)
 
     def outfcn(t, x, w, params):
         q = tuple(map(float, x[:n]))
         out = model.outputs(q, float(w[1]), p)
         raw = np.array([out[0], out[1], out[4] if actuator.acceleration_from_pressures else out[2]])
-        y = C @ np.asarray(x[n:], float) + D @ raw if not sensors.direct else raw
+        y = C @ np.asarray(x[n:n + ns], float) + D @ raw if not sensors.direct else raw
         return np.array([y[0], y[1], y[2], out[3]], dtype=float)
 
     return control.nlsys(updfcn, outfcn, inputs=[u_name, "f_d"], outputs=PLANT_OUTPUTS,

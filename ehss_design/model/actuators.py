@@ -55,7 +55,7 @@ from ehss_design.model.sensors import ACCELERATION_SOURCES, VELOCITY_SOURCES, se
 __all__ = [
     "State", "Parameter", "PlantModel", "Actuator", "register", "unregister", "get", "names", "models",
     "actuator_of", "linearize", "LinearModel", "symbolic_equations", "TABLES", "GRAVITY",
-    "ACCELERATION_SOURCES", "orifice_coefficient", "models_reference",
+    "ACCELERATION_SOURCES", "orifice_coefficient", "models_reference", "PADE_ORDER", "pade_state_space",
 ]
 
 #: Standard gravity [m/s^2].
@@ -171,6 +171,7 @@ class Actuator:
     model: PlantModel
     parameters: tuple
     sensors: dict = dataclasses.field(default_factory=lambda: dict(SENSORS_DEFAULT))
+    transport_delay: float = 0.0
 
     @property
     def name(self) -> str:
@@ -198,8 +199,15 @@ class Actuator:
 
     @property
     def loop_state_names(self) -> tuple:
-        """The plant states the controller's loop integrates: the model's, then the sensors' filter states."""
-        return self.model.state_names + self.sensor_filter.states
+        """The plant states of the loop's state spaces: the model's, the sensors' filter states, then the
+        :data:`PADE_ORDER` states of the transport delay's Pade approximant (none without a delay)."""
+        delay = tuple(f"delay_{i + 1}" for i in range(PADE_ORDER)) if self.transport_delay > 0.0 else ()
+        return self.model.state_names + self.sensor_filter.states + delay
+
+    def delay_state_space(self) -> tuple:
+        """``(A, B, C, D)`` of the (:data:`PADE_ORDER`, :data:`PADE_ORDER`) Pade approximant of
+        ``e^{-s tau_d}`` (:func:`pade_state_space`); None without a transport delay."""
+        return pade_state_space(self.transport_delay) if self.transport_delay > 0.0 else None
 
     def raw_measurements(self, x, f_d=0.0) -> tuple:
         """``m = (m1, m2, m3)`` at the model state ``x``: position, velocity, acceleration source (no noise)."""
@@ -209,7 +217,8 @@ class Actuator:
     def loop_initial_state(self, f_d: float = 0.0) -> tuple:
         """:attr:`loop_state_names` at rest under ``f_d`` [N]: the model's rest state and the filters' at rest."""
         x = self.initial_state(f_d)
-        return x + tuple(float(v) for v in self.sensor_filter.rest_state(self.raw_measurements(x, f_d)))
+        delay = (0.0,) * PADE_ORDER if self.transport_delay > 0.0 else ()     # the valve centred before t = 0
+        return x + tuple(float(v) for v in self.sensor_filter.rest_state(self.raw_measurements(x, f_d))) + delay
 
     def measurements_at_rest(self, f_d: float = 0.0) -> tuple:
         """``y = (x1, x2, x3)`` the controller reads at rest under ``f_d`` [N] (through the sensor filter)."""
@@ -219,7 +228,7 @@ class Actuator:
         n = len(self.model.states)
         f = self.sensor_filter
         m = np.array(self.raw_measurements(x[:n], f_d))
-        return tuple(float(v) for v in f.C @ np.array(x[n:]) + f.D @ m)
+        return tuple(float(v) for v in f.C @ np.array(x[n:n + f.n_states]) + f.D @ m)
 
     def derivatives(self, x, u, f_d=0.0, delta=0.0) -> tuple:
         """The model's state rates at ``x`` for command ``u`` [V], load ``f_d`` [N], perturbation ``delta``."""
@@ -238,7 +247,33 @@ class Actuator:
         """Model, label, states, parameters and sensors, JSON-safe."""
         return {"model": self.model.name, "label": self.model.label, "states": list(self.model.state_names),
                 "parameters": dict(self.parameters._asdict()), "sensors": dict(self.sensors),
-                "sensor_states": list(self.sensor_filter.states)}
+                "sensor_states": list(self.sensor_filter.states), "transport_delay": self.transport_delay}
+
+
+#: Order of the Pade approximant of the valve's transport delay in the state spaces (closed-loop poles, the
+#: sampled-data loop, the operating envelope); the continuous margins use the exact delay.
+PADE_ORDER = 3
+
+
+def pade_state_space(delay: float, order: int = PADE_ORDER) -> tuple:
+    """``(A, B, C, D)`` of the ``(order, order)`` Pade approximant of ``e^{-s delay}``.
+
+    ``P(s) = sum_k (-1)^k c_k (s delay)^k / sum_k c_k (s delay)^k`` with
+    ``c_k = (2n - k)! n! / ((2n)! k! (n - k)!)``: an all-pass (``|P(jw)| = 1``)
+    whose phase matches ``-w delay`` to order ``(w delay)^(2n+1)``; realised by
+    :func:`scipy.signal.tf2ss`.
+    """
+    import numpy as np
+    import scipy.signal
+
+    n = int(order)
+    c = [math.factorial(2 * n - k) * math.factorial(n) / (math.factorial(2 * n) * math.factorial(k)
+                                                          * math.factorial(n - k)) for k in range(n + 1)]
+    num = [(-1) ** k * c[k] * delay ** k for k in range(n, -1, -1)]
+    den = [c[k] * delay ** k for k in range(n, -1, -1)]
+    A, B, C, D = scipy.signal.tf2ss(num, den)
+    return (np.asarray(A, float), np.asarray(B, float).reshape(n, 1), np.asarray(C, float).reshape(1, n),
+            np.asarray(D, float).reshape(1, 1))
 
 
 # ----------------------------------------------------------------------------- the registry
@@ -643,6 +678,10 @@ VALVE_TABLE = Table("valve", "Servo-valve dynamics of the two_chamber model (the
     _key("damping", "number", "second-order damping ratio zeta_v", "", 0.7, 0.0, 100.0, False),
     _key("spool_limit", "number", "spool stop: the opening is clipped to +-spool_limit (inf: none)", "V",
          math.inf, 0.0, math.inf, False),
+    _key("transport_delay", "number", "pure delay tau_d of the command before the valve: exact e^(-s tau_d) in the "
+         "linearised margins, a Pade approximant in the state spaces, a command delay in the sampled "
+         "simulations (a whole number of RK4 steps); the continuous-controller simulation refuses it", "s", 0.0,
+         0.0, 1.0),
 ), owner="model.actuators")
 
 CYLINDER_TABLE = Table("cylinder", "Cylinder geometry and leakage of the two_chamber model. Chamber volumes "
@@ -841,7 +880,8 @@ def actuator_of(tables: dict) -> Actuator:
             if (key == "acceleration" and value in ("filter", "none")) or (key != "acceleration" and value != plain):
                 raise InputError(f"sensors.{key}", value, "needs an [actuator] model (the paper's lumped model runs "
                                  "with exact sensors): add [actuator] model = \"two_chamber\"")
-    actuator = dataclasses.replace(bound, sensors=sensors)
+    delay = _table(tables, "valve")["transport_delay"] if name.startswith("two_chamber") else 0.0
+    actuator = dataclasses.replace(bound, sensors=sensors, transport_delay=float(delay))
     actuator.__dict__["sensor_filter"] = filtered
     return actuator
 
@@ -1023,6 +1063,13 @@ Choices stated once for the two-chamber models:
   controller samples their outputs), the linearised loop has them in series between the plant and the
   controller, and the sampled-data analysis discretises plant and filters together under the
   zero-order hold. Noise enters the raw signals, before the filters.
+* **Transport delay** (`[valve] transport_delay` `tau_d`): a pure delay of the command before the valve.
+  The continuous margins (gain, phase, delay, modulus) take the exact `e^{-j w tau_d}` on the loop's
+  frequency response; every state space (closed-loop poles, disk margins and Nyquist count, the
+  sampled-data loop, the operating envelope) has its (3,3) Pade approximant `P(s) = (1 - x/2 + x^2/10 -
+  x^3/120) / (1 + x/2 + x^2/10 + x^3/120)`, `x = s tau_d`, before the valve; the sampled simulations
+  delay the held command by `tau_d`, a whole number of RK4 steps (whole samples and fractions of one);
+  the continuous-controller simulation refuses a delay.
 * **End stops** are a validity event (the run records leaving the stroke); a chamber volume at or
   below zero anywhere in the stroke is refused when the design is read.
 """

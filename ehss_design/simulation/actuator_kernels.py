@@ -19,8 +19,8 @@ Kernel arguments
 ``G``, ``M``, ``W``  gains, nominal model, windup signs (as for the paper's kernels);
 ``opts`` ``u_max`` (0: none), the three noise standard deviations, 1 if the controller estimates
 ``f_u``, 1 if the acceleration is reconstructed from the pressures, the position resolution [m],
-the sampled controller's mode (1: linear, ``Ad, Bd``; 2: Euler steps of its rates) and its
-computation delay [samples];
+the sampled controller's mode (1: linear, ``Ad, Bd``; 2: Euler steps of its rates), its
+computation delay [samples] and the valve's transport delay [RK4 steps] (``run_sampled`` only);
 ``Ad``, ``Bd``  the sampled controller's matrices (:mod:`ehss_design.design.discrete`; ``run_sampled``);
 ``F``   the sensor filter's ``A, B, C, D`` and rest gain, flattened
 (:meth:`ehss_design.model.sensors.SensorFilter.flat`; ``(0.0,)`` without sensor dynamics);
@@ -28,8 +28,10 @@ computation delay [samples];
 
 ``run_sampled`` is the sampled-data loop of :mod:`ehss_design.simulation.kernels`' ``run_sampled``
 on the actuator model: every ``hold`` steps the controller reads the sensors, computes its command
-and updates its state (the same generated ``discrete_*`` functions), the command reaches the valve
-``delay`` samples later and is held; the plant alone is integrated between samples.
+and updates its state (the same generated ``discrete_*`` functions), the command is held and
+reaches the valve ``delay`` samples later (the computation delay), then a further ``lag`` steps
+later (the valve's transport delay, ``[valve] transport_delay`` in whole RK4 steps: whole samples
+and any fraction of one at the step's resolution); the plant alone is integrated between samples.
 
 Sensors: the raw signals are ``x1`` quantised to the position resolution
 (``round(x / q) q``), ``x2`` and ``x3`` (true, or from the pressures), each
@@ -57,7 +59,7 @@ from ehss_design.simulation import kernels as base
 __all__ = ["kernel", "compile_kernel", "N_OPTIONS"]
 
 #: Entries of ``opts``.
-N_OPTIONS = 9
+N_OPTIONS = 10
 #: Bumped whenever the template changes meaning.
 TEMPLATE_VERSION = "3"
 
@@ -215,10 +217,12 @@ def _source(controller, model, digest, minimal: bool, ns: int = 0, direct: bool 
     signature = "S, h, n_steps, out_every, P, Q, G, M, W, opts, F, seed, run_index, store, out, states, acc"
 
     noise = "n1, n2, n3"
-    plant_call = "plant_stage({at}, ua, S, {jj}, p, F, %s, from_pressures, resolution)" % noise
+    plant_call = "plant_stage({at}, ua_now, S, {jj}, p, F, %s, from_pressures, resolution)" % noise
     stored = [f"            states[i, {k}] = q[{k}]" for k in range(nq)]
     sampled_init = (
         ["mode = int(opts[7])", "delay = int(opts[8])", "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0",
+         # the transport delay: the valve gets the held command of `lag` steps ago (centred before the first)
+         "lag = int(opts[9])", "line_u = np.zeros(max(lag, 1))", "line_r = np.zeros(max(lag, 1))", "slot = 0",
          "period = hold * h", "q = " + base._tuple(f"x[{i}]" for i in range(nqs)),
          "z = " + base._tuple(f"x[{nqs + i}]" for i in range(nz)),
          # the stored state xi_0 = z_0 - K v_0, so that the first corrected state is z_0
@@ -242,7 +246,14 @@ def _source(controller, model, digest, minimal: bool, ns: int = 0, direct: bool 
                   "        uh = saturate(urh, u_max)",
                   "        z = discrete_update(z, ys, rs, uh, urh, g, m, Ad, Bd, W, period, mode)"]
                + base.delay_line()
-               + ["    u_raw = ura", "    u = ua", "    fhat = fh",
+               + ["    if lag > 0:",
+                  "        held_u, held_r = line_u[slot], line_r[slot]",
+                  "        line_u[slot], line_r[slot] = ua, ura",
+                  "        slot = (slot + 1) % lag",
+                  "        ua_now, ura_now = held_u, held_r",
+                  "    else:",
+                  "        ua_now, ura_now = ua, ura",
+                  "    u_raw = ura_now", "    u = ua_now", "    fhat = fh",
                   "    k1, x3, jerk, pl = " + plant_call.format(at="q", jj="j"),
                   "    if n == next_out:",
                   "        i = n // out_every",

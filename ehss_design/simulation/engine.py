@@ -479,7 +479,29 @@ def _actuator_options(opts, actuator) -> tuple:
         extra = sensors["pressure_noise"] * math.hypot(p.A1, p.A2) / p.m
         sd3 = math.hypot(sd3, extra)
     return _floats([opts[0], opts[1], opts[2], sd3, opts[5], 1.0 if actuator.acceleration_from_pressures else 0.0,
-                    sensors.get("position_resolution", 0.0), opts[4], opts[6]])
+                    sensors.get("position_resolution", 0.0), opts[4], opts[6], 0.0])
+
+
+def _transport_delay_steps(actuator, options) -> int:
+    """``[valve] transport_delay`` in whole RK4 steps; refused for a continuous controller or a fractional step."""
+    delay = actuator.transport_delay
+    if delay <= 0.0:
+        return 0
+    if not options.hold_steps:
+        raise InputError("valve.transport_delay", delay, "is simulated only with a sampled controller (set [simulation] "
+                         "sample_period > 0: the command reaches the valve tau_d later); the continuous-controller "
+                         "simulation has no delay line")
+    steps = delay / options.step
+    if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+        raise InputError("valve.transport_delay", delay, f"must be a whole number of simulation steps "
+                         f"({options.step:g} s) in a simulation ({steps:.6g} steps)")
+    if round(steps) > MAX_DELAY_STEPS:
+        raise InputError("valve.transport_delay", delay, f"is {round(steps)} steps; the limit is {MAX_DELAY_STEPS}")
+    return int(round(steps))
+
+
+#: The longest transport delay a simulation holds [RK4 steps] (its delay line is allocated per run).
+MAX_DELAY_STEPS = 1_000_000
 
 
 def _check_actuator_step(actuator, options) -> None:
@@ -505,6 +527,7 @@ def _run_actuator(scenario, controller, gains, plant, G, M, Ad, Bd, W, opts, opt
     states = np.empty((n_out, len(actuator.model.states)))
     acc = np.zeros(kernels.N_ACC)
     Q, aopts = _floats(actuator.parameters), _actuator_options(opts, actuator)
+    aopts = aopts[:-1] + (float(_transport_delay_steps(actuator, options)),)
     sensors = actuator.sensor_filter
     check_served(controller, sensors)
     F = (0.0,) if sensors.direct else sensors.flat()
