@@ -300,3 +300,30 @@ def test_the_report_says_where_each_controller_reads_each_signal():
     assert data["ladrc"] == {"x1": "measured", "x2": "not read", "x3": "not read"}
     assert data["cfo"]["x3"].startswith("pressures")
     assert len(rows) == len(registry.names())
+
+
+def test_the_noise_gain_sees_the_anti_aliasing_filter():
+    """Position noise enters before the filter (as in the simulations): n1 -> u is -K1 F11 / (1 + L_F), i.e. the
+    unfiltered loop's path -K1 / (1 + L_0) times (1 + L_0) w_a / (s + w_a) / (1 + L_F), derived here."""
+    from ehss_design.analysis import closed_loop
+    from ehss_design.analysis.linearize import linearize_scaled
+    from ehss_design.design import loops
+
+    filtered, exact = _servo({"anti_aliasing_bandwidth": W_A}), _servo({})
+    c = registry.get("pid")
+
+    def path(design):
+        noisy = loops.closed_loop(design, c, measurement_noise=True)
+        op, scale, _, _ = closed_loop._linearised(design, c, 0.0)
+        lin = linearize_scaled(noisy, op.xeq, np.concatenate([op.ueq, np.zeros(3)]), scale=scale)
+        i, j = list(noisy.output_labels).index("u"), list(noisy.input_labels).index("n1")
+        return control.ss(lin.A, lin.B[:, j:j + 1], lin.C[i:i + 1], lin.D[i:i + 1, j:j + 1])
+
+    with_filter, without = path(filtered), path(exact)
+    L_f = closed_loop.linearized_loop(filtered, c)
+    L_0 = closed_loop.linearized_loop(exact, c)
+    for freq in (10.0, 1000.0, 10000.0):
+        s = 1j * freq
+        expected = complex(without(s)) * (1 + complex(L_0(s))) * (W_A / (s + W_A)) / (1 + complex(L_f(s)))
+        assert complex(with_filter(s)) == pytest.approx(expected, rel=1e-5)
+    assert abs(complex(with_filter(1e4j))) < 0.5 * abs(complex(without(1e4j)))   # attenuated above w_a

@@ -88,7 +88,7 @@ def plant_system(plant: PlantParameters = PlantParameters(), *, perturbation=Non
                          name=name)
 
 
-def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str = "plant"):
+def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str = "plant", noise_inputs=False):
     """An actuator model (:mod:`ehss_design.model.actuators`) and its sensors as a :class:`control.NonlinearIOSystem`.
 
     Generated from the model's one definition, its ``derivatives`` and
@@ -100,7 +100,9 @@ def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str
     velocity, and the true acceleration or the one reconstructed from the
     chamber pressures), and ``P_L``. With ``[valve] transport_delay`` the command
     passes its (:data:`~ehss_design.model.actuators.PADE_ORDER`) Pade approximant
-    first (states ``delay_1 ...`` after the sensors').
+    first (states ``delay_1 ...`` after the sensors'). With ``noise_inputs`` the
+    inputs ``n1, n2, n3`` add to the raw signals, before the sensors' filter (as
+    in the simulations).
     """
     import control
 
@@ -125,6 +127,8 @@ def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str
         rates = [np.array(model.derivatives(q, valve_command(x, w), float(w[1]), delta, p), dtype=float)]
         if ns:
             raw = np.array(actuator.raw_measurements(q, float(w[1])))
+            if noise_inputs:
+                raw = raw + np.asarray(w[2:5], float)
             rates.append(A @ np.asarray(x[n:n + ns], float) + B @ raw)
         if delay is not None:
             rates.append(delay[0] @ np.asarray(x[n + ns:], float) + delay[1][:, 0] * float(w[0]))
@@ -134,10 +138,13 @@ def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str
         q = tuple(map(float, x[:n]))
         out = model.outputs(q, float(w[1]), p)
         raw = np.array([out[0], out[1], out[4] if actuator.acceleration_from_pressures else out[2]])
+        if noise_inputs:
+            raw = raw + np.asarray(w[2:5], float)
         y = C @ np.asarray(x[n:n + ns], float) + D @ raw if not sensors.direct else raw
         return np.array([y[0], y[1], y[2], out[3]], dtype=float)
 
-    return control.nlsys(updfcn, outfcn, inputs=[u_name, "f_d"], outputs=PLANT_OUTPUTS,
+    inputs = [u_name, "f_d"] + (["n1", "n2", "n3"] if noise_inputs else [])
+    return control.nlsys(updfcn, outfcn, inputs=inputs, outputs=PLANT_OUTPUTS,
                          states=list(actuator.loop_state_names), name=name)
 
 
@@ -272,7 +279,8 @@ def closed_loop(design, controller, *, plant_model: str = "physical", perturbati
         Valve command limit [V] (``inf``: none).
     measurement_noise : bool
         Add inputs ``n1, n2, n3`` [m, m/s, m/s^2] to the measurements the
-        controller receives (``y_i = x_i + n_i``), for noise gains.
+        controller receives (``y_i = x_i + n_i``), for noise gains; with a sensor
+        filter they add to the raw signals before it (as in the simulations).
 
     Returns
     -------
@@ -283,9 +291,14 @@ def closed_loop(design, controller, *, plant_model: str = "physical", perturbati
     """
     import control
 
-    noisy = ["y1", "y2", "y3"] if measurement_noise else None
+    # noise before a sensor filter enters the plant block's raw signals; without one it adds to x1, x2, x3
+    filtered = measurement_noise and plant_model == "physical" and not design.actuator.sensor_filter.direct
+    noisy = ["y1", "y2", "y3"] if measurement_noise and not filtered else None
     c, block = _blocks(design, controller, u_max, measurements=noisy)
-    if plant_model == "physical":
+    if filtered:
+        plant_block = actuator_system(design.actuator, perturbation=perturbation, noise_inputs=True)
+        outputs = CLOSED_LOOP_OUTPUTS
+    elif plant_model == "physical":
         plant_block = design_plant_system(design, perturbation=perturbation)
         outputs = CLOSED_LOOP_OUTPUTS
     elif plant_model == "nominal":
@@ -295,8 +308,9 @@ def closed_loop(design, controller, *, plant_model: str = "physical", perturbati
         raise InputError("plant_model", plant_model, "must be physical or nominal")
     systems, inputs = [plant_block, block], list(CLOSED_LOOP_INPUTS)
     if measurement_noise:
-        systems += [control.summing_junction(inputs=[f"x{i}", f"n{i}"], output=f"y{i}", name=f"sensor{i}")
-                    for i in (1, 2, 3)]
+        if not filtered:
+            systems += [control.summing_junction(inputs=[f"x{i}", f"n{i}"], output=f"y{i}", name=f"sensor{i}")
+                        for i in (1, 2, 3)]
         inputs += ["n1", "n2", "n3"]
     return control.interconnect(systems, inplist=inputs, outlist=outputs, inputs=inputs, outputs=outputs,
                                 name=f"{c.name}_closed_loop")
