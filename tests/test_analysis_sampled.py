@@ -135,3 +135,15 @@ def test_design_discretization_selects_the_reported_method(points):
     assert r.sampling_method == "tustin" and r.max_sampling_period_s == r.sampling["tustin"].max_stable_period_s
     r = closed_loop.analyze_closed_loop(design, "pid", sampling=("zoh",))
     assert r.max_sampling_period_s is None and set(r.sampling) == {"zoh"}
+
+
+def test_balancing_a_plant_whose_scalings_pass_2_to_the_63_is_silent_and_keeps_its_eigenvalues():
+    """scipy's matrix_balance casts scalings above 2^63 to int for its permutation (a harmless RuntimeWarning
+    that reached tune's output); _balanced keeps it out and the eigenvalues are the plant's."""
+    A = np.array([[0.0, 1e30, 0.0], [1e-30, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    plant = control.ss(A, np.ones((3, 1)), np.ones((1, 3)), 0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        balanced = sampled._balanced(plant)
+    assert np.sort_complex(np.linalg.eigvals(balanced.A)) == pytest.approx(np.sort_complex(np.linalg.eigvals(A)))
+    assert np.abs(balanced.A).max() < 1e3

@@ -27,6 +27,7 @@ with the operating point where it is decided (:class:`EnvelopeSampled`).
 import dataclasses
 import functools
 import math
+import warnings
 
 import control
 import numpy as np
@@ -62,7 +63,9 @@ def _balanced(sys):
     """
     if sys.nstates == 0:
         return sys
-    _, (scale, _) = scipy.linalg.matrix_balance(np.asarray(sys.A), permute=False, separate=True)
+    with warnings.catch_warnings():   # scipy casts the scalings to int for its permutation too: above 2^63 that
+        warnings.filterwarnings("ignore", "invalid value encountered in cast", RuntimeWarning)   # warns, harmlessly
+        _, (scale, _) = scipy.linalg.matrix_balance(np.asarray(sys.A), permute=False, separate=True)
     T, Ti = np.diag(scale), np.diag(1.0 / scale)
     return control.ss(Ti @ sys.A @ T, Ti @ sys.B, sys.C @ T, sys.D)
 
