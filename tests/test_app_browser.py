@@ -453,6 +453,11 @@ def test_the_tune_button_runs_tune_from_the_shown_design_and_shows_the_tuned_one
     """``Run tune``: ``ehss-design tune`` of the shown design writes NAME-tuned.toml; the page then shows it."""
     app = quick.app
     assert Design.load(app["design"]).table("bsmc")["bandwidth"] == 30.0
+    # the current point: the observer bandwidth moved on the page (tune keeps it: its [tune] searches bsmc only)
+    field = quick.locator(".ehss-observer-bandwidth input")
+    field.fill("350")
+    field.press("Enter")
+    _wait_updated(quick, change="observer.bandwidth = 350")
     quick.locator(".ehss-tune button").click()
     deadline = time.monotonic() + 600
     while "tune (exit" not in _text(quick, "ehss-message"):
@@ -464,6 +469,7 @@ def test_the_tune_button_runs_tune_from_the_shown_design_and_shows_the_tuned_one
     tuned = Design.load(target)
     bandwidth = tuned.table("bsmc")["bandwidth"]
     assert 20.0 <= bandwidth <= 40.0 and bandwidth != 30.0
+    assert tuned.observer_bandwidth == 350.0 != Design.load(app["design"]).observer_bandwidth
     # the page shows the tuned design: its value in the field, then its loop (analyze closed-loop's of the file)
     field = quick.locator(".ehss-bsmc-bandwidth input")
     deadline = time.monotonic() + 60
