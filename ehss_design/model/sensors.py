@@ -5,12 +5,15 @@ acceleration [m/s^2]); each controller declares which of them it reads
 (:attr:`ehss_design.design.registry.Controller.measurements`). The design's
 ``[sensors]`` table says where each comes from:
 
-``x1``  the position sensor (quantised to ``position_resolution``, noise ``noise_std[0]``);
-``x2``  ``velocity = "measured"`` (a velocity sensor, noise ``noise_std[1]``), ``"filter"``
-        (the filtered differentiator below) or ``"none"``;
-``x3``  ``acceleration = "measured"`` (an accelerometer, noise ``noise_std[2]``),
-        ``"pressures"`` (``m x3 = A1 P1 - A2 P2 - friction - modelled loads``, noise from
-        ``pressure_noise``), ``"filter"`` or ``"none"``.
+``x1``
+    the position sensor (quantised to ``position_resolution``, noise ``noise_std[0]``);
+``x2``
+    ``velocity = "measured"`` (a velocity sensor, noise ``noise_std[1]``), ``"filter"``
+    (the filtered differentiator below) or ``"none"``;
+``x3``
+    ``acceleration = "measured"`` (an accelerometer, noise ``noise_std[2]``),
+    ``"pressures"`` (``m x3 = A1 P1 - A2 P2 - friction - modelled loads``, noise from
+    ``pressure_noise``), ``"filter"`` or ``"none"``.
 
 The raw signals ``m = (m1, m2, m3)`` -- the sensed position, the velocity
 sensor's and the acceleration source's signals, noise included -- pass a linear

@@ -421,58 +421,62 @@ def build_report(design, directory=None, *, audit=None, allow_unstable: bool = F
     stages = _Stages(len(STAGES) + 2 + (len(AUDIT_STAGES) if want_audit else 0) + 1 + tuned, quiet)
     staging = output.staging_directory(target)
     writer = FigureWriter(staging / "figures", parallel=parallel_figures)
-    try:
-        sections = _design_sections(ctx, stages, writer, staging)
-        sections.append(stages.run("requirements", "Requirements", requirements_section, ctx))
-        if tuned:
-            section = stages.run("tuning", "How the gains were chosen", tuning_section, ctx)
-            _hand_over_figures(writer, section)
-            sections.append(section)
-        audit_sections = [stages.run(key, title, fn, ctx) for key, title, fn in AUDIT_STAGES] if want_audit else []
-        for section in audit_sections:
-            _hand_over_figures(writer, section)
-        rank = {key: i for i, key in enumerate(DISPLAY_ORDER)}
-        sections.sort(key=lambda sec: rank.get(sec.key, len(rank)))
-        sections = [_summary(ctx, sections, audit_sections)] + sections
+    import matplotlib
 
-        def write():
-            _figure_files(sections + audit_sections, writer.close())
-            results = {"design": jsonable(design.to_dict()),
-                       "sections": {s.key: jsonable(s.data) for s in sections},
-                       "meta": {"versions": ctx.results.get("versions", {}), "audit": want_audit}}
-            if want_audit:
-                results["audit"] = {s.key: jsonable(s.data) for s in audit_sections}
-            title = f"Design report: {design.name}"
-            (staging / "report.md").write_text(render_markdown(design, sections, results, title), encoding="utf-8")
-            (staging / "report.html").write_text(render_html(staging, design, sections, results, title),
-                                                 encoding="utf-8")
-            if want_audit:
-                atitle = "The paper audit: printed against derived"
-                (staging / "audit.md").write_text(render_markdown(design, audit_sections, results, atitle, "audit"),
-                                                  encoding="utf-8")
-                (staging / "audit.html").write_text(render_html(staging, design, audit_sections, results, atitle,
-                                                                "audit"), encoding="utf-8")
-            design.save(staging / "design.toml")
-            results["meta"]["timings_s"] = dict(stages.timings)
-            (staging / "results.json").write_text(json_text(results, indent=1) + "\n",
-                                                  encoding="utf-8")
-            return results
-
-        results = stages.run("write", "Figures, HTML, Markdown, JSON", write)
-        from ehss_design import __version__
-
-        output.write_manifest(staging, {"toolkit_version": __version__, "design": design.name})
-        output.normalise_permissions(staging)
-        published = output.publish_directory(staging, target, design.name, overwrite=overwrite)
-    except BaseException:
-        writer.abort()
+    # the writer keeps every figure open until its file is written: a report has more than pyplot's 20
+    with matplotlib.rc_context({"figure.max_open_warning": 0}):
         try:
-            output.discard(staging)
-        except OSError:                           # left marked: the next run's recover() removes it
-            output.release(staging)
-        raise
-    finally:
-        stages.close()
+            sections = _design_sections(ctx, stages, writer, staging)
+            sections.append(stages.run("requirements", "Requirements", requirements_section, ctx))
+            if tuned:
+                section = stages.run("tuning", "How the gains were chosen", tuning_section, ctx)
+                _hand_over_figures(writer, section)
+                sections.append(section)
+            audit_sections = [stages.run(key, title, fn, ctx) for key, title, fn in AUDIT_STAGES] if want_audit else []
+            for section in audit_sections:
+                _hand_over_figures(writer, section)
+            rank = {key: i for i, key in enumerate(DISPLAY_ORDER)}
+            sections.sort(key=lambda sec: rank.get(sec.key, len(rank)))
+            sections = [_summary(ctx, sections, audit_sections)] + sections
+
+            def write():
+                _figure_files(sections + audit_sections, writer.close())
+                results = {"design": jsonable(design.to_dict()),
+                           "sections": {s.key: jsonable(s.data) for s in sections},
+                           "meta": {"versions": ctx.results.get("versions", {}), "audit": want_audit}}
+                if want_audit:
+                    results["audit"] = {s.key: jsonable(s.data) for s in audit_sections}
+                title = f"Design report: {design.name}"
+                (staging / "report.md").write_text(render_markdown(design, sections, results, title), encoding="utf-8")
+                (staging / "report.html").write_text(render_html(staging, design, sections, results, title),
+                                                     encoding="utf-8")
+                if want_audit:
+                    atitle = "The paper audit: printed against derived"
+                    (staging / "audit.md").write_text(render_markdown(design, audit_sections, results, atitle, "audit"),
+                                                      encoding="utf-8")
+                    (staging / "audit.html").write_text(render_html(staging, design, audit_sections, results, atitle,
+                                                                    "audit"), encoding="utf-8")
+                design.save(staging / "design.toml")
+                results["meta"]["timings_s"] = dict(stages.timings)
+                (staging / "results.json").write_text(json_text(results, indent=1) + "\n",
+                                                      encoding="utf-8")
+                return results
+
+            results = stages.run("write", "Figures, HTML, Markdown, JSON", write)
+            from ehss_design import __version__
+
+            output.write_manifest(staging, {"toolkit_version": __version__, "design": design.name})
+            output.normalise_permissions(staging)
+            published = output.publish_directory(staging, target, design.name, overwrite=overwrite)
+        except BaseException:
+            writer.abort()
+            try:
+                output.discard(staging)
+            except OSError:                           # left marked: the next run's recover() removes it
+                output.release(staging)
+            raise
+        finally:
+            stages.close()
     summary = results["sections"]["summary"]
     return ReportResult(published, results, summary["passed"], summary["failed"], summary["requirements_failed"],
                         list(summary["unstable"]), want_audit)
