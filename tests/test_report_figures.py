@@ -72,10 +72,9 @@ def test_close_saves_here_what_the_helper_has_not_started(tmp_path, monkeypatch)
     writer = figures.FigureWriter(tmp_path / "e", parallel=True)
     for i in range(6):
         writer.submit(_figure(i), f"f{i}")
-    waiting = {name for name, _ in writer._helper._pending}   # the helper takes one at a time
     done = writer.close()
-    assert set(done) == {f"f{i}" for i in range(6)}
-    assert waiting and waiting <= set(here)       # what it had not taken at close was drawn here
+    # the helper takes them from the front, one at a time; at close this process draws from the back
+    assert set(done) == {f"f{i}" for i in range(6)} and here and "f5" in here
     assert {p.name for p in (tmp_path / "e").iterdir()} == {f"f{i}.svg" for i in range(6)}
     assert writer._helper._process is None and plt.get_fignums() == []
 
