@@ -460,6 +460,7 @@ class _Search:
         self.explored = {}         # (values tuple, plants tuple) -> Candidate
         self.iterations = 0
         self._plants = 1
+        self._slow_plants = 1
 
     def score(self, candidate) -> float:
         """The objective of ``candidate`` as a number to maximise (worst over its plants)."""
@@ -481,6 +482,8 @@ class _Search:
         """Candidates for several value sets at the plants (one batch of measurements)."""
         plants = [dict(p) for p in plants]
         self._plants = len(plants)
+        # the nominal plant's measurement (margins and sampling over the whole envelope) is the slow one
+        self._slow_plants = max(1, sum(1 for p in plants if not p))
         items = [({**self.fixed, **values}, plant) for values in value_sets for plant in plants]
         measured = self.evaluator.measure(items)
         out = []
@@ -559,8 +562,12 @@ class _Search:
         return miss()
 
     def _bisect(self, run, tried, low, high):
-        """``low`` feasible, ``high`` not: one interior point per worker and step, until they are neighbours."""
-        parts = max(2, min(self.evaluator.workers // max(1, self._plants), 4) + 1)
+        """``low`` feasible, ``high`` not: one interior point per worker and step, until they are neighbours.
+
+        A worker per point counts only the nominal plant's measurements: a corner's is a few times cheaper,
+        so points measured at the nominal plant and a corner keep both workers busy.
+        """
+        parts = max(2, min(self.evaluator.workers // self._slow_plants, 4) + 1)
         while high - low > 1:
             points = sorted({low + (high - low) * k // parts for k in range(1, parts)} - {low, high})
             run(points)
