@@ -327,3 +327,32 @@ def test_the_noise_gain_sees_the_anti_aliasing_filter():
         expected = complex(without(s)) * (1 + complex(L_0(s))) * (W_A / (s + W_A)) / (1 + complex(L_f(s)))
         assert complex(with_filter(s)) == pytest.approx(expected, rel=1e-5)
     assert abs(complex(with_filter(1e4j))) < 0.5 * abs(complex(without(1e4j)))   # attenuated above w_a
+
+
+@pytest.mark.slow
+def test_a_report_leaves_out_the_controllers_whose_signals_are_not_measured(tmp_path):
+    """The servo actuator with a position sensor only, LADRC (which reads x1) as the design's controller: the
+    report analyses and simulates the controllers the sensors serve, and names each one left out with the signal
+    it reads that is missing -- from the registry's declarations, checked here one by one."""
+    import json
+
+    from ehss_design.cli import main
+    from ehss_design.model.schema import write_toml
+
+    tables = read_toml(SERVO)
+    tables["sensors"] = {"velocity": "none", "acceleration": "none"}
+    tables["design"]["controller"] = "ladrc"
+    path = tmp_path / "position_only.toml"
+    write_toml(path, tables)
+    status = main(["report", "--design", str(path), "-o", str(tmp_path / "r"), "--quiet", "--allow-unstable"])
+    assert status in (0, 1)                                 # a verdict, not a refusal (2) of the design
+    sections = json.loads((tmp_path / "r" / "results.json").read_text(encoding="utf-8"))["sections"]
+    served = {c.name for c in registry.controllers() if set(c.measurements) <= {"x1"}}
+    assert served == {"ladrc"}
+    assert set(sections["closed_loop"]) - {"options"} == served
+    left = sections["summary"]["left_out"]
+    assert set(left) == set(registry.names()) - served
+    for name, why in left.items():
+        for y, key in (("x2", "velocity"), ("x3", "acceleration")):
+            assert (y in registry.get(name).measurements) == (f'{y} ([sensors] {key} = "none")' in why)
+    assert "Left out, their signals not measured" in (tmp_path / "r" / "report.md").read_text(encoding="utf-8")

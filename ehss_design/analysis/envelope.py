@@ -752,7 +752,8 @@ def grid_margins_many(L, omega) -> dict:
     L = np.asarray(L)
     N = L.shape[0]
     lw = np.log(np.asarray(omega, dtype=float))
-    mag = np.log(np.abs(L))
+    with np.errstate(divide="ignore"):             # |L| = 0 (a zero on the axis): log |L| = -inf, below 1
+        mag = np.log(np.abs(L))
     rows, k = np.nonzero(np.sign(mag[:, :-1]) * np.sign(mag[:, 1:]) < 0)
     f = mag[rows, k] / (mag[rows, k] - mag[rows, k + 1])
     wc = np.exp(lw[k] + f * (lw[k + 1] - lw[k]))

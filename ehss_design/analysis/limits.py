@@ -136,13 +136,18 @@ def closed_loop_bandwidth(frequency, reference_to_position) -> float:
     return float(math.exp(math.log(w[k - 1]) + f * (math.log(w[k]) - math.log(w[k - 1]))))
 
 
+#: The shortest valve lag [s] :func:`max_valve_time_constant` tries: a loop unstable with every lag down to it
+#: tolerates none (its gain at high frequency stays at or above 1, where any lag's phase destabilises it).
+MIN_VALVE_TIME_CONSTANT = 1e-12
+
+
 def max_valve_time_constant(loops, index=None, start=None, rtol: float = 1e-3) -> tuple:
     """Largest ``tau`` [s] of a lag ``1/(tau s + 1)`` between the command and the valve keeping every loop stable.
 
     ``loops`` is an :class:`~ehss_design.analysis.envelope.EnvelopeLoops`;
     ``index`` the points (default all). Returns ``(tau, point)``: ``inf``
     when every loop stays stable up to 1 s (a lag of 1 s is no servo valve);
-    0 when a loop is unstable without a lag. The bisection (relative ``rtol``)
+    0 when a loop is unstable without a lag, or with every lag down to :data:`MIN_VALVE_TIME_CONSTANT`. The bisection (relative ``rtol``)
     runs on the least stable points and is checked at every point.
     """
     every = np.arange(loops.size) if index is None else np.asarray(index)
@@ -163,6 +168,9 @@ def max_valve_time_constant(loops, index=None, start=None, rtol: float = 1e-3) -
         lo = lo_start / 2.0
         while worst(lo, chosen).max() >= 0.0:
             lo /= 2.0
+            if lo < MIN_VALVE_TIME_CONSTANT:    # unstable for every lag: |L| >= 1 where the lag's phase is lost
+                r = worst(lo * 2.0, every)
+                return 0.0, loops.envelope.point(every[int(np.argmax(r))])
         lo, top = log_bisect(lambda tau: worst(tau, chosen).max() < 0.0, lo, lo_start, rtol)
         bad = every[worst(lo, every) >= 0.0]
         if bad.size == 0:

@@ -432,7 +432,8 @@ def sampled_phase_margin(loop: control.StateSpace, points: int = 400) -> float:
 
     lw = np.linspace(math.log(FREQUENCY_RANGE[0]), math.log(math.pi / dt * (1 - 1e-9)), points)
     values = L(np.exp(lw))
-    logmag = np.log(np.abs(values))
+    with np.errstate(divide="ignore"):             # |L| = 0: log |L| = -inf, below 1
+        logmag = np.log(np.abs(values))
     pms = []
     for i in np.nonzero(np.diff(np.sign(logmag)))[0]:
         t = _refine(lambda x: math.log(abs(L(math.exp(x))[0])), lw[i], lw[i + 1])

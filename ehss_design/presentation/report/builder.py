@@ -24,7 +24,7 @@ from ehss_design.presentation.report import output
 from ehss_design.presentation.report.audit_report import AUDIT_STAGES
 from ehss_design.presentation.report.blocks import Context, Math, Section, Verdict, fmt
 from ehss_design.presentation.report.design_report import STAGES, implementation_section, kernel_compilation, \
-    simulation_section
+    left_out, simulation_section
 from ehss_design.presentation.report.figures import EMBED_SVG_LIMIT, FigureWriter
 from ehss_design.presentation.report.requirements import check_requirement_tables, requirements_section
 from ehss_design.presentation.report.tuning import tune_record, tuning_section
@@ -193,11 +193,16 @@ def _summary(ctx, sections, audit_sections) -> Section:
     d = ctx.design
     from ehss_design.design import registry
 
+    omitted = left_out(d)
     sec = Section("summary", "Summary")
     sec.p(f"Design `{d.name}`: {registry.get(d.controller).label} on the actuator of {fmt(d.plant.m)} kg, "
           f"ram area {fmt(d.plant.A)} m^2, supply {fmt(d.plant.P_s)} Pa; observer bandwidth "
           f"{fmt(d.observer_bandwidth)} rad/s; compared with "
-          + ", ".join(_compared_label(d, c) for c in registry.controllers() if c.name != d.controller) + ".")
+          + ", ".join(_compared_label(d, c) for c in registry.controllers()
+                      if c.name != d.controller and c.name not in omitted) + ".")
+    if omitted:
+        sec.p("Left out, their signals not measured: " + "; ".join(
+            f"{registry.get(name).label} {why}" for name, why in omitted.items()) + ".")
     limits_data, warnings_data = _limits(ctx, sec)
     unstable = ctx.results.get("unstable", [])
     if unstable:
@@ -226,7 +231,7 @@ def _summary(ctx, sections, audit_sections) -> Section:
                 "audit_checks": [c.to_dict() for c in audit_checks],
                 "passed": sum(1 for c in all_checks if c.passed), "failed": sum(1 for c in all_checks if c.passed is False),
                 "requirements_failed": sum(1 for c in requirements if c.passed is False),
-                "unstable": list(unstable), "limits": limits_data, "warnings": warnings_data,
+                "unstable": list(unstable), "limits": limits_data, "warnings": warnings_data, "left_out": omitted,
                 "all_passed": not any(c.passed is False for c in all_checks) and not unstable}
     return sec
 

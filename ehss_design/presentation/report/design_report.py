@@ -121,9 +121,26 @@ def _label(name):
 
 
 def _controllers(ctx):
+    """The controllers the report analyses: every registered one the design's sensors serve (see :func:`left_out`)."""
     from ehss_design.design import registry
+    from ehss_design.model.sensors import served
 
-    return list(registry.names())
+    sensors = ctx.design.actuator.sensor_filter
+    return [c.name for c in registry.controllers() if served(c, sensors)]
+
+
+def left_out(design) -> dict:
+    """``{controller: reason}`` of the registered controllers reading a signal the design's ``[sensors]`` do not give."""
+    from ehss_design.design import registry
+    from ehss_design.model.sensors import MEASUREMENT_FIELDS
+
+    sources = design.actuator.sensor_filter.sources
+    out = {}
+    for c in registry.controllers():
+        missing = [y for y in c.measurements if sources[y] == "none"]
+        if missing:
+            out[c.name] = "reads " + ", ".join(f"{y} ([sensors] {MEASUREMENT_FIELDS[y]} = \"none\")" for y in missing)
+    return out
 
 
 def _laplace(expr):
@@ -377,7 +394,7 @@ def closed_loop_section(ctx) -> Section:
 
     d = ctx.design
     options = d.table("analysis")
-    results = analyze_all(d)
+    results = analyze_all(d, _controllers(ctx))
     ctx.results["closed_loop"] = results
     envelope = operating_envelope(d)
     primary = d.table("simulation")["discretization"]     # the export's check asks for the same (cached)
