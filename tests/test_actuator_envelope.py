@@ -76,12 +76,20 @@ def _direct_closed_loop(design, controller, point):
     lin = actuators.linearize(act, x, point["u"], point["f_d"])
     A, b = np.asarray(lin.A, float), np.asarray(lin.B, float)[:, 0]
     C = np.asarray(lin.C, float)[[0, 1, 4 if act.acceleration_from_pressures else 2]]
+    return closed_loop_matrix(A, b[:, None], C, controller_blocks(design, controller))
+
+
+def controller_blocks(design, controller):
+    """``(Ak, Bk, Ck, Dk)``: the controller's linear part with its own command fed back, from y to u."""
     k = registry.linear_part(controller, design.gains(controller), design.nominal_model)
     ny = len(registry.MEASUREMENTS)
-    Ak = k.A + k.B[:, -1:] @ k.C[:1]
-    Bk = k.B[:, :ny] + k.B[:, -1:] @ k.D[:1, :ny]
-    Ck, Dk = k.C[:1], k.D[:1, :ny]
-    return np.block([[A + b[:, None] @ Dk @ C, b[:, None] @ Ck], [Bk @ C, Ak]])
+    return (k.A + k.B[:, -1:] @ k.C[:1], k.B[:, :ny] + k.B[:, -1:] @ k.D[:1, :ny], k.C[:1], k.D[:1, :ny])
+
+
+def closed_loop_matrix(A, b, C, blocks):
+    """The state matrix of plant ``(A, b, C)`` (command in, measurements out) closed by the controller ``blocks``."""
+    Ak, Bk, Ck, Dk = blocks
+    return np.block([[A + b @ Dk @ C, b @ Ck], [Bk @ C, Ak]])
 
 
 @pytest.mark.parametrize("controller", ["cfo", "pid"])

@@ -14,6 +14,7 @@ from ehss_design.model.scenarios import case, from_args
 from ehss_design.model.schema import read_toml
 from ehss_design.model.sensors import sensor_filter
 from ehss_design.simulation import engine, reference
+from tests.test_actuator_envelope import closed_loop_matrix, controller_blocks
 
 SERVO = "examples/servo_actuator.toml"
 W_A, W_F = 3000.0, 800.0
@@ -276,9 +277,7 @@ def test_every_envelope_loop_has_the_anti_aliasing_filter_in_series():
     d = Design.from_dict(tables)
     env = envelope_.operating_envelope(d, samples=5)
     assert env.A.shape[1] == 5 + 3
-    k = registry.linear_part("pid", d.gains("pid"), d.nominal_model)
-    Ak, Bk = k.A + k.B[:, -1:] @ k.C[:1], k.B[:, :3] + k.B[:, -1:] @ k.D[:1, :3]
-    Ck, Dk = k.C[:1], k.D[:1, :3]
+    blocks = controller_blocks(d, "pid")
     abscissa = envelope_.EnvelopeLoops(d, "pid", env).spectral_abscissa()
     for i, point in enumerate(env.points):
         lin = actuators.linearize(d.actuator, np.array(list(point["state"].values())), point["u"], point["f_d"])
@@ -286,8 +285,7 @@ def test_every_envelope_loop_has_the_anti_aliasing_filter_in_series():
         C = np.asarray(lin.C, float)[[0, 1, 4]]
         Ap = np.block([[A, np.zeros((5, 3))], [2000.0 * C, -2000.0 * np.eye(3)]])   # the plant, then the filter
         bp, Cp = np.vstack([b, np.zeros((3, 1))]), np.hstack([np.zeros((3, 5)), np.eye(3)])
-        closed = np.block([[Ap + bp @ Dk @ Cp, bp @ Ck], [Bk @ Cp, Ak]])
-        direct = np.linalg.eigvals(closed).real.max()
+        direct = np.linalg.eigvals(closed_loop_matrix(Ap, bp, Cp, blocks)).real.max()
         assert abscissa[i] == pytest.approx(direct, rel=1e-6, abs=1e-6 * max(1.0, abs(direct)))
 
 

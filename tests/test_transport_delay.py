@@ -15,6 +15,7 @@ from ehss_design.model import actuators
 from ehss_design.model.scenarios import case, from_args
 from ehss_design.model.schema import read_toml
 from ehss_design.simulation import engine
+from tests.test_actuator_envelope import closed_loop_matrix, controller_blocks
 
 SERVO = "examples/servo_actuator.toml"
 
@@ -156,9 +157,7 @@ def test_every_envelope_loop_has_the_pade_delay_before_the_valve():
     env = envelope_.operating_envelope(d, samples=5)
     assert env.A.shape[1] == 5 + actuators.PADE_ORDER
     Ad, Bd, Cd, Dd = actuators.pade_state_space(1e-3)
-    k = registry.linear_part("pid", d.gains("pid"), d.nominal_model)
-    Ak, Bk = k.A + k.B[:, -1:] @ k.C[:1], k.B[:, :3] + k.B[:, -1:] @ k.D[:1, :3]
-    Ck, Dk = k.C[:1], k.D[:1, :3]
+    blocks = controller_blocks(d, "pid")
     abscissa = envelope_.EnvelopeLoops(d, "pid", env).spectral_abscissa()
     for i, point in enumerate(env.points):
         lin = actuators.linearize(d.actuator, np.array(list(point["state"].values())), point["u"], point["f_d"])
@@ -166,6 +165,5 @@ def test_every_envelope_loop_has_the_pade_delay_before_the_valve():
         C = np.asarray(lin.C, float)[[0, 1, 2]]
         Ap = np.block([[A, b @ Cd], [np.zeros((3, 5)), Ad]])                 # u -> Pade -> valve
         bp, Cp = np.vstack([b @ Dd, Bd]), np.hstack([C, np.zeros((3, 3))])
-        closed = np.block([[Ap + bp @ Dk @ Cp, bp @ Ck], [Bk @ Cp, Ak]])
-        direct = np.linalg.eigvals(closed).real.max()
+        direct = np.linalg.eigvals(closed_loop_matrix(Ap, bp, Cp, blocks)).real.max()
         assert abscissa[i] == pytest.approx(direct, rel=1e-6, abs=1e-6 * max(1.0, abs(direct)))
