@@ -46,7 +46,7 @@ from ehss_design.errors import InputError
 from ehss_design.results import Result
 
 __all__ = ["SensorFilter", "sensor_filter", "VELOCITY_SOURCES", "ACCELERATION_SOURCES", "MEASUREMENT_FIELDS",
-           "check_served", "served", "describe_source"]
+           "check_served", "describe_source"]
 
 #: Where the velocity x2 comes from (``[sensors] velocity``).
 VELOCITY_SOURCES = ("measured", "filter", "none")
@@ -200,11 +200,6 @@ def sensor_filter(sensors: dict) -> SensorFilter:
     sources = {"x1": "measured", "x2": velocity, "x3": acceleration}
     return SensorFilter(A, B, C, D, tuple(names), tuple(units), sources,
                         None if w_a is None else float(w_a), None if w_f is None else float(w_f))
-
-
-def served(controller, sensors: SensorFilter) -> bool:
-    """Whether the sensors provide every measurement ``controller`` reads."""
-    return all(sensors.sources[y] != "none" for y in controller.measurements)
 
 
 def check_served(controller, sensors: SensorFilter) -> None:

@@ -459,7 +459,6 @@ class _Search:
         self.axes = {t.key: _Axis(t, settings.tolerance) for t in settings.tunables}
         self.explored = {}         # (values tuple, plants tuple) -> Candidate
         self.iterations = 0
-        self._plants = 1
         self._slow_plants = 1
 
     def score(self, candidate) -> float:
@@ -481,7 +480,6 @@ class _Search:
     def evaluate_many(self, value_sets, plants) -> list:
         """Candidates for several value sets at the plants (one batch of measurements)."""
         plants = [dict(p) for p in plants]
-        self._plants = len(plants)
         # the nominal plant's measurement (margins and sampling over the whole envelope) is the slow one
         self._slow_plants = max(1, sum(1 for p in plants if not p))
         items = [({**self.fixed, **values}, plant) for values in value_sets for plant in plants]

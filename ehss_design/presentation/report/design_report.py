@@ -123,10 +123,9 @@ def _label(name):
 def _controllers(ctx):
     """The controllers the report analyses: every registered one the design's sensors serve (see :func:`left_out`)."""
     from ehss_design.design import registry
-    from ehss_design.model.sensors import served
 
-    sensors = ctx.design.actuator.sensor_filter
-    return [c.name for c in registry.controllers() if served(c, sensors)]
+    omitted = left_out(ctx.design)
+    return [name for name in registry.names() if name not in omitted]
 
 
 def left_out(design) -> dict:
