@@ -380,8 +380,8 @@ def scenario_warnings(design, envelope=None) -> list:
                 {"scenario": s.name, "peak_force_N": peak_force, "force_capacity_N": float(capacity[k]),
                  "fraction": ratio, "threshold": limit}))
         own = [b for b in env.infeasible if b["scenario"] == s.name and not b["uncertainty"]]
-        bad = [b for b in own if b.get("cause", "capacity") == "capacity"]
-        leaking = [b for b in own if b.get("cause") == "leakage"]
+        bad = [b for b in own if b["cause"] == "capacity"]
+        leaking = [b for b in own if b["cause"] == "leakage"]
         if leaking:
             out.append(DesignWarning(
                 "leakage_reverses_valve",
