@@ -51,12 +51,18 @@ from ehss_design.threads import on_one_blas_thread
 __all__ = [
     "LumpedDisturbance", "FrequencyCurves", "ClosedLoopAnalysis", "designed_eigenvalues", "lumped_disturbance",
     "analyze_closed_loop", "with_sampling_check", "analyze_all", "linearized_plant", "linearized_loop",
+    "neutral_modes",
 ]
 
 
 #: Modes below this fraction of the fastest are left out of the state scales of an actuator model's loop
 #: (:func:`ehss_design.analysis.linearize.state_scale`): a neutral mode would make its state's scale unbounded.
+#: The same fraction decides which singular values of ``[A, B]`` are zero in :func:`neutral_modes`.
 NEUTRAL_MODE_RATIO = 1e-9
+
+#: How near the origin, relative to the largest eigenvalue, a closed-loop eigenvalue must be to be taken for
+#: a neutral mode the loop's structure says is there (:func:`neutral_modes`).
+NEUTRAL_MATCH_RATIO = 1e-6
 
 
 # ----------------------------------------------------------------------------- lumped disturbance
@@ -190,7 +196,7 @@ class ClosedLoopAnalysis(Result):
     eigenvalues : numpy.ndarray of complex
         Of the linearised closed loop [1/s], sorted by real part.
     stable : bool
-        All in the open left half-plane.
+        All in the open left half-plane, but for the :attr:`neutral_modes`.
     designed_eigenvalues : numpy.ndarray of complex
         Of the loop around the nominal jerk model (7) (:func:`designed_eigenvalues`).
     designed_stable : bool
@@ -230,6 +236,12 @@ class ClosedLoopAnalysis(Result):
         about 1 rad/s, so evaluate ``loop`` instead.
     closed : control.StateSpace
         The linearised closed loop; not serialised.
+    neutral_modes : list of complex
+        Eigenvalues at the origin of modes the valve command does not reach (one per
+        :func:`~ehss_design.analysis.linearize.conserved_directions` of the loop): a line of equilibria of the actuator that no controller moves, such as the
+        pressure level of a two-chamber cylinder behind a centred valve. The loop is stable when
+        every other eigenvalue is in the open left half-plane; an unreached mode off the origin
+        counts like any other. Empty for the paper's model.
     """
 
     controller: str
@@ -249,6 +261,7 @@ class ClosedLoopAnalysis(Result):
     max_sampling_period_s: float
     noise_gain: float = None
     noise_gain_frequency: float = None
+    neutral_modes: list = ()
     curves: FrequencyCurves = attached()
     loop: object = attached()
     loop_state_space: object = attached()
@@ -256,6 +269,7 @@ class ClosedLoopAnalysis(Result):
 
     def __post_init__(self):
         vector_fields(self, "eigenvalues", "designed_eigenvalues")
+        object.__setattr__(self, "neutral_modes", [complex(z) for z in self.neutral_modes])
 
     def to_dict(self, curves: bool = False) -> dict:
         """JSON-safe dictionary; the curves only with ``curves=True``, never the python-control objects."""
@@ -263,6 +277,14 @@ class ClosedLoopAnalysis(Result):
         if curves:
             out["curves"] = jsonable(self.curves)
         return out
+
+    @property
+    def slowest_eigenvalue(self) -> complex:
+        """The eigenvalue with the largest real part, the :attr:`neutral_modes` set aside [1/s]."""
+        rest = list(self.eigenvalues)
+        for z in self.neutral_modes:
+            rest.pop(int(np.argmin([abs(r - z) for r in rest])))
+        return complex(max(rest, key=lambda z: z.real)) if rest else complex("nan")
 
     @property
     def theorem2(self):
@@ -276,6 +298,41 @@ class ClosedLoopAnalysis(Result):
     def plot(self, which: str = "loop", **kwargs):
         """:func:`control.bode_plot` of :meth:`frequency_data` (python-control's ``ControlPlot``)."""
         return control.bode_plot(self.frequency_data(which), **kwargs)
+
+
+def neutral_modes(loop, eigenvalues) -> list:
+    """The closed loop's eigenvalues at the origin that the valve command does not reach.
+
+    Parameters
+    ----------
+    loop : control.StateSpace
+        The loop broken at the valve command ``u`` (its input).
+    eigenvalues : array_like of complex
+        The closed loop's eigenvalues.
+
+    Returns
+    -------
+    list of complex
+        Per conserved direction of the loop (:func:`~ehss_design.analysis.linearize.conserved_directions`
+        at :data:`NEUTRAL_MODE_RATIO`), the closed-loop eigenvalue nearest the origin, when it lies
+        within :data:`NEUTRAL_MATCH_RATIO` of the largest modulus: the linearised closed loop
+        computes the exact zero to about that accuracy, its chamber-pressure rows being differences
+        of flows some 1e7 times larger. No feedback through ``u`` moves these modes.
+    """
+    count = len(lin_.conserved_directions(loop, NEUTRAL_MODE_RATIO))
+    values = sorted((complex(z) for z in np.asarray(eigenvalues, dtype=complex)), key=abs)
+    if not count or not values:
+        return []
+    tolerance = NEUTRAL_MATCH_RATIO * abs(values[-1])
+    return _sorted([z for z in values[:count] if abs(z) <= tolerance])
+
+
+def _stable_but_neutral(eigenvalues, neutral) -> bool:
+    """Every eigenvalue in the open left half-plane once each neutral mode's nearest one is set aside."""
+    rest = list(np.asarray(eigenvalues, dtype=complex))
+    for z in neutral:
+        rest.pop(int(np.argmin([abs(r - z) for r in rest])))
+    return bool(all(r.real < 0 for r in rest))
 
 
 def _sorted(values):
@@ -458,6 +515,7 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
     op, scale, closed, loop = _linearised(design, c, load)
     computed = np.linalg.eigvals(closed.A)
     eig = _sorted(computed)  # reported in canonical form; the verdict is on the computed values
+    neutral = [] if design.actuator.is_paper else neutral_modes(loop, computed)
     designed = designed_eigenvalues(design, c)
     pairs = _pairs(designed, eig)
     w = margins_.frequency_grid()
@@ -497,13 +555,14 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
             "pade": ["eigenvalues", "disk margins", "nyquist", "curves", "sampling"]}
     analysis = ClosedLoopAnalysis(
         controller=c.name, settings=settings, operating_point=op, eigenvalues=eig,
-        stable=bool(np.all(computed.real < 0)), designed_eigenvalues=designed,
+        stable=_stable_but_neutral(computed, neutral), designed_eigenvalues=designed,
         designed_stable=all(z.real < 0 for z in designed), eigenvalue_pairs=pairs,
         worst_shift=max(pairs, key=lambda p: p["relative_shift"]) if pairs else {},
         checks=dict(c.checks(gains)) if c.checks is not None else {},
         lumped_disturbance=lumped_disturbance(design.plant, op), margins=margins,
         sampling=None, sampling_method=primary, noise_gain=noise_gain, noise_gain_frequency=noise_frequency,
-        max_sampling_period_s=None, curves=curves, loop=margins.loop, loop_state_space=loop, closed=closed,
+        max_sampling_period_s=None, neutral_modes=neutral, curves=curves, loop=margins.loop,
+        loop_state_space=loop, closed=closed,
     )
     return with_sampling_check(design, analysis, methods) if methods else analysis
 

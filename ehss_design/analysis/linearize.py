@@ -24,7 +24,7 @@ from ehss_design.model.parameters import parse_number
 from ehss_design.results import Result
 
 __all__ = [
-    "OperatingPoint", "operating_point", "linearize_scaled", "controllable_part", "state_scale", "input_scale",
+    "OperatingPoint", "operating_point", "linearize_scaled", "controllable_part", "conserved_directions", "state_scale", "input_scale",
     "check_load",
     "ROUNDOFF", "RESIDUAL_TOLERANCE",
 ]
@@ -252,6 +252,38 @@ def controllable_part(sys, rtol: float = 1e-9) -> control.StateSpace:
     Q = T @ np.array(basis).T              # back to the original coordinates
     Qi = np.array(basis) @ Ti
     return control.ss(Qi @ A @ Q, Qi @ B, np.asarray(sys.C) @ Q, sys.D)
+
+
+def conserved_directions(sys, rtol: float = 1e-9) -> np.ndarray:
+    """The quantities ``w^T x`` of ``sys`` that neither its dynamics nor its inputs change (rows ``w``).
+
+    The left null space of ``[A, B]`` (the PBH test at ``s = 0``): each ``w`` is a left
+    eigenvector of ``A`` at the origin that the inputs do not reach, so it stays one of every
+    closed loop fed back through those inputs, and ``x`` has a line of equilibria along it.
+    A two-chamber cylinder at rest behind a centred valve has one: the chamber pressure level.
+    Computed in balanced coordinates (:func:`scipy.linalg.matrix_balance`) with ``B`` scaled to
+    ``||A||``; a singular value below ``rtol`` of the largest counts as zero.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(k, n)``, orthonormal rows in ``x``'s own coordinates (normalised there), ``k`` = 0 when none.
+    """
+    import scipy.linalg
+
+    A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
+    n = A.shape[0]
+    if n == 0:
+        return np.zeros((0, 0))
+    _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Ab, Bb = A * (1.0 / scale)[:, None] * scale[None, :], B / scale[:, None]
+    size = np.linalg.norm(Ab, 2)
+    if np.linalg.norm(Bb) > 0.0:
+        Bb = Bb * (size / np.linalg.norm(Bb))
+    U, sv, _ = np.linalg.svd(np.hstack([Ab, Bb]))
+    k = int(np.sum(sv <= rtol * sv[0])) if sv[0] > 0.0 else n
+    W = U[:, n - k:].T / scale[None, :]      # w_b^T x_b = w_b^T (x / scale): w = w_b / scale
+    return W / np.linalg.norm(W, axis=1, keepdims=True) if k else np.zeros((0, n))
 
 
 def _newton_residual(system, x, w, ratio=0.0):

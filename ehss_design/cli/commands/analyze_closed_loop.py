@@ -89,6 +89,9 @@ def _text(results, settings) -> str:
         lines.append("  eigenvalues [1/s]            designed ->               linearised")
         for p in r.eigenvalue_pairs:
             lines.append(f"    {_c(p['designed'])} -> {_c(p['linearised'])}")
+        if r.neutral_modes:
+            lines.append(f"  neutral: {len(r.neutral_modes)} eigenvalue(s) at the origin that the valve command does not "
+                         "reach (a line of equilibria of the actuator); the verdict is on the others")
         for name, check in r.checks.items():
             lines += _check_lines(name, check)
         lines.append(f"  margins at u: GM {_fmt(m.gain_margin)} ({_fmt(m.gain_margin_db)} dB) at "

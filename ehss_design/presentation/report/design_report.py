@@ -410,7 +410,7 @@ def closed_loop_section(ctx) -> Section:
     rows = []
     for c, r in results.items():
         m = r.margins
-        rows.append([_label(c), fmt(r.stable), fmt_complex(max(r.eigenvalues, key=lambda z: z.real), 4),
+        rows.append([_label(c), fmt(r.stable), fmt_complex(r.slowest_eigenvalue, 4),
                      fmt(m.gain_margin, 4), fmt(m.phase_margin_deg, 4), fmt(m.delay_margin_s, 4),
                      fmt(m.sensitivity_peak, 4), fmt(m.disk_phase_margin_deg, 4), fmt(r.noise_gain, 4)])
     sec.table(["controller", "stable", "slowest eigenvalue [1/s]", "gain margin", "phase margin [deg]",
@@ -424,9 +424,14 @@ def closed_loop_section(ctx) -> Section:
               f"{fmt_complex(worst.get('designed', 0j), 5)}, linearised {fmt_complex(worst.get('linearised', 0j), 5)}"
               f" 1/s) because f_u depends on the state: {fmt_sum([(ld.dfu_dx3, 'x3'), (ld.dfu_dx2, 'x2')])} at this "
               "operating point.")
+        if r.neutral_modes:
+            sec.p(f"{_label(c)}: {len(r.neutral_modes)} eigenvalue(s) at the origin belong to modes the valve command "
+                  "does not reach (a line of equilibria of the actuator, such as the chamber pressure level behind a "
+                  "centred valve): no controller moves them, and the stability verdict is on the other eigenvalues.")
         is_own = c == d.controller
         sec.check(f"{_label(c)} closed loop stable (linearised)", r.stable,
-                  f"slowest eigenvalue {fmt_complex(max(r.eigenvalues, key=lambda z: z.real), 4)} 1/s", gate=is_own)
+                  f"slowest eigenvalue {fmt_complex(r.slowest_eigenvalue, 4)} 1/s"
+                  + (f", {len(r.neutral_modes)} neutral at the origin" if r.neutral_modes else ""), gate=is_own)
     own = results[d.controller]
     m = own.margins
     sec.check(f"{_label(d.controller)} phase margin >= {fmt(options['min_phase_margin_deg'])} deg",
