@@ -1,5 +1,6 @@
 """The valve's transport delay (issue 21, item 2): exact in the linearised margins, a Pade approximant in the
-state spaces, a command delay in the sampled simulations; each against a derivation made here."""
+state spaces, a command delay in the sampled and the continuous simulations (against the method-of-steps DDE
+reference); each against a derivation made here."""
 
 import cmath
 import math
@@ -20,9 +21,10 @@ from tests.test_actuator_envelope import closed_loop_matrix, controller_blocks
 SERVO = "examples/servo_actuator.toml"
 
 
-def _servo(delay, controller="pid"):
+def _servo(delay, controller="pid", **plant):
     tables = read_toml(SERVO)
     tables["valve"]["transport_delay"] = delay
+    tables["plant"].update(plant)
     tables["design"]["controller"] = controller
     return Design.from_dict(tables)
 
@@ -135,13 +137,73 @@ def test_a_whole_sample_transport_delay_is_a_computation_delay():
 
 
 def test_a_transport_delay_the_simulation_cannot_hold_is_refused():
-    d = _servo(1e-3)
-    with pytest.raises(InputError, match=r"valve.transport_delay.*sampled controller"):
-        engine.run(case(2), "pid", d.gains("pid"), d.plant, actuator=d.actuator)
     odd = _servo(1.5e-5)
-    with pytest.raises(InputError, match=r"valve.transport_delay.*whole number of simulation steps"):
-        engine.run(case(2), "pid", odd.gains("pid"), odd.plant, actuator=odd.actuator,
-                   options=engine.EngineOptions(sample_period=1e-4))
+    for sample_period in (1e-4, 0.0):                     # the sampled and the continuous controller
+        with pytest.raises(InputError, match=r"valve.transport_delay.*whole number of simulation steps"):
+            engine.run(case(2), "pid", odd.gains("pid"), odd.plant, actuator=odd.actuator,
+                       options=engine.EngineOptions(sample_period=sample_period))
+
+
+# ----------------------------------------------------------------------------- the continuous simulation
+
+def _first_order_valve(delay):
+    """The two-chamber model behind a 0.2-ms first-order valve (tests/test_actuator_engine.py's short stroke)."""
+    return Design.from_dict({"actuator": {"model": "two_chamber"}, "plant": {"stroke": 0.02},
+                             "valve": {"dynamics": "first_order", "time_constant": 2e-4, "transport_delay": delay}})
+
+
+def test_the_continuous_simulation_delays_the_valve_command_by_whole_steps(command_probe):
+    """An open loop (u = k x_d, no load, no perturbation) on the servo actuator without leakage, whose rest state
+    is held by the centred valve: with tau_d = L h the valve gets k x_d(t - tau_d), 0 V before tau_d, and every
+    state is the undelayed run's L steps earlier, step for step (to rounding)."""
+    h, lag = 1e-5, 7
+    scenario = from_args(x_d="0.001*sin(50*t) + 0.0005*t", f_d="0", perturbation="0", base=case(1))
+    options = engine.EngineOptions(duration=0.02, step=h, output_period=h)
+    runs = {}
+    for delay in (0.0, lag * h):
+        d = _servo(delay, "command_probe", C_t=0.0)
+        runs[delay] = engine.run(scenario, "command_probe", d.gains("command_probe"), d.plant, options=options,
+                                 actuator=d.actuator)
+    plain, delayed = runs[0.0], runs[lag * h]
+    t = delayed.column("t")
+    expected = np.where(t >= lag * h - 1e-12, 100.0 * (0.001 * np.sin(50 * (t - lag * h)) + 0.0005 * (t - lag * h)),
+                        0.0)
+    np.testing.assert_allclose(delayed.column("u"), expected, rtol=0, atol=1e-12)
+    # to the rest state's own rounding: its force balance leaves 5e-16 m/s^2, a 1e-20 m/s drift before tau_d
+    np.testing.assert_allclose(delayed.states[lag:], plain.states[:-lag], rtol=1e-13, atol=1e-18)
+    np.testing.assert_allclose(delayed.states[:lag + 1], np.repeat(plain.states[:1], lag + 1, axis=0), rtol=1e-13,
+                               atol=1e-18)
+    assert np.ptp(plain.column("x1")) > 1e-5
+
+
+def test_the_continuous_simulation_converges_to_the_dde_reference_at_fourth_order():
+    """CFO-BSMC on the two-chamber model with a first-order valve and tau_d = 0.1 ms, Case 2's load and
+    perturbation: the engine at h = 50 and 25 us against the method-of-steps reference (rtol 1e-10).
+
+    With tau_d a whole number of steps the delayed RK4 is RK4 on the method-of-steps system, so its global
+    error is C h^4: halving the step divides it by 16 (between 12 and 20 here; a second-order scheme gives 4).
+    C is set by the valve's fast mode excited when the first command arrives at tau_d (h / time constant = 1/4
+    at 50 us): measured 1.0e-10 m and 6.5e-12 m, held here to 2e-10 and 1.5e-11 m. The delay itself moves the
+    position by far more than either (> 1e-7 m)."""
+    from ehss_design.simulation import reference
+
+    scenario = from_args(x_d="0.002*sin(pi*t)", base=case(2))
+    d = _first_order_valve(1e-4)
+    errors = []
+    for h in (5e-5, 2.5e-5):
+        options = engine.EngineOptions(duration=0.05, step=h, output_period=1e-4)
+        run = engine.run(scenario, "cfo", d.gains("cfo"), d.plant, options=options, actuator=d.actuator)
+        if not errors:
+            solution = reference.reference_solution(scenario, "cfo", d.gains("cfo"), run.column("t"), d.plant,
+                                                    actuator=d.actuator)
+        errors.append(float(np.max(np.abs(solution.y[0] - run.column("x1")))))
+    assert errors[0] <= 2e-10 and errors[1] <= 1.5e-11
+    assert 12.0 < errors[0] / errors[1] < 20.0
+    plain = _first_order_valve(0.0)
+    undelayed = engine.run(scenario, "cfo", plain.gains("cfo"), plain.plant, actuator=plain.actuator,
+                           options=engine.EngineOptions(duration=0.05, step=2.5e-5, output_period=1e-4))
+    assert np.max(np.abs(undelayed.column("x1") - run.column("x1"))) > 1e-7
+    assert np.max(np.abs(np.ptp(run.column("x1")))) > 1e-4
 
 
 def test_every_envelope_loop_has_the_pade_delay_before_the_valve():
@@ -167,3 +229,96 @@ def test_every_envelope_loop_has_the_pade_delay_before_the_valve():
         bp, Cp = np.vstack([b @ Dd, Bd]), np.hstack([C, np.zeros((3, 3))])
         direct = np.linalg.eigvals(closed_loop_matrix(Ap, bp, Cp, blocks)).real.max()
         assert abscissa[i] == pytest.approx(direct, rel=1e-6, abs=1e-6 * max(1.0, abs(direct)))
+
+
+# ----------------------------------------------------------------------------- open-loop runs and identification
+
+def _press(delay, **values):
+    """The identification benchmark's press: a two-chamber cylinder behind a 5 ms first-order valve."""
+    from ehss_design.studies.bench import IDENTIFY_ACTUATOR, IDENTIFY_PLANT
+
+    tables = {"design": {"name": "press"}, "plant": dict(IDENTIFY_PLANT),
+              **{k: dict(v) for k, v in IDENTIFY_ACTUATOR.items()}}
+    tables["valve"]["transport_delay"] = delay
+    return Design.from_dict(tables).with_values(values) if values else Design.from_dict(tables)
+
+
+def _multisine(t):
+    f = np.geomspace(0.4, 150.0, 20)
+    return 2.0 * np.sum(np.sin(2 * np.pi * f[:, None] * t - np.pi * np.arange(20)[:, None] ** 2 / 20), axis=0) / 20
+
+
+def test_a_driven_run_with_a_delay_is_the_undelayed_run_shifted():
+    """Without leakage the press's rest state is held by the centred valve, so u(t - tau_d) (0 V before tau_d) gives
+    the undelayed states tau_d later: at the samples for tau_d = 3 samples; for 2.5 samples against the undelayed
+    run on a half-sample grid (the same held command, the same RK4 step), both to rounding."""
+    from ehss_design.simulation.driven import driven_response
+
+    T = 1e-3
+    t = np.arange(1501) * T
+    u = _multisine(t)
+    plain = driven_response(_press(0.0, **{"plant.C_t": 0.0}).actuator, t, u)
+    whole = driven_response(_press(3 * T, **{"plant.C_t": 0.0}).actuator, t, u)
+    half = np.arange(2 * t.size - 1) * T / 2
+    fine = driven_response(_press(0.0, **{"plant.C_t": 0.0}).actuator, half, np.repeat(u, 2)[:half.size],
+                           substeps=plain.substeps // 2)
+    fraction = driven_response(_press(2.5 * T, **{"plant.C_t": 0.0}).actuator, t, u)
+    assert plain.substeps % 2 == 0 and fraction.substeps == plain.substeps
+    for name, values in plain.states.items():
+        scale = np.max(np.abs(values))
+        np.testing.assert_allclose(whole[name][3:], values[:-3], rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(whole[name][:4], values[0], rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(fraction[name][3:], fine[name][1:-5:2], rtol=0, atol=1e-12 * scale)
+    assert np.ptp(plain["x_p"]) > 1e-3
+
+
+def test_an_open_loop_run_with_a_delay_is_the_undelayed_run_shifted(capsys, tmp_path):
+    """``simulate --open-loop``: the valve receives u(t - tau_d), 0 V before; to the solver's accuracy (LSODA at
+    rtol = 1e-9: a global error of about 1e-8 of each state's range, held to 1e-7)."""
+    import json
+
+    from ehss_design.cli import main
+    from ehss_design.model.schema import write_toml
+    from ehss_design.simulation.runs import simulate_open_loop
+
+    command = "0.5*sin(2*pi*5*t) + 0.2"
+    plain = simulate_open_loop(_press(0.0, **{"plant.C_t": 0.0}), command, duration=0.2, output_period=1e-3)
+    delayed = simulate_open_loop(_press(5e-3, **{"plant.C_t": 0.0}), command, duration=0.2, output_period=1e-3)
+    assert delayed.settings["transport_delay_s"] == 5e-3
+    for name, values in plain.states.items():
+        scale = np.max(np.abs(values))
+        np.testing.assert_allclose(delayed.states[name][5:], values[:-5], rtol=0, atol=1e-7 * scale)
+        np.testing.assert_allclose(delayed.states[name][:6], values[0], rtol=0, atol=1e-12 * scale)
+    path = tmp_path / "press.toml"
+    write_toml(path, _press(5e-3, **{"plant.C_t": 0.0}).tables)
+    status = main(["simulate", "--design", str(path), "--open-loop", f"u={command}", "--duration", "0.2",
+                   "--output-period", "1e-3", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert status == 0 and data["settings"]["transport_delay_s"] == 5e-3
+    assert data["final_state"] == pytest.approx(delayed.final_state, rel=1e-12)
+    assert data["final_state"]["x_p"] == pytest.approx(plain.states["x_p"][-6], rel=1e-6)
+
+
+def test_identification_simulates_and_fits_the_valves_delay():
+    """A log of the hidden press behind a 2.5-ms delay (2.5 samples), with sensor noise: the design with that delay
+    recovers the hidden parameters within their intervals, and fitting the delay from 1.5 ms recovers it too."""
+    from ehss_design.model.bench_log import BenchLog
+    from ehss_design.simulation.driven import driven_response
+    from ehss_design.studies.identify import default_fit, identify
+
+    truth = {"plant.beta_e": 0.82e9, "plant.B": 6.5e3, "plant.C_t": 6e-12, "plant.k_t": 4.3e-8,
+             "valve.time_constant": 3.5e-3, "valve.transport_delay": 2.5e-3}
+    t = np.arange(3001) * 1e-3
+    u = _multisine(t)
+    response = driven_response(_press(0.0, **truth).actuator, t, u)
+    rng = np.random.default_rng(0)
+    log = BenchLog(t, {"u": u, "x_p": response["x_p"] + rng.normal(0, 2e-6, t.size),
+                       "P1": response["P1"] + rng.normal(0, 2e4, t.size),
+                       "P2": response["P2"] + rng.normal(0, 2e4, t.size)}, "delayed bench")
+    for start, extra in ((2.5e-3, ()), (1.5e-3, ("valve.transport_delay",))):
+        design = _press(start)
+        result = identify(design, log, default_fit(design) + extra, bootstrap=0)
+        assert result.settings["transport_delay_s"] == start
+        for p in result.parameters:
+            assert p.identifiable and p.interval[0] <= truth[p.key] <= p.interval[1], (p.name, p.interval)
+    assert result.design.table("valve")["transport_delay"] == pytest.approx(2.5e-3, rel=3e-3)

@@ -679,9 +679,9 @@ VALVE_TABLE = Table("valve", "Servo-valve dynamics of the two_chamber model (the
     _key("spool_limit", "number", "spool stop: the opening is clipped to +-spool_limit (inf: none)", "V",
          math.inf, 0.0, math.inf, False),
     _key("transport_delay", "number", "pure delay tau_d of the command before the valve: exact e^(-s tau_d) in the "
-         "linearised margins, a Pade approximant in the state spaces, a command delay in the sampled "
-         "simulations (a whole number of RK4 steps); the continuous-controller simulation refuses it", "s", 0.0,
-         0.0, 1.0),
+         "linearised margins, a Pade approximant in the state spaces; in the simulations (sampled and continuous "
+         "controller, a whole number of RK4 steps), open-loop runs and identification the valve receives "
+         "u(t - tau_d), 0 V (centred) before t = tau_d", "s", 0.0, 0.0, 1.0),
 ), owner="model.actuators")
 
 CYLINDER_TABLE = Table("cylinder", "Cylinder geometry and leakage of the two_chamber model. Chamber volumes "
@@ -1067,9 +1067,16 @@ Choices stated once for the two-chamber models:
   The continuous margins (gain, phase, delay, modulus) take the exact `e^{-j w tau_d}` on the loop's
   frequency response; every state space (closed-loop poles, disk margins and Nyquist count, the
   sampled-data loop, the operating envelope) has its (3,3) Pade approximant `P(s) = (1 - x/2 + x^2/10 -
-  x^3/120) / (1 + x/2 + x^2/10 + x^3/120)`, `x = s tau_d`, before the valve; the sampled simulations
-  delay the held command by `tau_d`, a whole number of RK4 steps (whole samples and fractions of one);
-  the continuous-controller simulation refuses a delay.
+  x^3/120) / (1 + x/2 + x^2/10 + x^3/120)`, `x = s tau_d`, before the valve. Everything that runs the
+  model in time gives the valve `u(t - tau_d)`, and 0 V (the valve centred) before `t = tau_d`: the
+  sampled simulations delay the held command by `tau_d`, a whole number of RK4 steps (whole samples
+  and fractions of one); the continuous-controller simulation, with `tau_d` a whole number of steps,
+  feeds each RK4 stage the command the controller computed at the same stage `tau_d` earlier (RK4
+  on the method-of-steps system: fourth order, checked against a method-of-steps scipy reference);
+  `simulate --open-loop` solves the centred and the delayed parts in turn; the driven runs of
+  identification integrate across the delayed command's switch times, so any `tau_d` is exact and
+  `valve.transport_delay` can be fitted. With leakage the rest state needs a small valve opening
+  that the centred valve does not give: the actuator then drifts slightly before `tau_d`.
 * **End stops** are a validity event (the run records leaving the stroke); a chamber volume at or
   below zero anywhere in the stroke is refused when the design is read.
 """

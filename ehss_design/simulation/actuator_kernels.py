@@ -20,7 +20,7 @@ Kernel arguments
 ``opts`` ``u_max`` (0: none), the three noise standard deviations, 1 if the controller estimates
 ``f_u``, 1 if the acceleration is reconstructed from the pressures, the position resolution [m],
 the sampled controller's mode (1: linear, ``Ad, Bd``; 2: Euler steps of its rates), its
-computation delay [samples] and the valve's transport delay [RK4 steps] (``run_sampled`` only);
+computation delay [samples] and the valve's transport delay [RK4 steps] (``run_sampled``, ``run_delayed``);
 ``Ad``, ``Bd``  the sampled controller's matrices (:mod:`ehss_design.design.discrete`; ``run_sampled``);
 ``F``   the sensor filter's ``A, B, C, D`` and rest gain, flattened
 (:meth:`ehss_design.model.sensors.SensorFilter.flat`; ``(0.0,)`` without sensor dynamics);
@@ -32,6 +32,28 @@ and updates its state (the same generated ``discrete_*`` functions), the command
 reaches the valve ``delay`` samples later (the computation delay), then a further ``lag`` steps
 later (the valve's transport delay, ``[valve] transport_delay`` in whole RK4 steps: whole samples
 and any fraction of one at the step's resolution); the plant alone is integrated between samples.
+
+``run_delayed`` is ``run`` (the continuous controller, noisy or not) with the valve receiving
+``u(t - tau_d)``, ``tau_d`` = ``lag`` whole RK4 steps ``h`` (``opts[9]``), and 0 V (the valve
+centred, the command of the rest state the run starts in) before ``t = tau_d``. At every stage
+the controller computes its command from the stage's state, and its own rates see that command;
+the plant's rates see the command the controller computed at the *same stage* of the step ``lag``
+steps earlier, kept in a delay line of ``lag`` rows (the four stage commands, and the first one's
+unsaturated value for the saturation record), allocated once per run. The stages at ``t + h/2``
+thus read the two half-step commands of that step in their order: the second stage the one
+computed at ``x_n + h/2 k1``, the third the one at ``x_n + h/2 k2``; the last stage reads the
+command of that step's fourth stage (at ``x_n + h k3``), not the more accurate one of the next step's
+first. With ``tau_d`` a whole number of steps this is exactly RK4 applied to the method-of-steps
+system -- the solution on ``[t - tau_d, t]`` integrated beside the one on ``[t, t + tau_d]``, each
+stage of the later one driven by the same stage of the earlier -- so it keeps RK4's order 4, the
+derivative jumps of the delayed solution (at multiples of ``tau_d``) falling on step boundaries.
+Reading one half-step command in both middle stages, or the next step's first command in the last,
+breaks RK4's order conditions (the stages' states differ by O(h^2) and O(h^3)): on the two-chamber
+loop of the tests, either converges at about second order (the error falling 3-5 times per halved
+step) instead of fourth (16 times)
+(tests/test_transport_delay.py checks the fourth-order convergence to the DDE reference of
+:func:`ehss_design.simulation.reference.reference_solution`). ``u`` and ``u_raw`` are recorded
+and checked at the valve (delayed), as in ``run_sampled``.
 
 Sensors: the raw signals are ``x1`` quantised to the position resolution
 (``round(x / q) q``), ``x2`` and ``x3`` (true, or from the pressures), each
@@ -61,7 +83,7 @@ __all__ = ["kernel", "compile_kernel", "N_OPTIONS"]
 #: Entries of ``opts``.
 N_OPTIONS = 10
 #: Bumped whenever the template changes meaning.
-TEMPLATE_VERSION = "3"
+TEMPLATE_VERSION = "4"
 
 _MODULES: dict = {}
 
@@ -149,6 +171,8 @@ def _stage(nq, ns, nz, integrators, direct) -> str:
              "y, ds, o = measure(q, s, fd, p, F, n1, n2, n3, from_pressures, resolution)",
              "return " + t([f"kq[{i}]" for i in range(nq)] + [f"ds[{i}]" for i in range(ns)])
              + ", o[2], acceleration_rate(q, kq, fd, S[6, jj], p), o[3]"]
+    # the same stage with the valve receiving the delayed command ``ua`` (the controller's own ``u`` feeds its rates)
+    delayed = [line.replace("plant_derivatives(q, u, ", "plant_derivatives(q, ua, ") for line in lines]
     return (base._function("STAGE", "measure(q, s, fd, p, F, n1, n2, n3, from_pressures, resolution)",
                            _sensor_lines(ns, direct))
             + base._function("STAGE", "sensor_rest(m, F)", _rest_lines(ns, direct))
@@ -156,6 +180,8 @@ def _stage(nq, ns, nz, integrators, direct) -> str:
                              lines)
             + base._function("STAGE", "plant_stage(x, u, S, jj, p, F, n1, n2, n3, from_pressures, resolution)",
                              plant)
+            + base._function("STAGE", "delayed_stage(x, S, jj, p, g, m, n1, n2, n3, u_max, W, from_pressures, "
+                                      "resolution, F, ua)", delayed)
             + base.discrete_helpers(nz, integrators))
 
 
@@ -204,6 +230,36 @@ def _source(controller, model, digest, minimal: bool, ns: int = 0, direct: bool 
                 + ["        next_out += out_every", "    if n == n_steps:", "        break"]
                 + base._step("x", n, call % noise)
                 + [f"    finite = finite_{n}(x)",
+                   "    stop, events = check(n, h, t, finite, x[0], x[1], pl, u, u_raw, P, events)",
+                   "    if stop:", "        settle(acc, events, n + 1, h, stop)", "        return 1"])
+
+    def delayed_loop():
+        # the valve's transport delay of ``lag`` whole RK4 steps: ``line[slot]`` holds the commands the
+        # controller computed at the four stages of the step ``lag`` steps ago (and the first one's
+        # unsaturated value); stage i of this step reads stage i of that step (the valve centred, 0 V, before)
+        call = "delayed_stage({at}, S, {jj}, p, g, m, n1, n2, n3, u_max, W, from_pressures, resolution, F, {ua})"
+        stored = [f"            states[i, {k}] = x[{k}]" for k in range(nq)]
+        stages = []
+        for k, c, jj in ((2, "0.5 * h", "j + 1"), (3, "0.5 * h", "j + 1"), (4, "h", "j + 2")):
+            stages.append(f"    k{k}, c{k}_raw, c{k} = " + call.format(at=f"axpy_{n}(x, {c}, k{k - 1})", jj=jj,
+                                                                      ua=f"line[slot, {k - 1}]") + "[:3]")
+        return (["lag = int(opts[9])", "line = np.zeros((lag, 5))", "slot = 0",
+                 "noisy = sd1 > 0.0 or sd2 > 0.0 or sd3 > 0.0", "n1 = 0.0", "n2 = 0.0", "n3 = 0.0",
+                 "for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h",
+                 "    if noisy:", "        n1, n2, n3 = sensor_noise(seed, run_index, n, sd1, sd2, sd3)",
+                 "    u = line[slot, 0]", "    u_raw = line[slot, 4]",
+                 "    k1, c1_raw, c1, fhat, x3, jerk, pl = " + call.format(at="x", jj="j", ua="u"),
+                 "    if n == next_out:",
+                 "        i = n // out_every",
+                 "        record(acc, out, store, i, t, ts, x[0], x[1], pl, x3, jerk, u, u_raw, fhat, S, j, M, "
+                 "estimates)",
+                 "        if store:"] + stored
+                + ["        next_out += out_every", "    if n == n_steps:", "        break"]
+                + stages
+                + [f"    x = rk4_{n}(x, h, k1, k2, k3, k4)",
+                   "    line[slot, 0] = c1", "    line[slot, 1] = c2", "    line[slot, 2] = c3",
+                   "    line[slot, 3] = c4", "    line[slot, 4] = c1_raw", "    slot = slot + 1 if slot + 1 < lag else 0",
+                   f"    finite = finite_{n}(x)",
                    "    stop, events = check(n, h, t, finite, x[0], x[1], pl, u, u_raw, P, events)",
                    "    if stop:", "        settle(acc, events, n + 1, h, stop)", "        return 1"])
 
@@ -275,6 +331,9 @@ def _source(controller, model, digest, minimal: bool, ns: int = 0, direct: bool 
             + base._function(kernel_options, f"run_noisy({signature})",
                              ['"""The closed loop on the actuator model, noisy measurements."""']
                              + state_init + loop(True) + tail)
+            + base._function(kernel_options, f"run_delayed({signature})",
+                             ['"""The closed loop on the actuator model, the valve ``opts[9]`` RK4 steps behind."""']
+                             + state_init + delayed_loop() + tail)
             + base._function(kernel_options, f"run_sampled({sampled_signature})",
                              ['"""The sampled controller on the actuator model, a new command every ``hold`` steps."""']
                              + state_init + sampled_init + sampled + tail))
@@ -346,7 +405,8 @@ def _module(controller, model, minimal, structure=(0, True)):
     return module
 
 
-def kernel(controller, model, *, noisy: bool = False, minimal: bool = False, sampled: bool = False, sensors=None):
+def kernel(controller, model, *, noisy: bool = False, minimal: bool = False, sampled: bool = False, sensors=None,
+           delayed: bool = False):
     """The compiled kernel of ``controller`` on plant model ``model`` (names or definitions).
 
     ``run`` (exact measurements), ``run_noisy``, ``run_sampled`` (the sampled
@@ -366,7 +426,11 @@ def kernel(controller, model, *, noisy: bool = False, minimal: bool = False, sam
         module = _module(controller, model, minimal, structure)
         if minimal:
             return module.minimal
-        return module.run_sampled if sampled else (module.run_noisy if noisy else module.run)
+        if sampled:
+            return module.run_sampled
+        if delayed:
+            return module.run_delayed
+        return module.run_noisy if noisy else module.run
 
 
 def compile_kernel(controller, model, *, noisy: bool = False) -> None:

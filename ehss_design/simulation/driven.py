@@ -23,7 +23,7 @@ import numpy as np
 from ehss_design.errors import InputError
 from ehss_design.results import Result, attached
 
-__all__ = ["DrivenResponse", "driven_response", "step_size"]
+__all__ = ["DrivenResponse", "driven_response", "delayed_grid", "step_size"]
 
 #: RK4 step as a fraction of the model's fastest time constant: 0.2 keeps the local error of a
 #: mode at (0.2)^5/120, about 3e-6 of its amplitude a step, far below a position sensor's noise.
@@ -93,13 +93,15 @@ def _source(n: int) -> str:
 
     return f'''
 def run(t, u, x0, p, P_s, substeps, out, load_pressure):
+    # t: the grid (the samples and the delayed command's switch times), u: the command over [t[i], t[i+1]),
+    # substeps[i]: the RK4 steps of that interval
     x = {tup(f"x0[{j}]" for j in range(n))}
 {store("0", "    ")}
     load_pressure[0] = outputs(x, 0.0, p)[3]
     for i in range(t.size - 1):
-        h = (t[i + 1] - t[i]) / substeps
+        h = (t[i + 1] - t[i]) / substeps[i]
         c = u[i]
-        for _ in range(substeps):
+        for _ in range(substeps[i]):
             k1 = derivatives(x, c, 0.0, 0.0, p)
             k2 = derivatives({shifted("k1", "0.5 * h")}, c, 0.0, 0.0, p)
             k3 = derivatives({shifted("k2", "0.5 * h")}, c, 0.0, 0.0, p)
@@ -127,8 +129,42 @@ def _kernel(model):
     return numba.njit(error_model="numpy", nogil=True)(namespace["run"])
 
 
+def delayed_grid(t, u, delay: float, substeps: int) -> tuple:
+    """The command at the valve for ``u`` held between the samples ``t`` and delayed by ``delay`` [s].
+
+    The valve receives ``u_h(t - tau_d)`` (``u_h`` the held command) and 0 V (the valve centred, the
+    command of a rest state) before ``t[0] + tau_d``: a held signal again, switching at the samples
+    shifted by ``tau_d``. Returns ``(grid, command, steps, rows)``: the samples with the switch times
+    that fall between them (one closer than 1e-9 of the shortest interval to a sample is that
+    sample), the command over each ``[grid[k], grid[k+1])``, the RK4 steps of each interval (the
+    samples' step ``h = max interval / substeps``, each interval cut into whole steps of at most
+    ``h``, so a switch time is always a step boundary) and the grid rows of the samples. Without a
+    delay the grid is ``t``, ``steps`` all ``substeps``.
+    """
+    intervals = np.diff(t)
+    if delay <= 0.0:
+        return t, u, np.full(intervals.size, int(substeps), dtype=np.int64), np.arange(t.size)
+    tolerance = 1e-9 * float(np.min(intervals))
+    switches = t + delay
+    switches = switches[(switches > t[0] + tolerance) & (switches < t[-1] - tolerance)]
+    nearest = np.abs(t[np.clip(np.searchsorted(t, switches), 0, t.size - 1)] - switches)
+    below = np.abs(t[np.clip(np.searchsorted(t, switches) - 1, 0, t.size - 1)] - switches)
+    switches = switches[np.minimum(nearest, below) > tolerance]
+    grid = np.sort(np.concatenate([t, switches]))
+    held = np.searchsorted(t, 0.5 * (grid[:-1] + grid[1:]) - delay, side="right") - 1
+    command = np.append(np.where(held >= 0, u[np.maximum(held, 0)], 0.0), 0.0)
+    h = float(np.max(intervals)) / substeps
+    steps = np.maximum(1, np.ceil(np.diff(grid) / h * (1.0 - 1e-12))).astype(np.int64)
+    return grid, command, steps, np.searchsorted(grid, t)
+
+
 def driven_response(actuator, t, u, initial_state=None, substeps: int = None) -> DrivenResponse:
     """The actuator ``actuator`` driven by command ``u`` held between the samples ``t``.
+
+    With a ``[valve] transport_delay`` tau_d (``actuator.transport_delay``) the valve receives
+    ``u`` held and delayed by tau_d, and 0 V (the valve centred) before ``t[0] + tau_d``
+    (:func:`delayed_grid`): the model is integrated over the samples and the delayed switch times,
+    so a delay that is not a whole number of samples is exact too.
 
     Parameters
     ----------
@@ -159,10 +195,13 @@ def driven_response(actuator, t, u, initial_state=None, substeps: int = None) ->
         _, substeps = step_size(actuator, float(np.max(np.diff(t))), float(np.max(np.abs(u))))
     with _LOCK:
         run = _kernel(model)
-    out = np.empty((t.size, len(names)))
-    load_pressure = np.empty(t.size)
+    grid, command, steps, rows = delayed_grid(t, u, actuator.transport_delay, int(substeps))
+    out = np.empty((grid.size, len(names)))
+    load_pressure = np.empty(grid.size)
     p = actuator.parameters
-    valid = run(t, u, np.asarray(x0, dtype=float), p, float(p.P_s), int(substeps), out, load_pressure)
+    valid = run(grid, command, np.asarray(x0, dtype=float), p, float(p.P_s), steps, out, load_pressure)
+    if grid.size != t.size:
+        out, load_pressure = out[rows], load_pressure[rows]
     states = dict(zip(names, out.T))
     states.setdefault("P_L", load_pressure)
     return DrivenResponse(model.name, dict(p._asdict()), int(substeps), bool(valid), t, states)

@@ -483,14 +483,16 @@ def _actuator_options(opts, actuator) -> tuple:
 
 
 def _transport_delay_steps(actuator, options) -> int:
-    """``[valve] transport_delay`` in whole RK4 steps; refused for a continuous controller or a fractional step."""
+    """``[valve] transport_delay`` in whole RK4 steps; a fractional step is refused.
+
+    Both kernels hold the delay as a line of past commands
+    (:mod:`ehss_design.simulation.actuator_kernels`): the sampled one the held
+    command of ``lag`` steps ago, the continuous one the command its controller
+    computed at the same Runge-Kutta stage ``lag`` steps ago.
+    """
     delay = actuator.transport_delay
     if delay <= 0.0:
         return 0
-    if not options.hold_steps:
-        raise InputError("valve.transport_delay", delay, "is simulated only with a sampled controller (set [simulation] "
-                         "sample_period > 0: the command reaches the valve tau_d later); the continuous-controller "
-                         "simulation has no delay line")
     steps = delay / options.step
     if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
         raise InputError("valve.transport_delay", delay, f"must be a whole number of simulation steps "
@@ -527,7 +529,8 @@ def _run_actuator(scenario, controller, gains, plant, G, M, Ad, Bd, W, opts, opt
     states = np.empty((n_out, len(actuator.model.states)))
     acc = np.zeros(kernels.N_ACC)
     Q, aopts = _floats(actuator.parameters), _actuator_options(opts, actuator)
-    aopts = aopts[:-1] + (float(_transport_delay_steps(actuator, options)),)
+    lag = _transport_delay_steps(actuator, options)
+    aopts = aopts[:-1] + (float(lag),)
     sensors = actuator.sensor_filter
     check_served(controller, sensors)
     F = (0.0,) if sensors.direct else sensors.flat()
@@ -536,7 +539,8 @@ def _run_actuator(scenario, controller, gains, plant, G, M, Ad, Bd, W, opts, opt
         status = kernel(S, options.step, options.n_steps, options.out_every, options.hold_steps, _plant_vector(plant),
                         Q, G, M, Ad, Bd, W, aopts, F, options.seed, 0, True, out, states, acc)
     else:
-        kernel = actuator_kernels.kernel(controller, actuator.model, noisy=options.noisy, sensors=sensors)
+        kernel = actuator_kernels.kernel(controller, actuator.model, noisy=options.noisy, sensors=sensors,
+                                         delayed=lag > 0)
         status = kernel(S, options.step, options.n_steps, options.out_every, _plant_vector(plant),
                         Q, G, M, W, aopts, F, options.seed, 0, True, out, states, acc)
     if status != 0:

@@ -398,6 +398,11 @@ def simulate_open_loop(design: Design, command: str, *, load: str = "0", duratio
         Relative tolerance of the scipy solver (LSODA, stiff-capable; the
         absolute tolerance is 1e-12 of each state's size at rest plus a unit).
 
+    With a ``[valve] transport_delay`` tau_d the valve receives ``u(t - tau_d)``,
+    and 0 V (the valve centred) before ``t = tau_d``: the two parts are solved in
+    turn, so the command's arrival is a restart of the solver. ``command`` in
+    the result is ``u(t)`` as issued.
+
     Returns
     -------
     OpenLoopResult
@@ -418,16 +423,32 @@ def simulate_open_loop(design: Design, command: str, *, load: str = "0", duratio
     u_expr, f_expr = parse_expression("--open-loop u", command), parse_expression("--load", load)
     u_f, f_f = sp.lambdify(T, u_expr, modules="math"), sp.lambdify(T, f_expr, modules="math")
     actuator = design.actuator
-    rhs, x0 = open_loop_rhs(actuator, lambda t: float(u_f(t)), lambda t: float(f_f(t)))
+    delay = actuator.transport_delay
     times = np.arange(samples) * period
-    atol = 1e-12 * (np.abs(x0) + np.array([1e-3 if s.unit in ("m", "m/s") else 1.0 for s in actuator.model.states]))
-    solution = solve_ivp(rhs, (0.0, float(times[-1])), x0, method="LSODA", t_eval=times, rtol=rtol,
-                         atol=np.maximum(atol, 1e-18))
-    if not solution.success:
-        raise ComputationError(f"open-loop run of {actuator.name} failed: {solution.message}")
+    end = float(times[-1])
+    x = None
+    y = np.empty((len(actuator.model.states), times.size))
+    # the valve centred before the first command arrives at tau_d, then u(t - tau_d): two ODEs, solved in turn
+    pieces = [((0.0, min(delay, end)), lambda t: 0.0), ((delay, end), lambda t: float(u_f(t - delay)))] \
+        if delay > 0.0 else [((0.0, end), lambda t: float(u_f(t)))]
+    for (start, stop), valve in pieces:
+        if x is not None and start >= stop:
+            break
+        rhs, x0 = open_loop_rhs(actuator, valve, lambda t: float(f_f(t)))
+        x = x0 if x is None else x
+        inside = (times >= start) & (times <= stop) if start == 0.0 else (times > start) & (times <= stop)
+        atol = 1e-12 * (np.abs(x0) + np.array([1e-3 if s.unit in ("m", "m/s") else 1.0
+                                               for s in actuator.model.states]))
+        solution = solve_ivp(rhs, (start, stop), x, method="LSODA", t_eval=times[inside], rtol=rtol,
+                             atol=np.maximum(atol, 1e-18), dense_output=True)
+        if not solution.success:
+            raise ComputationError(f"open-loop run of {actuator.name} failed: {solution.message}")
+        y[:, inside] = solution.y
+        x = solution.sol(stop)
     names = actuator.model.state_names
-    states = {name: solution.y[i] for i, name in enumerate(names)}
+    states = {name: y[i] for i, name in enumerate(names)}
     settings = {"actuator": actuator.to_dict(), "command": str(u_expr), "load": str(f_expr),
-                "solver": "scipy LSODA", "rtol": rtol, "duration_s": float(times[-1]), "output_period_s": period}
+                "solver": "scipy LSODA", "rtol": rtol, "duration_s": end, "output_period_s": period,
+                "transport_delay_s": delay}
     return OpenLoopResult(time=times, command=np.array([u_f(t) for t in times], dtype=float) * np.ones_like(times),
                           states=states, final_state={n: float(v[-1]) for n, v in states.items()}, settings=settings)

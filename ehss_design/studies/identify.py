@@ -10,6 +10,13 @@ signal weighted by the inverse of its estimated noise level
 (:meth:`~ehss_design.model.bench_log.BenchLog.noise_level`), which makes the
 fit the maximum-likelihood estimate under white Gaussian sensor noise.
 
+A design's ``[valve] transport_delay`` tau_d is part of the model: the simulated valve receives
+the logged command ``tau_d`` late (0 V before ``t0 + tau_d``; see
+:func:`~ehss_design.simulation.driven.delayed_grid`, exact for any tau_d, not only whole
+samples), whether tau_d is fixed at the design's value or fitted itself (``--fit
+valve.transport_delay``, when the design gives one to start from: the response is continuous in
+tau_d, so the finite-difference Jacobian holds).
+
 Uncertainty comes two ways, and both are reported:
 
 * **Jacobian** (asymptotic): ``cov = s^2 (J^T J)^-1`` at the optimum, with the
@@ -245,6 +252,8 @@ def _typical(unknown: _Unknown, plant: PlantParameters) -> float:
         return 0.01 * plant.P_s * plant.A                      # 1 % of the force capacity
     if key == "u_offset":
         return 0.1                                             # V
+    if key == "valve.transport_delay":
+        return 1e-3                                            # s, a servo valve's few milliseconds at most
     return 1.0
 
 
@@ -503,6 +512,7 @@ def identify(design, log: BenchLog, fit=None, *, confidence: float = 0.95, boots
                 "block_length": _block_length(log), "substeps": problem.substeps,
                 "signals": list(problem.measured), "noise": dict(problem.noise), "log": log.to_dict(),
                 "model": design.actuator.model.name, "keys": {p.name: p.key for p in parameters},
+                "transport_delay_s": design.actuator.transport_delay,
                 "initial_state": _initial_state(problem, fitted["estimate"])}
     return IdentificationResult(tuple(parameters), tuple(signals), float(confidence), fitted["cost"],
                                 int(problem.evaluations), 0 if boot is None else int(len(boot)),

@@ -90,7 +90,9 @@ def _open_loop(args):
             "settings": result.settings}
     units = {s.name: s.unit for s in design.actuator.model.states}
     lines = [f"{design.actuator.model.label}, u(t) = {result.settings['command']} V, "
-             f"f_d(t) = {result.settings['load']} N, {result.settings['duration_s']:g} s:"]
+             f"f_d(t) = {result.settings['load']} N, {result.settings['duration_s']:g} s"
+             + (f" (reaching the valve {result.settings['transport_delay_s']:g} s later)"
+                if result.settings["transport_delay_s"] > 0.0 else "") + ":"]
     lines += [f"  {n} = {v:.6g} {units[n]}" for n, v in result.final_state.items()]
     return Output(data, "\n".join(lines))
 
