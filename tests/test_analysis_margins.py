@@ -167,3 +167,41 @@ def test_nyquist_verdict_agrees_with_the_eigenvalues_under_load(load):
         assert result.margins.open_loop_rhp_poles == 0
         origin = [p for p in result.margins.loop.poles() if abs(p) < 1e-6]
         assert all(p == 0 for p in origin) and origin  # exactly at the origin, none beside it
+
+
+# ----------------------------------------------------------------------------- disk margins, vectorised
+
+from hypothesis import given, settings, strategies as st   # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), order=st.integers(1, 5), integrators=st.integers(0, 2))
+def test_disk_margin_curves_equal_python_controls_disk_margins(seed, order, integrators):
+    # random loops with real and complex poles, some integrators: the same alpha, gain and phase margins
+    rng = np.random.default_rng(seed)
+    poles = -np.abs(rng.lognormal(0.0, 1.5, size=order)) + 0j
+    if order >= 2:
+        poles[:2] = -abs(rng.lognormal()) * (rng.uniform(0.05, 1.0) + np.array([1j, -1j]) * rng.uniform(0.2, 3.0))
+    den = np.real(np.poly(np.concatenate([poles, np.zeros(integrators)])))
+    num = np.real(np.poly(-np.abs(rng.lognormal(0.0, 1.0, size=max(order - 2, 0))))) * rng.lognormal(0.0, 2.0)
+    loop = control.tf(num, den)
+    w = np.geomspace(1e-3, 1e3, 400)
+    reference = [np.asarray(v, dtype=float) for v in control.disk_margins(loop, w, returnall=True)]
+    ours = margins.disk_margin_curves(evaluate(loop, 1j * w))
+    assert_allclose(ours[0], reference[0], rtol=1e-9)
+    # the margins where they are well conditioned: 1 - alpha/2 cancels as alpha -> 2 (gain margin -> inf)
+    fair = np.abs(1.0 - reference[0] / 2.0) > 1e-5
+    for got, expected in zip(ours[1:], reference[1:]):
+        finite = fair & np.isfinite(expected)
+        assert np.array_equal(finite, fair & np.isfinite(got))
+        assert_allclose(got[finite], expected[finite], rtol=1e-7, atol=1e-9)
+
+
+def test_disk_margin_of_an_integrator_in_closed_form():
+    # L = k/s: S - 1/2 = (s - k) / (2 (s + k)) has modulus 1/2 everywhere, so alpha = 2 at every frequency:
+    # gamma_min = 0 and gamma_max = inf, an infinite gain margin and a 90 deg phase margin
+    response = evaluate(control.tf([3.0], [1.0, 0.0]), 1j * np.geomspace(0.1, 10, 7))
+    alpha, gain_db, phase = margins.disk_margin_curves(response)
+    assert_allclose(alpha, 2.0, rtol=1e-12)
+    assert np.all(np.isinf(gain_db))
+    assert_allclose(phase, 90.0)

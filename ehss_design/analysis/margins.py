@@ -46,7 +46,7 @@ from ehss_design.results import Result, attached, vector_fields
 __all__ = [
     "FREQUENCY_RANGE", "FREQUENCY_POINTS", "frequency_grid", "as_transfer_function",
     "LoopMargins", "loop_margins", "axis_poles", "delay_margin", "modulus_margin", "sampled_phase_margin",
-    "with_exact_delay",
+    "with_exact_delay", "disk_margin_curves",
 ]
 
 #: Dense loop sweep [rad/s] and its number of (log-spaced) points.
@@ -148,8 +148,35 @@ def modulus_margin(tf: control.TransferFunction, omega, stationary=()) -> tuple:
     return best, where
 
 
+def disk_margin_curves(response) -> tuple:
+    """Balanced (skew 0) disk margins at each point of a SISO loop's frequency response ``L(jw)``.
+
+    The formulas of :func:`control.disk_margins` (Seiler, Packard and Gahinet 2020), vectorised
+    over the response: ``alpha = 1 / |S - 1/2|`` with ``S = 1 / (1 + L)``, the gains
+    ``gamma_min, gamma_max = (1 -+ alpha/2) / (1 +- alpha/2)``, the disk gain margin
+    ``min(1/gamma_min, gamma_max)`` and the disk phase margin
+    ``arccos((1 + gamma_min gamma_max) / (gamma_min + gamma_max))``.
+
+    Returns
+    -------
+    alpha, gain margin [dB], phase margin [deg] : numpy.ndarray
+        ``inf`` where python-control gives ``inf`` (and 90 deg where ``gamma_max`` is infinite).
+    """
+    L = np.asarray(response, dtype=complex)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        alpha = 1.0 / np.abs(1.0 / (1.0 + L) - 0.5)
+        gamma_min = (1.0 - 0.5 * alpha) / (1.0 + 0.5 * alpha)
+        gamma_max = (1.0 + 0.5 * alpha) / (1.0 - 0.5 * alpha)
+        gain_db = 20.0 * np.log10(np.minimum(1.0 / gamma_min, gamma_max))
+        gain_db = np.where(np.isnan(gain_db), np.inf, gain_db)
+        cosine = (1.0 + gamma_min * gamma_max) / (gamma_min + gamma_max)
+        phase = np.where(np.abs(cosine) >= 1.0, np.inf, np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
+        phase = np.where(np.isinf(gamma_max), 90.0, phase)
+    return alpha, gain_db, phase
+
+
 def _disk_margins(tf, w):
-    """:func:`control.disk_margins` on the grid ``w``, then twice on 101 points between the
+    """:func:`disk_margin_curves` on the grid ``w``, then twice on 101 points between the
     neighbours of the minimum so far (a lightly damped loop's dip is narrower than the grid):
     ``(frequency, alpha, gain margin [dB], phase margin [deg])`` at the smallest ``alpha``."""
     best, previous = None, w
@@ -160,8 +187,7 @@ def _disk_margins(tf, w):
             if not hi > lo:
                 break
             grid = previous = np.geomspace(lo, hi, 101)
-        dm, dgm_db, dpm = (np.asarray(v, dtype=float) for v in
-                           _quiet(lambda g=grid: control.disk_margins(tf, g, returnall=True)))
+        dm, dgm_db, dpm = disk_margin_curves(evaluate(tf, 1j * grid))
         j = int(np.argmin(dm))
         if best is None or dm[j] < best[1]:
             best = (float(grid[j]), float(dm[j]), float(dgm_db[j]), float(dpm[j]))
