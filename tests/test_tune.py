@@ -311,3 +311,36 @@ def test_measurements_go_to_a_dask_like_client_and_to_the_cache(p_law, tmp_path,
     again = tuning.Evaluator(base.with_values({"requirements.phase_margin_deg": 70.0}), "p_law", client=Client())
     assert again.measure(items) == first and Client.calls == 2 and again.cached == 2      # from the disk cache
     assert first[1]["phase_margin_deg"] != first[0]["phase_margin_deg"]
+
+
+@pytest.mark.slow
+def test_the_tuned_valve_press_meets_its_step_requirement_at_every_corner_analysed_on_its_own(tmp_path):
+    """examples/press_valve_tuned.toml (the press on two chambers behind a 0.5-ms valve): each of the record's
+    16 corners, as a separate design file with its [true_plant] and the ordinary `simulate`, meets the step's
+    tracking requirement, and the worst of them is the record's worst, at the record's corner; the loop at rest
+    (`analyze closed-loop`) is stable with at least the envelope's worst phase margin the record states."""
+    from pathlib import Path
+
+    record = json.loads(Path("examples/press_valve_tuned.json").read_text(encoding="utf-8"))
+    limit = Design.load("examples/press_valve_tune.toml").table("requirements")["max_tracking_error"]["step"]
+    stated = {r["name"]: r for r in record["requirements"]}
+    text = Path("examples/press_valve_tuned.toml").read_text(encoding="utf-8")
+    text = text.replace('record = "press_valve_tuned.json"', f'record = "{Path("examples/press_valve_tuned.json").resolve()}"')
+    errors = []
+    assert len(record["corners"]) == 16
+    for i, corner in enumerate(c["plant"] for c in record["corners"]):
+        path = tmp_path / f"corner{i}.toml"
+        path.write_text(text + "\n[true_plant]\n" + "\n".join(f"{k} = {v!r}" for k, v in corner.items()) + "\n")
+        status, out = _cli("simulate", "--design", path, "--controller", "cfo", "--scenario", "step", "--json")
+        assert status == 0
+        errors.append((json.loads(out)["table"]["rows"]["cfo"]["max_abs_error"], corner))
+    worst, where = max(errors, key=lambda e: e[0])
+    assert all(e <= limit for e, _ in errors)
+    assert worst == pytest.approx(stated["max_tracking_error[step]"]["worst"], rel=1e-9)
+    assert where == stated["max_tracking_error[step]"]["worst_plant"]
+    path = tmp_path / "nominal.toml"
+    path.write_text(text)
+    status, out = _cli("analyze", "closed-loop", "--design", path, "--controller", "cfo", "--json")
+    loop = json.loads(out)["controllers"]["cfo"]
+    assert status == 0 and loop["stable"] and len(loop["neutral_modes"]) == 1     # the symmetric cylinder's level
+    assert loop["margins"]["phase_margin_deg"] >= stated["phase_margin_deg"]["worst"] >= 30.0

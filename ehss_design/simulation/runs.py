@@ -347,7 +347,8 @@ def simulate_all(design: Design, scenario=None, controllers=None, *, options: en
         raise InputError("on_divergence", on_divergence, "must be 'raise' or 'record'")
     names = [registry.get(c).name for c in (controllers or registry.names())]
     options = options or engine_options(design)
-    kernels.precompile(names, **options.kernel_variant)
+    if design.actuator.is_paper:      # (an actuator model's kernels compile when first run: the paper's are not used)
+        kernels.precompile(names, **options.kernel_variant)
     scenario = _scenario(design, scenario)
     results, diverged = {}, {}
     for c in names:

@@ -48,7 +48,9 @@
     uncertain parameters: 16 corners) in a fresh process with empty caches (kernel
     compilation included), and ``tune_changed_s``: the same design with one requirement changed,
     in a second process that finds the first run's measurements in the cache
-    (``tune_changed_fraction`` = ``tune_changed_s / tune_s``).
+    (``tune_changed_fraction`` = ``tune_changed_s / tune_s``); ``tune_valve_s``: the same of
+    :data:`TUNE_VALVE_DESIGN`, the press verified on its actuator (two chambers that hold the
+    stroke, a first-order servo valve) with the same four uncertain parameters.
 
 Every measurement records the load average and the CPU count around it, and
 :data:`TARGETS` says what each key must reach; the result says met or missed.
@@ -90,10 +92,13 @@ TARGETS = {
     "app_all_views_ms": ("<=", 1000.0, "ms"),
     "tune_s": ("<=", 60.0, "s"),
     "tune_changed_fraction": ("<=", 0.5, ""),
+    "tune_valve_s": ("<=", 60.0, "s"),
 }
 
 #: The design ``tune`` is benchmarked on (relative to the repository), and the requirement the second run changes.
 TUNE_DESIGN = "examples/press_tune.toml"
+#: The press with a valve model and its actuator's volumes (issue 25's speed target).
+TUNE_VALVE_DESIGN = "examples/press_valve_tune.toml"
 TUNE_CHANGE = ("noise_gain", 4.0e4)
 
 #: The Monte Carlo benchmark's plant distributions (seed 0).
@@ -395,9 +400,10 @@ def _tune() -> dict:
 
     from ehss_design.model.schema import read_toml, write_toml
 
-    source = Path(__file__).resolve().parents[2] / TUNE_DESIGN
-    if not source.exists():
-        raise RuntimeError(f"{TUNE_DESIGN} is not in this installation")
+    source, valve = (Path(__file__).resolve().parents[2] / name for name in (TUNE_DESIGN, TUNE_VALVE_DESIGN))
+    for name, path in ((TUNE_DESIGN, source), (TUNE_VALVE_DESIGN, valve)):
+        if not path.exists():
+            raise RuntimeError(f"{name} is not in this installation")
     with tempfile.TemporaryDirectory(prefix="ehss-bench-tune-") as root:
         env = _fresh_environment(os.path.join(root, "cache"))
         changed = read_toml(source)
@@ -408,7 +414,9 @@ def _tune() -> dict:
         with _Conditions() as c:
             first = _timed(command + [str(source)], env=env)
             second = _timed(command + [other], env=env)
-    return {"tune_s": first, "tune_changed_s": second, "tune_changed_fraction": second / first, "tune": c.data()}
+            with_valve = _timed(command + [str(valve)], env=_fresh_environment(os.path.join(root, "valve-cache")))
+    return {"tune_s": first, "tune_changed_s": second, "tune_changed_fraction": second / first,
+            "tune_valve_s": with_valve, "tune": c.data()}
 
 
 #: Benchmark groups in the order they run.

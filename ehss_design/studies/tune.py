@@ -512,6 +512,34 @@ class _Search:
         either, a scan of :data:`SCAN_POINTS`; then steps of doubling size
         from the guess to bracket the edge, and bisection inside the bracket.
         """
+        return self._lockstep([self._tracking_steps(others, guess, upper)], plants)[0]
+
+    def _lockstep(self, searches, plants) -> list:
+        """Run :meth:`_tracking_steps` searches side by side, each step's points of all of them in one batch.
+
+        Each search asks for the same points as it would alone; measuring them together keeps every worker
+        busy while one search brackets its edge a point at a time. Returns each search's ``(candidate, ok)``.
+        """
+        results, asked = [None] * len(searches), {}
+        for k, search in enumerate(searches):
+            try:
+                asked[k] = next(search)
+            except StopIteration as done:
+                results[k] = done.value
+        while asked:
+            batch = [(k, values) for k, value_sets in asked.items() for values in value_sets]
+            candidates = self.evaluate_many([values for _, values in batch], plants)
+            for k in list(asked):
+                answer = [c for (owner, _), c in zip(batch, candidates) if owner == k]
+                try:
+                    asked[k] = searches[k].send(answer)
+                except StopIteration as done:
+                    results[k] = done.value
+                    del asked[k]
+        return results
+
+    def _tracking_steps(self, others: dict, guess: int = None, upper: int = None):
+        """:meth:`largest_tracking` as a generator: yields the value sets to measure, is sent their candidates."""
         axis = self.axes[self.settings.tracking]
         top = self._upper_index(axis, others)
         if upper is not None:
@@ -521,15 +549,16 @@ class _Search:
 
         def run(indices):
             indices = [i for i in dict.fromkeys(indices) if i not in tried]
-            for i, c in zip(indices, self.evaluate_many([values(i) for i in indices], plants)):
-                tried[i] = c
+            if indices:
+                for i, c in zip(indices, (yield [values(i) for i in indices])):
+                    tried[i] = c
 
         def miss():
             return max(tried.values(), key=lambda c: c.worst_slack), False
 
         start = upper if guess is None else guess
         if start is None:
-            run([i for i in axis.spread(SCAN_POINTS) if i <= top] + [top])
+            yield from run([i for i in axis.spread(SCAN_POINTS) if i <= top] + [top])
             feasible = [i for i in sorted(tried) if tried[i].feasible]
             if not feasible:
                 return miss()
@@ -537,25 +566,25 @@ class _Search:
             above = [i for i in sorted(tried) if i > low]
             if not above:
                 return tried[low], True
-            return self._bisect(run, tried, low, above[0])
+            return (yield from self._bisect(run, tried, low, above[0]))
         span = max(1, int(round(math.log(1.1) / axis.step))) if axis.log else max(1, top // 16)
         first = min(max(start, 0), top)
-        run([first])
+        yield from run([first])
         if tried[first].feasible:
             low = first
             while low < top:
                 high = min(top, low + span)
-                run([high])
+                yield from run([high])
                 if not tried[high].feasible:
-                    return self._bisect(run, tried, low, high)
+                    return (yield from self._bisect(run, tried, low, high))
                 low, span = high, span * 2
             return tried[top], True
         high = first
         while high > 0:
             low = max(0, high - span)
-            run([low])
+            yield from run([low])
             if tried[low].feasible:
-                return self._bisect(run, tried, low, high)
+                return (yield from self._bisect(run, tried, low, high))
             high, span = low, span * 2
         return miss()
 
@@ -568,7 +597,7 @@ class _Search:
         parts = max(2, min(self.evaluator.workers // self._slow_plants, 4) + 1)
         while high - low > 1:
             points = sorted({low + (high - low) * k // parts for k in range(1, parts)} - {low, high})
-            run(points)
+            yield from run(points)
             for i in points:
                 if tried[i].feasible:
                     low = max(low, i)
@@ -591,18 +620,24 @@ class _Search:
         hints, results = {}, {}
 
         def at(indices):
-            values = {t.key: self.axes[t.key].value(i) for t, i in zip(others, indices)}
-            key = tuple(indices)
-            if key not in results:
+            at_many([indices])
+            return results[tuple(indices)]
+
+        def at_many(points):
+            """Each point's largest tracking bandwidth, from the hints known before any of them (side by side)."""
+            keys = list(dict.fromkeys(tuple(p) for p in points if tuple(p) not in results))
+            searches = []
+            for key in keys:
+                values = {t.key: self.axes[t.key].value(i) for t, i in zip(others, key)}
                 near = min(hints, key=lambda k: sum(abs(a - b) for a, b in zip(k, key)), default=None)
                 guess = hints[near] if near is not None else None
                 if key in upper:
                     guess = min(upper[key], guess) if guess is not None else upper[key]
-                candidate, ok = self.largest_tracking(values, plants, guess, upper.get(key))
+                searches.append(self._tracking_steps(values, guess, upper.get(key)))
+            for key, (candidate, ok) in zip(keys, self._lockstep(searches, plants)):
                 results[key] = (candidate, ok)
                 if ok:
                     hints[key] = tracking_axis.index(candidate.values[self.settings.tracking])
-            return results[key]
 
         if not others:
             at(())
@@ -614,8 +649,9 @@ class _Search:
                 grids = [sorted({max(0, c - d), c, min(self.axes[t.key].top, c + d)})
                          for t, c, d in zip(others, centre, [max(1, a.top // (OUTER_POINTS - 1)) for a in
                                                              (self.axes[t.key] for t in others)])]
-            for indices in itertools.product(*grids):
-                at(list(indices))
+            points = [list(indices) for indices in itertools.product(*grids)]
+            at(points[0])
+            at_many(points[1:])
             self._refine_outer(others, at, results)
         feasible = [c for c, ok in results.values() if ok]
         if feasible:
