@@ -551,8 +551,9 @@ def analyze_closed_loop(design, controller, *, load=None, min_phase_margin_deg=N
 
         settings["transport_delay"] = {
             "delay_s": delay, "pade_order": PADE_ORDER,
-            "exact": ["gain_margin", "phase_margin_deg", "delay_margin_s", "modulus_margin", "sensitivity_peak"],
-            "pade": ["eigenvalues", "disk margins", "nyquist", "curves", "sampling"]}
+            "exact": ["gain_margin", "phase_margin_deg", "delay_margin_s", "modulus_margin", "sensitivity_peak",
+                      "sampling"],
+            "pade": ["eigenvalues", "disk margins", "nyquist", "curves"]}
     analysis = ClosedLoopAnalysis(
         controller=c.name, settings=settings, operating_point=op, eigenvalues=eig,
         stable=_stable_but_neutral(computed, neutral), designed_eigenvalues=designed,

@@ -192,6 +192,13 @@ class OperatingEnvelope(Result):
         hydraulic natural frequency.
     actuator : str
         The plant model the points are linearised on.
+    transport_delay : float
+        The valve's transport delay ``tau_d`` [s] (``[valve] transport_delay``; not serialised): ``A``, ``B``,
+        ``C`` have its Pade approximant's states (after the model's, before the sensors').
+    undelayed : tuple or None
+        ``(A, B, C)`` of the same points without the delay's Pade states (in scaled states, like ``A``;
+        not serialised), for the sampled-data check, which discretises the delay exactly
+        (:class:`~ehss_design.analysis.sampled.EnvelopeSampled`); None without a delay.
     """
 
     points: list
@@ -206,6 +213,8 @@ class OperatingEnvelope(Result):
     state_scales: object = attached()
     resonance: object = attached()
     actuator: str = "paper"
+    transport_delay: float = attached(0.0)
+    undelayed: object = attached()
 
     def point(self, i) -> dict:
         """Point ``i`` with its index."""
@@ -243,10 +252,10 @@ class _Points:
     log magnitude, same signs) is kept once, under the first point that gave it."""
 
     def __init__(self):
-        self.points, self.A, self.B, self.C, self._seen = [], [], [], [], {}
+        self.points, self.A, self.B, self.C, self.extra, self._seen = [], [], [], [], [], {}
 
-    def add(self, point, a, b, c) -> int:
-        """Index of ``(a, b, c)`` among the kept points (``point`` is kept with it when it is new)."""
+    def add(self, point, a, b, c, extra=None) -> int:
+        """Index of ``(a, b, c)`` among the kept points (``point`` and ``extra`` are kept with it when it is new)."""
         signature = np.concatenate([a.ravel(), b, c.ravel()])
         size = np.where(signature == 0, 1.0, np.abs(signature))
         key = tuple(np.round(np.log(size) * 1e8).astype(np.int64)) + tuple(np.sign(signature).astype(int))
@@ -256,6 +265,7 @@ class _Points:
             self.A.append(a)
             self.B.append(b)
             self.C.append(c)
+            self.extra.append(extra)
         return self._seen[key]
 
 
@@ -402,7 +412,7 @@ def quasi_static_state(actuator, x_p, v, a, f_d, delta, guess, scales):
     x[0], x[1] = x_p, v
     valve = _valve_states(actuator)
     u = float(x[valve[0]]) if valve else 0.0
-    size = np.concatenate([scales[2:], [1.0]])
+    size = np.concatenate([scales[2:n], [1.0]])   # the model's states (not the delay's or the sensors')
     pressure = [i for i, state in enumerate(actuator.model.states) if state.unit == "Pa"]
     supply = getattr(actuator.parameters, "P_s", math.inf)
     tank = getattr(actuator.parameters, "P_t", 0.0)
@@ -520,6 +530,9 @@ def _actuator_envelope(design, samples):
     load = design.table("analysis")["load"]
     base = design.actuator
     scales = _actuator_scales(base, design.plant)
+    delayed = base.transport_delay > 0.0
+    if delayed:          # the same points without the delay's Pade states, for the exact sampled delay
+        scales_undelayed = _actuator_scales(dataclasses.replace(base, transport_delay=0.0), design.plant)
     valve = _valve_states(base)
     kept, infeasible, peak, rest = _Points(), [], {}, []
     resonance = {}
@@ -531,10 +544,12 @@ def _actuator_envelope(design, samples):
             for i in valve[:1]:
                 x[i] = u
         a, b, c = _controllable_padded(*_actuator_linear(actuator, x, u, record["f_d"]), scales)
+        extra = _controllable_padded(*_actuator_linear(dataclasses.replace(actuator, transport_delay=0.0), x, u,
+                                                       record["f_d"]), scales_undelayed) if delayed else None
         point = dict(record, u=float(u), P_L=float(actuator.outputs(x, record["f_d"])[3]),
                      valve_direction=int(direction), uncertainty=dict(label),
                      state=dict(zip(actuator.model.state_names, map(float, x))))
-        return kept.add(point, a, b, c)
+        return kept.add(point, a, b, c, extra)
 
     others = [i for i in range(len(base.model.states)) if i not in valve]
     for label, plant in corners:
@@ -592,7 +607,9 @@ def _actuator_envelope(design, samples):
     return OperatingEnvelope(points=kept.points, rest=sorted(set(rest)), infeasible=infeasible, peak_command=peak,
                              samples_per_scenario=samples, corners=len(corners), A=np.array(kept.A),
                              B=np.array(kept.B), C=np.array(kept.C), state_scales=np.ones(len(scales)),
-                             resonance=resonance, actuator=base.name)
+                             resonance=resonance, actuator=base.name, transport_delay=base.transport_delay,
+                             undelayed=tuple(np.array([e[i] for e in kept.extra]) for i in range(3)) if delayed
+                             else None)
 
 
 def operating_envelope(design, samples: int = SAMPLES_PER_SCENARIO) -> OperatingEnvelope:

@@ -46,6 +46,7 @@ from ehss_design.results import Result, attached, vector_fields
 __all__ = [
     "FREQUENCY_RANGE", "FREQUENCY_POINTS", "frequency_grid", "as_transfer_function",
     "LoopMargins", "loop_margins", "axis_poles", "delay_margin", "modulus_margin", "sampled_phase_margin",
+    "sampled_phase_margin_of",
     "with_exact_delay", "disk_margin_curves",
 ]
 
@@ -456,6 +457,12 @@ def sampled_phase_margin(loop: control.StateSpace, points: int = 400) -> float:
         X = np.linalg.solve(M, np.broadcast_to(B.reshape(1, n, 1), (z.size, n, 1)).astype(complex))[:, :, 0]
         return X @ C.reshape(n) + D[0, 0]
 
+    return sampled_phase_margin_of(L, dt, points)
+
+
+def sampled_phase_margin_of(L, dt: float, points: int = 400) -> float:
+    """:func:`sampled_phase_margin` of a discrete loop given by its frequency function ``L(w) = L(e^{j w dt})``
+    (``w`` an array [rad/s]): for loops whose state space is long (a transport delay of many samples)."""
     lw = np.linspace(math.log(FREQUENCY_RANGE[0]), math.log(math.pi / dt * (1 - 1e-9)), points)
     values = L(np.exp(lw))
     with np.errstate(divide="ignore"):             # |L| = 0: log |L| = -inf, below 1

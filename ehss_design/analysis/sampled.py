@@ -7,7 +7,15 @@ reads ``y_k = [x1, x2, x3]``, outputs ``u_k = C_u z_k + D_u y_k`` (held over the
 period) and updates ``z_{k+1} = Ad z_k + Bd [y_k, r_k, u_k]``, its own command
 fed back as an implementation does. The plant is linearised at the operating
 point and discretised exactly for the held input (zero-order hold,
-:func:`control.sample_system`). References are zero (deviations at rest).
+:func:`control.sample_system`). A valve transport delay ``tau_d``
+(``[valve] transport_delay``) is discretised exactly too, with the plant
+(:func:`zoh_with_input_delay`, Astrom and Wittenmark, Computer-Controlled
+Systems, sec. 2.3): ``tau_d = d Ts + tau'`` with ``0 <= tau' < Ts``; over
+``[k Ts, (k + 1) Ts)`` the valve sees ``u[k-d-1]`` for ``tau'`` and ``u[k-d]``
+after it, so ``x[k+1] = Phi x[k] + Gamma1 u[k-d-1] + Gamma0 u[k-d]`` with
+shift states holding the past commands (the continuous analyses use the
+exact ``e^{-j w tau_d}`` in the margins and a Pade approximant in the poles;
+the sampled ones use neither). References are zero (deviations at rest).
 
 For a period grid ``Ts`` and each method (``zoh``, ``tustin``, ``euler``) the
 check gives the spectral radius of the sampled closed loop, the phase margin
@@ -34,7 +42,7 @@ import numpy as np
 import scipy.linalg
 
 from ehss_design.analysis.linearize import controllable_part, linearize_scaled
-from ehss_design.analysis.margins import sampled_phase_margin
+from ehss_design.analysis.margins import sampled_phase_margin, sampled_phase_margin_of
 from ehss_design.design import discrete, registry
 from ehss_design.design.loops import design_plant_system
 from ehss_design.errors import InputError
@@ -42,9 +50,9 @@ from ehss_design.numerics import stacked_expm
 from ehss_design.results import Result, vector_fields
 from ehss_design.threads import on_one_blas_thread
 
-__all__ = ["PERIOD_RANGE", "PERIOD_POINTS", "METHODS", "DEFAULT_DELAY", "SampledLoop", "SamplingCheck",
-           "sampling_check", "sampled_loop", "EnvelopeSampled", "EnvelopeLimit", "envelope_limit", "SampledEnvelope",
-           "analyze_sampled"]
+__all__ = ["PERIOD_RANGE", "PERIOD_POINTS", "METHODS", "DEFAULT_DELAY", "split_delay", "zoh_with_input_delay",
+           "delayed_plant_matrices", "sample_with_input_delay", "SampledLoop", "SamplingCheck", "sampling_check",
+           "sampled_loop", "EnvelopeSampled", "EnvelopeLimit", "envelope_limit", "SampledEnvelope", "analyze_sampled"]
 
 #: Sampling-period grid [s] and its number of (log-spaced) points.
 PERIOD_RANGE = (1e-6, 1.0)
@@ -70,10 +78,211 @@ def _balanced(sys):
     return control.ss(Ti @ sys.A @ T, Ti @ sys.B, sys.C @ T, sys.D)
 
 
+#: A fraction ``tau' / Ts`` of the transport delay within this of 0 or 1 counts as a whole number of samples.
+WHOLE_SAMPLE_RTOL = 1e-9
+
+
+def split_delay(delay: float, Ts: float) -> tuple:
+    """``(d, tau')`` with ``delay = d Ts + tau'``, ``d`` a whole number of samples and ``0 <= tau' < Ts``.
+
+    A fraction within :data:`WHOLE_SAMPLE_RTOL` of a whole sample is rounded to it
+    (``tau' = 0``), so that ``delay = 3 Ts`` computed in floating point is three
+    samples, not two and a fraction of almost one.
+    """
+    ratio = float(delay) / float(Ts)
+    whole = round(ratio)
+    if abs(ratio - whole) <= WHOLE_SAMPLE_RTOL * max(1.0, ratio):
+        return int(whole), 0.0
+    whole = math.floor(ratio)
+    return int(whole), float(delay) - whole * float(Ts)
+
+
+def zoh_with_input_delay(A, B, Ts: float, delay: float) -> tuple:
+    """Exact zero-order-hold discretisation of ``dx/dt = A x + B u(t - delay)``, for stacks of plants.
+
+    Astrom and Wittenmark, Computer-Controlled Systems, sec. 2.3: with
+    ``delay = d Ts + tau'`` (:func:`split_delay`) the held command ``u[k-d-1]``
+    acts over the first ``tau'`` of ``[k Ts, (k + 1) Ts)`` and ``u[k-d]`` over
+    the rest, so ``x[k+1] = Phi x[k] + Gamma1 u[k-d-1] + Gamma0 u[k-d]`` with
+    ``Phi = e^{A Ts}``, ``Gamma0 = int_0^{Ts - tau'} e^{A s} ds B`` and
+    ``Gamma1 = e^{A (Ts - tau')} int_0^{tau'} e^{A s} ds B``; each integral is the
+    corner of the block exponential ``expm([[A, B], [0, 0]] t)``
+    (:func:`ehss_design.numerics.stacked_expm`).
+
+    Parameters
+    ----------
+    A : array_like
+        ``(N, n, n)`` (or ``(n, n)``): state matrices.
+    B : array_like
+        ``(N, n)`` (or ``(n,)``, ``(n, 1)``): command columns.
+    Ts, delay : float
+        Sampling period and delay [s].
+
+    Returns
+    -------
+    Phi, Gamma0, Gamma1 : numpy.ndarray
+        ``(N, n, n)``, ``(N, n)``, ``(N, n)`` (``Gamma1 = 0`` when ``tau' = 0``).
+    d : int
+    fraction : float
+        ``tau'`` [s].
+    """
+    A = np.asarray(A, dtype=float)
+    single = A.ndim == 2
+    A = A[None] if single else A
+    N, n = A.shape[0], A.shape[1]
+    B = np.asarray(B, dtype=float).reshape(N, n)
+    d, fraction = split_delay(delay, Ts)
+    steps = [float(Ts) - fraction] + ([fraction] if fraction > 0.0 else [])
+    block = np.zeros((len(steps) * N, n + 1, n + 1))
+    for i, t in enumerate(steps):
+        block[i * N:(i + 1) * N, :n, :n] = A * t
+        block[i * N:(i + 1) * N, :n, n] = B * t
+    E = stacked_expm(block)
+    late, Gamma0 = E[:N, :n, :n], E[:N, :n, n]          # e^{A (Ts - tau')}, Gamma0
+    if fraction > 0.0:
+        early, integral = E[N:, :n, :n], E[N:, :n, n]   # e^{A tau'}, int_0^{tau'} e^{A s} ds B
+        Phi, Gamma1 = late @ early, (late @ integral[:, :, None])[:, :, 0]
+    else:
+        Phi, Gamma1 = late, np.zeros((N, n))
+    if single:
+        return Phi[0], Gamma0[0], Gamma1[0], d, fraction
+    return Phi, Gamma0, Gamma1, d, fraction
+
+
+def delayed_plant_matrices(Phi, Gamma0, Gamma1, C, d: int, fraction: float) -> tuple:
+    """``(A, B, C)`` of the sampled plant with its input delay as one discrete system, for stacks of plants.
+
+    States ``[x; w_1 .. w_m]`` with ``w_j[k] = u[k - j]`` (``w_1[k+1] = u[k]``,
+    ``w_{j+1}[k+1] = w_j[k]``): ``m = d + 1`` shift states, ``d`` when ``tau' = 0``
+    (:func:`zoh_with_input_delay`); ``x[k+1] = Phi x[k] + Gamma0 w_d[k] +
+    Gamma1 w_{d+1}[k]`` (``w_0 = u[k]``: a direct input). Shapes ``(N, n + m, n +
+    m)``, ``(N, n + m, 1)``, ``(N, p, n + m)`` from ``Phi (N, n, n)``, ``Gamma (N, n)``,
+    ``C (N, p, n)``.
+    """
+    Phi, Gamma0, Gamma1, C = (np.asarray(M, dtype=float) for M in (Phi, Gamma0, Gamma1, C))
+    N, n = Phi.shape[0], Phi.shape[1]
+    taps = [(int(d), Gamma0)] + ([(int(d) + 1, Gamma1)] if fraction > 0.0 else [])
+    m = taps[-1][0]
+    A = np.zeros((N, n + m, n + m))
+    B = np.zeros((N, n + m, 1))
+    A[:, :n, :n] = Phi
+    for lag, gamma in taps:
+        if lag == 0:
+            B[:, :n, 0] += gamma
+        else:
+            A[:, :n, n + lag - 1] += gamma
+    if m:
+        B[:, n, 0] = 1.0
+        for j in range(1, m):
+            A[:, n + j, n + j - 1] = 1.0
+    Cd = np.zeros((N, C.shape[1], n + m))
+    Cd[:, :, :n] = C
+    return A, B, Cd
+
+
+def sample_with_input_delay(sys, Ts: float, delay: float) -> control.StateSpace:
+    """``sys`` (continuous, without feedthrough) with the input delay ``delay`` [s], sampled exactly by zero-order
+    hold at ``Ts``: :func:`zoh_with_input_delay` as one discrete :class:`control.StateSpace` (states
+    ``[x; w_1 .. w_m]``, :func:`delayed_plant_matrices`)."""
+    if np.any(np.asarray(sys.D) != 0):
+        raise InputError("plant", "D != 0", "the sampled loop needs a plant without feedthrough from u")
+    A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)[:, 0]
+    scale = np.ones(A.shape[0])
+    if A.shape[0]:         # exponentiated in balanced coordinates (as _balanced), returned in the system's own
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "invalid value encountered in cast", RuntimeWarning)
+            _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Phi, Gamma0, Gamma1, d, fraction = zoh_with_input_delay((A * scale[None, :] / scale[:, None])[None],
+                                                            (B / scale)[None], Ts, delay)
+    Phi = Phi * scale[None, :, None] / scale[None, None, :]
+    Gamma0, Gamma1 = Gamma0 * scale[None], Gamma1 * scale[None]
+    A, B, C = delayed_plant_matrices(Phi, Gamma0, Gamma1, np.asarray(sys.C)[None], d, fraction)
+    return control.ss(A[0], B[0], C[0], np.zeros((C.shape[1], 1)), float(Ts))
+
+
+#: Longest chain of shift states (transport and computation delay, in samples) whose closed loop is checked by its
+#: eigenvalues; a longer one (a delay of many short periods) by the argument principle (:func:`unstable_pole_count`).
+MAX_SHIFT_STATES = 64
+#: Bisections in ``log(-log |z|)`` for the spectral radius of a stable loop with a longer delay (:meth:`SampledLoop.radius`).
+LONG_DELAY_RADIUS_STEPS = 12
+
+
+def _return_determinant(A0, GF0, GF1, D, z):
+    """``h(z) = det(z I - A0 - (GF0 + GF1 / z) z^-D)`` per point ``(N,)`` and ``z`` ``(K,)``: ``(N, K)``."""
+    eye = np.eye(A0.shape[1])
+    shift = z ** (-float(D))
+    M = (z[None, :, None, None] * eye - A0[:, None]
+         - (GF0[:, None] + GF1[:, None] / z[None, :, None, None]) * shift[None, :, None, None])
+    return np.linalg.det(M)
+
+
+def unstable_pole_count(A0, G0, G1, F, D: int, radius: float = 1.0) -> np.ndarray:
+    """Closed-loop poles on or outside the circle ``|z| = radius`` of loops with a long command delay, per point.
+
+    The loop ``xi[k+1] = A0 xi[k] + G0 u[k-D] + G1 u[k-D-1]``, ``u[k] = F xi[k]``
+    (``xi`` the plant's and the controller's states, ``n_s`` of them) has the
+    characteristic polynomial ``p(z) = z^(D+1) h(z)`` of degree ``D + 1 + n_s``
+    with ``h(z) = det(z I - A0 - (G0 + G1 / z) z^-D F)`` (the shift states
+    eliminated). By the argument principle on ``|z| = radius``, ``p`` has
+    ``D + 1 + wind(h)`` zeros inside, so ``n_s - wind(h)`` on or outside; ``wind``
+    is twice the change of ``arg h`` over the upper half circle (``h`` is real at
+    ``z = +-radius``), followed on a grid of ``4 (D + 2) + 256`` angles (the delay
+    term turns by ``pi / 4`` between two) refined where ``arg h`` moves by more
+    than ``pi / 4`` in a step, so that no turn is missed; a zero of ``h`` on the
+    grid (a pole on the circle) counts as one outside. Its cost grows as ``D``,
+    not as the ``(D + 1 + n_s)^3`` of the eigenvalues of the whole state space.
+
+    Parameters
+    ----------
+    A0 : array_like
+        ``(N, n_s, n_s)``.
+    G0, G1, F : array_like
+        ``(N, n_s)``: the command's columns at lags ``D`` and ``D + 1``, and its row.
+    D : int
+    radius : float
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N,)`` int.
+    """
+    A0, G0, G1, F = (np.asarray(M, dtype=float) for M in (A0, G0, G1, F))
+    N, ns = A0.shape[0], A0.shape[1]
+    GF0, GF1 = G0[:, :, None] * F[:, None, :], G1[:, :, None] * F[:, None, :]
+    base = np.linspace(0.0, math.pi, 4 * (int(D) + 2) + 256)
+    near = np.geomspace(1e-9, 1e-2, 64)
+    theta = np.unique(np.concatenate([base, near, math.pi - near]))
+    counts = np.zeros(N, dtype=int)
+    chunk = max(1, int(4e6 // max(1, theta.size * ns * ns)))
+    for start in range(0, N, chunk):
+        sl = slice(start, start + chunk)
+        t = theta
+        h = _return_determinant(A0[sl], GF0[sl], GF1[sl], D, radius * np.exp(1j * t))
+        for _ in range(40):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = np.nan_to_num(np.angle(h[:, 1:] / h[:, :-1]))
+            wide = np.nonzero(np.max(np.abs(step), axis=0) > math.pi / 4)[0]
+            if wide.size == 0:
+                break
+            mid = 0.5 * (t[wide] + t[wide + 1])
+            hm = _return_determinant(A0[sl], GF0[sl], GF1[sl], D, radius * np.exp(1j * mid))
+            order = np.argsort(np.concatenate([t, mid]), kind="stable")
+            t = np.concatenate([t, mid])[order]
+            h = np.concatenate([h, hm], axis=1)[:, order]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            turns = np.sum(np.nan_to_num(np.angle(h[:, 1:] / h[:, :-1])), axis=1) / math.pi   # wind(h) / (2 pi)
+        on_circle = np.any(h == 0, axis=1)              # a pole on the circle itself: not inside
+        counts[sl] = np.where(on_circle, np.maximum(ns - np.rint(turns).astype(int), 1), ns - np.rint(turns).astype(int))
+    return counts
+
+
 @functools.lru_cache(maxsize=1024)
-def _sampled_plant(matrices: tuple, Ts: float) -> control.StateSpace:
-    """The plant sampled by zero-order hold at ``Ts``, shared by every controller and method checked on it."""
+def _sampled_plant(matrices: tuple, Ts: float, delay: float = 0.0) -> control.StateSpace:
+    """The plant sampled by zero-order hold at ``Ts``, shared by every controller and method checked on it
+    (with a transport delay ``delay`` [s]: :func:`sample_with_input_delay`)."""
     A, B, C, D = (np.frombuffer(data, dtype=float).reshape(shape) for data, shape in matrices)
+    if delay > 0.0:
+        return sample_with_input_delay(control.ss(A, B, C, D), Ts, delay)
     return control.sample_system(control.ss(A, B, C, D), Ts, method="zoh")
 
 
@@ -88,9 +297,12 @@ class SampledLoop:
         The registered controller, its :class:`~ehss_design.design.registry.ControllerGains`
         and the :class:`~ehss_design.design.registry.NominalModel` it knows.
     method : {"zoh", "tustin", "euler"}
+    transport_delay : float
+        Delay [s] of the command before the plant's input (``[valve] transport_delay``), discretised exactly
+        with the plant (:func:`sample_with_input_delay`; ``plant`` is then the plant without the delay).
     """
 
-    def __init__(self, plant, controller, gains, model, method: str = "zoh"):
+    def __init__(self, plant, controller, gains, model, method: str = "zoh", transport_delay: float = 0.0):
         if np.any(np.asarray(plant.D) != 0):
             raise InputError("plant", "D != 0", "the sampled loop needs a plant without feedthrough from u")
         self.plant = _balanced(plant)
@@ -100,7 +312,42 @@ class SampledLoop:
         self.gains = gains
         self.model = registry.NominalModel(*model)
         self.method = method
+        self.transport_delay = float(transport_delay)
+        if not (math.isfinite(self.transport_delay) and self.transport_delay >= 0.0):
+            raise InputError("transport_delay", transport_delay, "must be a finite delay >= 0 s")
         self._cache = {}
+
+    def _long_delay(self, Ts):
+        """The plant's ``(Phi, Gamma0, Gamma1, C, d, tau')`` at ``Ts`` when its delay needs more than
+        :data:`MAX_SHIFT_STATES` shift states, else None (the loop is then checked on its whole state space)."""
+        if self.transport_delay <= 0.0:
+            return None
+        d, fraction = split_delay(self.transport_delay, Ts)
+        if d + (fraction > 0.0) <= MAX_SHIFT_STATES:
+            return None
+        key = ("long", float(Ts))
+        if key not in self._cache:
+            Phi, Gamma0, Gamma1, d, fraction = zoh_with_input_delay(np.asarray(self.plant.A), np.asarray(self.plant.B),
+                                                                    Ts, self.transport_delay)
+            self._cache[key] = (Phi, Gamma0, Gamma1, np.asarray(self.plant.C, dtype=float), d, fraction)
+        return self._cache[key]
+
+    def _long_loop(self, Ts, long):
+        """``A0, G0, G1, F`` of :func:`unstable_pole_count` for the loop ``[x_plant; z]`` with the long delay."""
+        Phi, Gamma0, Gamma1, C, d, fraction = long
+        Ak, Bk, Ck, Dk = self.matrices_controller(Ts)
+        n, nz = Phi.shape[0], Ak.shape[0]
+        A0 = np.block([[Phi, np.zeros((n, nz))], [Bk @ C, Ak]])
+        G0, G1 = np.concatenate([Gamma0, np.zeros(nz)]), np.concatenate([Gamma1, np.zeros(nz)])
+        F = np.concatenate([(Dk @ C)[0], Ck[0]])
+        return A0, G0, G1, F, d
+
+    def matrices_controller(self, Ts):
+        """``(Ak, Bk, Ck, Dk)``: the controller from ``y`` to ``u`` with its own ``u`` fed back (as :meth:`matrices`)."""
+        dc = self.discrete_controller(Ts)
+        Bdy, Bdu = dc.Bd[:, :3], dc.Bd[:, -1:]
+        Cu, Duy = dc.C[:1], dc.D[:1, :3]
+        return dc.Ad + Bdu @ Cu, Bdy + Bdu @ Duy, Cu, Duy
 
     def discrete_controller(self, Ts) -> discrete.DiscreteController:
         """:func:`ehss_design.design.discrete.discretize` of the controller at ``Ts`` (cached)."""
@@ -109,7 +356,7 @@ class SampledLoop:
     def _pieces(self, Ts):
         Ts = float(Ts)
         if Ts not in self._cache:
-            P = _sampled_plant(self._plant_key, Ts)
+            P = _sampled_plant(self._plant_key, Ts, self.transport_delay) if self._long_delay(Ts) is None else None
             dc = discrete.discretize_with_gains(self.controller, self.gains, self.model, Ts, self.method)
             if not dc.linear:
                 raise InputError("controller", self.controller.name, "is not linear: no sampled-data check")
@@ -119,6 +366,8 @@ class SampledLoop:
     def matrices(self, Ts):
         """``(Ap, Bp, Cp), (Ak, Bk, Ck, Dk)``: sampled plant, and the controller from ``y`` to ``u`` with its own ``u`` fed back."""
         P, dc = self._pieces(Ts)
+        if P is None:        # a long delay: its whole state space, built on demand (the checks do not need it)
+            P = _sampled_plant(self._plant_key, float(Ts), self.transport_delay)
         Ad, Bd, C, D = dc.Ad, dc.Bd, dc.C, dc.D
         Bdy, Bdu = Bd[:, :3], Bd[:, -1:]
         Cu, Duy = C[:1], D[:1, :3]
@@ -143,21 +392,78 @@ class SampledLoop:
         return control.ss(A, B, C, np.zeros((1, 1)), Ts)
 
     def radius(self, Ts) -> float:
-        """Spectral radius of the sampled closed loop (< 1: stable)."""
-        return float(np.max(np.abs(np.linalg.eigvals(self.closed(Ts)))))
+        """Spectral radius of the sampled closed loop (< 1: stable).
+
+        With a transport delay of more than :data:`MAX_SHIFT_STATES` samples the
+        stability is decided by the argument principle (:func:`unstable_pole_count`):
+        an unstable loop gives ``1 +`` its number of poles on or outside the unit
+        circle, a stable one the smallest circle radius found with every pole
+        inside (:data:`LONG_DELAY_RADIUS_STEPS` bisections in ``log(-log |z|)``: an
+        upper bound on the spectral radius ``r``, within about 1 % of ``1 - r``).
+        """
+        long = self._long_delay(Ts)
+        if long is None:
+            return float(np.max(np.abs(np.linalg.eigvals(self.closed(Ts)))))
+        key = ("radius", float(Ts))
+        if key not in self._cache:
+            A0, G0, G1, F, d = self._long_loop(Ts, long)
+            count = int(unstable_pole_count(A0[None], G0[None], G1[None], F[None], d)[0])
+            if count:
+                value = 1.0 + count
+            else:       # circles r = exp(-e^u), -ln r from 1e-15 to 30 / (d + 1) (z^-d stays below e^30)
+                def inside(u):
+                    return unstable_pole_count(A0[None], G0[None], G1[None], F[None], d, math.exp(-math.exp(u)))[0] == 0
+
+                fine, coarse = math.log(1e-15), math.log(30.0 / (d + 1))
+                if inside(coarse):
+                    fine = coarse
+                else:
+                    for _ in range(LONG_DELAY_RADIUS_STEPS):
+                        mid = 0.5 * (fine + coarse)
+                        if inside(mid):
+                            fine = mid
+                        else:
+                            coarse = mid
+                value = math.exp(-math.exp(fine))
+            self._cache[key] = value
+        return self._cache[key]
 
     def phase_margin(self, Ts) -> float:
         """Phase margin [deg] of the sampled loop (nan when the sampled closed loop is unstable)."""
         if self.radius(Ts) >= 1.0:
             return math.nan
-        return sampled_phase_margin(self.loop(Ts))
+        long = self._long_delay(Ts)
+        if long is None:
+            return sampled_phase_margin(self.loop(Ts))
+        Phi, Gamma0, Gamma1, C, d, fraction = long
+        Ak, Bk, Ck, Dk = self.matrices_controller(Ts)
+        n, nz, Ts = Phi.shape[0], Ak.shape[0], float(Ts)
+
+        def L(w):     # -K(z) P(z), P(z) = z^-d C (z I - Phi)^-1 (Gamma0 + Gamma1 / z), on small matrices
+            z = np.exp(1j * np.atleast_1d(w) * Ts)
+            x = np.linalg.solve(z[:, None, None] * np.eye(n) - Phi[None],
+                                (Gamma0[None] + Gamma1[None] / z[:, None])[:, :, None])[:, :, 0]
+            y = (x @ C.T) * (z ** (-float(d)))[:, None]                                   # (K, 3)
+            if nz:
+                q = np.linalg.solve(z[:, None, None] * np.eye(nz) - Ak[None], (y @ Bk.T)[:, :, None])[:, :, 0]
+                return -(q @ Ck[0] + y @ Dk[0])
+            return -(y @ Dk[0])
+
+        return sampled_phase_margin_of(L, Ts)
 
 
 def sampled_loop(design, controller, op, method: str = "zoh") -> SampledLoop:
-    """The :class:`SampledLoop` of ``controller`` of ``design`` at the operating point ``op``."""
+    """The :class:`SampledLoop` of ``controller`` of ``design`` at the operating point ``op``.
+
+    The plant is linearised without the transport delay's Pade states; the
+    delay ``[valve] transport_delay`` is discretised exactly with it
+    (:func:`sample_with_input_delay`)."""
     c = registry.get(controller)
-    xp = [op.states[f"plant_{name}"] for name in design.actuator.loop_state_names]   # the sensors' states too
-    psys = design_plant_system(design)
+    delay = design.actuator.transport_delay
+    names = dataclasses.replace(design.actuator, transport_delay=0.0).loop_state_names if delay else \
+        design.actuator.loop_state_names
+    xp = [op.states[f"plant_{name}"] for name in names]   # the sensors' states too
+    psys = design_plant_system(design, transport_delay=False)
     ratio = 0.0 if design.actuator.is_paper else 1e-9   # an actuator's neutral pressure level (see closed_loop)
     lin = linearize_scaled(psys, xp, [op.control, op.load_force], min_frequency_ratio=ratio)
     outputs = list(psys.output_labels)
@@ -165,7 +471,7 @@ def sampled_loop(design, controller, op, method: str = "zoh") -> SampledLoop:
     plant = control.ss(lin.A, lin.B[:, :1], lin.C[rows], lin.D[rows][:, :1])
     if not design.actuator.is_paper:   # e.g. a two-chamber cylinder's pressure level, unreachable at rest
         plant = controllable_part(plant)
-    return SampledLoop(plant, c, design.gains(c), design.nominal_model, method)
+    return SampledLoop(plant, c, design.gains(c), design.nominal_model, method, transport_delay=delay)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -287,6 +593,15 @@ class EnvelopeSampled:
     (``w_1[k+1] = u_k``, ``w_{i+1}[k+1] = w_i[k]``, the valve gets ``w_d``); the
     controller's state update keeps its own command ``u_k``, as the exported
     code does.
+
+    With a valve transport delay ``tau_d`` (``[valve] transport_delay``) the plant
+    is the envelope's linearisation without the delay's Pade states
+    (:attr:`OperatingEnvelope.undelayed
+    <ehss_design.analysis.envelope.OperatingEnvelope.undelayed>`), sampled
+    exactly with the whole input delay ``d Ts + tau_d`` (:func:`zoh_with_input_delay`,
+    :func:`delayed_plant_matrices`): the computation delay's ``d`` samples and the
+    valve's delay in one chain of shift states. Without it the code is the
+    one above, unchanged.
     """
 
     def __init__(self, loops, method: str = "zoh"):
@@ -299,6 +614,9 @@ class EnvelopeSampled:
         self._A = env.A * scale[None, None, :] / scale[None, :, None]
         self._B = env.B / scale[None, :]
         self._C = env.C * scale[None, None, :]
+        self.transport_delay = float(getattr(env, "transport_delay", 0.0) or 0.0)
+        if self.transport_delay > 0.0:   # the plant without the Pade states, in the envelope's scaled states
+            self._A0, self._B0, self._C0 = (np.asarray(M, dtype=float) for M in env.undelayed)
         self._plant_cache = {}
         self._radii = {}
 
@@ -317,6 +635,19 @@ class EnvelopeSampled:
             self._plant_cache[key] = (phi[:, :n, :n], phi[:, :n, n:], self._C[idx])
         return self._plant_cache[key]
 
+    def _delayed_plant(self, Ts, delay, index):
+        """The sampled plant with the computation delay and the transport delay as one discrete system per point
+        (:func:`delayed_plant_matrices`): ``(A (N, n + m, n + m), B (N, n + m, 1), C (N, 3, n + m))``."""
+        key = ("delayed", float(Ts), None if index is None else tuple(index))
+        if key not in self._plant_cache:
+            idx = slice(None) if index is None else np.asarray(index)
+            if len(self._plant_cache) > 64:
+                self._plant_cache.clear()
+            self._plant_cache[key] = zoh_with_input_delay(self._A0[idx], self._B0[idx], Ts, self.transport_delay)
+        Phi, Gamma0, Gamma1, d, fraction = self._plant_cache[key]
+        C = self._C0[slice(None) if index is None else np.asarray(index)]
+        return delayed_plant_matrices(Phi, Gamma0, Gamma1, C, d + int(delay), fraction)
+
     def _controller(self, Ts):
         lin = self.loops.linear
         Ad, Bd, C, D, _ = discrete.stored_state_matrices(lin, float(Ts), self.method)
@@ -326,8 +657,13 @@ class EnvelopeSampled:
         return Ad + Bdu @ Cu, Bdy + Bdu @ Duy, Cu, Duy
 
     def closed(self, Ts, delay: int = 0, index=None) -> np.ndarray:
-        """State matrices of the sampled closed loops per point, ``(N, n, n)``: ``[x_plant; z; w_1..w_d]``."""
-        Ap, Bp, Cp = self._plant(Ts, index)
+        """State matrices of the sampled closed loops per point, ``(N, n, n)``: ``[x_plant; z; w_1..w_d]``
+        (with a transport delay ``[x_plant; w_1..w_m; z]``, the commands of the whole delay)."""
+        if self.transport_delay > 0.0:
+            Ap, Bp, Cp = self._delayed_plant(Ts, delay, index)
+            delay = 0                                 # in the plant's shift states now
+        else:
+            Ap, Bp, Cp = self._plant(Ts, index)
         Ak, Bk, Ck, Dk = self._controller(Ts)
         N, nz = Ap.shape[0], Ak.shape[0]
         BkC, DkC = Bk[None] @ Cp, Dk[None] @ Cp
@@ -348,13 +684,43 @@ class EnvelopeSampled:
             M[:, npl + nz + i, npl + nz + i - 1] = 1.0
         return M
 
+    def _long_radii(self, Ts, delay, index):
+        """With more than :data:`MAX_SHIFT_STATES` shift states: ``1 +`` the number of unstable poles per point
+        (:func:`unstable_pole_count`), 0 for a stable loop; None for a shorter chain."""
+        d, fraction = split_delay(self.transport_delay, Ts)
+        if d + int(delay) + (fraction > 0.0) <= MAX_SHIFT_STATES:
+            return None
+        key = ("delayed", float(Ts), None if index is None else tuple(index))
+        if key not in self._plant_cache:
+            self._delayed_plant(Ts, 0, index)
+        Phi, Gamma0, Gamma1, d, fraction = self._plant_cache[key]
+        C = self._C0[slice(None) if index is None else np.asarray(index)]
+        Ak, Bk, Ck, Dk = self._controller(Ts)
+        N, n, nz = Phi.shape[0], Phi.shape[1], Ak.shape[0]
+        A0 = np.zeros((N, n + nz, n + nz))
+        A0[:, :n, :n] = Phi
+        A0[:, n:, :n] = Bk[None] @ C
+        A0[:, n:, n:] = Ak
+        zeros = np.zeros((N, nz))
+        F = np.concatenate([(Dk[None] @ C)[:, 0, :], np.broadcast_to(Ck[0], (N, nz))], axis=1)
+        counts = unstable_pole_count(A0, np.concatenate([Gamma0, zeros], axis=1),
+                                     np.concatenate([Gamma1, zeros], axis=1), F, d + int(delay))
+        return np.where(counts > 0, 1.0 + counts, 0.0)
+
     def radii(self, Ts, delay: int = 0, index=None) -> np.ndarray:
-        """Spectral radius of the sampled closed loop per point (< 1: stable)."""
+        """Spectral radius of the sampled closed loop per point (< 1: stable).
+
+        With a transport delay whose chain of shift states (with the computation
+        delay) is longer than :data:`MAX_SHIFT_STATES`: ``1 +`` the number of
+        unstable poles (:func:`unstable_pole_count`), 0 for a stable loop.
+        """
         key = (float(Ts), int(delay), None if index is None else tuple(np.asarray(index).tolist()))
         if key not in self._radii:
             if len(self._radii) > 256:
                 self._radii.clear()
-            self._radii[key] = np.abs(np.linalg.eigvals(self.closed(Ts, delay, index))).max(axis=1)
+            long = self._long_radii(Ts, delay, index) if self.transport_delay > 0.0 else None
+            self._radii[key] = long if long is not None else \
+                np.abs(np.linalg.eigvals(self.closed(Ts, delay, index))).max(axis=1)
         return self._radii[key]
 
 

@@ -23,6 +23,7 @@ are measured exactly; the true plant is eqs (1)-(3) with a relative
 perturbation ``delta(t)`` (a function of time; none by default).
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -148,12 +149,20 @@ def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str
                          states=list(actuator.loop_state_names), name=name)
 
 
-def design_plant_system(design, *, perturbation=None, u_name: str = "u", name: str = "plant"):
+def design_plant_system(design, *, perturbation=None, u_name: str = "u", name: str = "plant",
+                        transport_delay: bool = True):
     """The plant a design's controllers are verified on: :func:`plant_system` of ``design.true_plant``
-    for the paper's model (eqs 1-3, unchanged), else :func:`actuator_system` of ``design.actuator``."""
+    for the paper's model (eqs 1-3, unchanged), else :func:`actuator_system` of ``design.actuator``.
+
+    With ``transport_delay=False`` the actuator's ``[valve] transport_delay`` is left out (no Pade states):
+    the plant the sampled-data check discretises exactly with its input delay
+    (:func:`ehss_design.analysis.sampled.zoh_with_input_delay`)."""
     if design.actuator.is_paper:
         return plant_system(design.true_plant, perturbation=perturbation, u_name=u_name, name=name)
-    return actuator_system(design.actuator, perturbation=perturbation, u_name=u_name, name=name)
+    actuator = design.actuator
+    if not transport_delay and actuator.transport_delay > 0.0:
+        actuator = dataclasses.replace(actuator, transport_delay=0.0)
+    return actuator_system(actuator, perturbation=perturbation, u_name=u_name, name=name)
 
 
 def nominal_plant_system(plant: PlantParameters = PlantParameters()):
