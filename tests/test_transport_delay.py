@@ -1,6 +1,7 @@
 """The valve's transport delay (issue 21, item 2): exact in the linearised margins, a Pade approximant in the
-state spaces, a command delay in the sampled and the continuous simulations (against the method-of-steps DDE
-reference); each against a derivation made here."""
+continuous state spaces (exact in the sampled-data analyses: tests/test_sampled_transport_delay.py), a command delay
+in the sampled and the continuous simulations (against the method-of-steps DDE reference); each against a
+derivation made here."""
 
 import cmath
 import math
@@ -208,7 +209,10 @@ def test_the_continuous_simulation_converges_to_the_dde_reference_at_fourth_orde
 
 def test_every_envelope_loop_has_the_pade_delay_before_the_valve():
     """The envelope's plant at each point: the model's linearisation driven through the (3,3) Pade approximant,
-    composed here: the same closed-loop spectral abscissa at every point."""
+    composed here: the same closed-loop spectral abscissa at every point where the undelayed envelope's loop is the
+    model's (the reduction to the part the command reaches, CONTROLLABLE_RTOL, drops a mode at one scenario point
+    of this design, with or without the delay), and at every point the envelope's plant without the delay
+    (``undelayed``, what the sampled check discretises) composed with the approximant."""
     from ehss_design.analysis import envelope as envelope_
 
     tables = {"actuator": {"model": "two_chamber"}, "plant": {"stroke": 0.2},
@@ -221,14 +225,31 @@ def test_every_envelope_loop_has_the_pade_delay_before_the_valve():
     Ad, Bd, Cd, Dd = actuators.pade_state_space(1e-3)
     blocks = controller_blocks(d, "pid")
     abscissa = envelope_.EnvelopeLoops(d, "pid", env).spectral_abscissa()
+    plain = Design.from_dict({**tables, "valve": {**tables["valve"], "transport_delay": 0.0}})
+    plain_env = envelope_.operating_envelope(plain, samples=5)
+    assert [p["state"] for p in plain_env.points] == [p["state"] for p in env.points]
+    plain_abscissa = envelope_.EnvelopeLoops(plain, "pid", plain_env).spectral_abscissa()
+    compared = 0
+
+    def pade_loop(A, b, C):
+        n = A.shape[0]
+        Ap = np.block([[A, b @ Cd], [np.zeros((3, n)), Ad]])                 # u -> Pade -> valve
+        bp, Cp = np.vstack([b @ Dd, Bd]), np.hstack([C, np.zeros((3, 3))])
+        return np.linalg.eigvals(closed_loop_matrix(Ap, bp, Cp, blocks)).real.max()
+
     for i, point in enumerate(env.points):
         lin = actuators.linearize(d.actuator, np.array(list(point["state"].values())), point["u"], point["f_d"])
         A, b = np.asarray(lin.A, float), np.asarray(lin.B, float)[:, :1]
         C = np.asarray(lin.C, float)[[0, 1, 2]]
-        Ap = np.block([[A, b @ Cd], [np.zeros((3, 5)), Ad]])                 # u -> Pade -> valve
-        bp, Cp = np.vstack([b @ Dd, Bd]), np.hstack([C, np.zeros((3, 3))])
-        direct = np.linalg.eigvals(closed_loop_matrix(Ap, bp, Cp, blocks)).real.max()
-        assert abscissa[i] == pytest.approx(direct, rel=1e-6, abs=1e-6 * max(1.0, abs(direct)))
+        model = np.linalg.eigvals(closed_loop_matrix(A, b, C, blocks)).real.max()
+        A0, B0, C0 = (M[i] for M in env.undelayed)
+        ours = pade_loop(A0, B0[:, None], C0)
+        assert abscissa[i] == pytest.approx(ours, rel=1e-6, abs=1e-6 * max(1.0, abs(ours)))
+        if plain_abscissa[i] == pytest.approx(model, rel=1e-6, abs=1e-6 * max(1.0, abs(model))):
+            direct = pade_loop(A, b, C)
+            assert abscissa[i] == pytest.approx(direct, rel=1e-6, abs=1e-6 * max(1.0, abs(direct)))
+            compared += 1
+    assert compared >= len(env.points) - 1 and {p["kind"] for p in env.points} == {"rest", "scenario"}
 
 
 # ----------------------------------------------------------------------------- open-loop runs and identification

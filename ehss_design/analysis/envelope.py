@@ -194,7 +194,7 @@ class OperatingEnvelope(Result):
         The plant model the points are linearised on.
     transport_delay : float
         The valve's transport delay ``tau_d`` [s] (``[valve] transport_delay``; not serialised): ``A``, ``B``,
-        ``C`` have its Pade approximant's states (after the model's, before the sensors').
+        ``C`` have its Pade approximant's states (last, after the reduced plant's: ``undelayed`` in front of them).
     undelayed : tuple or None
         ``(A, B, C)`` of the same points without the delay's Pade states (in scaled states, like ``A``;
         not serialised), for the sampled-data check, which discretises the delay exactly
@@ -388,6 +388,14 @@ def _actuator_linear(actuator, x, u, f_d):
             np.hstack([Ds @ C, Cs]))
 
 
+def _with_pade(A, b, C, delay):
+    """``(A, b, C)`` driven through the transport delay's Pade approximant ``delay = (Ad, Bd, Cd, Dd)``: its states last."""
+    Ad, Bd, Cd, Dd = (np.asarray(M, dtype=float) for M in delay)
+    n, nd = A.shape[0], Ad.shape[0]
+    return (np.block([[A, b[:, None] @ Cd], [np.zeros((nd, n)), Ad]]), np.concatenate([b * Dd[0, 0], Bd[:, 0]]),
+            np.hstack([C, np.zeros((C.shape[0], nd))]))
+
+
 def _valve_states(actuator) -> list:
     return [i for i, state in enumerate(actuator.model.states) if state.unit in _VALVE_UNITS]
 
@@ -529,10 +537,9 @@ def _actuator_envelope(design, samples):
     corners = _corners(design)
     load = design.table("analysis")["load"]
     base = design.actuator
-    scales = _actuator_scales(base, design.plant)
-    delayed = base.transport_delay > 0.0
-    if delayed:          # the same points without the delay's Pade states, for the exact sampled delay
-        scales_undelayed = _actuator_scales(dataclasses.replace(base, transport_delay=0.0), design.plant)
+    delayed = base.transport_delay > 0.0   # the points and their scales are those of the undelayed actuator
+    scales = _actuator_scales(dataclasses.replace(base, transport_delay=0.0) if delayed else base, design.plant)
+    scales_undelayed = scales
     valve = _valve_states(base)
     kept, infeasible, peak, rest = _Points(), [], {}, []
     resonance = {}
@@ -543,9 +550,13 @@ def _actuator_envelope(design, samples):
             u = direction * VALVE_OPENING_EPS
             for i in valve[:1]:
                 x[i] = u
-        a, b, c = _controllable_padded(*_actuator_linear(actuator, x, u, record["f_d"]), scales)
-        extra = _controllable_padded(*_actuator_linear(dataclasses.replace(actuator, transport_delay=0.0), x, u,
-                                                       record["f_d"]), scales_undelayed) if delayed else None
+        if delayed:      # the part the command reaches, then the delay's Pade states before it (reduced first: the
+            extra = _controllable_padded(*_actuator_linear(dataclasses.replace(actuator, transport_delay=0.0), x, u,
+                                                           record["f_d"]), scales_undelayed)
+            a, b, c = _with_pade(*extra, actuator.delay_state_space())   # chain in front hides slow modes' Krylov
+        else:                                                            # vectors below CONTROLLABLE_RTOL)
+            extra = None
+            a, b, c = _controllable_padded(*_actuator_linear(actuator, x, u, record["f_d"]), scales)
         point = dict(record, u=float(u), P_L=float(actuator.outputs(x, record["f_d"])[3]),
                      valve_direction=int(direction), uncertainty=dict(label),
                      state=dict(zip(actuator.model.state_names, map(float, x))))
@@ -606,7 +617,7 @@ def _actuator_envelope(design, samples):
                 peak[scenario.name] = math.inf if bad else max(commands, default=math.nan)
     return OperatingEnvelope(points=kept.points, rest=sorted(set(rest)), infeasible=infeasible, peak_command=peak,
                              samples_per_scenario=samples, corners=len(corners), A=np.array(kept.A),
-                             B=np.array(kept.B), C=np.array(kept.C), state_scales=np.ones(len(scales)),
+                             B=np.array(kept.B), C=np.array(kept.C), state_scales=np.ones(len(scales) + (PADE_ORDER if delayed else 0)),
                              resonance=resonance, actuator=base.name, transport_delay=base.transport_delay,
                              undelayed=tuple(np.array([e[i] for e in kept.extra]) for i in range(3)) if delayed
                              else None)

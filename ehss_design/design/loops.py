@@ -101,7 +101,8 @@ def actuator_system(actuator, *, perturbation=None, u_name: str = "u", name: str
     velocity, and the true acceleration or the one reconstructed from the
     chamber pressures), and ``P_L``. With ``[valve] transport_delay`` the command
     passes its (:data:`~ehss_design.model.actuators.PADE_ORDER`) Pade approximant
-    first (states ``delay_1 ...`` after the sensors'). With ``noise_inputs`` the
+    first (states ``delay_1 ...`` after the sensors'; the sampled-data check takes
+    the system without them, :func:`design_plant_system`). With ``noise_inputs`` the
     inputs ``n1, n2, n3`` add to the raw signals, before the sensors' filter (as
     in the simulations).
     """

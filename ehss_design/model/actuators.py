@@ -250,8 +250,9 @@ class Actuator:
                 "sensor_states": list(self.sensor_filter.states), "transport_delay": self.transport_delay}
 
 
-#: Order of the Pade approximant of the valve's transport delay in the state spaces (closed-loop poles, the
-#: sampled-data loop, the operating envelope); the continuous margins use the exact delay.
+#: Order of the Pade approximant of the valve's transport delay in the continuous state spaces (closed-loop poles,
+#: disk margins, the operating envelope's continuous loops); the continuous margins use the exact delay, and the
+#: sampled-data analyses its exact discretisation (:mod:`ehss_design.analysis.sampled`).
 PADE_ORDER = 3
 
 
@@ -679,7 +680,8 @@ VALVE_TABLE = Table("valve", "Servo-valve dynamics of the two_chamber model (the
     _key("spool_limit", "number", "spool stop: the opening is clipped to +-spool_limit (inf: none)", "V",
          math.inf, 0.0, math.inf, False),
     _key("transport_delay", "number", "pure delay tau_d of the command before the valve: exact e^(-s tau_d) in the "
-         "linearised margins, a Pade approximant in the state spaces; in the simulations (sampled and continuous "
+         "linearised margins, a Pade approximant in the continuous state spaces (poles, disk margins), exact in the "
+         "sampled-data analyses (zero-order hold with the input delay); in the simulations (sampled and continuous "
          "controller, a whole number of RK4 steps), open-loop runs and identification the valve receives "
          "u(t - tau_d), 0 V (centred) before t = tau_d", "s", 0.0, 0.0, 1.0),
 ), owner="model.actuators")
@@ -1065,9 +1067,17 @@ Choices stated once for the two-chamber models:
   zero-order hold. Noise enters the raw signals, before the filters.
 * **Transport delay** (`[valve] transport_delay` `tau_d`): a pure delay of the command before the valve.
   The continuous margins (gain, phase, delay, modulus) take the exact `e^{-j w tau_d}` on the loop's
-  frequency response; every state space (closed-loop poles, disk margins and Nyquist count, the
-  sampled-data loop, the operating envelope) has its (3,3) Pade approximant `P(s) = (1 - x/2 + x^2/10 -
-  x^3/120) / (1 + x/2 + x^2/10 + x^3/120)`, `x = s tau_d`, before the valve. Everything that runs the
+  frequency response; every continuous state space (closed-loop poles, disk margins and Nyquist count,
+  the envelope's continuous margins) has its (3,3) Pade approximant `P(s) = (1 - x/2 + x^2/10 -
+  x^3/120) / (1 + x/2 + x^2/10 + x^3/120)`, `x = s tau_d`, before the valve. The sampled-data analyses
+  (the largest stable period at rest and over the envelope, with the computation delay, and `export`'s
+  stability gate) discretise the delay exactly instead (zero-order hold of a plant with an input delay,
+  Astrom and Wittenmark sec. 2.3): with `tau_d = d T + tau'`, `0 <= tau' < T`, the valve sees
+  `u[k-d-1]` for the first `tau'` of each period and `u[k-d]` after it, so
+  `x[k+1] = Phi x[k] + Gamma1 u[k-d-1] + Gamma0 u[k-d]`, `Gamma0 = int_0^(T-tau') e^(A s) ds B`,
+  `Gamma1 = e^(A (T-tau')) int_0^tau' e^(A s) ds B`, with shift states for the past commands (after the
+  computation delay's whole samples); past 64 of them the loop's stability is counted by the argument
+  principle. Everything that runs the
   model in time gives the valve `u(t - tau_d)`, and 0 V (the valve centred) before `t = tau_d`: the
   sampled simulations delay the held command by `tau_d`, a whole number of RK4 steps (whole samples
   and fractions of one); the continuous-controller simulation, with `tau_d` a whole number of steps,

@@ -70,8 +70,8 @@ def _actuator_rows(d):
     if hasattr(p, "A1"):
         spool = "none" if p.spool_limit >= 1e29 else f"+-{fmt(p.spool_limit)} V"
         if actuator.transport_delay > 0.0:
-            valve += (f"; transport delay {fmt(actuator.transport_delay)} s (exact in the margins, a (3,3) Pade "
-                      "approximant in the state spaces)")
+            valve += (f"; transport delay {fmt(actuator.transport_delay)} s (exact in the margins and the "
+                      "sampled-data limits, a (3,3) Pade approximant in the continuous state spaces)")
         rows += [
             ["valve", "static, Q_L = k_t u sqrt(P_s - P_L sign u)", f"{valve}; spool stops {spool}; per-orifice "
              f"coefficient sqrt(2) k_t = {fmt(p.k_o)}"],
