@@ -16,6 +16,16 @@ def _visible_entries():
     return {p.name for p in _ROOT.iterdir() if not p.name.startswith(".") and not p.name.endswith(".egg-info")}
 
 
+@pytest.fixture(autouse=True)
+def no_figure_left_open():
+    """Close the pyplot figures a test made (a plot function called without ``ax=`` opens one, as it should)."""
+    yield
+    import sys
+
+    if "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close("all")
+
+
 @pytest.fixture(scope="session", autouse=True)
 def repository_root_stays_clean():
     """No test leaves files in the repository's top level (a relative output path of a test, say)."""

@@ -22,6 +22,7 @@ def _files(directory):
 
 
 def test_helper_and_in_process_files_are_identical(tmp_path):
+    before = set(plt.get_fignums())                # (another test in this worker may have left one open)
     parallel = figures.FigureWriter(tmp_path / "a", parallel=True)
     serial = figures.FigureWriter(tmp_path / "b", parallel=False)
     for i in range(3):
@@ -33,7 +34,7 @@ def test_helper_and_in_process_files_are_identical(tmp_path):
     a, b = _files(tmp_path / "a"), _files(tmp_path / "b")
     assert a == b and set(a) == {"f0.svg", "f1.svg", "f2.svg"}
     assert b"<image" in a["f0.svg"]               # the 8001-point line is rasterised inside the SVG
-    assert plt.get_fignums() == []                 # every figure closed
+    assert set(plt.get_fignums()) == before        # every figure submitted was closed
 
 
 def test_a_figure_that_does_not_pickle_is_saved_here(tmp_path):
@@ -69,6 +70,7 @@ def test_close_saves_here_what_the_helper_has_not_started(tmp_path, monkeypatch)
     here = []
     save = figures.save_report_figure
     monkeypatch.setattr(figures, "save_report_figure", lambda fig, d, name: here.append(name) or save(fig, d, name))
+    before = set(plt.get_fignums())
     writer = figures.FigureWriter(tmp_path / "e", parallel=True)
     for i in range(6):
         writer.submit(_figure(i), f"f{i}")
@@ -76,7 +78,7 @@ def test_close_saves_here_what_the_helper_has_not_started(tmp_path, monkeypatch)
     # the helper takes them from the front, one at a time; at close this process draws from the back
     assert set(done) == {f"f{i}" for i in range(6)} and here and "f5" in here
     assert {p.name for p in (tmp_path / "e").iterdir()} == {f"f{i}.svg" for i in range(6)}
-    assert writer._helper._process is None and plt.get_fignums() == []
+    assert writer._helper._process is None and set(plt.get_fignums()) == before
 
 
 def test_log_axes_get_minor_ticks_at_2_and_5_of_each_decade(tmp_path, monkeypatch):
