@@ -23,7 +23,9 @@ meets the same points and reads them from the cache.
   parameters the feasible bandwidths end at one largest value: a scan of
   :data:`SCAN_POINTS` points finds the largest feasible one, bisection on the
   grid (two interior points per step, one per worker) the edge. Over the other
-  parameters (e.g. the observer bandwidth) a scan of :data:`OUTER_POINTS` and
+  parameters (e.g. the observer bandwidth) a scan of :data:`OUTER_POINTS` (the
+  first point's search alone, then the others side by side from its edge, each
+  step's points of all of them measured in one batch) and
   then :func:`scipy.optimize.minimize_scalar` (bounded Brent) on the logarithm
   of the best one's neighbourhood; with more than one, Nelder-Mead
   (:func:`scipy.optimize.minimize`).
