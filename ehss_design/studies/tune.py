@@ -749,7 +749,10 @@ def worst_case(evaluator, values, box, requirements, start_corner, which: str) -
     minimising the smallest slack; its gradient is a forward difference
     measured in one parallel batch with the point itself, and it stops after
     :data:`WORST_CASE_CALLS` such batches. The scenario requirements are
-    measured without the linearised loop.
+    measured without the linearised loop; the loop's, at rest at each plant of
+    the box (the operating envelope, which holds every corner already, is
+    measured with the nominal plant), so a margin found here can be better than
+    the nominal plant's worst over its envelope.
 
     Returns
     -------

@@ -40,7 +40,8 @@ def summary_text(result) -> str:
         lines.append(f"{r['name']:<28} {r['op'] + ' ' + _fmt(r['limit']):>14} {_fmt(r['nominal']):>11} "
                      f"{_fmt(r['worst']):>11}  {_where(r['worst_plant'])}{'' if r['passed'] else '  FAIL'}")
     for which, w in result.worst_case.items():
-        lines.append(f"worst case inside the box ({which}): {w['requirement']} = {_fmt(w['measured'])} at "
+        kind = "loop at rest" if which == "loop" else which     # the envelope's worst is the nominal plant's row
+        lines.append(f"worst case inside the box ({kind}): {w['requirement']} = {_fmt(w['measured'])} at "
                      f"{_where(w['plant'])} ({w['evaluations']} evaluations)")
     if result.monte_carlo:
         mc = result.monte_carlo

@@ -61,7 +61,7 @@ def tuning_section(ctx) -> Section:
     sec.table(["requirement", "required", "nominal", "worst", "where", "result"], rows,
               "Each requirement at the nominal plant and its worst case over the plants checked")
     for which, w in record.get("worst_case", {}).items():
-        sec.p(f"Worst case inside the uncertainty box ({'margins' if which == 'loop' else 'scenarios'}, "
+        sec.p(f"Worst case inside the uncertainty box ({'margins at rest' if which == 'loop' else 'scenarios'}, "
               f"{w['evaluations']} evaluations of bounded L-BFGS-B from the worst corner): {w['requirement']} = "
               f"{fmt(w['measured'], 4)} at {_where(w['plant'])}.")
     mc = record.get("monte_carlo") or {}
