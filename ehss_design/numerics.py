@@ -24,7 +24,7 @@ The floors, and why:
 
 import numpy as np
 
-__all__ = ["ROUNDOFF_FLOOR", "CLUSTER_RTOL", "canonical_roots", "clean_complex", "stacked_expm"]
+__all__ = ["ROUNDOFF_FLOOR", "CLUSTER_RTOL", "canonical_roots", "clean_complex", "stacked_expm", "balancing_scales"]
 
 #: Relative floor below which a real or imaginary part is round-off (see the module docstring).
 ROUNDOFF_FLOOR = 1e-12
@@ -162,3 +162,19 @@ def stacked_expm(M) -> np.ndarray:
         more = squarings > k
         E[more] = E[more] @ E[more]
     return E
+
+
+def balancing_scales(A) -> np.ndarray:
+    """The diagonal ``s`` of :func:`scipy.linalg.matrix_balance` (no permutation): ``diag(1/s) A diag(s)`` has
+    rows and columns of comparable size, as a plant's metres and pascals do not."""
+    import warnings
+
+    import scipy.linalg
+
+    A = np.asarray(A, dtype=float)
+    if A.size == 0:
+        return np.ones(A.shape[0])
+    with warnings.catch_warnings():   # scipy casts the scalings to int for its permutation too: above 2^63 that
+        warnings.filterwarnings("ignore", "invalid value encountered in cast", RuntimeWarning)   # warns, harmlessly
+        _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return scale

@@ -281,9 +281,7 @@ class ClosedLoopAnalysis(Result):
     @property
     def slowest_eigenvalue(self) -> complex:
         """The eigenvalue with the largest real part, the :attr:`neutral_modes` set aside [1/s]."""
-        rest = list(self.eigenvalues)
-        for z in self.neutral_modes:
-            rest.pop(int(np.argmin([abs(r - z) for r in rest])))
+        rest = _without_neutral(self.eigenvalues, self.neutral_modes)
         return complex(max(rest, key=lambda z: z.real)) if rest else complex("nan")
 
     @property
@@ -327,12 +325,17 @@ def neutral_modes(loop, eigenvalues) -> list:
     return _sorted([z for z in values[:count] if abs(z) <= tolerance])
 
 
-def _stable_but_neutral(eigenvalues, neutral) -> bool:
-    """Every eigenvalue in the open left half-plane once each neutral mode's nearest one is set aside."""
+def _without_neutral(eigenvalues, neutral) -> list:
+    """``eigenvalues`` with, for each neutral mode, the one nearest it set aside."""
     rest = list(np.asarray(eigenvalues, dtype=complex))
     for z in neutral:
         rest.pop(int(np.argmin([abs(r - z) for r in rest])))
-    return bool(all(r.real < 0 for r in rest))
+    return rest
+
+
+def _stable_but_neutral(eigenvalues, neutral) -> bool:
+    """Every eigenvalue in the open left half-plane once the neutral modes are set aside."""
+    return bool(all(r.real < 0 for r in _without_neutral(eigenvalues, neutral)))
 
 
 def _sorted(values):

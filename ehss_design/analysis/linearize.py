@@ -21,6 +21,7 @@ import numpy as np
 from ehss_design.errors import ComputationError, InputError
 from ehss_design.model import plant as plant_equations
 from ehss_design.model.parameters import parse_number
+from ehss_design.numerics import balancing_scales
 from ehss_design.results import Result
 
 __all__ = [
@@ -221,13 +222,11 @@ def controllable_part(sys, rtol: float = 1e-9) -> control.StateSpace:
     that no flow changes at rest, an eigenvalue at zero that would otherwise sit on
     the unit circle of every sampled loop.
     """
-    import scipy.linalg
-
     A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
     n = A.shape[0]
     if n == 0:
         return sys
-    _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    scale = balancing_scales(A)
     T, Ti = np.diag(scale), np.diag(1.0 / scale)
     Ab, Bb = Ti @ A @ T, Ti @ B
     basis = []
@@ -269,13 +268,11 @@ def conserved_directions(sys, rtol: float = 1e-9) -> np.ndarray:
     numpy.ndarray
         ``(k, n)``, orthonormal rows in ``x``'s own coordinates (normalised there), ``k`` = 0 when none.
     """
-    import scipy.linalg
-
     A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
     n = A.shape[0]
     if n == 0:
         return np.zeros((0, 0))
-    _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    scale = balancing_scales(A)
     Ab, Bb = A * (1.0 / scale)[:, None] * scale[None, :], B / scale[:, None]
     size = np.linalg.norm(Ab, 2)
     if np.linalg.norm(Bb) > 0.0:

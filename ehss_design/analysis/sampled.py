@@ -35,18 +35,16 @@ with the operating point where it is decided (:class:`EnvelopeSampled`).
 import dataclasses
 import functools
 import math
-import warnings
 
 import control
 import numpy as np
-import scipy.linalg
 
 from ehss_design.analysis.linearize import controllable_part, linearize_scaled
 from ehss_design.analysis.margins import sampled_phase_margin, sampled_phase_margin_of
 from ehss_design.design import discrete, registry
 from ehss_design.design.loops import design_plant_system
 from ehss_design.errors import InputError
-from ehss_design.numerics import stacked_expm
+from ehss_design.numerics import balancing_scales, stacked_expm
 from ehss_design.results import Result, vector_fields
 from ehss_design.threads import on_one_blas_thread
 
@@ -71,9 +69,7 @@ def _balanced(sys):
     """
     if sys.nstates == 0:
         return sys
-    with warnings.catch_warnings():   # scipy casts the scalings to int for its permutation too: above 2^63 that
-        warnings.filterwarnings("ignore", "invalid value encountered in cast", RuntimeWarning)   # warns, harmlessly
-        _, (scale, _) = scipy.linalg.matrix_balance(np.asarray(sys.A), permute=False, separate=True)
+    scale = balancing_scales(sys.A)
     T, Ti = np.diag(scale), np.diag(1.0 / scale)
     return control.ss(Ti @ sys.A @ T, Ti @ sys.B, sys.C @ T, sys.D)
 
@@ -187,11 +183,7 @@ def sample_with_input_delay(sys, Ts: float, delay: float) -> control.StateSpace:
     if np.any(np.asarray(sys.D) != 0):
         raise InputError("plant", "D != 0", "the sampled loop needs a plant without feedthrough from u")
     A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)[:, 0]
-    scale = np.ones(A.shape[0])
-    if A.shape[0]:         # exponentiated in balanced coordinates (as _balanced), returned in the system's own
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", "invalid value encountered in cast", RuntimeWarning)
-            _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    scale = balancing_scales(A)   # exponentiated in balanced coordinates (as _balanced), returned in the system's own
     Phi, Gamma0, Gamma1, d, fraction = zoh_with_input_delay((A * scale[None, :] / scale[:, None])[None],
                                                             (B / scale)[None], Ts, delay)
     Phi = Phi * scale[None, :, None] / scale[None, None, :]

@@ -216,29 +216,30 @@ def _source(controller, model, digest, minimal: bool, ns: int = 0, direct: bool 
         return header + helpers + base._function("dict(JIT, cache=True, nogil=True)",
                                                  "minimal(S, h, n_steps, Q, G, M)", body)
 
+    # every continuous loop records the step's outputs (and the plant's states) every out_every steps, stops
+    # after the last, and checks validity after each RK4 step
+    recorded = (["    if n == next_out:",
+                 "        i = n // out_every",
+                 "        record(acc, out, store, i, t, ts, x[0], x[1], pl, x3, jerk, u, u_raw, fhat, S, j, M, "
+                 "estimates)",
+                 "        if store:"] + [f"            states[i, {k}] = x[{k}]" for k in range(nq)]
+                + ["        next_out += out_every", "    if n == n_steps:", "        break"])
+    checked = [f"    finite = finite_{n}(x)",
+               "    stop, events = check(n, h, t, finite, x[0], x[1], pl, u, u_raw, P, events)",
+               "    if stop:", "        settle(acc, events, n + 1, h, stop)", "        return 1"]
+
     def loop(noisy):
         noise = "n1, n2, n3" if noisy else "0.0, 0.0, 0.0"
         draws = ["    n1, n2, n3 = sensor_noise(seed, run_index, n, sd1, sd2, sd3)"] if noisy else []
-        stored = [f"            states[i, {k}] = x[{k}]" for k in range(nq)]
         return (["for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h"] + draws
-                + ["    k1, u_raw, u, fhat, x3, jerk, pl = " + (call % noise).format(at="x", jj="j"),
-                   "    if n == next_out:",
-                   "        i = n // out_every",
-                   "        record(acc, out, store, i, t, ts, x[0], x[1], pl, x3, jerk, u, u_raw, fhat, S, j, M, "
-                   "estimates)",
-                   "        if store:"] + stored
-                + ["        next_out += out_every", "    if n == n_steps:", "        break"]
-                + base._step("x", n, call % noise)
-                + [f"    finite = finite_{n}(x)",
-                   "    stop, events = check(n, h, t, finite, x[0], x[1], pl, u, u_raw, P, events)",
-                   "    if stop:", "        settle(acc, events, n + 1, h, stop)", "        return 1"])
+                + ["    k1, u_raw, u, fhat, x3, jerk, pl = " + (call % noise).format(at="x", jj="j")]
+                + recorded + base._step("x", n, call % noise) + checked)
 
     def delayed_loop():
         # the valve's transport delay of ``lag`` whole RK4 steps: ``line[slot]`` holds the commands the
         # controller computed at the four stages of the step ``lag`` steps ago (and the first one's
         # unsaturated value); stage i of this step reads stage i of that step (the valve centred, 0 V, before)
         call = "delayed_stage({at}, S, {jj}, p, g, m, n1, n2, n3, u_max, W, from_pressures, resolution, F, {ua})"
-        stored = [f"            states[i, {k}] = x[{k}]" for k in range(nq)]
         stages = []
         for k, c, jj in ((2, "0.5 * h", "j + 1"), (3, "0.5 * h", "j + 1"), (4, "h", "j + 2")):
             stages.append(f"    k{k}, c{k}_raw, c{k} = " + call.format(at=f"axpy_{n}(x, {c}, k{k - 1})", jj=jj,
@@ -248,20 +249,12 @@ def _source(controller, model, digest, minimal: bool, ns: int = 0, direct: bool 
                  "for n in range(n_steps + 1):", "    j = 2 * n", "    t = n * h",
                  "    if noisy:", "        n1, n2, n3 = sensor_noise(seed, run_index, n, sd1, sd2, sd3)",
                  "    u = line[slot, 0]", "    u_raw = line[slot, 4]",
-                 "    k1, c1_raw, c1, fhat, x3, jerk, pl = " + call.format(at="x", jj="j", ua="u"),
-                 "    if n == next_out:",
-                 "        i = n // out_every",
-                 "        record(acc, out, store, i, t, ts, x[0], x[1], pl, x3, jerk, u, u_raw, fhat, S, j, M, "
-                 "estimates)",
-                 "        if store:"] + stored
-                + ["        next_out += out_every", "    if n == n_steps:", "        break"]
-                + stages
+                 "    k1, c1_raw, c1, fhat, x3, jerk, pl = " + call.format(at="x", jj="j", ua="u")]
+                + recorded + stages
                 + [f"    x = rk4_{n}(x, h, k1, k2, k3, k4)",
                    "    line[slot, 0] = c1", "    line[slot, 1] = c2", "    line[slot, 2] = c3",
-                   "    line[slot, 3] = c4", "    line[slot, 4] = c1_raw", "    slot = slot + 1 if slot + 1 < lag else 0",
-                   f"    finite = finite_{n}(x)",
-                   "    stop, events = check(n, h, t, finite, x[0], x[1], pl, u, u_raw, P, events)",
-                   "    if stop:", "        settle(acc, events, n + 1, h, stop)", "        return 1"])
+                   "    line[slot, 3] = c4", "    line[slot, 4] = c1_raw", "    slot = slot + 1 if slot + 1 < lag else 0"]
+                + checked)
 
     state_init = [
         "u_max = opts[0]", "sd1 = opts[1]", "sd2 = opts[2]", "sd3 = opts[3]", "estimates = opts[4] > 0.0",
